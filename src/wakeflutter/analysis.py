@@ -1,0 +1,233 @@
+"""From a case to results: model building, one-position analysis and root loci.
+
+This is the edge between the validated case and the array core: it chooses the field,
+section and structure named in the case (by registry), linearises, and packages the
+answers (dicts for one point, xarray for sweeps over speed).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import xarray as xr
+
+from ._version import __version__
+from .case import Case, load_case
+from .core import aero, stability
+from .core.fields import Field, field_from_config
+from .core.sections import SECTION_MODELS, Circular, Section
+from .core.structure import Structure, from_matrices, spring_supported
+
+
+@dataclass(frozen=True)
+class Model:
+    """Everything the core needs for one study, built from a case."""
+
+    case: Case
+    field: Field
+    section: Section
+    structure: Structure
+    wake_diameter: float
+    chord: float
+    density: float
+    speed_max: float
+    orientation: float
+    rotation_radius: float
+
+    @property
+    def omega_ref(self) -> float:
+        return 2 * math.pi * self.structure.reference_frequency
+
+
+def build_structure(case: Case) -> Structure:
+    """The structure of ``[conductor]``."""
+    c = case.conductor
+    if "mass_matrix" in c:
+        return from_matrices(c["mass_matrix"], c["damping_matrix"], c["stiffness_matrix"],
+                             dofs=c["degrees_of_freedom"],
+                             reference_frequency=c.get("frequencies", [None])[0])
+    return spring_supported(
+        mass=c["mass"], frequencies=c["frequencies"], damping_ratios=c["damping_ratios"],
+        axis_angle=c["axis_angle"], dofs=c["degrees_of_freedom"],
+        inertia=c.get("inertia"), torsion_frequency=c.get("torsion_frequency"),
+        torsion_damping_ratio=c["torsion_damping_ratio"],
+    )
+
+
+def build_section(case: Case) -> Section:
+    """The section of ``[conductor]``: a coefficient table, the square prism, or circular."""
+    c = case.conductor
+    if "coefficients" in c:
+        from .io.coefficients import read_coefficients
+
+        return read_coefficients(case.resolve(c["coefficients"]),
+                                 frame=c.get("coefficient_frame"),
+                                 extrapolate=c["extrapolate"])
+    if c["section"] == "circular":
+        return Circular(c["drag_coefficient"])
+    cls = SECTION_MODELS[c["section"]]
+    return cls(drag_coefficient=c["drag_coefficient"]) if "drag_coefficient" in c else cls()
+
+
+def build_field(case: Case) -> tuple[Field, float]:
+    """The ``[field]`` and the diameter D [m] of its length unit."""
+    f = case["field"]
+    if "model" in f:
+        return field_from_config(f), case.conductor["diameter"]
+    from .io.fields import open_field
+
+    options = {k: v for k, v in f.items() if k != "file"}
+    interp = open_field(case.resolve(f["file"]), **options)
+    return interp, interp.diameter
+
+
+def build_model(case) -> Model:
+    """Build the :class:`Model` of a case (path, mapping or :class:`Case`)."""
+    case = load_case(case)
+    fld, wake_d = build_field(case)
+    c = case.conductor
+    return Model(
+        case=case, field=fld, section=build_section(case), structure=build_structure(case),
+        wake_diameter=wake_d, chord=c["diameter"], density=case.density,
+        speed_max=case.speed_max, orientation=math.radians(c["orientation"]),
+        rotation_radius=c["rotation_radius"],
+    )
+
+
+def linear_system(model: Model, x, y):
+    """Linearised aerodynamics and assembled matrices at rest positions ``(x, y)`` [D]."""
+    flow = model.field.evaluate(x, y)
+    lin = aero.linearise(flow, model.section, chord=model.chord,
+                         wake_diameter=model.wake_diameter, orientation=model.orientation,
+                         rotation_radius=model.rotation_radius)
+    system = stability.assemble(model.structure, lin, model.density, model.chord)
+    return flow, lin, system
+
+
+@dataclass
+class PointResult:
+    """Stability of one rest position."""
+
+    x: float
+    y: float
+    critical_speed: float | None
+    instability: str
+    frequency: float | None
+    reduced_velocity: float | None
+    eigenvalues: list = field(default_factory=list)
+    mode_shape: dict = field(default_factory=dict)
+    flow: dict = field(default_factory=dict)
+    mean_load: list = field(default_factory=list)
+    dofs: str = "xy"
+
+    def to_dict(self) -> dict:
+        """JSON-ready mapping (the ``point --json`` output)."""
+        return {
+            "x": self.x, "y": self.y,
+            "critical_speed": self.critical_speed,
+            "instability": self.instability,
+            "frequency": self.frequency,
+            "reduced_velocity": self.reduced_velocity,
+            "dofs": self.dofs,
+            "eigenvalues": [[z.real, z.imag] for z in self.eigenvalues],
+            "mode_shape": {k: {"amplitude": a, "phase_deg": p}
+                           for k, (a, p) in self.mode_shape.items()},
+            "flow": self.flow,
+            "mean_load_coefficients": self.mean_load,
+            "version": __version__,
+        }
+
+
+def analyze_point(case, x: float, y: float) -> PointResult:
+    """Critical speed, kind, frequency and mode shape at one rest position.
+
+    Parameters
+    ----------
+    case : path, mapping or Case
+    x, y : float
+        Rest position of the conductor [D].
+
+    Returns
+    -------
+    PointResult
+        ``critical_speed`` [m s-1] is None when stable up to ``speed_max``; ``frequency``
+        [Hz] is 0 for divergence; ``reduced_velocity`` = critical_speed / (f1 D).
+    """
+    model = build_model(case)
+    xa, ya = np.atleast_1d(float(x)), np.atleast_1d(float(y))
+    flow, lin, system = linear_system(model, xa, ya)
+    onset = stability.critical_speed(system, model.speed_max, model.omega_ref, valid=lin.valid)
+    kind = int(onset.instability[0])
+    vc = float(onset.critical_speed[0])
+    freq = float(onset.frequency[0])
+    result = PointResult(
+        x=float(x), y=float(y), critical_speed=None, instability=stability.INSTABILITY_NAMES[kind],
+        frequency=None, reduced_velocity=None, dofs=model.structure.dofs,
+        flow={k: float(np.asarray(v).ravel()[0]) for k, v in flow.items()},
+        mean_load=[float(v) for v in lin.mean[0]],
+    )
+    if kind in (stability.FLUTTER, stability.DIVERGENCE):
+        result.critical_speed = vc
+        result.frequency = freq
+        result.reduced_velocity = vc / (model.structure.reference_frequency * model.chord)
+        one = _single(system, 0)
+        result.eigenvalues = list(stability.eigenvalues(one, np.array([vc]))[0])
+        result.mode_shape = stability.mode_shape(one, vc, freq, model.structure.dofs)
+    elif kind == stability.STABLE:
+        one = _single(system, 0)
+        result.eigenvalues = list(stability.eigenvalues(one, np.array([model.speed_max]))[0])
+    return result
+
+
+def _single(system: stability.SystemMatrices, i: int) -> stability.SystemMatrices:
+    def pick(a):
+        a = np.asarray(a)
+        return a[i] if a.ndim == 3 else a
+
+    return stability.SystemMatrices(system.mass, pick(system.damping0),
+                                    pick(system.damping_per_speed), pick(system.stiffness0),
+                                    pick(system.stiffness_per_speed2))
+
+
+def root_locus(case, x: float, y: float, speeds=None, num: int = 401) -> xr.Dataset:
+    """Eigenvalues of the linearised system against V0 at one position.
+
+    Parameters
+    ----------
+    case : path, mapping or Case
+    x, y : float
+        Rest position [D].
+    speeds : array_like, optional
+        V0 values [m s-1]; default ``num`` values from 0 to speed_max.
+
+    Returns
+    -------
+    xarray.Dataset
+        ``growth_rate`` [s-1] (real part), ``frequency`` [Hz] (imaginary part / 2π) and
+        ``damping_ratio`` [-] on dims (speed, eigenvalue).
+    """
+    model = build_model(case)
+    _, lin, system = linear_system(model, np.atleast_1d(float(x)), np.atleast_1d(float(y)))
+    if speeds is None:
+        speeds = np.linspace(0.0, model.speed_max, num)
+    speeds = np.asarray(speeds, dtype=float)
+    lam = stability.eigenvalues(_single(system, 0), speeds)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        zeta = -lam.real / np.abs(lam)
+    ds = xr.Dataset(
+        {
+            "growth_rate": (("speed", "eigenvalue"), lam.real,
+                            {"units": "s-1", "long_name": "real part of the eigenvalue"}),
+            "frequency": (("speed", "eigenvalue"), lam.imag / (2 * np.pi),
+                          {"units": "Hz", "long_name": "imaginary part of the eigenvalue / 2 pi"}),
+            "damping_ratio": (("speed", "eigenvalue"), zeta,
+                              {"units": "1", "long_name": "modal damping ratio"}),
+        },
+        coords={"speed": ("speed", speeds, {"units": "m s-1", "long_name": "free-stream speed"}),
+                "eigenvalue": np.arange(lam.shape[-1])},
+        attrs={"x": float(x), "y": float(y), "title": model.case["title"],
+               "source": f"wakeflutter {__version__}"},
+    )
+    return ds

@@ -1,0 +1,452 @@
+"""Case files: one TOML document describing a study, validated on load.
+
+:func:`load_case` returns a :class:`Case`: the validated tables with defaults filled in,
+the folder relative to which paths resolve, and the original text (stored in outputs).
+Every problem raises :class:`~wakeflutter.errors.CaseError` with the file, the key and what
+would be right; unknown keys get the nearest valid key suggested.
+"""
+
+from __future__ import annotations
+
+import copy
+import difflib
+import math
+import tomllib
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from .errors import CaseError, DataError
+
+# --- schema -------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Key:
+    """One case-file key: its type check, default, and whether it is required."""
+
+    check: Callable[[str, Any], Any]
+    default: Any = None
+    required: bool = False
+    doc: str = ""
+
+
+def _number(lo=None, hi=None, lo_open=False, hi_open=False):
+    def check(where, value):
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise CaseError(f"{where}: expected a number, got {type(value).__name__} {value!r}")
+        v = float(value)
+        if not math.isfinite(v):
+            raise CaseError(f"{where}: expected a finite number, got {value!r}")
+        if lo is not None and (v < lo or (lo_open and v == lo)):
+            raise CaseError(f"{where}: must be {'>' if lo_open else '>='} {lo:g}, got {value!r}")
+        if hi is not None and (v > hi or (hi_open and v == hi)):
+            raise CaseError(f"{where}: must be {'<' if hi_open else '<='} {hi:g}, got {value!r}")
+        return v
+
+    return check
+
+
+def _positive():
+    return _number(0.0, lo_open=True)
+
+
+def _integer(lo=1):
+    def check(where, value):
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise CaseError(f"{where}: expected a whole number, got {value!r}")
+        if value < lo:
+            raise CaseError(f"{where}: must be >= {lo}, got {value}")
+        return int(value)
+
+    return check
+
+
+def _string(choices=None):
+    def check(where, value):
+        if not isinstance(value, str):
+            raise CaseError(f"{where}: expected a string, got {type(value).__name__} {value!r}")
+        if choices is not None and value not in choices:
+            near = difflib.get_close_matches(value, choices, n=1)
+            hint = f" (did you mean '{near[0]}'?)" if near else ""
+            raise CaseError(f"{where}: must be one of {', '.join(choices)}; got '{value}'{hint}")
+        return value
+
+    return check
+
+
+def _boolean(where, value):
+    if not isinstance(value, bool):
+        raise CaseError(f"{where}: expected true or false, got {value!r}")
+    return value
+
+
+def _number_list(length=None, item=None):
+    item = item or _number()
+
+    def check(where, value):
+        if not isinstance(value, list):
+            raise CaseError(f"{where}: expected a list of numbers, got {value!r}")
+        if length is not None and len(value) not in (length if isinstance(length, tuple)
+                                                     else (length,)):
+            raise CaseError(f"{where}: expected {length} values, got {len(value)}")
+        return [item(f"{where}[{i}]", v) for i, v in enumerate(value)]
+
+    return check
+
+
+def _matrix(where, value):
+    if not isinstance(value, list) or not all(isinstance(r, list) for r in value):
+        raise CaseError(f"{where}: expected a list of rows, e.g. [[1, 0], [0, 1]]")
+    return [[_number()(f"{where}[{i}][{j}]", v) for j, v in enumerate(r)]
+            for i, r in enumerate(value)]
+
+
+def _grid_axis(where, value):
+    if isinstance(value, list):
+        if not value:
+            raise CaseError(f"{where}: the list of positions is empty")
+        return [_number()(f"{where}[{i}]", v) for i, v in enumerate(value)]
+    if isinstance(value, Mapping):
+        allowed = ("start", "stop", "num")
+        for k in value:
+            if k not in allowed:
+                raise CaseError(f"{where}: unknown key '{k}'{_suggest(k, allowed)}")
+        missing = [k for k in allowed if k not in value]
+        if missing:
+            raise CaseError(f"{where}: missing {', '.join(missing)} "
+                            "(expected {{ start = ..., stop = ..., num = ... }})")
+        start = _number()(f"{where}.start", value["start"])
+        stop = _number()(f"{where}.stop", value["stop"])
+        num = _integer(1)(f"{where}.num", value["num"])
+        if stop < start:
+            raise CaseError(f"{where}: stop ({stop:g}) must not be below start ({start:g})")
+        return {"start": start, "stop": stop, "num": num}
+    raise CaseError(f"{where}: expected {{ start, stop, num }} or a list of positions, "
+                    f"got {value!r}")
+
+
+def _origin(where, value):
+    return _number_list(2)(where, value)
+
+
+_damping = _number(0.0, 1.0, hi_open=True)
+
+SCHEMA: dict[str, dict[str, Key] | Key] = {
+    "title": Key(_string(), default=""),
+    "fluid": {
+        "density": Key(_positive(), default=1.225, doc="kg m-3"),
+    },
+    "conductor": {
+        "diameter": Key(_positive(), required=True, doc="m"),
+        "mass": Key(_positive(), required=True, doc="kg m-1"),
+        "frequencies": Key(_number_list((1, 2), _positive()), doc="Hz"),
+        "damping_ratios": Key(_number_list((1, 2), _damping), default=[0.0, 0.0]),
+        "axis_angle": Key(_number(), default=0.0, doc="deg"),
+        "section": Key(_string(("circular", "square")), default="circular"),
+        "drag_coefficient": Key(_positive(), doc="circular section CD"),
+        "coefficients": Key(_string(), doc="path to a coefficient table"),
+        "coefficient_frame": Key(_string(("wind", "body")), doc="override the table's frame"),
+        "extrapolate": Key(_boolean, default=False),
+        "orientation": Key(_number(), default=0.0, doc="deg"),
+        "degrees_of_freedom": Key(_string(("xy", "x", "y", "xyt", "yt", "xt", "t")),
+                                  doc="default xy, or xyt with torsion"),
+        "inertia": Key(_positive(), doc="kg m"),
+        "torsion_frequency": Key(_positive(), doc="Hz"),
+        "torsion_damping_ratio": Key(_damping, default=0.0),
+        "rotation_radius": Key(_number(0.0), default=0.0, doc="m"),
+        "mass_matrix": Key(_matrix),
+        "damping_matrix": Key(_matrix),
+        "stiffness_matrix": Key(_matrix),
+    },
+    "field": {
+        "model": Key(_string(("uniform", "shear", "sink", "gaussian-wake"))),
+        "file": Key(_string()),
+        "strength": Key(_number()),
+        "distance": Key(_number()),
+        "drag_coefficient": Key(_positive()),
+        "virtual_origin": Key(_number()),
+        "k1": Key(_positive()),
+        "k2": Key(_positive()),
+        "k3": Key(_positive()),
+        "speed_ratio": Key(_number()),
+        "angle": Key(_number()),
+        "diameter": Key(_positive(), doc="m, of the wake-making body"),
+        "origin": Key(_origin),
+        "length_unit": Key(_string(("m", "mm", "D"))),
+        "reference_speed": Key(lambda w, v: v if v == "auto" else _positive()(w, v)),
+        "x_variable": Key(_string()),
+        "y_variable": Key(_string()),
+        "u_variable": Key(_string()),
+        "v_variable": Key(_string()),
+        "smoothing": Key(_number(0.0)),
+    },
+    "map": {
+        "speed_max": Key(_positive(), default=100.0, doc="m s-1"),
+        "x": Key(_grid_axis),
+        "y": Key(_grid_axis),
+        "route": Key(_string(("velocity-field", "force-field")), default="velocity-field"),
+        "static_equilibrium": Key(_boolean, default=False),
+        "force_field": Key(_string()),
+        "contours": Key(_number_list(None, _positive())),
+    },
+}
+
+FIELD_MODEL_KEYS = {
+    "uniform": ("speed_ratio", "angle"),
+    "shear": ("distance",),
+    "sink": ("strength", "distance"),
+    "gaussian-wake": ("drag_coefficient", "virtual_origin", "k1", "k2", "k3"),
+}
+FIELD_FILE_KEYS = ("diameter", "origin", "length_unit", "reference_speed", "x_variable",
+                   "y_variable", "u_variable", "v_variable", "smoothing")
+
+
+def _suggest(key, valid):
+    near = difflib.get_close_matches(key, list(valid), n=1, cutoff=0.5)
+    return f" (did you mean '{near[0]}'?)" if near else f" (valid keys: {', '.join(valid)})"
+
+
+# --- the case ------------------------------------------------------------------------
+
+
+@dataclass
+class Case:
+    """A validated study.
+
+    Attributes
+    ----------
+    data : dict
+        Tables with defaults filled in.
+    source : str
+        The case file's path, or ``"<mapping>"``.
+    base_dir : Path
+        Folder relative to which paths in the case resolve.
+    text : str
+        TOML text of the case (the file itself, or a rendering of the mapping).
+    """
+
+    data: dict
+    source: str = "<mapping>"
+    base_dir: Path = field(default_factory=Path.cwd)
+    text: str = ""
+
+    def __getitem__(self, key):
+        return self.data[key]
+
+    def resolve(self, path: str) -> Path:
+        """A path from the case, relative to the case file's folder."""
+        p = Path(path).expanduser()
+        return p if p.is_absolute() else (self.base_dir / p)
+
+    @property
+    def conductor(self) -> dict:
+        return self.data["conductor"]
+
+    @property
+    def speed_max(self) -> float:
+        return self.data["map"]["speed_max"]
+
+    @property
+    def density(self) -> float:
+        return self.data["fluid"]["density"]
+
+    def with_updates(self, updates: Mapping) -> Case:
+        """A copy with ``{"table.key": value}`` updates applied and validated again."""
+        data = copy.deepcopy(self.data)
+        for dotted, value in updates.items():
+            table, _, key = dotted.rpartition(".")
+            target = data.setdefault(table, {}) if table else data
+            target[key] = value
+        return validate(data, source=self.source, base_dir=self.base_dir, text=self.text)
+
+
+def load_case(path_or_mapping) -> Case:
+    """Read and validate a case.
+
+    Parameters
+    ----------
+    path_or_mapping : str, Path, Mapping or Case
+        A TOML case file, or the same tables as a mapping.
+
+    Returns
+    -------
+    Case
+
+    Raises
+    ------
+    CaseError
+        Syntax errors (with line and column), unknown keys (with a suggestion), missing
+        keys, wrong types or non-physical values.
+    DataError
+        The file cannot be read.
+    """
+    if isinstance(path_or_mapping, Case):
+        return path_or_mapping
+    if isinstance(path_or_mapping, Mapping):
+        return validate(copy.deepcopy(dict(path_or_mapping)), source="<mapping>",
+                        base_dir=Path.cwd(), text=to_toml(path_or_mapping))
+    path = Path(path_or_mapping)
+    if path.is_dir():
+        raise DataError(f"{path}: is a directory; expected a TOML case file")
+    try:
+        raw = path.read_bytes()
+    except FileNotFoundError:
+        raise DataError(f"{path}: no such case file") from None
+    except OSError as exc:
+        raise DataError(f"{path}: cannot read case file ({exc.strerror or exc})") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise CaseError(f"{path}: not UTF-8 text (byte {exc.start}); case files are TOML "
+                        "in UTF-8") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise CaseError(f"{path}: TOML syntax error: {exc}") from None
+    return validate(data, source=str(path), base_dir=path.resolve().parent, text=text)
+
+
+def validate(data: dict, source: str = "<mapping>", base_dir: Path | None = None,
+             text: str = "") -> Case:
+    """Check every table and key of a parsed case and fill in defaults."""
+    where0 = source
+    out: dict[str, Any] = {}
+    for key in data:
+        if key not in SCHEMA and key != "sweep":
+            raise CaseError(f"{where0}: unknown table or key '{key}'"
+                            f"{_suggest(key, [*SCHEMA, 'sweep'])}")
+    for name, spec in SCHEMA.items():
+        if isinstance(spec, Key):
+            value = data.get(name, spec.default)
+            out[name] = spec.check(f"{where0}: {name}", value) if name in data else value
+            continue
+        table = data.get(name, {})
+        if not isinstance(table, Mapping):
+            raise CaseError(f"{where0}: [{name}] must be a table, got {table!r}")
+        checked = {}
+        for key, value in table.items():
+            if key not in spec:
+                raise CaseError(f"{where0}: [{name}] unknown key '{key}'{_suggest(key, spec)}")
+            checked[key] = spec[key].check(f"{where0}: [{name}] {key}", value)
+        for key, k in spec.items():
+            if key not in checked:
+                if k.required:
+                    raise CaseError(f"{where0}: [{name}] missing required key '{key}'"
+                                    + (f" [{k.doc}]" if k.doc else ""))
+                if k.default is not None:
+                    checked[key] = copy.deepcopy(k.default)
+        out[name] = checked
+    _check_conductor(where0, out["conductor"])
+    _check_field(where0, out["field"])
+    if "sweep" in data:
+        out["sweep"] = _check_sweep(where0, data["sweep"], out)
+    return Case(data=out, source=source, base_dir=base_dir or Path.cwd(), text=text)
+
+
+def _check_conductor(where, c):
+    dofs = c.get("degrees_of_freedom")
+    torsion = "inertia" in c or "torsion_frequency" in c
+    if dofs is None:
+        dofs = "xyt" if torsion else "xy"
+        c["degrees_of_freedom"] = dofs
+    matrices = [k for k in ("mass_matrix", "damping_matrix", "stiffness_matrix") if k in c]
+    if matrices and len(matrices) != 3:
+        raise CaseError(f"{where}: [conductor] give all of mass_matrix, damping_matrix, "
+                        f"stiffness_matrix, or none (found {', '.join(matrices)})")
+    if not matrices:
+        if "frequencies" not in c:
+            raise CaseError(f"{where}: [conductor] missing required key 'frequencies' [Hz] "
+                            "(or give mass_matrix, damping_matrix, stiffness_matrix)")
+        ntrans = sum(d in "xy" for d in dofs)
+        need = max(ntrans, 1)
+        for key in ("frequencies", "damping_ratios"):
+            if len(c[key]) < need:
+                raise CaseError(f"{where}: [conductor] {key} needs {need} values for "
+                                f"degrees_of_freedom = '{dofs}', got {len(c[key])}")
+        if len(c["damping_ratios"]) == 1 and len(c["frequencies"]) == 2:
+            c["damping_ratios"] = c["damping_ratios"] * 2
+        if "t" in dofs and ("inertia" not in c or "torsion_frequency" not in c):
+            raise CaseError(f"{where}: [conductor] degrees_of_freedom '{dofs}' includes "
+                            "torsion: give inertia [kg m] and torsion_frequency [Hz]")
+    section_keys = [k for k in ("drag_coefficient", "coefficients") if k in c]
+    if len(section_keys) == 2:
+        raise CaseError(f"{where}: [conductor] give drag_coefficient (circular section) "
+                        "or coefficients = \"table.csv\", not both")
+    if c["section"] == "circular" and not section_keys:
+        raise CaseError(f"{where}: [conductor] missing 'drag_coefficient' for the circular "
+                        "section (or give coefficients = \"table.csv\", or section = \"square\")")
+
+
+def _check_field(where, f):
+    if ("model" in f) == ("file" in f):
+        raise CaseError(f"{where}: [field] give exactly one of model = \"uniform|shear|sink|"
+                        "gaussian-wake\" or file = \"field.nc\"")
+    if "model" in f:
+        allowed = FIELD_MODEL_KEYS[f["model"]]
+        for key in f:
+            if key != "model" and key not in allowed:
+                raise CaseError(f"{where}: [field] key '{key}' does not apply to model "
+                                f"'{f['model']}' (its keys: {', '.join(allowed)})")
+        required = {"shear": ("distance",), "sink": ("strength", "distance")}.get(f["model"], ())
+        for key in required:
+            if key not in f:
+                raise CaseError(f"{where}: [field] model '{f['model']}' needs '{key}' [D]")
+        if f["model"] == "shear" and f["distance"] == 0:
+            raise CaseError(f"{where}: [field] distance must be non-zero for the shear model")
+    else:
+        for key in f:
+            if key != "file" and key not in FIELD_FILE_KEYS:
+                raise CaseError(f"{where}: [field] key '{key}' does not apply to a field file "
+                                f"(its keys: {', '.join(FIELD_FILE_KEYS)})")
+
+
+def _check_sweep(where, sweep, out):
+    if not isinstance(sweep, Mapping) or not sweep:
+        raise CaseError(f"{where}: [sweep] must be a table of 'table.key = [values]'")
+    checked = {}
+    for dotted, values in sweep.items():
+        if isinstance(values, Mapping):  # [sweep.conductor] axis_angle = [...]
+            for key, vals in values.items():
+                checked.update(_check_sweep(where, {f"{dotted}.{key}": vals}, out))
+            continue
+        table, _, key = dotted.rpartition(".")
+        if table not in SCHEMA or not isinstance(SCHEMA[table], dict) or key not in SCHEMA[table]:
+            valid = [f"{t}.{k}" for t, s in SCHEMA.items() if isinstance(s, dict) for k in s]
+            raise CaseError(f"{where}: [sweep] unknown parameter '{dotted}'"
+                            f"{_suggest(dotted, valid)}")
+        if not isinstance(values, list) or not values:
+            raise CaseError(f"{where}: [sweep] {dotted}: expected a non-empty list of values")
+        checked[dotted] = [SCHEMA[table][key].check(f"{where}: [sweep] {dotted}[{i}]", v)
+                           for i, v in enumerate(values)]
+    return checked
+
+
+def to_toml(data: Mapping) -> str:
+    """Render a case mapping as TOML text (for provenance in outputs)."""
+    lines: list[str] = []
+    tables = []
+    for k, v in data.items():
+        if isinstance(v, Mapping):
+            tables.append((k, v))
+        else:
+            lines.append(f"{k} = {_toml_value(v)}")
+    for name, table in tables:
+        lines.append(f"\n[{name}]")
+        for k, v in table.items():
+            key = f'"{k}"' if "." in k else k
+            lines.append(f"{key} = {_toml_value(v)}")
+    return "\n".join(lines) + "\n"
+
+
+def _toml_value(v):
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, Mapping):
+        return "{ " + ", ".join(f"{k} = {_toml_value(x)}" for k, x in v.items()) + " }"
+    if isinstance(v, list | tuple):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    return repr(v)

@@ -1,0 +1,112 @@
+"""Command-line interface: ``wakeflutter SUBCOMMAND ...``.
+
+Exit codes: 0 done, 1 data or computation error, 2 usage error. Errors print one line on
+stderr; ``--debug`` shows the traceback instead.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+
+from .._version import __version__
+from ..errors import UsageError, WakeflutterError
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # usage errors: one line, exit 2
+        raise UsageError(f"{self.prog}: {message}")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="wakeflutter",
+                description="Quasi-static stability of conductors, cables and pipes in "
+                            "non-uniform cross-flow.")
+    p.add_argument("--version", action="version", version=f"wakeflutter {__version__}")
+    p.add_argument("--debug", action="store_true", help="show tracebacks on errors")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+
+    pt = sub.add_parser("point", help="stability of one rest position")
+    pt.add_argument("case", help="TOML case file")
+    pt.add_argument("--x", type=float, required=True, help="rest position x [D]")
+    pt.add_argument("--y", type=float, required=True, help="rest position y [D]")
+    pt.add_argument("--json", action="store_true", help="print one JSON object")
+    pt.add_argument("--plot", metavar="PNG", help="write the root locus to this PNG")
+    pt.add_argument("--debug", action="store_true", default=argparse.SUPPRESS)
+    pt.set_defaults(func=cmd_point)
+
+    from . import extra
+
+    extra.add_commands(sub)
+    return p
+
+
+def _fmt(v, unit="", fmt="{:.6g}"):
+    return "-" if v is None else fmt.format(v) + (f" {unit}" if unit else "")
+
+
+def cmd_point(args) -> int:
+    from ..analysis import analyze_point, root_locus
+
+    res = analyze_point(args.case, args.x, args.y)
+    if args.plot:
+        from ..plot.locus import plot_root_locus
+
+        locus = root_locus(args.case, args.x, args.y)
+        plot_root_locus(locus, args.plot, critical_speed=res.critical_speed)
+    if args.json:
+        print(json.dumps(res.to_dict(), allow_nan=False,
+                         default=lambda o: None if isinstance(o, float) and not math.isfinite(o)
+                         else str(o)))
+        return 0
+    print(f"position        x = {res.x:g} D, y = {res.y:g} D")
+    f = res.flow
+    print(f"local flow      phi = ({f.get('phi_x', float('nan')):.6g}, "
+          f"{f.get('phi_y', float('nan')):.6g})")
+    print(f"instability     {res.instability}")
+    print(f"critical speed  {_fmt(res.critical_speed, 'm/s')}")
+    print(f"frequency       {_fmt(res.frequency, 'Hz')}")
+    print(f"reduced vel.    {_fmt(res.reduced_velocity)}  (V / (f1 D))")
+    if res.eigenvalues:
+        label = "at onset" if res.critical_speed is not None else "at speed_max"
+        print(f"eigenvalues {label} [1/s]:")
+        for z in res.eigenvalues:
+            print(f"    {z.real:+.6e} {z.imag:+.6e}j   ({z.imag / (2 * math.pi):.5g} Hz)")
+    if res.mode_shape:
+        print("mode shape (amplitude, phase):")
+        for d, (amp, ph) in res.mode_shape.items():
+            name = {"x": "u", "y": "v", "t": "theta"}[d]
+            print(f"    {name:5s} {amp:.4f}  {ph:+8.2f} deg")
+    if args.plot:
+        print(f"root locus      {args.plot}")
+    return 0
+
+
+def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    debug = "--debug" in argv
+    try:
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        if not getattr(args, "command", None):
+            parser.print_help(sys.stderr)
+            return 2
+        return int(args.func(args) or 0)
+    except WakeflutterError as exc:
+        if debug:
+            raise
+        print(f"wakeflutter: error: {exc}", file=sys.stderr)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        if debug:
+            raise
+        print("wakeflutter: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:  # a bug: say so in one line, traceback with --debug
+        if debug:
+            raise
+        print(f"wakeflutter: internal error: {type(exc).__name__}: {exc} "
+              "(rerun with --debug for the traceback)", file=sys.stderr)
+        return 1

@@ -1,0 +1,186 @@
+"""Quasi-static aerodynamic forces on a section in a non-uniform mean flow.
+
+Nonlinear forces (the seed paper's Eqs. 3–6) and their exact linearisation (Eq. 7).
+Notation (docs/theory.md derives every line):
+
+- W = V0 φ(x0 + u/D, y0 + v/D) − (u̇, v̇), the velocity relative to the body [m s-1];
+  D the diameter of the wake-making body, in which field coordinates are given;
+- β = atan2(Wy, Wx), α = θ0 + θ − β − R θ̇ / |W| (θ0 the section's static orientation,
+  R an optional radius for the rotation-rate term, 0 by default);
+- with k = ½ρb: Fx = k|W|(CD Wx − CL Wy), Fy = k|W|(CD Wy + CL Wx), M = k b |W|² CM.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from .fields import Field
+from .sections import Section
+
+
+def relative_velocity(flow: Mapping, speed, du, dv):
+    """W = V0 φ − (u̇, v̇) [m s-1] from an evaluated flow at the body."""
+    return speed * flow["phi_x"] - du, speed * flow["phi_y"] - dv
+
+
+def quasi_static_forces(
+    field: Field,
+    section: Section,
+    x0,
+    y0,
+    state,
+    rates,
+    speed,
+    *,
+    density: float,
+    chord: float,
+    wake_diameter: float,
+    orientation: float = 0.0,
+    rotation_radius: float = 0.0,
+):
+    """Nonlinear quasi-static forces per unit length (Eqs. 3–6).
+
+    Parameters
+    ----------
+    field : Field
+        Mean flow φ(x, y), coordinates in D.
+    section : Section
+        Wind-axis coefficient curves.
+    x0, y0 : array_like
+        Rest position [D].
+    state : tuple of array_like
+        (u, v, θ): displacements [m], [m] and rotation [rad].
+    rates : tuple of array_like
+        (u̇, v̇, θ̇) [m s-1, m s-1, rad s-1].
+    speed : array_like
+        Free-stream speed V0 [m s-1].
+    density : float
+        ρ [kg m-3].
+    chord : float
+        Reference dimension b of the section [m] (the conductor diameter).
+    wake_diameter : float
+        D, the length unit of the field's coordinates [m].
+    orientation : float
+        Static orientation θ0 of the section [rad].
+    rotation_radius : float
+        R [m] of the rotation-rate contribution −R θ̇/|W| to α.
+
+    Returns
+    -------
+    fx, fy, moment : ndarray
+        [N m-1, N m-1, N m m-1], broadcast over the inputs.
+    """
+    u, v, theta = (np.asarray(a, dtype=float) for a in state)
+    du, dv, dtheta = (np.asarray(a, dtype=float) for a in rates)
+    flow = field.evaluate(np.asarray(x0) + u / wake_diameter, np.asarray(y0) + v / wake_diameter)
+    wx, wy = relative_velocity(flow, speed, du, dv)
+    w = np.hypot(wx, wy)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        alpha = orientation + theta - np.arctan2(wy, wx) - rotation_radius * dtheta / w
+    coef = section.evaluate(alpha)
+    k = 0.5 * density * chord
+    fx = k * w * (coef["cd"] * wx - coef["cl"] * wy)
+    fy = k * w * (coef["cd"] * wy + coef["cl"] * wx)
+    moment = k * chord * w * w * coef["cm"]
+    return fx, fy, moment
+
+
+@dataclass(frozen=True)
+class LinearAero:
+    """Exact linearisation F ≈ q V0² (C + A q) + q V0 B q̇ about a rest state.
+
+    With q = ½ρb, the forces F = (Fx, Fy, M) and the DOFs (u, v, θ):
+
+    - ``mean`` (..., 3): C = (CD, CL, CT) of Eq. 8 [-, -, m] — mean loads over q V0²;
+    - ``A`` (..., 3, 3): ∂F/∂(u, v, θ) = q V0² A [m-1 in the u, v columns];
+    - ``B`` (..., 3, 3): ∂F/∂(u̇, v̇, θ̇) = q V0 B. This is the paper's B times V0, so that
+      it does not depend on the speed.
+
+    ``valid`` marks positions where the linearisation exists (finite flow, |φ| > 0).
+    """
+
+    mean: np.ndarray
+    A: np.ndarray
+    B: np.ndarray
+    valid: np.ndarray
+    alpha: np.ndarray
+
+
+def linearise(
+    flow: Mapping,
+    section: Section,
+    *,
+    chord: float,
+    wake_diameter: float,
+    orientation: float = 0.0,
+    rotation_radius: float = 0.0,
+) -> LinearAero:
+    """Closed-form first derivatives of :func:`quasi_static_forces` at rest.
+
+    Parameters
+    ----------
+    flow : mapping
+        φ and its derivatives [per D] at the rest positions (from ``field.evaluate``).
+    section : Section
+        Wind-axis coefficient curves.
+    chord : float
+        b [m].
+    wake_diameter : float
+        D [m], the field's length unit (its gradients are divided by D).
+    orientation : float
+        θ0 [rad].
+    rotation_radius : float
+        R [m].
+
+    Returns
+    -------
+    LinearAero
+    """
+    px = np.asarray(flow["phi_x"], dtype=float)
+    py = np.asarray(flow["phi_y"], dtype=float)
+    w = np.hypot(px, py)
+    valid = np.isfinite(w) & (w > 0)
+    for key in ("dphi_x_dx", "dphi_x_dy", "dphi_y_dx", "dphi_y_dy"):
+        valid &= np.isfinite(flow[key])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        c = np.where(valid, px / w, 1.0)
+        s = np.where(valid, py / w, 0.0)
+    alpha = orientation - np.arctan2(s, c)
+    coef = section.evaluate(alpha)
+    cd, cl, cm = coef["cd"], coef["cl"], coef["cm"]
+    dcd, dcl, dcm = coef["dcd"], coef["dcl"], coef["dcm"]
+    b = chord
+    shape = w.shape
+    # J = ∂F/∂(Wx, Wy) / (q V0): rows Fx, Fy, M
+    j = np.empty(shape + (3, 2))
+    j[..., 0, 0] = w * (cd * (c * c + 1) - cl * s * c + s * c * dcd - s * s * dcl)
+    j[..., 0, 1] = w * (s * c * cd - s * s * cl - c * c * dcd + s * c * dcl - cl)
+    j[..., 1, 0] = w * (s * c * cd + c * c * cl + s * s * dcd + s * c * dcl + cl)
+    j[..., 1, 1] = w * (s * s * cd + s * c * cl - s * c * dcd - c * c * dcl + cd)
+    j[..., 2, 0] = b * w * (2 * c * cm + s * dcm)
+    j[..., 2, 1] = b * w * (2 * s * cm - c * dcm)
+    grad = np.empty(shape + (2, 2))
+    grad[..., 0, 0] = flow["dphi_x_dx"]
+    grad[..., 0, 1] = flow["dphi_x_dy"]
+    grad[..., 1, 0] = flow["dphi_y_dx"]
+    grad[..., 1, 1] = flow["dphi_y_dy"]
+    grad = grad / wake_diameter
+    w2 = w * w
+    dtheta = np.stack([w2 * (dcd * c - dcl * s), w2 * (dcd * s + dcl * c), b * w2 * dcm], axis=-1)
+    a_mat = np.empty(shape + (3, 3))
+    a_mat[..., :, :2] = j @ grad
+    a_mat[..., :, 2] = dtheta
+    b_mat = np.empty(shape + (3, 3))
+    b_mat[..., :, :2] = -j
+    with np.errstate(divide="ignore", invalid="ignore"):
+        b_mat[..., :, 2] = -rotation_radius * dtheta / np.where(valid, w, 1.0)[..., None]
+    mean = np.stack([w2 * (cd * c - cl * s), w2 * (cd * s + cl * c), b * w2 * cm], axis=-1)
+    nan = ~valid
+    if np.any(nan):
+        a_mat[nan] = np.nan
+        b_mat[nan] = np.nan
+        mean[nan] = np.nan
+    return LinearAero(mean=mean, A=a_mat, B=b_mat, valid=valid, alpha=alpha)

@@ -1,0 +1,356 @@
+"""Stability of the spring-supported section in the flow (Eqs. 31–32 with Eq. 7).
+
+The linearised system at free-stream speed V0 is
+
+    M q̈ + (C − q V0 B) q̇ + (K − q V0² A) q = 0,     q = ½ρb,
+
+so with t = V0 / V_max its characteristic polynomial det(λ²M + λC(t) + K(t)) has
+coefficients that are polynomials in t. The system is stable while all roots λ lie in the
+left half-plane; by the Routh–Hurwitz / Liénard–Chipart criterion, starting from the
+stable structure at t = 0+, stability is first lost where either
+
+- a0(t) = det K(t) changes sign: a real root crosses zero (divergence), or
+- the Hurwitz determinant Δ_{2n−1}(t) changes sign: a pair ±iω crosses (flutter),
+
+(Orlando's formula: Δ_{2n−1} ∝ Π_{i<j}(λi + λj) vanishes only when two roots sum to zero).
+Both are polynomials in t, whose first sign change in (0, 1] is found exactly by
+:func:`~wakeflutter.core.polynomials.first_root_in_unit_interval`, vectorised over
+positions. The speed is then refined to machine precision.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .polynomials import (
+    det_poly2,
+    first_root_in_unit_interval,
+    polyadd,
+    polymul,
+    polyval,
+    sign_at_zero_plus,
+)
+
+STABLE, FLUTTER, DIVERGENCE, NO_DATA = 0, 1, 2, 3
+INSTABILITY_NAMES = {STABLE: "stable", FLUTTER: "flutter", DIVERGENCE: "divergence",
+                     NO_DATA: "no-data"}
+
+
+@dataclass(frozen=True)
+class SystemMatrices:
+    """M, C(V0) = C0 + V0 Cv, K(V0) = K0 + V0² Kv for a batch of positions.
+
+    Shapes: ``mass`` (n, n); the others (N, n, n) (or broadcastable). SI units.
+    """
+
+    mass: np.ndarray
+    damping0: np.ndarray
+    damping_per_speed: np.ndarray
+    stiffness0: np.ndarray
+    stiffness_per_speed2: np.ndarray
+
+    def at_speed(self, speed):
+        """C and K at the speeds ``speed`` [m s-1] (broadcast against the batch)."""
+        v = np.asarray(speed, dtype=float)[..., None, None]
+        return (self.damping0 + v * self.damping_per_speed,
+                self.stiffness0 + v * v * self.stiffness_per_speed2)
+
+
+def assemble(structure, aero, density: float, chord: float) -> SystemMatrices:
+    """Structural plus aerodynamic matrices, restricted to the structure's DOFs.
+
+    The aerodynamic damping is C′ = −q B V0 and stiffness K′ = −q A V0² (q = ½ρb).
+    """
+    idx = np.asarray(structure.index)
+    q = 0.5 * density * chord
+    a_sub = aero.A[..., idx[:, None], idx[None, :]]
+    b_sub = aero.B[..., idx[:, None], idx[None, :]]
+    return SystemMatrices(
+        mass=structure.mass_matrix,
+        damping0=structure.damping_matrix,
+        damping_per_speed=-q * b_sub,
+        stiffness0=structure.stiffness_matrix,
+        stiffness_per_speed2=-q * a_sub,
+    )
+
+
+def characteristic_polynomial(system: SystemMatrices, speed_max: float, omega_ref: float,
+                              bound: bool = False):
+    """Coefficients a_k(t) of det(μ²M̂ + μĈ(t) + K̂(t)), λ = ω_ref μ, V0 = t V_max.
+
+    Rows are scaled by 1 / (M_ii ω_ref²) (a constant factor of the determinant) so that
+    the coefficients are dimensionless and of order one. With ``bound`` the permanent of
+    the absolute values: the scale of each coefficient's rounding error.
+
+    Returns
+    -------
+    ndarray, shape (N, 2n + 1, 2n + 1)
+        ``a[:, k, j]`` is the coefficient of μ^k t^j.
+    """
+    m = np.asarray(system.mass, dtype=float)
+    n = m.shape[0]
+    c0, cv = np.broadcast_arrays(system.damping0, system.damping_per_speed)
+    k0, kv = np.broadcast_arrays(system.stiffness0, system.stiffness_per_speed2)
+    batch = np.broadcast_shapes(c0.shape[:-2], k0.shape[:-2])
+    row = 1.0 / (np.diag(m) * omega_ref**2)
+    p = np.zeros(batch + (n, n, 3, 3))
+    p[..., 0, 0] = np.broadcast_to(k0 * row[:, None], batch + (n, n))
+    p[..., 0, 2] = np.broadcast_to(kv * row[:, None] * speed_max**2, batch + (n, n))
+    p[..., 1, 0] = np.broadcast_to(c0 * row[:, None] * omega_ref, batch + (n, n))
+    p[..., 1, 1] = np.broadcast_to(cv * row[:, None] * omega_ref * speed_max, batch + (n, n))
+    p[..., 2, 0] = m * row[:, None] * omega_ref**2
+    if bound:
+        return det_poly2(np.abs(p), bound=True)
+    return det_poly2(p)
+
+
+def hurwitz_conditions(a: np.ndarray, bound: bool = False):
+    """Hurwitz determinants of the characteristic polynomial, as polynomials in t.
+
+    Parameters
+    ----------
+    a : ndarray, shape (N, 2n + 1, J)
+        From :func:`characteristic_polynomial`.
+    bound : bool
+        Add every term's absolute value instead (a rounding-error scale; pass |a|).
+
+    Returns
+    -------
+    last : ndarray
+        Δ_{2n−1}(t), whose sign change marks flutter.
+    others : list of ndarray
+        The remaining Liénard–Chipart conditions (all a_k, and Δ_{2n−3}, ...), which
+        must be positive at t = 0+ for the structure to start stable.
+    """
+    deg = a.shape[1] - 1
+    ak = [a[:, k, :] for k in range(deg + 1)]
+
+    def combine(terms):
+        return polyadd(*[(abs(w) if bound else w) * _multi(*[ak[i] for i in idx])
+                         for w, idx in terms])
+
+    if deg == 2:
+        return ak[1], ak
+    if deg == 4:
+        return combine(_HURWITZ_4), ak
+    if deg == 6:
+        return combine(_HURWITZ_6), [*ak, combine(_HURWITZ_6_D3)]
+    raise ValueError(f"characteristic polynomial of degree {deg} not supported (n <= 3 DOFs)")
+
+
+# Hurwitz determinants as (weight, indices of a_k multiplied), from the symbolic
+# expansion of the Hurwitz matrices (see docs/theory.md).
+_HURWITZ_4 = [(1, (1, 2, 3)), (-1, (4, 1, 1)), (-1, (0, 3, 3))]
+_HURWITZ_6_D3 = [(1, (3, 4, 5)), (-1, (2, 5, 5)), (-1, (3, 3, 6)), (1, (1, 5, 6))]
+_HURWITZ_6 = [
+    (-1, (0, 0, 5, 5, 5)), (-3, (0, 1, 3, 5, 6)), (2, (0, 1, 4, 5, 5)), (1, (0, 2, 3, 5, 5)),
+    (1, (0, 3, 3, 3, 6)), (-1, (0, 3, 3, 4, 5)), (-1, (1, 1, 1, 6, 6)), (2, (1, 1, 2, 5, 6)),
+    (1, (1, 1, 3, 4, 6)), (-1, (1, 1, 4, 4, 5)), (-1, (1, 2, 2, 5, 5)), (-1, (1, 2, 3, 3, 6)),
+    (1, (1, 2, 3, 4, 5)),
+]
+
+
+def _multi(*polys):
+    out = polys[0]
+    for p in polys[1:]:
+        out = polymul(out, p)
+    return out
+
+
+@dataclass(frozen=True)
+class Onset:
+    """Critical speeds of a batch of positions (arrays of shape (N,))."""
+
+    critical_speed: np.ndarray
+    instability: np.ndarray
+    frequency: np.ndarray
+
+
+def critical_speed(system: SystemMatrices, speed_max: float, omega_ref: float,
+                   valid: np.ndarray | None = None) -> Onset:
+    """Lowest V0 in (0, speed_max] at which the system loses stability, exactly.
+
+    Parameters
+    ----------
+    system : SystemMatrices
+        Batch of N positions.
+    speed_max : float
+        [m s-1].
+    omega_ref : float
+        Reference circular frequency for scaling [rad s-1] (e.g. 2π f1).
+    valid : ndarray of bool, optional
+        Positions with defined matrices; the others get ``NO_DATA``.
+
+    Returns
+    -------
+    Onset
+        ``critical_speed`` [m s-1] (NaN when stable up to ``speed_max`` or no data; 0 when
+        unstable from V0 → 0+), ``instability`` codes, onset ``frequency`` [Hz] (0 for
+        divergence).
+    """
+    a = characteristic_polynomial(system, speed_max, omega_ref)
+    n_pos = a.shape[0]
+    ok = np.isfinite(a).all(axis=(1, 2))
+    if valid is not None:
+        ok &= np.asarray(valid, dtype=bool).reshape(n_pos)
+    a = np.where(ok[:, None, None], a, 0.0)
+    last, others = hurwitz_conditions(a)
+    # Rounding scale of every coefficient: the same formulas with every term added in
+    # absolute value. A coefficient below it is zero in exact arithmetic (an undamped mode
+    # makes Δ(t) = O(t) or O(t²) exactly) and must neither be read as a sign at t = 0+
+    # nor start a spurious root at t ≈ 1e-16.
+    a_abs = characteristic_polynomial(system, speed_max, omega_ref, bound=True)
+    a_abs = np.where(ok[:, None, None], a_abs, 0.0)
+    last_abs, others_abs = hurwitz_conditions(a_abs, bound=True)
+    noise = 64 * np.finfo(float).eps
+    last = _drop_noise(last, noise * last_abs)
+    others = [_drop_noise(c, noise * ca) for c, ca in zip(others, others_abs, strict=True)]
+    a0 = _drop_noise(a[:, 0, :], noise * a_abs[:, 0, :])
+    t_div = first_root_in_unit_interval(a0)
+    t_flut = first_root_in_unit_interval(last)
+    start_unstable = (sign_at_zero_plus(last) < 0) | (sign_at_zero_plus(a0) < 0)
+    for cond in others:
+        start_unstable |= sign_at_zero_plus(cond) < 0
+    t_div = np.where(np.isnan(t_div), np.inf, t_div)
+    t_flut = np.where(np.isnan(t_flut), np.inf, t_flut)
+    t = np.minimum(t_div, t_flut)
+    kind = np.where(t_div <= t_flut, DIVERGENCE, FLUTTER)
+    kind = np.where(np.isfinite(t), kind, STABLE)
+    t = np.where(np.isfinite(t), t, np.nan)
+    # unstable from the start: V0 → 0+ (undamped structure with negative aerodynamic damping)
+    kind = np.where(start_unstable, np.where(sign_at_zero_plus(a0) < 0, DIVERGENCE, FLUTTER), kind)
+    t = np.where(start_unstable, 0.0, t)
+    kind = np.where(ok, kind, NO_DATA)
+    t = np.where(ok, t, np.nan)
+    w_hat = onset_frequency(a, t, kind)
+    flutter = np.flatnonzero((kind == FLUTTER) & (t > 0))
+    if flutter.size:
+        t[flutter], w_hat[flutter] = polish_flutter(a[flutter], t[flutter], w_hat[flutter])
+    frequency = w_hat * omega_ref / (2 * np.pi)
+    return Onset(critical_speed=t * speed_max, instability=kind.astype(np.int8),
+                 frequency=frequency)
+
+
+def _drop_noise(c: np.ndarray, bound: np.ndarray) -> np.ndarray:
+    return np.where(np.abs(c) <= bound, 0.0, c)
+
+
+def onset_frequency(a: np.ndarray, t: np.ndarray, kind: np.ndarray) -> np.ndarray:
+    """Scaled frequency ω̂ of the root pair ±iω̂ on the imaginary axis at onset.
+
+    At μ = iω̂ the real and imaginary parts of the characteristic polynomial vanish; the
+    odd part gives ω̂² in closed form (a0/a2 for n = 1, a1/a3 for n = 2, the root of
+    a1 − a3 ω̂² + a5 ω̂⁴ that satisfies the even part for n = 3). 0 for divergence.
+    """
+    out = np.zeros(t.shape)
+    flutter = kind == FLUTTER
+    if not np.any(flutter):
+        out[kind == NO_DATA] = np.nan
+        out[kind == STABLE] = np.nan
+        return out
+    tt = t[flutter]
+    ak = [polyval(a[flutter, k, :], tt) for k in range(a.shape[1])]
+    deg = len(ak) - 1
+    with np.errstate(divide="ignore", invalid="ignore"):
+        if deg == 2:
+            w2 = ak[0] / ak[2]
+        elif deg == 4:
+            w2 = ak[1] / ak[3]
+        else:
+            qa, qb, qc = ak[5], -ak[3], ak[1]
+            disc = np.sqrt(np.maximum(qb * qb - 4 * qa * qc, 0.0))
+            r1 = (-qb + disc) / (2 * qa)
+            r2 = (-qb - disc) / (2 * qa)
+            r_lin = qc / -qb  # a5 -> 0
+
+            def even(x):
+                return ak[0] - ak[2] * x + ak[4] * x * x - ak[6] * x**3
+
+            cand = np.stack([r1, r2, np.where(np.abs(qa) < 1e-300, r_lin, np.nan)])
+            cand = np.where(cand > 0, cand, np.nan)
+            resid = np.abs(even(cand))
+            resid = np.where(np.isfinite(resid), resid, np.inf)
+            pick = np.argmin(resid, axis=0)
+            w2 = np.take_along_axis(cand, pick[None, :], axis=0)[0]
+    out[flutter] = np.sqrt(np.maximum(w2, 0.0))
+    out[kind == NO_DATA] = np.nan
+    out[kind == STABLE] = np.nan
+    return out
+
+
+def polish_flutter(a: np.ndarray, t: np.ndarray, w: np.ndarray, iterations: int = 8):
+    """Refine a flutter onset by Newton's method on p(iω̂, t) = 0 in (ω̂, t).
+
+    The Hurwitz determinant isolates the onset without missing any, but for three DOFs it
+    is a degree-15 product of the a_k with cancellation, good to ~1e-7 near its root; the
+    a_k themselves are accurate, and the purely imaginary root of p is as well conditioned
+    as the eigenvalue. A step that would leave the neighbourhood (|Δt| > 1e-3) or does not
+    converge leaves the value from the isolation.
+    """
+    from .polynomials import polyval_deriv
+
+    t0, w0 = t.copy(), w.copy()
+    k = np.arange(a.shape[1])
+    ik = (1j) ** k
+    for _ in range(iterations):
+        vals, ders = polyval_deriv(a, t[:, None])  # a_k(t), a_k'(t): (N, 2n+1)
+        wk = w[:, None] ** k
+        p = np.sum(vals * ik * wk, axis=1)
+        dp_dt = np.sum(ders * ik * wk, axis=1)
+        wk1 = np.where(k > 0, w[:, None] ** np.maximum(k - 1, 0), 0.0)
+        dp_dw = np.sum(vals * ik * k * wk1, axis=1)
+        det = dp_dw.real * dp_dt.imag - dp_dt.real * dp_dw.imag
+        with np.errstate(divide="ignore", invalid="ignore"):
+            dw = -(p.real * dp_dt.imag - dp_dt.real * p.imag) / det
+            dt = -(dp_dw.real * p.imag - dp_dw.imag * p.real) / det
+        ok = np.isfinite(dw) & np.isfinite(dt)
+        w = np.where(ok, w + dw, w)
+        t = np.where(ok, t + dt, t)
+    good = np.isfinite(t) & (np.abs(t - t0) <= 1e-3) & (t > 0) & (t <= 1.0) & (w > 0)
+    return np.where(good, t, t0), np.where(good, w, w0)
+
+
+def state_matrix(mass, damping, stiffness):
+    """First-order state matrix [[0, I], [−M⁻¹K, −M⁻¹C]] (batched over leading axes)."""
+    n = mass.shape[-1]
+    minv = np.linalg.inv(mass)
+    c = np.asarray(damping)
+    k = np.asarray(stiffness)
+    batch = np.broadcast_shapes(c.shape[:-2], k.shape[:-2])
+    out = np.zeros(batch + (2 * n, 2 * n))
+    out[..., :n, n:] = np.eye(n)
+    out[..., n:, :n] = -minv @ k
+    out[..., n:, n:] = -minv @ c
+    return out
+
+
+def eigenvalues(system: SystemMatrices, speeds) -> np.ndarray:
+    """Eigenvalues λ [s-1] of the state matrix at each speed, sorted per speed.
+
+    Sorted by descending frequency (imaginary part) then descending growth rate, so that
+    each complex mode appears as the conjugate pair (+ω first).
+    """
+    c, k = system.at_speed(speeds)
+    lam = np.linalg.eigvals(state_matrix(system.mass, c, k))
+    order = np.lexsort((-lam.real, -lam.imag), axis=-1)
+    return np.take_along_axis(lam, order, axis=-1)
+
+
+def mode_shape(system: SystemMatrices, speed: float, frequency_hz: float, dofs: str):
+    """Complex mode shape at onset: null vector of −ω²M + iωC + K, largest entry 1.
+
+    For divergence (ω = 0) the null vector of K(V0). Returns amplitudes normalised to
+    the largest, and phases [deg] relative to it.
+    """
+    c, k = system.at_speed(speed)
+    c, k = c.reshape(c.shape[-2:]), k.reshape(k.shape[-2:])
+    w = 2 * np.pi * frequency_hz
+    dyn = -w * w * system.mass + 1j * w * c + k
+    _, _, vh = np.linalg.svd(dyn)
+    vec = vh[-1].conj()
+    big = np.argmax(np.abs(vec))
+    vec = vec / vec[big]
+    return {d: (float(abs(vec[i])), float(np.degrees(np.angle(vec[i]))))
+            for i, d in enumerate(dofs)}

@@ -1,0 +1,1 @@
+"""Readers and writers at the edges: flow fields, coefficient tables, netCDF outputs."""

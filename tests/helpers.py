@@ -1,0 +1,83 @@
+"""Independent references for the tests: brute-force eigenvalue scans and smooth sections."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from hypothesis import strategies as st
+from scipy.optimize import brentq
+
+from wakeflutter.core import stability
+from wakeflutter.core.sections import Section
+
+
+@dataclass(frozen=True)
+class PolySection(Section):
+    """A smooth analytic section for tests: quadratic CD, CL, CM in α around α1."""
+
+    cd0: float = 1.0
+    cd1: float = 0.1
+    cd2: float = 0.5
+    cl0: float = 0.2
+    cl1: float = -1.5
+    cl2: float = 0.3
+    cm0: float = 0.05
+    cm1: float = 0.2
+    cm2: float = -0.1
+
+    def evaluate(self, alpha):
+        a = np.asarray(alpha, dtype=float)
+        return {
+            "cd": self.cd0 + self.cd1 * a + self.cd2 * a * a,
+            "cl": self.cl0 + self.cl1 * a + self.cl2 * a * a,
+            "cm": self.cm0 + self.cm1 * a + self.cm2 * a * a,
+            "dcd": self.cd1 + 2 * self.cd2 * a,
+            "dcl": self.cl1 + 2 * self.cl2 * a,
+            "dcm": self.cm1 + 2 * self.cm2 * a,
+        }
+
+
+def max_growth(system, speeds):
+    """Largest real part of the state-matrix eigenvalues at each speed (one position)."""
+    c, k = system.at_speed(np.asarray(speeds, dtype=float))
+    lam = np.linalg.eigvals(stability.state_matrix(system.mass, c, k))
+    return lam.real.max(axis=-1)
+
+
+def reference_critical_speed(system, speed_max, num=4001):
+    """Brute force: fine scan of the largest growth rate, then brentq on it.
+
+    Independent of the polynomial engine (plain eigenvalues of the state matrix).
+    Returns NaN when no positive growth is found on the scan.
+    """
+    speeds = np.linspace(0.0, speed_max, num)[1:]
+    g = max_growth(system, speeds)
+    scale = np.abs(g).max()
+    unstable = np.flatnonzero(g > 1e-12 * scale)
+    if unstable.size == 0:
+        return np.nan
+    i = unstable[0]
+    if i == 0:
+        return 0.0
+
+    def f(v):
+        return max_growth(system, [v])[0]
+
+    return brentq(f, speeds[i - 1], speeds[i], xtol=1e-14, rtol=1e-15, maxiter=200)
+
+
+def single(system, i=0):
+    def pick(a):
+        a = np.asarray(a)
+        return a[i] if a.ndim == 3 else a
+
+    return stability.SystemMatrices(system.mass, pick(system.damping0),
+                                    pick(system.damping_per_speed), pick(system.stiffness0),
+                                    pick(system.stiffness_per_speed2))
+
+
+# Damping ratios: exactly 0 (an undamped axis, a real edge case) or physically meaningful;
+# subnormal values like 5e-324 underflow every rounding bound and are not inputs anyone has.
+ZETA_0_03 = st.one_of(st.just(0.0), st.floats(1e-6, 0.3))
+ZETA_0_005 = st.one_of(st.just(0.0), st.floats(1e-6, 0.05))
