@@ -21,9 +21,12 @@ from .errors import (
     UsageError,
     WakeflutterError,
 )
+from .io.coefficients import read_coefficients
+from .io.fields import InterpolatedField, open_field, read_field, write_field
 
 __all__ = [
     "__version__", "fields", "sections", "load_case", "Case", "analyze_point", "root_locus",
-    "build_model", "WakeflutterError", "UsageError", "CaseError", "DataError", "FieldError",
+    "build_model", "read_field", "open_field", "write_field", "read_coefficients",
+    "InterpolatedField", "WakeflutterError", "UsageError", "CaseError", "DataError", "FieldError",
     "CoefficientError", "ComputationError",
 ]

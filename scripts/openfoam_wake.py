@@ -1,0 +1,299 @@
+#!/usr/bin/env python3
+"""Regenerate the OpenFOAM mean cylinder wake in data/ (not run by CI or the tests).
+
+Writes a 2-D laminar case — a cylinder of D = 1 m in a free stream U = 1 m s-1 at
+Re = U D / ν = 100, O-grid from blockMesh, pimpleFoam with a fieldAverage of U — runs it,
+and exports:
+
+- ``data/openfoam_cylinder_re100/sample_UMean.csv``: OpenFOAM's own CSV sample of UMean
+  on a regular cloud of points (columns x,y,z,UMean_0,UMean_1,UMean_2);
+- ``data/openfoam_cylinder_re100/case/``: the case's ASCII cell-centre field ``C`` and
+  ``UMean`` in the last time folder, readable as an OpenFOAM case folder;
+- ``data/cylinder_wake_re100.nc``: the canonical field imported from the case folder.
+
+Needs Debian's ``openfoam`` package (``scripts/install_openfoam.sh``). Run:
+
+    python scripts/openfoam_wake.py [--end-time 200] [--average-from 80] [--workdir DIR]
+
+Takes about 10–20 minutes on two cores.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+BASHRC = "/usr/share/openfoam/etc/bashrc"
+
+R, S, XU, XD, H = 0.5, 2.0, -6.0, 30.0, 10.0
+NT, NR = 40, 30            # cells along a square side / radially in the O-grid
+NX0, NX2, NY0 = 20, 233, 24
+NU = 0.01                  # Re = 100
+
+HEADER = """FoamFile
+{{
+    version 2.0;
+    format ascii;
+    class {cls};
+    object {obj};
+}}
+"""
+
+
+def block_mesh_dict() -> str:
+    xs = [XU, -S, S, XD]
+    ys = [-H, -S, S, H]
+    pts = []
+    gidx = {}
+    for i, x in enumerate(xs):
+        for j, y in enumerate(ys):
+            gidx[i, j] = len(pts)
+            pts.append((x, y))
+    c = R / math.sqrt(2)
+    circle = [(c, -c), (c, c), (-c, c), (-c, -c)]
+    cidx = []
+    for p in circle:
+        cidx.append(len(pts))
+        pts.append(p)
+    n = len(pts)
+    verts = [f"    ({x:.10g} {y:.10g} 0)" for x, y in pts] + \
+            [f"    ({x:.10g} {y:.10g} 1)" for x, y in pts]
+    q0, q1, q2, q3 = gidx[2, 1], gidx[2, 2], gidx[1, 2], gidx[1, 1]
+    c0, c1, c2, c3 = cidx
+
+    def hexa(a, b, cc, d, cells, grading):
+        return (f"    hex ({a} {b} {cc} {d} {a + n} {b + n} {cc + n} {d + n}) "
+                f"({cells[0]} {cells[1]} 1) simpleGrading ({grading[0]} {grading[1]} 1)")
+
+    blocks = []
+    radial = 8.0
+    for a, b, cc, d in ((c0, q0, q1, c1), (c1, q1, q2, c2), (c2, q2, q3, c3), (c3, q3, q0, c0)):
+        blocks.append(hexa(a, b, cc, d, (NR, NT), (radial, 1)))
+    nx = [NX0, NT, NX2]
+    ny = [NY0, NT, NY0]
+    gx = [0.25, 1, 1]
+    gy = [0.25, 1, 4]
+    for i in range(3):
+        for j in range(3):
+            if (i, j) == (1, 1):
+                continue
+            blocks.append(hexa(gidx[i, j], gidx[i + 1, j], gidx[i + 1, j + 1], gidx[i, j + 1],
+                               (nx[i], ny[j]), (gx[i], gy[j])))
+    arcs = []
+    for (a, b), (mx, my) in (((c0, c1), (R, 0)), ((c1, c2), (0, R)), ((c2, c3), (-R, 0)),
+                             ((c3, c0), (0, -R))):
+        arcs.append(f"    arc {a} {b} ({mx} {my} 0)")
+        arcs.append(f"    arc {a + n} {b + n} ({mx} {my} 1)")
+
+    def face(a, b):
+        return f"            ({a} {b} {b + n} {a + n})"
+
+    inlet = [face(gidx[0, j + 1], gidx[0, j]) for j in range(3)]
+    outlet = [face(gidx[3, j], gidx[3, j + 1]) for j in range(3)]
+    top = [face(gidx[i + 1, 3], gidx[i, 3]) for i in range(3)]
+    bottom = [face(gidx[i, 0], gidx[i + 1, 0]) for i in range(3)]
+    cyl = [face(c1, c0), face(c2, c1), face(c3, c2), face(c0, c3)]
+
+    def patch(name, typ, faces):
+        return f"    {name}\n    {{\n        type {typ};\n        faces\n        (\n" + \
+            "\n".join(faces) + "\n        );\n    }"
+
+    return (HEADER.format(cls="dictionary", obj="blockMeshDict") + "convertToMeters 1;\n"
+            "vertices\n(\n" + "\n".join(verts) + "\n);\nblocks\n(\n" + "\n".join(blocks) +
+            "\n);\nedges\n(\n" + "\n".join(arcs) + "\n);\nboundary\n(\n" +
+            "\n".join([patch("inlet", "patch", inlet), patch("outlet", "patch", outlet),
+                       patch("top", "symmetryPlane", top),
+                       patch("bottom", "symmetryPlane", bottom),
+                       patch("cylinder", "wall", cyl)]) +
+            "\n);\ndefaultPatch\n{\n    name frontAndBack;\n    type empty;\n}\n")
+
+
+def sample_points() -> list[tuple[float, float]]:
+    pts = []
+    for j in range(81):
+        y = -4.0 + 0.1 * j
+        for i in range(231):
+            x = 2.0 + 0.1 * i
+            pts.append((x, y))
+    return pts
+
+
+def write_case(case: Path, end_time: float, average_from: float) -> None:
+    (case / "system").mkdir(parents=True, exist_ok=True)
+    (case / "constant").mkdir(exist_ok=True)
+    (case / "0").mkdir(exist_ok=True)
+    (case / "system" / "blockMeshDict").write_text(block_mesh_dict())
+    (case / "system" / "controlDict").write_text(
+        HEADER.format(cls="dictionary", obj="controlDict") + f"""
+application pimpleFoam;
+startFrom startTime;
+startTime 0;
+stopAt endTime;
+endTime {end_time};
+deltaT 0.005;
+writeControl adjustableRunTime;
+writeInterval {end_time};
+purgeWrite 0;
+writeFormat ascii;
+writePrecision 8;
+timeFormat general;
+runTimeModifiable false;
+adjustTimeStep yes;
+maxCo 0.8;
+functions
+{{
+    fieldAverage1
+    {{
+        type fieldAverage;
+        libs ("libfieldFunctionObjects.so");
+        timeStart {average_from};
+        writeControl writeTime;
+        fields ( U {{ mean on; prime2Mean off; base time; }} );
+    }}
+}}
+""")
+    (case / "system" / "fvSchemes").write_text(
+        HEADER.format(cls="dictionary", obj="fvSchemes") + """
+ddtSchemes { default backward; }
+gradSchemes { default Gauss linear; }
+divSchemes
+{
+    default none;
+    div(phi,U) Gauss linearUpwind grad(U);
+    div((nuEff*dev2(T(grad(U))))) Gauss linear;
+}
+laplacianSchemes { default Gauss linear corrected; }
+interpolationSchemes { default linear; }
+snGradSchemes { default corrected; }
+""")
+    (case / "system" / "fvSolution").write_text(
+        HEADER.format(cls="dictionary", obj="fvSolution") + """
+solvers
+{
+    p { solver GAMG; smoother GaussSeidel; tolerance 1e-7; relTol 0.01; }
+    pFinal { $p; relTol 0; }
+    U { solver smoothSolver; smoother symGaussSeidel; tolerance 1e-8; relTol 0.1; }
+    UFinal { $U; relTol 0; }
+}
+PIMPLE { nOuterCorrectors 1; nCorrectors 2; nNonOrthogonalCorrectors 1; }
+""")
+    pts = "\n".join(f"            ({x:.4f} {y:.4f} 0.5)" for x, y in sample_points())
+    (case / "system" / "sampleGrid").write_text(
+        HEADER.format(cls="dictionary", obj="sampleGrid") + f"""
+type sets;
+libs ("libsampling.so");
+interpolationScheme cellPoint;
+setFormat csv;
+fields (UMean);
+sets
+(
+    grid
+    {{
+        type cloud;
+        axis xyz;
+        points
+        (
+{pts}
+        );
+    }}
+);
+""")
+    (case / "constant" / "transportProperties").write_text(
+        HEADER.format(cls="dictionary", obj="transportProperties") +
+        f"transportModel Newtonian;\nnu {NU};\n")
+    (case / "constant" / "turbulenceProperties").write_text(
+        HEADER.format(cls="dictionary", obj="turbulenceProperties") +
+        "simulationType laminar;\n")
+    bc_common = """    top { type symmetryPlane; }
+    bottom { type symmetryPlane; }
+    frontAndBack { type empty; }
+"""
+    (case / "0" / "U").write_text(
+        HEADER.format(cls="volVectorField", obj="U") + """
+dimensions [0 1 -1 0 0 0 0];
+internalField uniform (1 0.05 0);
+boundaryField
+{
+    inlet { type fixedValue; value uniform (1 0 0); }
+    outlet { type inletOutlet; inletValue uniform (0 0 0); value uniform (1 0 0); }
+    cylinder { type noSlip; }
+""" + bc_common + "}\n")
+    (case / "0" / "p").write_text(
+        HEADER.format(cls="volScalarField", obj="p") + """
+dimensions [0 2 -2 0 0 0 0];
+internalField uniform 0;
+boundaryField
+{
+    inlet { type zeroGradient; }
+    outlet { type fixedValue; value uniform 0; }
+    cylinder { type zeroGradient; }
+""" + bc_common + "}\n")
+
+
+def run(case: Path, *cmd: str) -> None:
+    log = case / f"log.{cmd[0]}"
+    full = f"source {BASHRC} >/dev/null 2>&1; cd '{case}' && " + " ".join(cmd)
+    with open(log, "w") as fh:
+        proc = subprocess.run(["bash", "-c", full], stdout=fh, stderr=subprocess.STDOUT)
+    if proc.returncode != 0:
+        sys.exit(f"{' '.join(cmd)} failed; see {log}")
+    print(f"ran {' '.join(cmd)} (log: {log})", flush=True)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--end-time", type=float, default=200.0)
+    ap.add_argument("--average-from", type=float, default=80.0)
+    ap.add_argument("--workdir", type=Path, default=Path("/tmp/wakeflutter-openfoam"))
+    args = ap.parse_args()
+    if not Path(BASHRC).exists():
+        sys.exit("OpenFOAM not found; run scripts/install_openfoam.sh first")
+    case = args.workdir / "cylinder_re100"
+    if case.exists():
+        shutil.rmtree(case)
+    write_case(case, args.end_time, args.average_from)
+    run(case, "blockMesh")
+    run(case, "checkMesh")
+    run(case, "pimpleFoam")
+    run(case, "postProcess", "-func", "writeCellCentres", "-latestTime")
+    run(case, "postProcess", "-func", "sampleGrid", "-latestTime")
+    export(case, args)
+
+
+def export(case: Path, args) -> None:
+    times = sorted((float(p.name), p) for p in case.iterdir()
+                   if p.is_dir() and p.name.replace(".", "").isdigit() and p.name != "0")
+    last = times[-1][1]
+    out = ROOT / "data" / "openfoam_cylinder_re100"
+    if out.exists():
+        shutil.rmtree(out)
+    (out / "case" / last.name).mkdir(parents=True)
+    for name in ("C", "UMean"):
+        shutil.copy(last / name, out / "case" / last.name / name)
+    (out / "case" / "system").mkdir()
+    for name in ("controlDict", "blockMeshDict", "fvSchemes", "fvSolution"):
+        shutil.copy(case / "system" / name, out / "case" / "system" / name)
+    csvs = sorted((case / "postProcessing" / "sampleGrid").rglob("*.csv"))
+    if not csvs:
+        sys.exit("no CSV sample written")
+    shutil.copy(csvs[-1], out / "sample_UMean.csv")
+    sys.path.insert(0, str(ROOT / "src"))
+    import wakeflutter as wf
+
+    ds = wf.read_field(out / "case", diameter=1.0, reference_speed=1.0, spacing=0.1,
+                       region=(2.0, 25.0, -4.0, 4.0))
+    ds.attrs["title"] = "Mean wake of a circular cylinder, Re = 100, OpenFOAM pimpleFoam 2-D"
+    ds.attrs["source"] = (f"OpenFOAM v1912 pimpleFoam, laminar, Re = 100, U mean over "
+                          f"t = {args.average_from:g} .. {args.end_time:g} D/U; "
+                          "scripts/openfoam_wake.py")
+    wf.write_field(ds, ROOT / "data" / "cylinder_wake_re100.nc")
+    print(f"wrote {out} and data/cylinder_wake_re100.nc")
+
+
+if __name__ == "__main__":
+    main()
