@@ -71,7 +71,7 @@ def test_narrow_window_is_found():
     """
     r1, r2 = 0.4, 0.4 + 1e-6
     c = np.polynomial.polynomial.polyfromroots([r1, r2, 2.0, -1.0])
-    t = first_root_in_unit_interval(c[None, :])
+    t = first_root_in_unit_interval(c[:, None])
     assert t[0] == pytest.approx(r1, rel=1e-9)
     assert t[0] < r2
 
@@ -85,7 +85,7 @@ def test_near_tangency_is_resolved_on_both_sides():
     clear[0] += 1e-10
     dip = base.copy()
     dip[0] -= 1e-10
-    t = first_root_in_unit_interval(np.array([clear, dip]))
+    t = first_root_in_unit_interval(np.array([clear, dip]).T)
     assert np.isnan(t[0])
     assert t[1] == pytest.approx(0.3 - 1e-5, rel=1e-9)
 
@@ -93,12 +93,12 @@ def test_near_tangency_is_resolved_on_both_sides():
 @given(st.lists(st.floats(0.01, 0.99), min_size=1, max_size=6, unique=True))
 def test_first_root_of_random_polynomials(roots):
     c = np.polynomial.polynomial.polyfromroots([*roots, 1.7, -0.4])
-    t = first_root_in_unit_interval(c[None, :])
+    t = first_root_in_unit_interval(c[:, None])
     assert t[0] == pytest.approx(min(roots), rel=1e-9, abs=1e-12)
 
 
 def test_batch_rows_are_independent():
     rows = [np.polynomial.polynomial.polyfromroots([r, 3.0]) for r in (0.1, 0.5, 1.5)]
-    t = first_root_in_unit_interval(np.array(rows))
+    t = first_root_in_unit_interval(np.array(rows).T)
     np.testing.assert_allclose(t[:2], [0.1, 0.5], rtol=1e-13)
     assert np.isnan(t[2])

@@ -26,7 +26,7 @@ NO_DATA_MEANINGS = "none outside_field_or_missing_data reversed_or_stagnant_flow
                    "angle_outside_coefficient_table"
 REVERSED_FLOW_LIMIT = 1e-3   # φx below this: recirculation or stagnation, no quasi-static flow
 
-DEFAULT_CHUNK = 32768
+DEFAULT_CHUNK = 8192   # positions per chunk: fits the working set in cache (measured fastest)
 
 
 def grid_axis(spec, name: str) -> np.ndarray:
@@ -213,6 +213,8 @@ def map_dataset(case: Case, model: Model, xs, ys, arrays: dict) -> xr.Dataset:
             "conductor_diameter": model.chord,
         },
     )
+    if case["map"].get("contours"):
+        ds.attrs["contours"] = np.asarray(case["map"]["contours"], dtype=float)
     return ds
 
 

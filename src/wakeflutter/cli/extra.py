@@ -1,8 +1,152 @@
-"""Subcommands beyond ``point`` (map, field, simulate) register here."""
+"""Subcommands beyond ``point``: map, field (import, info, plot)."""
 
 from __future__ import annotations
 
+import argparse
+import json
+from pathlib import Path
+
+from ..errors import UsageError
+
 
 def add_commands(sub) -> None:
-    """Add the remaining subcommands to the ``sub`` subparsers action."""
-    return None
+    """Add ``map`` and ``field`` to the subcommands."""
+    mp = sub.add_parser("map", help="stability map over rest positions")
+    mp.add_argument("case", nargs="?", help="TOML case file (default: the built-in case)")
+    mp.add_argument("-o", "--output", default="map.nc", help="netCDF output (default map.nc)")
+    mp.add_argument("--plot", metavar="PNG", nargs="?", const="map.png",
+                    help="also draw the map (default map.png when given without a name)")
+    mp.add_argument("--no-plot", action="store_true", help="do not draw a plot")
+    mp.add_argument("--json", action="store_true", help="print the summary as JSON")
+    mp.add_argument("--no-progress", action="store_true", help="no progress bar")
+    mp.add_argument("--debug", action="store_true", default=argparse.SUPPRESS)
+    mp.set_defaults(func=cmd_map)
+
+    fp = sub.add_parser("field", help="import, inspect and plot flow fields")
+    from .main import _Parser
+
+    fsub = fp.add_subparsers(dest="field_command", metavar="ACTION", parser_class=_Parser)
+    imp = fsub.add_parser("import", help="read a field into the canonical netCDF form")
+    imp.add_argument("source", help="netCDF, CSV/text file or OpenFOAM case folder")
+    imp.add_argument("-o", "--output", required=True, help="canonical netCDF to write")
+    _field_options(imp)
+    imp.set_defaults(func=cmd_field_import)
+    info = fsub.add_parser("info", help="data-quality report of a field")
+    info.add_argument("source")
+    info.add_argument("--json", action="store_true")
+    _field_options(info)
+    info.set_defaults(func=cmd_field_info)
+    pl = fsub.add_parser("plot", help="φx contours with φy arrows")
+    pl.add_argument("source")
+    pl.add_argument("-o", "--output", required=True, help="PNG to write")
+    _field_options(pl)
+    pl.set_defaults(func=cmd_field_plot)
+    fp.set_defaults(func=lambda args: (_ for _ in ()).throw(
+        UsageError("wakeflutter field: give an action: import, info or plot")))
+
+
+def _field_options(p) -> None:
+    p.add_argument("--diameter", type=float, help="D [m] of the wake-making body")
+    p.add_argument("--origin", type=float, nargs=2, metavar=("X", "Y"),
+                   help="body centre in source coordinates")
+    p.add_argument("--length-unit", choices=("m", "mm", "D"), help="unit of the coordinates")
+    p.add_argument("--reference-speed", help="V0 [m/s], or 'auto'")
+    p.add_argument("--x-variable")
+    p.add_argument("--y-variable")
+    p.add_argument("--u-variable")
+    p.add_argument("--v-variable")
+    p.add_argument("--time-mean", action="store_true", help="average over time (netCDF)")
+    p.add_argument("--grid", choices=("auto", "regular", "scattered"), default="auto")
+    p.add_argument("--spacing", type=float, help="regridding spacing [D]")
+    p.add_argument("--region", type=float, nargs=4, metavar=("X0", "X1", "Y0", "Y1"))
+    p.add_argument("--time", help="OpenFOAM time folder (default the latest)")
+    p.add_argument("--field-name", default="UMean", help="OpenFOAM vector field")
+    p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS)
+
+
+def _options(args) -> dict:
+    opts = {}
+    for key in ("diameter", "origin", "length_unit", "x_variable", "y_variable",
+                "u_variable", "v_variable", "spacing", "region", "time"):
+        v = getattr(args, key, None)
+        if v is not None:
+            opts[key] = v
+    if args.reference_speed is not None:
+        if args.reference_speed == "auto":
+            opts["reference_speed"] = "auto"
+        else:
+            try:
+                opts["reference_speed"] = float(args.reference_speed)
+            except ValueError:
+                raise UsageError(f"--reference-speed: expected a number or 'auto', got "
+                                 f"{args.reference_speed!r}") from None
+    opts["grid"] = args.grid
+    opts["time_mean"] = args.time_mean
+    opts["field_name"] = args.field_name
+    return opts
+
+
+def _read(args):
+    from ..io.fields import read_field
+
+    return read_field(args.source, **_options(args))
+
+
+def cmd_field_import(args) -> int:
+    from ..io.fields import write_field
+
+    ds = _read(args)
+    write_field(ds, args.output)
+    print(f"wrote {args.output}: {ds.sizes['y']} x {ds.sizes['x']} grid, "
+          f"x {float(ds.x[0]):g}..{float(ds.x[-1]):g} D, y {float(ds.y[0]):g}..{float(ds.y[-1]):g} D")
+    return 0
+
+
+def cmd_field_info(args) -> int:
+    from ..io.report import field_report, format_report
+
+    report = field_report(_read(args), source=args.source)
+    print(json.dumps(report) if args.json else format_report(report))
+    return 0
+
+
+def cmd_field_plot(args) -> int:
+    from ..plot.maps import plot_field
+
+    plot_field(_read(args), args.output)
+    print(f"wrote {args.output}")
+    return 0
+
+
+def default_case_path() -> Path:
+    """The built-in default case shipped inside the package."""
+    from importlib.resources import files
+
+    return Path(str(files("wakeflutter") / "cases" / "default.toml"))
+
+
+def cmd_map(args) -> int:
+    from ..maps import format_summary, stability_map, summarize, write_map
+
+    case = args.case or default_case_path()
+    ds = stability_map(case, progress=None if not args.no_progress else False)
+    write_map(ds, args.output)
+    png = None
+    if not args.no_plot and (args.plot or not args.case):
+        from ..plot.maps import plot_map
+
+        png = args.plot or "map.png"
+        contours = ds.attrs.get("contours")
+        plot_map(ds, png, contours=list(contours) if contours is not None else None)
+    summary = summarize(ds)
+    if args.json:
+        summary["output"] = str(Path(args.output).resolve())
+        summary["plot"] = str(Path(png).resolve()) if png else None
+        print(json.dumps(summary))
+    else:
+        print(f"case             {case}")
+        print(format_summary(summary))
+        print(f"map              {Path(args.output).resolve()}")
+        if png:
+            print(f"plot             {Path(png).resolve()}")
+    return 0

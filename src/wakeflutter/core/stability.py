@@ -86,24 +86,33 @@ def characteristic_polynomial(system: SystemMatrices, speed_max: float, omega_re
 
     Returns
     -------
-    ndarray, shape (N, 2n + 1, 2n + 1)
-        ``a[:, k, j]`` is the coefficient of μ^k t^j.
+    ndarray, shape (2n + 1, 2n + 1, N)
+        ``a[k, j]`` is the coefficient of μ^k t^j (batch last).
     """
     m = np.asarray(system.mass, dtype=float)
     n = m.shape[0]
     c0, cv = np.broadcast_arrays(system.damping0, system.damping_per_speed)
     k0, kv = np.broadcast_arrays(system.stiffness0, system.stiffness_per_speed2)
     batch = np.broadcast_shapes(c0.shape[:-2], k0.shape[:-2])
+    if len(batch) != 1:
+        c0, cv, k0, kv = (np.broadcast_to(a, batch + (n, n)).reshape(-1, n, n)
+                          for a in (c0, cv, k0, kv))
+    nb = c0.shape[0]
     row = 1.0 / (np.diag(m) * omega_ref**2)
-    p = np.zeros(batch + (n, n, 3, 3))
-    p[..., 0, 0] = np.broadcast_to(k0 * row[:, None], batch + (n, n))
-    p[..., 0, 2] = np.broadcast_to(kv * row[:, None] * speed_max**2, batch + (n, n))
-    p[..., 1, 0] = np.broadcast_to(c0 * row[:, None] * omega_ref, batch + (n, n))
-    p[..., 1, 1] = np.broadcast_to(cv * row[:, None] * omega_ref * speed_max, batch + (n, n))
-    p[..., 2, 0] = m * row[:, None] * omega_ref**2
-    if bound:
-        return det_poly2(np.abs(p), bound=True)
-    return det_poly2(p)
+    f = np.abs if bound else (lambda a: a)
+    entries = []
+    for r in range(n):
+        line = []
+        for c in range(n):
+            e = np.zeros((3, 3, nb))
+            e[0, 0] = f(k0[:, r, c] * row[r])
+            e[0, 2] = f(kv[:, r, c] * (row[r] * speed_max**2))
+            e[1, 0] = f(c0[:, r, c] * (row[r] * omega_ref))
+            e[1, 1] = f(cv[:, r, c] * (row[r] * omega_ref * speed_max))
+            e[2, 0] = f(m[r, c] * row[r] * omega_ref**2)
+            line.append(e)
+        entries.append(line)
+    return det_poly2(entries, bound=bound)
 
 
 def hurwitz_conditions(a: np.ndarray, bound: bool = False):
@@ -111,7 +120,7 @@ def hurwitz_conditions(a: np.ndarray, bound: bool = False):
 
     Parameters
     ----------
-    a : ndarray, shape (N, 2n + 1, J)
+    a : ndarray, shape (2n + 1, J, N)
         From :func:`characteristic_polynomial`.
     bound : bool
         Add every term's absolute value instead (a rounding-error scale; pass |a|).
@@ -124,8 +133,9 @@ def hurwitz_conditions(a: np.ndarray, bound: bool = False):
         The remaining Liénard–Chipart conditions (all a_k, and Δ_{2n−3}, ...), which
         must be positive at t = 0+ for the structure to start stable.
     """
-    deg = a.shape[1] - 1
-    ak = [a[:, k, :] for k in range(deg + 1)]
+    deg = a.shape[0] - 1
+    # a_k(t) has degree <= 2n - k in t (every matrix entry has total degree <= 2 in μ, t)
+    ak = [a[k][: deg - k + 1] for k in range(deg + 1)]
 
     def combine(terms):
         return polyadd(*[(abs(w) if bound else w) * _multi(*[ak[i] for i in idx])
@@ -191,23 +201,23 @@ def critical_speed(system: SystemMatrices, speed_max: float, omega_ref: float,
         divergence).
     """
     a = characteristic_polynomial(system, speed_max, omega_ref)
-    n_pos = a.shape[0]
-    ok = np.isfinite(a).all(axis=(1, 2))
+    n_pos = a.shape[-1]
+    ok = np.isfinite(a).all(axis=(0, 1))
     if valid is not None:
         ok &= np.asarray(valid, dtype=bool).reshape(n_pos)
-    a = np.where(ok[:, None, None], a, 0.0)
+    a = np.where(ok, a, 0.0)
     last, others = hurwitz_conditions(a)
     # Rounding scale of every coefficient: the same formulas with every term added in
     # absolute value. A coefficient below it is zero in exact arithmetic (an undamped mode
     # makes Δ(t) = O(t) or O(t²) exactly) and must neither be read as a sign at t = 0+
     # nor start a spurious root at t ≈ 1e-16.
     a_abs = characteristic_polynomial(system, speed_max, omega_ref, bound=True)
-    a_abs = np.where(ok[:, None, None], a_abs, 0.0)
+    a_abs = np.where(ok, a_abs, 0.0)
     last_abs, others_abs = hurwitz_conditions(a_abs, bound=True)
     noise = 64 * np.finfo(float).eps
     last = _drop_noise(last, noise * last_abs)
     others = [_drop_noise(c, noise * ca) for c, ca in zip(others, others_abs, strict=True)]
-    a0 = _drop_noise(a[:, 0, :], noise * a_abs[:, 0, :])
+    a0 = _drop_noise(others[0], noise * others_abs[0])
     t_div = first_root_in_unit_interval(a0)
     t_flut = first_root_in_unit_interval(last)
     start_unstable = (sign_at_zero_plus(last) < 0) | (sign_at_zero_plus(a0) < 0)
@@ -227,7 +237,8 @@ def critical_speed(system: SystemMatrices, speed_max: float, omega_ref: float,
     w_hat = onset_frequency(a, t, kind)
     flutter = np.flatnonzero((kind == FLUTTER) & (t > 0))
     if flutter.size:
-        t[flutter], w_hat[flutter] = polish_flutter(a[flutter], t[flutter], w_hat[flutter])
+        t[flutter], w_hat[flutter] = polish_flutter(a[..., flutter], t[flutter],
+                                                    w_hat[flutter])
     frequency = w_hat * omega_ref / (2 * np.pi)
     return Onset(critical_speed=t * speed_max, instability=kind.astype(np.int8),
                  frequency=frequency)
@@ -251,7 +262,7 @@ def onset_frequency(a: np.ndarray, t: np.ndarray, kind: np.ndarray) -> np.ndarra
         out[kind == STABLE] = np.nan
         return out
     tt = t[flutter]
-    ak = [polyval(a[flutter, k, :], tt) for k in range(a.shape[1])]
+    ak = [polyval(a[k][:, flutter], tt) for k in range(a.shape[0])]
     deg = len(ak) - 1
     with np.errstate(divide="ignore", invalid="ignore"):
         if deg == 2:
@@ -280,27 +291,35 @@ def onset_frequency(a: np.ndarray, t: np.ndarray, kind: np.ndarray) -> np.ndarra
     return out
 
 
-def polish_flutter(a: np.ndarray, t: np.ndarray, w: np.ndarray, iterations: int = 8):
+def polish_flutter(a: np.ndarray, t: np.ndarray, w: np.ndarray, iterations: int = 3):
     """Refine a flutter onset by Newton's method on p(iω̂, t) = 0 in (ω̂, t).
 
     The Hurwitz determinant isolates the onset without missing any, but for three DOFs it
     is a degree-15 product of the a_k with cancellation, good to ~1e-7 near its root; the
     a_k themselves are accurate, and the purely imaginary root of p is as well conditioned
-    as the eigenvalue. A step that would leave the neighbourhood (|Δt| > 1e-3) or does not
+    as the eigenvalue; starting within ~1e-7, three quadratically convergent steps reach
+    rounding. A step that would leave the neighbourhood (|Δt| > 1e-3) or does not
     converge leaves the value from the isolation.
     """
     from .polynomials import polyval_deriv
 
     t0, w0 = t.copy(), w.copy()
-    k = np.arange(a.shape[1])
-    ik = (1j) ** k
+    nk = a.shape[0]
     for _ in range(iterations):
-        vals, ders = polyval_deriv(a, t[:, None])  # a_k(t), a_k'(t): (N, 2n+1)
-        wk = w[:, None] ** k
-        p = np.sum(vals * ik * wk, axis=1)
-        dp_dt = np.sum(ders * ik * wk, axis=1)
-        wk1 = np.where(k > 0, w[:, None] ** np.maximum(k - 1, 0), 0.0)
-        dp_dw = np.sum(vals * ik * k * wk1, axis=1)
+        p = np.zeros(t.shape, dtype=complex)
+        dp_dt = np.zeros(t.shape, dtype=complex)
+        dp_dw = np.zeros(t.shape, dtype=complex)
+        iw = 1j * w
+        power = np.ones(t.shape, dtype=complex)   # (iω)^k
+        prev = np.zeros(t.shape, dtype=complex)   # (iω)^(k-1)
+        for k in range(nk):
+            val, der = polyval_deriv(a[k], t)
+            p += val * power
+            dp_dt += der * power
+            if k:
+                dp_dw += val * k * 1j * prev
+            prev = power
+            power = power * iw
         det = dp_dw.real * dp_dt.imag - dp_dt.real * dp_dw.imag
         with np.errstate(divide="ignore", invalid="ignore"):
             dw = -(p.real * dp_dt.imag - dp_dt.real * p.imag) / det

@@ -188,6 +188,6 @@ def write_coefficients(path, alpha_deg, cd, cl, cm=None, frame="wind") -> None:
         cols.append(np.asarray(cm))
     with atomic_path(path) as tmp:
         np.savetxt(tmp, np.column_stack(cols), delimiter=",", header=header, comments="",
-                   fmt="%.10g")
+                   fmt="%.17g")
 
 

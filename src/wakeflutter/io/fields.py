@@ -654,8 +654,10 @@ def _assign_unique(uu, vv, iy, ix, u, v, x, y, where):
 def regrid(x, y, px, py, *, spacing=None, region=None, where=""):
     """Linear interpolation of scattered samples onto a regular grid [D].
 
-    Grid nodes farther than the data's own spacing (the median nearest-neighbour
-    distance, times 1.5) from every sample are left missing, never invented.
+    The data's own spacing is the median distance from a sample to its 4th nearest
+    neighbour (h on a regular grid, ≈ 1.1/√density for random scatter); it is the default
+    grid spacing, and grid nodes farther than 1.5 times it from every sample are left
+    missing, never invented.
     """
     from scipy.interpolate import LinearNDInterpolator
     from scipy.spatial import cKDTree
@@ -665,8 +667,8 @@ def regrid(x, y, px, py, *, spacing=None, region=None, where=""):
     if pts.shape[0] < 16:
         raise FieldError(f"{where}: only {pts.shape[0]} finite samples to regrid")
     tree = cKDTree(pts)
-    nn, _ = tree.query(pts, k=2)
-    own = float(np.median(nn[:, 1]))
+    nn, _ = tree.query(pts, k=5)
+    own = float(np.median(nn[:, 4]))
     if spacing is None:
         dx = dy = own
     else:
