@@ -98,7 +98,8 @@ def cmd_field_import(args) -> int:
     ds = _read(args)
     write_field(ds, args.output)
     print(f"wrote {args.output}: {ds.sizes['y']} x {ds.sizes['x']} grid, "
-          f"x {float(ds.x[0]):g}..{float(ds.x[-1]):g} D, y {float(ds.y[0]):g}..{float(ds.y[-1]):g} D")
+          f"x {float(ds.x[0]):g}..{float(ds.x[-1]):g} D, "
+          f"y {float(ds.y[0]):g}..{float(ds.y[-1]):g} D")
     return 0
 
 
