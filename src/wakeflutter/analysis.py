@@ -35,6 +35,9 @@ class Model:
     speed_max: float
     orientation: float
     rotation_radius: float
+    route: str = "velocity-field"
+    forces: object = None
+    force_frame: str = "free-stream"
 
     @property
     def omega_ref(self) -> float:
@@ -83,25 +86,54 @@ def build_field(case: Case) -> tuple[Field, float]:
     return interp, interp.diameter
 
 
+def build_forces(case: Case):
+    """The force-coefficient field of the force-field route (``[map] force_field``)."""
+    from .core.fields import ForceCoefficientField
+    from .io.fields import open_field
+
+    path = case.resolve(case["map"]["force_field"])
+    interp = open_field(path, u_variable="drag_coefficient", v_variable="lift_coefficient",
+                        length_unit="D", reference_speed=1.0, check=False)
+    return ForceCoefficientField(interp)
+
+
 def build_model(case) -> Model:
     """Build the :class:`Model` of a case (path, mapping or :class:`Case`)."""
     case = load_case(case)
     fld, wake_d = build_field(case)
     c = case.conductor
+    route = case["map"]["route"]
+    forces = build_forces(case) if route == "force-field" else None
+    structure = build_structure(case)
+    if route == "force-field" and "t" in structure.dofs:
+        from .errors import CaseError
+
+        raise CaseError(f"{case.source}: the force-field route gives no moment; use "
+                        "degrees_of_freedom without torsion, or route = \"velocity-field\"")
     return Model(
-        case=case, field=fld, section=build_section(case), structure=build_structure(case),
+        case=case, field=fld, section=build_section(case), structure=structure,
         wake_diameter=wake_d, chord=c["diameter"], density=case.density,
         speed_max=case.speed_max, orientation=math.radians(c["orientation"]),
-        rotation_radius=c["rotation_radius"],
+        rotation_radius=c["rotation_radius"], route=route, forces=forces,
+        force_frame=case["map"]["force_frame"],
     )
+
+
+def linearise_model(model: Model, flow, x, y):
+    """The linearised aerodynamics of the model's route at rest positions (x, y) [D]."""
+    if model.route == "force-field":
+        return aero.linearise_force_field(flow, model.forces.evaluate(x, y),
+                                          wake_diameter=model.wake_diameter,
+                                          frame=model.force_frame)
+    return aero.linearise(flow, model.section, chord=model.chord,
+                          wake_diameter=model.wake_diameter, orientation=model.orientation,
+                          rotation_radius=model.rotation_radius)
 
 
 def linear_system(model: Model, x, y):
     """Linearised aerodynamics and assembled matrices at rest positions ``(x, y)`` [D]."""
     flow = model.field.evaluate(x, y)
-    lin = aero.linearise(flow, model.section, chord=model.chord,
-                         wake_diameter=model.wake_diameter, orientation=model.orientation,
-                         rotation_radius=model.rotation_radius)
+    lin = linearise_model(model, flow, x, y)
     system = stability.assemble(model.structure, lin, model.density, model.chord)
     return flow, lin, system
 

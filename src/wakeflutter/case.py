@@ -188,7 +188,8 @@ SCHEMA: dict[str, dict[str, Key] | Key] = {
         "y": Key(_grid_axis),
         "route": Key(_string(("velocity-field", "force-field")), default="velocity-field"),
         "static_equilibrium": Key(_boolean, default=False),
-        "force_field": Key(_string()),
+        "force_field": Key(_string(), doc="gridded drag/lift coefficients (force-field route)"),
+        "force_frame": Key(_string(("free-stream", "local-flow")), default="free-stream"),
         "contours": Key(_number_list(None, _positive())),
     },
 }
@@ -340,6 +341,9 @@ def validate(data: dict, source: str = "<mapping>", base_dir: Path | None = None
         out[name] = checked
     _check_conductor(where0, out["conductor"])
     _check_field(where0, out["field"])
+    if out["map"]["route"] == "force-field" and "force_field" not in out["map"]:
+        raise CaseError(f"{where0}: [map] route = \"force-field\" needs force_field = "
+                        "\"forces.nc\" (gridded drag_coefficient, lift_coefficient)")
     if "sweep" in data:
         out["sweep"] = _check_sweep(where0, data["sweep"], out)
     return Case(data=out, source=source, base_dir=base_dir or Path.cwd(), text=text)

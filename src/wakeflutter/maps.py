@@ -14,9 +14,9 @@ import numpy as np
 import xarray as xr
 
 from ._version import __version__
-from .analysis import Model, build_model
+from .analysis import Model, build_model, linearise_model
 from .case import Case, load_case
-from .core import aero, stability
+from .core import stability
 from .core.sections import Tabulated
 from .errors import CaseError
 
@@ -75,9 +75,7 @@ def evaluate_positions(model: Model, x: np.ndarray, y: np.ndarray) -> ChunkResul
         reason[out_of_table] = NO_DATA_TABLE
         ok &= ~out_of_table
     safe = {k: np.where(ok, v, 1.0 if k == "phi_x" else 0.0) for k, v in flow.items()}
-    lin = aero.linearise(safe, model.section, chord=model.chord,
-                         wake_diameter=model.wake_diameter, orientation=model.orientation,
-                         rotation_radius=model.rotation_radius)
+    lin = linearise_model(model, safe, x, y)
     system = stability.assemble(model.structure, lin, model.density, model.chord)
     onset = stability.critical_speed(system, model.speed_max, model.omega_ref,
                                      valid=ok & lin.valid)

@@ -22,6 +22,19 @@ def add_commands(sub) -> None:
     mp.add_argument("--debug", action="store_true", default=argparse.SUPPRESS)
     mp.set_defaults(func=cmd_map)
 
+    sm = sub.add_parser("simulate", help="time-domain check of the linear theory")
+    sm.add_argument("case")
+    sm.add_argument("--x", type=float, required=True, help="rest position x [D]")
+    sm.add_argument("--y", type=float, required=True, help="rest position y [D]")
+    sm.add_argument("--speed", type=float, required=True, help="V0 [m/s]")
+    sm.add_argument("--duration", type=float, required=True, help="[s]")
+    sm.add_argument("--amplitude", type=float, default=1e-3,
+                    help="initial perturbation along the least stable mode [D]")
+    sm.add_argument("-o", "--output", help="netCDF output")
+    sm.add_argument("--plot", metavar="PNG", help="orbit and histories")
+    sm.add_argument("--debug", action="store_true", default=argparse.SUPPRESS)
+    sm.set_defaults(func=cmd_simulate)
+
     fp = sub.add_parser("field", help="import, inspect and plot flow fields")
     from .main import _Parser
 
@@ -150,4 +163,31 @@ def cmd_map(args) -> int:
         print(f"map              {Path(args.output).resolve()}")
         if png:
             print(f"plot             {Path(png).resolve()}")
+    return 0
+
+
+def cmd_simulate(args) -> int:
+    from ..io.atomic import atomic_path
+    from ..simulate import simulate
+
+    if args.duration <= 0 or args.speed <= 0:
+        raise UsageError("simulate: --speed and --duration must be > 0")
+    ds = simulate(args.case, args.x, args.y, args.speed, args.duration,
+                  amplitude=args.amplitude)
+    if args.output:
+        with atomic_path(args.output) as tmp:
+            ds.to_netcdf(tmp, format="NETCDF4", engine="netcdf4")
+    if args.plot:
+        from ..plot.maps import plot_simulation
+
+        plot_simulation(ds, args.plot)
+    a = ds.attrs
+    print(f"linear growth rate    {a['linear_growth_rate']:+.6g} 1/s "
+          f"({a['linear_frequency']:.5g} Hz)")
+    print(f"measured growth rate  {a['measured_growth_rate']:+.6g} 1/s (small amplitude)")
+    print(f"final amplitude       {a['final_amplitude']:.4g} m "
+          f"({a['final_amplitude'] / a['diameter']:.3g} D)")
+    for what, path in (("output", args.output), ("plot", args.plot)):
+        if path:
+            print(f"{what:21s} {Path(path).resolve()}")
     return 0

@@ -184,3 +184,103 @@ def linearise(
         b_mat[nan] = np.nan
         mean[nan] = np.nan
     return LinearAero(mean=mean, A=a_mat, B=b_mat, valid=valid, alpha=alpha)
+
+
+# --- force-field route (Price) ---------------------------------------------------------
+
+FORCE_KEYS = ("drag", "lift", "ddrag_dx", "ddrag_dy", "dlift_dx", "dlift_dy")
+
+
+def _static_force(flow, coef, frame):
+    """Static force coefficients F̂ = F / (½ρV0²b) in fixed axes, with their gradients."""
+    px, py = np.asarray(flow["phi_x"], float), np.asarray(flow["phi_y"], float)
+    w = np.hypot(px, py)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        c, s = px / w, py / w
+    cd, cl = np.asarray(coef["drag"], float), np.asarray(coef["lift"], float)
+    g = {k: np.asarray(coef[k], float) for k in FORCE_KEYS[2:]}
+    if frame == "free-stream":
+        fx, fy = cd, cl
+        grad = [[g["ddrag_dx"], g["ddrag_dy"]], [g["dlift_dx"], g["dlift_dy"]]]
+    elif frame == "local-flow":
+        fx, fy = cd * c - cl * s, cd * s + cl * c
+        with np.errstate(divide="ignore", invalid="ignore"):
+            dbeta = [(c * flow["dphi_y_dx"] - s * flow["dphi_x_dx"]) / w,
+                     (c * flow["dphi_y_dy"] - s * flow["dphi_x_dy"]) / w]
+        grad = [[None, None], [None, None]]
+        for j, d in enumerate(("dx", "dy")):
+            dcd, dcl = g[f"ddrag_{d}"], g[f"dlift_{d}"]
+            grad[0][j] = dcd * c - dcl * s + dbeta[j] * (-cd * s - cl * c)
+            grad[1][j] = dcd * s + dcl * c + dbeta[j] * (cd * c - cl * s)
+    else:
+        raise ValueError(f"force frame must be 'free-stream' or 'local-flow', got {frame!r}")
+    return fx, fy, grad, w, c, s
+
+
+def linearise_force_field(flow: Mapping, coef: Mapping, *, wake_diameter: float,
+                          frame: str = "free-stream") -> LinearAero:
+    """Exact linearisation of Price's quasi-steady force-field model.
+
+    The measured static force F̂(x, y) (coefficients referenced to ½ρV0²b, drag along +x
+    and lift along +y for ``frame = "free-stream"``, or along and across the local mean
+    flow for ``"local-flow"``) scales with |W|²/|W0|² and turns with the direction of the
+    relative velocity W = W0 − q̇ (W0 = V0 φ the local mean flow):
+
+        F = ½ρb |W|² / w̃² · R(β − β0) F̂.
+
+    Displacements change F̂ (stiffness from its gradients); rates change |W| and β
+    (damping). In the normalisation of :class:`LinearAero`:
+
+        A[:, :2] = ∇F̂ / D,
+        B[:, 0] = (−2 c F̂ + s J F̂) / w̃,   B[:, 1] = (−2 s F̂ − c J F̂) / w̃,
+
+    with (c, s) the local flow direction, w̃ = |φ|, J F̂ = (−F̂y, F̂x). No moment: the
+    θ row and column are zero.
+    """
+    fx, fy, grad, w, c, s = _static_force(flow, coef, frame)
+    valid = np.isfinite(w) & (w > 0) & np.isfinite(fx) & np.isfinite(fy)
+    for row in grad:
+        for gij in row:
+            valid &= np.isfinite(gij)
+    shape = np.shape(w)
+    a_mat = np.zeros(shape + (3, 3))
+    b_mat = np.zeros(shape + (3, 3))
+    for i in range(2):
+        for j in range(2):
+            a_mat[..., i, j] = grad[i][j] / wake_diameter
+    with np.errstate(divide="ignore", invalid="ignore"):
+        jf = (-fy, fx)
+        f = (fx, fy)
+        for i in range(2):
+            b_mat[..., i, 0] = (-2 * c * f[i] + s * jf[i]) / w
+            b_mat[..., i, 1] = (-2 * s * f[i] - c * jf[i]) / w
+    mean = np.stack([fx, fy, np.zeros(shape)], axis=-1)
+    bad = ~valid
+    if np.any(bad):
+        a_mat[bad] = np.nan
+        b_mat[bad] = np.nan
+        mean[bad] = np.nan
+    return LinearAero(mean=mean, A=a_mat, B=b_mat, valid=valid,
+                      alpha=-np.arctan2(np.asarray(flow["phi_y"], float),
+                                        np.asarray(flow["phi_x"], float)))
+
+
+def force_field_forces(field: Field, forces, x0, y0, state, rates, speed, *, density: float,
+                       chord: float, wake_diameter: float, frame: str = "free-stream"):
+    """Nonlinear forces of the force-field route: F = ½ρb|W|²/w̃² R(β − β0) F̂ [N m-1]."""
+    u, v, _theta = (np.asarray(a, dtype=float) for a in state)
+    du, dv, _ = (np.asarray(a, dtype=float) for a in rates)
+    xq = np.asarray(x0) + u / wake_diameter
+    yq = np.asarray(y0) + v / wake_diameter
+    flow = field.evaluate(xq, yq)
+    fx, fy, _, w, c, s = _static_force(flow, forces.evaluate(xq, yq), frame)
+    wx, wy = relative_velocity(flow, speed, du, dv)
+    ratio = (wx * wx + wy * wy) / (speed * speed * w * w)
+    # rotation by β − β0: cos and sin from the two unit vectors
+    wn = np.hypot(wx, wy)
+    cr = (wx * c + wy * s) / wn
+    sr = (wy * c - wx * s) / wn
+    k = 0.5 * density * chord * speed * speed
+    fxx = k * ratio * (cr * fx - sr * fy)
+    fyy = k * ratio * (sr * fx + cr * fy)
+    return fxx, fyy, np.zeros(np.shape(fxx))

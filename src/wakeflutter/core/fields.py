@@ -291,3 +291,52 @@ def field_from_config(config: Mapping) -> Field:
         return cls(**kwargs)
     except TypeError as exc:
         raise CaseError(f"[field] model '{model}': {exc}") from None
+
+
+@dataclass(frozen=True)
+class CircularForceField:
+    """Force coefficients that a circular cylinder of drag CD0 feels in a field φ.
+
+    The velocity-field route's static force, written as force-field data: in the
+    free-stream frame drag = CD0 |φ| φx and lift = CD0 |φ| φy; in the local-flow frame
+    drag = CD0 |φ|² and lift = 0. Used to check that the two routes agree, and to make
+    Price-type data from any φ field. ``evaluate`` returns ``drag``, ``lift`` and their
+    x, y derivatives [per D].
+    """
+
+    field: Field
+    drag_coefficient: float = 1.0
+    frame: str = "free-stream"
+
+    def evaluate(self, x, y):
+        f = self.field.evaluate(x, y)
+        px, py = f["phi_x"], f["phi_y"]
+        w = np.hypot(px, py)
+        cd0 = self.drag_coefficient
+        with np.errstate(divide="ignore", invalid="ignore"):
+            dw = {d: (px * f[f"dphi_x_{d}"] + py * f[f"dphi_y_{d}"]) / w for d in ("dx", "dy")}
+        if self.frame == "local-flow":
+            out = {"drag": cd0 * w * w, "lift": np.zeros_like(w)}
+            for d in ("dx", "dy"):
+                out[f"ddrag_{d}"] = 2 * cd0 * w * dw[d]
+                out[f"dlift_{d}"] = np.zeros_like(w)
+            return out
+        out = {"drag": cd0 * w * px, "lift": cd0 * w * py}
+        for d in ("dx", "dy"):
+            out[f"ddrag_{d}"] = cd0 * (dw[d] * px + w * f[f"dphi_x_{d}"])
+            out[f"dlift_{d}"] = cd0 * (dw[d] * py + w * f[f"dphi_y_{d}"])
+        return out
+
+
+class ForceCoefficientField:
+    """Gridded force coefficients ``drag_coefficient``, ``lift_coefficient`` [D grid],
+    interpolated (bicubic, with gradients) by an ``InterpolatedField``."""
+
+    def __init__(self, interpolated):
+        self.interpolated = interpolated
+
+    def evaluate(self, x, y):
+        f = self.interpolated.evaluate(x, y)
+        return {"drag": f["phi_x"], "lift": f["phi_y"], "ddrag_dx": f["dphi_x_dx"],
+                "ddrag_dy": f["dphi_x_dy"], "dlift_dx": f["dphi_y_dx"],
+                "dlift_dy": f["dphi_y_dy"]}

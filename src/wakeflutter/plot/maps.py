@@ -101,3 +101,32 @@ def plot_field(ds, path, title=None, arrows=24) -> None:
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=150, format="png")
     plt.close(fig)
+
+
+def plot_simulation(ds, path) -> None:
+    """Orbit (v against u, in D) and displacement histories of a time-domain simulation."""
+    plt = _pyplot()
+    d = float(ds.attrs.get("diameter", 1.0))
+    fig = plt.figure(figsize=(10, 4.5), constrained_layout=True)
+    gs = fig.add_gridspec(2, 2, width_ratios=[1, 2])
+    ax_orbit = fig.add_subplot(gs[:, 0])
+    u = ds["u"].values / d if "u" in ds else np.zeros(ds.sizes["time"])
+    v = ds["v"].values / d if "v" in ds else np.zeros(ds.sizes["time"])
+    ax_orbit.plot(u, v, lw=0.6)
+    ax_orbit.set_xlabel("u / D")
+    ax_orbit.set_ylabel("v / D")
+    ax_orbit.set_aspect("equal", adjustable="datalim")
+    ax_orbit.set_title("orbit")
+    t = ds["time"].values
+    for k, (name, arr) in enumerate((("u / D", u), ("v / D", v))):
+        ax = fig.add_subplot(gs[k, 1])
+        ax.plot(t, arr, lw=0.6)
+        ax.set_ylabel(name)
+        if k == 1:
+            ax.set_xlabel("time [s]")
+    a = ds.attrs
+    fig.suptitle(f"{a.get('title', '')}\nlinear growth {a.get('linear_growth_rate', np.nan):.4g}"
+                 f" 1/s, measured {a.get('measured_growth_rate', np.nan):.4g} 1/s", fontsize=9)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=150, format="png")
+    plt.close(fig)
