@@ -13,9 +13,9 @@ and exports:
 
 Needs Debian's ``openfoam`` package (``scripts/install_openfoam.sh``). Run:
 
-    python scripts/openfoam_wake.py [--end-time 200] [--average-from 80] [--workdir DIR]
+    python scripts/openfoam_wake.py [--end-time 340] [--average-from 70] [--workdir DIR]
 
-Takes about 10–20 minutes on two cores.
+The data in data/ were made with the defaults; about an hour on one core.
 """
 
 from __future__ import annotations
@@ -247,9 +247,11 @@ def run(case: Path, *cmd: str) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--end-time", type=float, default=200.0)
-    ap.add_argument("--average-from", type=float, default=80.0)
+    ap.add_argument("--end-time", type=float, default=340.0)
+    ap.add_argument("--average-from", type=float, default=70.0)
     ap.add_argument("--workdir", type=Path, default=Path("/tmp/wakeflutter-openfoam"))
+    ap.add_argument("--data-dir", type=Path, default=ROOT / "data",
+                    help="where to write the exported data (default data/)")
     args = ap.parse_args()
     if not Path(BASHRC).exists():
         sys.exit("OpenFOAM not found; run scripts/install_openfoam.sh first")
@@ -269,7 +271,7 @@ def export(case: Path, args) -> None:
     times = sorted((float(p.name), p) for p in case.iterdir()
                    if p.is_dir() and p.name.replace(".", "").isdigit() and p.name != "0")
     last = times[-1][1]
-    out = ROOT / "data" / "openfoam_cylinder_re100"
+    out = args.data_dir / "openfoam_cylinder_re100"
     if out.exists():
         shutil.rmtree(out)
     (out / "case" / last.name).mkdir(parents=True)
@@ -291,8 +293,8 @@ def export(case: Path, args) -> None:
     ds.attrs["source"] = (f"OpenFOAM v1912 pimpleFoam, laminar, Re = 100, U mean over "
                           f"t = {args.average_from:g} .. {args.end_time:g} D/U; "
                           "scripts/openfoam_wake.py")
-    wf.write_field(ds, ROOT / "data" / "cylinder_wake_re100.nc")
-    print(f"wrote {out} and data/cylinder_wake_re100.nc")
+    wf.write_field(ds, args.data_dir / "cylinder_wake_re100.nc")
+    print(f"wrote {out} and {args.data_dir / 'cylinder_wake_re100.nc'}")
 
 
 if __name__ == "__main__":

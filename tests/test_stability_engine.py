@@ -90,8 +90,12 @@ def test_near_tangency_is_resolved_on_both_sides():
     assert t[1] == pytest.approx(0.3 - 1e-5, rel=1e-9)
 
 
-@given(st.lists(st.floats(0.01, 0.99), min_size=1, max_size=6, unique=True))
+@given(st.lists(st.floats(0.01, 0.99), min_size=1, max_size=6, unique=True)
+       .filter(lambda r: len(r) < 2 or np.diff(np.sort(r)).min() > 1e-3))
 def test_first_root_of_random_polynomials(roots):
+    """Roots at least 1e-3 apart: two roots within rounding of each other are a double
+    root (a tangency, correctly not a crossing); close but distinct roots are covered by
+    test_narrow_window_is_found."""
     c = np.polynomial.polynomial.polyfromroots([*roots, 1.7, -0.4])
     t = first_root_in_unit_interval(c[:, None])
     assert t[0] == pytest.approx(min(roots), rel=1e-9, abs=1e-12)
@@ -102,3 +106,14 @@ def test_batch_rows_are_independent():
     t = first_root_in_unit_interval(np.array(rows).T)
     np.testing.assert_allclose(t[:2], [0.1, 0.5], rtol=1e-13)
     assert np.isnan(t[2])
+
+
+@pytest.mark.parametrize("roots, first", [
+    ([0.5, 0.875, 0.125], 0.125),     # roots on subdivision points (found by hypothesis)
+    ([0.5, 0.875], 0.5),
+    ([0.25, 0.75], 0.25),
+])
+def test_roots_on_subdivision_points(roots, first):
+    c = np.polynomial.polynomial.polyfromroots([*roots, 1.7, -0.4])
+    t = first_root_in_unit_interval(c[:, None])
+    assert t[0] == pytest.approx(first, rel=1e-12)

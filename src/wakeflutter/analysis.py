@@ -75,15 +75,23 @@ def build_section(case: Case) -> Section:
 
 
 def build_field(case: Case) -> tuple[Field, float]:
-    """The ``[field]`` and the diameter D [m] of its length unit."""
+    """The ``[field]`` and the diameter D [m] of the wake-making body in this study.
+
+    Field coordinates are in D. For analytic fields D is the conductor's diameter; for a
+    field file it is ``[field] diameter`` if given (which also normalises a dimensional
+    source), else the conductor's own diameter — a twin bundle, where the windward body
+    is the same conductor. The file's own ``diameter`` attribute records the body it was
+    measured or computed for (say a 1 m CFD cylinder) and is not the application's D.
+    """
     f = case["field"]
+    conductor_d = case.conductor["diameter"]
     if "model" in f:
-        return field_from_config(f), case.conductor["diameter"]
+        return field_from_config(f), conductor_d
     from .io.fields import open_field
 
     options = {k: v for k, v in f.items() if k != "file"}
     interp = open_field(case.resolve(f["file"]), **options)
-    return interp, interp.diameter
+    return interp, float(f.get("diameter", conductor_d))
 
 
 def build_forces(case: Case):

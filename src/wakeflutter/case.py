@@ -256,7 +256,16 @@ class Case:
     def with_updates(self, updates: Mapping) -> Case:
         """A copy with ``{"table.key": value}`` updates applied and validated again."""
         data = copy.deepcopy(self.data)
+        data.pop("sweep", None)
         for dotted, value in updates.items():
+            if dotted == "conductor.frequency_ratio":
+                f = data["conductor"]["frequencies"]
+                data["conductor"]["frequencies"] = [f[0], f[0] * value]
+                continue
+            if dotted == "conductor.damping_ratio":
+                data["conductor"]["damping_ratios"] = [value] * len(
+                    data["conductor"]["damping_ratios"])
+                continue
             table, _, key = dotted.rpartition(".")
             target = data.setdefault(table, {}) if table else data
             target[key] = value
@@ -406,6 +415,13 @@ def _check_field(where, f):
                                 f"(its keys: {', '.join(FIELD_FILE_KEYS)})")
 
 
+# derived sweep parameters: not case keys themselves, they set others
+SWEEP_DERIVED = {
+    "conductor.frequency_ratio": Key(_positive(), doc="f2/f1: sets frequencies[1]"),
+    "conductor.damping_ratio": Key(_damping, doc="sets every damping ratio"),
+}
+
+
 def _check_sweep(where, sweep, out):
     if not isinstance(sweep, Mapping) or not sweep:
         raise CaseError(f"{where}: [sweep] must be a table of 'table.key = [values]'")
@@ -416,8 +432,15 @@ def _check_sweep(where, sweep, out):
                 checked.update(_check_sweep(where, {f"{dotted}.{key}": vals}, out))
             continue
         table, _, key = dotted.rpartition(".")
+        if dotted in SWEEP_DERIVED:
+            if not isinstance(values, list) or not values:
+                raise CaseError(f"{where}: [sweep] {dotted}: expected a non-empty list")
+            checked[dotted] = [SWEEP_DERIVED[dotted].check(f"{where}: [sweep] {dotted}[{i}]", v)
+                               for i, v in enumerate(values)]
+            continue
         if table not in SCHEMA or not isinstance(SCHEMA[table], dict) or key not in SCHEMA[table]:
             valid = [f"{t}.{k}" for t, s in SCHEMA.items() if isinstance(s, dict) for k in s]
+            valid += list(SWEEP_DERIVED)
             raise CaseError(f"{where}: [sweep] unknown parameter '{dotted}'"
                             f"{_suggest(dotted, valid)}")
         if not isinstance(values, list) or not values:

@@ -8,6 +8,7 @@ cluster (:mod:`wakeflutter.parallel`). Results are an :class:`xarray.Dataset` on
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import numpy as np
@@ -104,10 +105,11 @@ def stability_map(case, x=None, y=None, *, chunk_size: int = DEFAULT_CHUNK,
     Parameters
     ----------
     case : path, mapping or Case
+        With ``[sweep]``, each listed parameter adds a dimension (outer product).
     x, y : array_like, optional
         1-D positions [D]; default the case's ``[map] x``, ``y``.
     chunk_size : int
-        Positions per vectorised chunk (memory ~ 3 kB per position).
+        Positions per vectorised chunk.
     progress : bool or None
         Show a progress bar on stderr (None: only on a terminal and for long maps).
 
@@ -117,11 +119,43 @@ def stability_map(case, x=None, y=None, *, chunk_size: int = DEFAULT_CHUNK,
         ``critical_speed`` [m s-1] (NaN where stable or no data), ``instability`` (int8:
         0 stable, 1 flutter, 2 divergence, 3 no-data), ``onset_frequency`` [Hz],
         ``reduced_velocity`` [1] = critical_speed / (f1 D), ``no_data_reason`` (int8), on
-        dims (y, x).
+        dims (sweep..., y, x); with static equilibrium also ``deflected_x``,
+        ``deflected_y`` [D], the position at onset.
     """
     case = load_case(case)
-    model = build_model(case)
     xs, ys = map_positions(case, x, y)
+    sweep = case.data.get("sweep") or {}
+    if not sweep:
+        return _single_map(case, xs, ys, chunk_size, progress)
+    names = list(sweep)
+    combos = list(itertools.product(*(sweep[k] for k in names)))
+    maps = []
+    bar = _progress(progress, len(combos) * xs.size * ys.size, len(combos) * 8)
+    for values in combos:
+        sub = case.with_updates(dict(zip(names, values, strict=True)))
+        maps.append(_single_map(sub, xs, ys, chunk_size, False, bar=bar))
+    if bar is not None:
+        bar.close()
+    dims = [sweep_dim(k) for k in names]
+    shape = [len(sweep[k]) for k in names]
+    stacked = xr.concat(maps, dim="_combo", combine_attrs="override", coords="minimal")
+    index = np.arange(len(combos)).reshape(shape)
+    out = stacked.isel(_combo=xr.DataArray(index, dims=dims))
+    for d, k in zip(dims, names, strict=True):
+        out = out.assign_coords({d: (d, np.asarray(sweep[k]), {"long_name": k})})
+    out = out.drop_vars("_combo", errors="ignore")
+    out.attrs["sweep"] = ", ".join(names)
+    return out.transpose(*dims, "y", "x")
+
+
+def sweep_dim(key: str) -> str:
+    """Dimension name of a sweep parameter: the key without its table."""
+    return key.rpartition(".")[2]
+
+
+def _single_map(case, xs, ys, chunk_size, progress, bar=None):
+    model = build_model(case)
+    static = case["map"]["static_equilibrium"]
     gx, gy = np.meshgrid(xs, ys)
     flat_x, flat_y = gx.ravel(), gy.ravel()
     n = flat_x.size
@@ -131,16 +165,28 @@ def stability_map(case, x=None, y=None, *, chunk_size: int = DEFAULT_CHUNK,
         "onset_frequency": np.full(n, np.nan),
         "no_data_reason": np.zeros(n, dtype=np.int8),
     }
+    if static:
+        out["deflected_x"] = np.full(n, np.nan)
+        out["deflected_y"] = np.full(n, np.nan)
+        chunk_size = min(chunk_size, 2048)
     bounds = range(0, n, chunk_size)
-    bar = _progress(progress, n, len(bounds))
+    own_bar = bar is None
+    if own_bar:
+        bar = _progress(progress, n, len(bounds))
     for start in bounds:
         stop = min(start + chunk_size, n)
-        res = evaluate_positions(model, flat_x[start:stop], flat_y[start:stop])
-        for k in out:
+        if static:
+            res, xd, yd = evaluate_positions_static(model, flat_x[start:stop],
+                                                    flat_y[start:stop])
+            out["deflected_x"][start:stop] = xd
+            out["deflected_y"][start:stop] = yd
+        else:
+            res = evaluate_positions(model, flat_x[start:stop], flat_y[start:stop])
+        for k in ("critical_speed", "instability", "onset_frequency", "no_data_reason"):
             out[k][start:stop] = getattr(res, k)
         if bar is not None:
             bar.update(stop - start)
-    if bar is not None:
+    if own_bar and bar is not None:
         bar.close()
     shape = gy.shape
     return map_dataset(case, model, xs, ys, {k: v.reshape(shape) for k, v in out.items()})
@@ -211,6 +257,12 @@ def map_dataset(case: Case, model: Model, xs, ys, arrays: dict) -> xr.Dataset:
             "conductor_diameter": model.chord,
         },
     )
+    for name, axis in (("deflected_x", "x"), ("deflected_y", "y")):
+        if name in arrays:
+            ds[name] = (dims, arrays[name], {
+                "units": "1", "long_name": f"{axis} of the statically deflected position at "
+                "onset, over the windward diameter"})
+    ds.attrs["static_equilibrium"] = int(bool(case["map"]["static_equilibrium"]))
     if case["map"].get("contours"):
         ds.attrs["contours"] = np.asarray(case["map"]["contours"], dtype=float)
     return ds
@@ -287,3 +339,145 @@ def write_map(ds: xr.Dataset, path) -> None:
         ds.to_netcdf(tmp, format="NETCDF4", engine="netcdf4", encoding=enc)
 
 
+
+
+# --- static equilibrium (Price): linearise about the blown-back position at each speed ----
+
+STATIC_SPEED_STEPS = 200      # scan spacing 0.5 % of speed_max: no wider window is missed
+STATIC_BISECTIONS = 34        # 2**-34 * 0.005 < 1e-9 * 0.5: 1e-9 relative at V0 >= 0.5 % Vmax
+
+
+def _equilibrium(model, x, y, speed, q, iterations=30, tol=1e-12):
+    """Vectorised Newton for K q = ½ρb V0² C(x + q/D): returns q, converged, lin."""
+    s = model.structure
+    idx = np.asarray(s.index)
+    n = s.n
+    kq = 0.5 * model.density * model.chord * speed**2
+    converged = np.zeros(x.size, dtype=bool)
+    for _ in range(iterations):
+        xq, yq = _displaced(model, x, y, q)
+        flow = model.field.evaluate(xq, yq)
+        lin = linearise_model(model, flow, xq, yq)
+        mean = lin.mean[:, idx]
+        a = lin.A[:, idx[:, None], idx[None, :]]
+        resid = q @ s.stiffness_matrix.T - kq[:, None] * mean
+        jac = s.stiffness_matrix[None] - kq[:, None, None] * a
+        with np.errstate(all="ignore"):
+            ok = np.isfinite(jac).all(axis=(1, 2)) & np.isfinite(resid).all(axis=1)
+            step = np.zeros_like(q)
+            good = ok & (np.abs(np.linalg.det(np.where(ok[:, None, None], jac, np.eye(n))))
+                         > 0)
+            if good.any():
+                step[good] = -np.linalg.solve(jac[good], resid[good][..., None])[..., 0]
+        q = np.where(good[:, None], q + step, np.nan)
+        size = np.abs(step).max(axis=1) / model.wake_diameter
+        converged = good & (size <= tol)
+        if converged.all() or not good.any():
+            break
+    return q, converged
+
+
+def _displaced(model, x, y, q):
+    dofs = model.structure.dofs
+    xq = x + (q[:, dofs.index("x")] / model.wake_diameter if "x" in dofs else 0.0)
+    yq = y + (q[:, dofs.index("y")] / model.wake_diameter if "y" in dofs else 0.0)
+    return xq, yq
+
+
+def _stable_at(model, x, y, q, speed):
+    """Routh–Hurwitz stability of the linearisation about q at each speed (arrays)."""
+    xq, yq = _displaced(model, x, y, q)
+    flow = model.field.evaluate(xq, yq)
+    lin = linearise_model(model, flow, xq, yq)
+    system = stability.assemble(model.structure, lin, model.density, model.chord)
+    a = _char_at(system, speed, model.omega_ref)
+    last, others = stability.hurwitz_conditions(a)
+    ok = np.isfinite(a).all(axis=(0, 1))
+    stable = ok & (last[0] > 0)
+    for c in others:
+        stable &= c[0] > 0
+    divergent = ok & (a[0, 0] <= 0)
+    return stable, divergent, ok, a
+
+
+def _char_at(system, speed, omega_ref):
+    """Characteristic-polynomial coefficients a_k at one speed per position: (2n+1, 1, N)."""
+    v = np.asarray(speed, dtype=float)[:, None, None]
+    scaled = stability.SystemMatrices(
+        system.mass, system.damping0 + v * system.damping_per_speed, np.zeros_like(
+            system.damping_per_speed), system.stiffness0 + v * v * system.stiffness_per_speed2,
+        np.zeros_like(system.stiffness_per_speed2))
+    a = stability.characteristic_polynomial(scaled, 1.0, omega_ref)
+    return a[:, :1, :]
+
+
+def evaluate_positions_static(model: Model, x: np.ndarray, y: np.ndarray):
+    """Critical speeds when each speed is linearised about its static equilibrium.
+
+    A scan over ``STATIC_SPEED_STEPS`` speeds follows the equilibrium by Newton's method
+    (continuation from the previous speed, vectorised over positions); the first speed
+    that is unstable — or where no equilibrium is found (the mean load exceeds what the
+    springs and the wake's restoring force can hold: divergence) — is refined by
+    bisection to 1e-9 relative. Returns the :class:`ChunkResult` and the deflected
+    position at onset (x, y) [D].
+    """
+    x = np.asarray(x, dtype=float).ravel()
+    y = np.asarray(y, dtype=float).ravel()
+    base = evaluate_positions(model, x, y)        # no-data reasons at the rest position
+    n = x.size
+    ok = base.instability != stability.NO_DATA
+    nd = model.structure.n
+    q = np.zeros((n, nd))
+    v_lo = np.zeros(n)
+    found = np.zeros(n, dtype=bool)
+    v_hi = np.full(n, np.nan)
+    speeds = model.speed_max * np.arange(1, STATIC_SPEED_STEPS + 1) / STATIC_SPEED_STEPS
+    active = np.flatnonzero(ok)
+    for v in speeds:
+        if active.size == 0:
+            break
+        vv = np.full(active.size, v)
+        qa, conv = _equilibrium(model, x[active], y[active], vv, q[active])
+        stable, _, fin, _ = _stable_at(model, x[active], y[active],
+                                       np.where(conv[:, None], qa, 0.0), vv)
+        lost = ~conv | ~stable
+        q[active[~lost]] = qa[~lost]
+        v_lo[active[~lost]] = v
+        hit = active[lost]
+        found[hit] = True
+        v_hi[hit] = v
+        active = active[~lost]
+    # bisection on the bracket [v_lo, v_hi] from the last stable equilibrium
+    idx = np.flatnonzero(found)
+    lo, hi, q_lo = v_lo[idx], v_hi[idx], q[idx]
+    for _ in range(STATIC_BISECTIONS):
+        if idx.size == 0:
+            break
+        mid = 0.5 * (lo + hi)
+        qm, conv = _equilibrium(model, x[idx], y[idx], mid, q_lo)
+        stable, _, _, _ = _stable_at(model, x[idx], y[idx], np.where(conv[:, None], qm, 0.0),
+                                     mid)
+        good = conv & stable
+        lo = np.where(good, mid, lo)
+        q_lo = np.where(good[:, None], qm, q_lo)
+        hi = np.where(good, hi, mid)
+    vc = np.full(n, np.nan)
+    kind = np.where(ok, stability.STABLE, stability.NO_DATA).astype(np.int8)
+    freq = np.full(n, np.nan)
+    x_def, y_def = np.full(n, np.nan), np.full(n, np.nan)
+    if idx.size:
+        v_on = hi
+        qh, conv = _equilibrium(model, x[idx], y[idx], v_on, q_lo)
+        _, divergent, _, a = _stable_at(model, x[idx], y[idx],
+                                        np.where(conv[:, None], qh, q_lo), v_on)
+        is_div = ~conv | divergent
+        vc[idx] = v_on
+        kind[idx] = np.where(is_div, stability.DIVERGENCE, stability.FLUTTER)
+        w_hat = stability.onset_frequency(a, np.ones(idx.size),
+                                          np.where(is_div, stability.DIVERGENCE,
+                                                   stability.FLUTTER))
+        freq[idx] = np.where(is_div, 0.0, w_hat * model.omega_ref / (2 * np.pi))
+        xd, yd = _displaced(model, x[idx], y[idx], q_lo)
+        x_def[idx], y_def[idx] = xd, yd
+    res = ChunkResult(vc, kind, freq, base.no_data_reason)
+    return res, x_def, y_def

@@ -185,7 +185,16 @@ def first_root_in_unit_interval(c: np.ndarray, max_depth: int = 60,
     lo = np.zeros(rows.size)
     hi = np.ones(rows.size)
     best_hi = np.full(n_rows, np.inf)
-    iso_rows, iso_lo, iso_hi = [], [], []
+    iso_rows, iso_lo, iso_hi, iso_flo, iso_fhi = [], [], [], [], []
+    # a root exactly at t = 1 with a sign change into it (Bernstein: b[-1] = 0, b[-2] != 0)
+    at_one = (bern[-1] == 0) & (bern[-2] != 0)
+    if np.any(at_one):
+        iso_rows.append(rows[at_one])
+        iso_lo.append(np.ones(at_one.sum()))
+        iso_hi.append(np.ones(at_one.sum()))
+        iso_flo.append(np.zeros(at_one.sum()))
+        iso_fhi.append(np.zeros(at_one.sum()))
+        np.minimum.at(best_hi, rows[at_one], 1.0)
     for depth in range(max_depth + 1):
         if depth:
             keep = lo < best_hi[rows]
@@ -201,6 +210,8 @@ def first_root_in_unit_interval(c: np.ndarray, max_depth: int = 60,
             iso_rows.append(rows[one])
             iso_lo.append(lo[one])
             iso_hi.append(hi[one])
+            iso_flo.append(bern[0, one])
+            iso_fhi.append(bern[-1, one])
             np.minimum.at(best_hi, rows[one], hi[one])
         many = var >= 2
         if depth == max_depth or not np.any(many):
@@ -208,6 +219,16 @@ def first_root_in_unit_interval(c: np.ndarray, max_depth: int = 60,
         rows, lo, hi, bern = rows[many], lo[many], hi[many], bern[:, many]
         left, right = split_bernstein(bern)
         mid = 0.5 * (lo + hi)
+        # a root exactly on the split point belongs to neither open half: keep it when the
+        # polynomial changes sign through it (adjacent coefficients of opposite signs)
+        on_mid = (left[-1] == 0) & (np.sign(left[-2]) * np.sign(right[1]) < 0)
+        if np.any(on_mid):
+            iso_rows.append(rows[on_mid])
+            iso_lo.append(mid[on_mid])
+            iso_hi.append(mid[on_mid])
+            iso_flo.append(np.zeros(on_mid.sum()))
+            iso_fhi.append(np.zeros(on_mid.sum()))
+            np.minimum.at(best_hi, rows[on_mid], mid[on_mid])
         rows = np.concatenate([rows, rows])
         lo, hi = np.concatenate([lo, mid]), np.concatenate([mid, hi])
         bern = np.concatenate([left, right], axis=1)
@@ -216,33 +237,41 @@ def first_root_in_unit_interval(c: np.ndarray, max_depth: int = 60,
     rows = np.concatenate(iso_rows)
     lo = np.concatenate(iso_lo)
     hi = np.concatenate(iso_hi)
+    f_lo = np.concatenate(iso_flo)
+    f_hi = np.concatenate(iso_fhi)
     order = np.lexsort((lo, rows))
-    rows, lo, hi = rows[order], lo[order], hi[order]
+    rows, lo, hi, f_lo, f_hi = rows[order], lo[order], hi[order], f_lo[order], f_hi[order]
     first = np.ones(rows.size, dtype=bool)
     first[1:] = rows[1:] != rows[:-1]
-    rows, lo, hi = rows[first], lo[first], hi[first]
-    result[rows] = refine_root(c[:, rows], lo, hi, rtol=rtol)
+    rows, lo, hi, f_lo, f_hi = rows[first], lo[first], hi[first], f_lo[first], f_hi[first]
+    result[rows] = refine_root(c[:, rows], lo, hi, rtol=rtol, f_lo=f_lo, f_hi=f_hi)
     return result
 
 
 def refine_root(c: np.ndarray, lo: np.ndarray, hi: np.ndarray, rtol: float = 1e-15,
-                max_iter: int = 100) -> np.ndarray:
+                max_iter: int = 100, f_lo=None, f_hi=None) -> np.ndarray:
     """Bracketed Newton iteration for the sign change of each polynomial in (lo, hi].
 
     ``c`` is (m, N). The bracket is kept by the sign at ``hi``: ``lo`` may be a root
-    itself (t = 0 for an undamped structure) and carry no sign.
+    itself (t = 0 for an undamped structure) and carry no sign. ``f_lo``, ``f_hi`` are the
+    end values from the isolating Bernstein coefficients, when known: where a neighbouring
+    root sits within rounding of an end, only the arithmetic that isolated the root knows
+    on which side it lies, and its signs must be the ones used.
     """
     lo = lo.copy()
     hi = hi.copy()
-    f_hi = polyval(c, hi)
-    f_lo = polyval(c, lo)
-    s_hi = np.sign(f_hi)
-    out = np.where(s_hi == 0, hi, np.nan)
-    active = np.flatnonzero(s_hi != 0)
+    p_hi, df_hi = polyval_deriv(c, hi)
+    f_lo = polyval(c, lo) if f_lo is None else f_lo
+    f_hi = p_hi if f_hi is None else f_hi
+    # the sign just left of hi: of p(hi), or, where hi is itself a root, of −p′(hi)
+    s_hi = np.where(f_hi != 0, np.sign(f_hi), -np.sign(df_hi))
+    out = np.where((hi <= lo) | (s_hi == 0), hi, np.nan)
+    active = np.flatnonzero(np.isnan(out))
     lo, hi, s_hi = lo[active], hi[active], s_hi[active]
     # start from the secant (regula falsi) point: close to a simple root already
     with np.errstate(divide="ignore", invalid="ignore"):
         t = hi - f_hi[active] * (hi - lo) / (f_hi[active] - f_lo[active])
+    t = np.where(np.abs(f_hi[active]) < 1e-3 * np.abs(f_lo[active]), 0.5 * (lo + hi), t)
     t = np.where(np.isfinite(t) & (t > lo) & (t < hi), t, 0.5 * (lo + hi))
     for _ in range(max_iter):
         if active.size == 0:

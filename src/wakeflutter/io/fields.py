@@ -357,14 +357,22 @@ def read_netcdf_field(path, *, diameter=None, origin=None, length_unit=None,
         names = (us, vs)
     if lunit in ("1",) and diameter is None:
         lunit = "D"
-    d_attr = attrs.get("diameter")
-    diameter = diameter if diameter is not None else (float(d_attr) if d_attr is not None
-                                                      and np.isfinite(d_attr) else None)
-    return _normalise_grid(xv, yv, u, v, where=where, diameter=diameter, origin=origin,
-                           length_unit=lunit, velocity_unit=vunit, names=names,
-                           reference_speed=reference_speed,
-                           attrs_speed=_attr_float(attrs.get("reference_speed")),
-                           origin_attr=attrs.get("origin"), check=check)
+    d_attr = _attr_float(attrs.get("diameter"))
+    diameter = diameter if diameter is not None else d_attr
+    ds = _normalise_grid(xv, yv, u, v, where=where, diameter=diameter, origin=origin,
+                         length_unit=lunit, velocity_unit=vunit, names=names,
+                         reference_speed=reference_speed,
+                         attrs_speed=_attr_float(attrs.get("reference_speed")),
+                         origin_attr=attrs.get("origin"), check=check)
+    # keep the file's own description and provenance, and add this step to its history
+    for key in ("title", "source", "institution", "references", "comment"):
+        if attrs.get(key):
+            ds.attrs[key] = attrs[key]
+    if attrs.get("history"):
+        ds.attrs["history"] = f"{attrs['history']}\n{ds.attrs['history']}"
+    if d_attr is not None and diameter != d_attr:
+        ds.attrs["source_diameter"] = d_attr
+    return ds
 
 
 def _attr_float(v):

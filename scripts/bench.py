@@ -1,0 +1,250 @@
+#!/usr/bin/env python3
+"""Benchmark: the map engine against a naive per-position loop, in one process and run.
+
+For each case it prints one JSON line with positions per second of the engine and of
+the naive loop, their ratio, the peak resident memory, the largest relative difference
+in critical speed where both find the same onset, and how many onsets the loop's coarse
+scan misses (narrow windows) that the engine finds.
+
+The naive loop is what a user would write: for each position, take the linearised
+matrices, scan V0 over 256 steps with numpy.linalg.eigvals on the state matrix, and
+refine the first sign change of the largest growth rate with scipy.optimize.brentq.
+
+    python scripts/bench.py [--positions 1000000] [--naive 300] [--scaling]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import resource
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from scipy.optimize import brentq
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "src"))
+
+from wakeflutter import maps  # noqa: E402
+from wakeflutter.analysis import build_model, linear_system  # noqa: E402
+from wakeflutter.core import stability  # noqa: E402
+from wakeflutter.core.fields import CircularForceField, GaussianWake  # noqa: E402
+
+BASE = {
+    "title": "bench",
+    "conductor": {"diameter": 0.0281, "mass": 1.628, "frequencies": [1.0, 1.1],
+                  "damping_ratios": [0.005, 0.005], "axis_angle": 10.0,
+                  "drag_coefficient": 1.0},
+    "field": {"model": "gaussian-wake", "drag_coefficient": 1.0},
+    "map": {"speed_max": 60.0},
+}
+
+
+def peak_rss_mib() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def naive_critical_speed(mass, c0, cv, k0, kv, speed_max, steps=256):
+    """The plain loop for one position: scan, then brentq. NaN if no onset on the scan."""
+    minv = np.linalg.inv(mass)
+    n = mass.shape[0]
+
+    def growth(v):
+        a = np.zeros((2 * n, 2 * n))
+        a[:n, n:] = np.eye(n)
+        a[n:, :n] = -minv @ (k0 + v * v * kv)
+        a[n:, n:] = -minv @ (c0 + v * cv)
+        return np.linalg.eigvals(a).real.max()
+
+    speeds = np.linspace(speed_max / steps, speed_max, steps)
+    prev_v, prev_g = 0.0, growth(1e-9 * speed_max)
+    for v in speeds:
+        g = growth(v)
+        if g > 0:
+            if prev_g > 0:
+                return 0.0
+            return brentq(growth, prev_v, v, xtol=1e-13, rtol=1e-15)
+        prev_v, prev_g = v, g
+    return math.nan
+
+
+def naive_static(model, x, y, speed_max, steps=256):
+    """Naive loop with static equilibrium: per speed, scalar Newton then eigenvalues."""
+    from wakeflutter.simulate import static_equilibrium_point
+
+    d = model.wake_diameter
+    state = {"q": None}
+
+    def growth(v):
+        try:
+            q = static_equilibrium_point(model, x, y, v, q0=state["q"])
+        except Exception:
+            return 1.0  # no equilibrium: divergence
+        state["q"] = q
+        _, _, s = linear_system(model, np.array([x + q[0] / d]), np.array([y + q[1] / d]))
+        c, k = s.at_speed(np.array([v]))
+        a = stability.state_matrix(s.mass, c[0], k[0])
+        return np.linalg.eigvals(a).real.max()
+
+    speeds = np.linspace(speed_max / steps, speed_max, steps)
+    prev = 0.0
+    for v in speeds:
+        if growth(v) > 0:
+            return brentq(growth, prev, v, xtol=1e-12, rtol=1e-12)
+        prev = v
+    return math.nan
+
+
+def engine(model, x, y, static=False):
+    t0 = time.perf_counter()
+    vc = np.empty(x.size)
+    step = maps.DEFAULT_CHUNK if not static else 2048
+    for s in range(0, x.size, step):
+        if static:
+            res, _, _ = maps.evaluate_positions_static(model, x[s:s + step], y[s:s + step])
+        else:
+            res = maps.evaluate_positions(model, x[s:s + step], y[s:s + step])
+        vc[s:s + step] = np.where(np.isin(res.instability, (1, 2)), res.critical_speed,
+                                  np.nan)
+    return vc, time.perf_counter() - t0
+
+
+def naive(model, x, y, static=False):
+    t0 = time.perf_counter()
+    out = np.empty(x.size)
+    for i in range(x.size):
+        if static:
+            out[i] = naive_static(model, float(x[i]), float(y[i]), model.speed_max)
+            continue
+        _, lin, system = linear_system(model, x[i:i + 1], y[i:i + 1])
+        if not lin.valid[0]:
+            out[i] = math.nan
+            continue
+        one = lambda a: np.asarray(a)[0] if np.ndim(a) == 3 else np.asarray(a)  # noqa: E731
+        out[i] = naive_critical_speed(system.mass, one(system.damping0),
+                                      one(system.damping_per_speed), one(system.stiffness0),
+                                      one(system.stiffness_per_speed2), model.speed_max)
+    return out, time.perf_counter() - t0
+
+
+def compare(vc_engine, vc_naive):
+    both = np.isfinite(vc_engine) & np.isfinite(vc_naive)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rel_all = np.abs(vc_engine - vc_naive) / vc_naive
+    same = both & (rel_all < 1e-3)    # the same onset (not a different window)
+    rel = rel_all[same]
+    # the engine's onset is earlier than the loop's (or the loop found none): a window
+    # the coarse scan stepped over
+    missed = int((np.isfinite(vc_engine) & ~np.isfinite(vc_naive)).sum()
+                 + (both & ~same & (vc_engine < vc_naive)).sum())
+    spurious = int((~np.isfinite(vc_engine) & np.isfinite(vc_naive)).sum())
+    return float(rel.max()) if rel.size else 0.0, missed, spurious
+
+
+def positions(n, rng):
+    return rng.uniform(3.0, 25.0, n), rng.uniform(-3.0, 3.0, n)
+
+
+def imported_case(tmp):
+    """The Gaussian wake sampled on a 0.05 D grid and read back as a gridded file."""
+    import wakeflutter as wf
+    from wakeflutter.io.fields import canonical_field
+
+    x = np.arange(2.0, 26.0001, 0.05)
+    y = np.arange(-4.0, 4.0001, 0.05)
+    gx, gy = np.meshgrid(x, y)
+    f = GaussianWake(1.0).evaluate(gx, gy)
+    ds = canonical_field(x, y, f["phi_x"], f["phi_y"], diameter=0.0281, reference_speed=1.0)
+    p = tmp / "wake.nc"
+    wf.write_field(ds, p)
+    return {**BASE, "field": {"file": str(p)}}
+
+
+def force_case(tmp):
+    import wakeflutter as wf
+    from wakeflutter.io.fields import canonical_field
+
+    x = np.arange(2.0, 26.0001, 0.05)
+    y = np.arange(-4.0, 4.0001, 0.05)
+    gx, gy = np.meshgrid(x, y)
+    c = CircularForceField(GaussianWake(1.0), 1.0).evaluate(gx, gy)
+    ds = canonical_field(x, y, c["drag"], c["lift"], diameter=0.0281, reference_speed=1.0)
+    ds = ds.rename({"phi_x": "drag_coefficient", "phi_y": "lift_coefficient"})
+    for v in ("drag_coefficient", "lift_coefficient"):
+        ds[v].attrs = {"units": "1", "long_name": v.replace("_", " ")}
+    p = tmp / "forces.nc"
+    wf.write_field(ds, p)
+    return {**BASE, "map": {**BASE["map"], "route": "force-field", "force_field": str(p)}}
+
+
+def torsion_case():
+    c = {**BASE["conductor"], "inertia": 2e-4, "torsion_frequency": 1.6,
+         "torsion_damping_ratio": 0.01, "coefficients": str(ROOT / "data" /
+                                                            "circular_cylinder_subcritical.csv")}
+    c.pop("drag_coefficient")
+    return {**BASE, "conductor": c}
+
+
+def run_case(name, case, n_engine, n_naive, rng, static=False):
+    model = build_model(case)
+    x, y = positions(n_engine, rng)
+    engine(model, x[:1000], y[:1000], static)            # warm-up (imports, caches)
+    vc_e, t_e = engine(model, x, y, static)
+    xs, ys = x[:n_naive], y[:n_naive]
+    vc_n, t_n = naive(model, xs, ys, static)
+    rel, missed, spurious = compare(vc_e[:n_naive], vc_n)
+    pps_e, pps_n = n_engine / t_e, n_naive / t_n
+    line = {"case": name, "positions": n_engine, "engine_seconds": round(t_e, 3),
+            "engine_positions_per_second": round(pps_e, 1),
+            "naive_positions": n_naive, "naive_positions_per_second": round(pps_n, 2),
+            "speedup": round(pps_e / pps_n, 1), "peak_rss_mib": round(peak_rss_mib(), 1),
+            "max_rel_diff_critical_speed": rel, "onsets_missed_by_naive": missed,
+            "onsets_only_naive": spurious}
+    print(json.dumps(line), flush=True)
+    return line
+
+
+def scaling(rng, sizes):
+    model = build_model(BASE)
+    for n in sizes:
+        x, y = positions(n, rng)
+        t0 = time.perf_counter()
+        for s in range(0, n, maps.DEFAULT_CHUNK):
+            maps.evaluate_positions(model, x[s:s + maps.DEFAULT_CHUNK],
+                                    y[s:s + maps.DEFAULT_CHUNK])
+        dt = time.perf_counter() - t0
+        print(json.dumps({"case": "scaling", "positions": n, "seconds": round(dt, 3),
+                          "microseconds_per_position": round(1e6 * dt / n, 3),
+                          "peak_rss_mib": round(peak_rss_mib(), 1)}), flush=True)
+
+
+def main():
+    import tempfile
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--positions", type=int, default=1_000_000)
+    ap.add_argument("--naive", type=int, default=300)
+    ap.add_argument("--scaling", action="store_true", help="also 1e4 .. 1e7 positions")
+    ap.add_argument("--quick", action="store_true", help="small sizes (smoke test)")
+    args = ap.parse_args()
+    rng = np.random.default_rng(2026)
+    n, m = (20_000, 30) if args.quick else (args.positions, args.naive)
+    with tempfile.TemporaryDirectory() as tmpd:
+        tmp = Path(tmpd)
+        run_case("gaussian-wake 2-DOF velocity-field", BASE, n, m, rng)
+        run_case("imported grid 2-DOF velocity-field", imported_case(tmp), n, m, rng)
+        run_case("imported grid 2-DOF force-field", force_case(tmp), n, m, rng)
+        static = {**BASE, "map": {**BASE["map"], "static_equilibrium": True}}
+        run_case("gaussian-wake 2-DOF static equilibrium", static, max(n // 100, 2000),
+                 max(m // 10, 10), rng, static=True)
+        run_case("gaussian-wake 3-DOF torsion", torsion_case(), max(n // 10, 2000), m, rng)
+    if args.scaling:
+        scaling(rng, [10_000, 100_000, 1_000_000, 10_000_000])
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,267 @@
+#!/usr/bin/env python3
+"""Figures of docs/validation.md. Each ``figure_*`` function computes the numbers a figure
+shows and returns them (tests/test_validation.py checks them); ``main`` draws the PNGs
+into docs/figures/.
+
+    python scripts/validation.py [--out docs/figures]
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "src"))
+
+import wakeflutter as wf  # noqa: E402
+from wakeflutter.core import aero, stability  # noqa: E402
+from wakeflutter.core.fields import GaussianWake, Sink  # noqa: E402
+from wakeflutter.core.sections import Circular, ParkinsonSmithSquare  # noqa: E402
+from wakeflutter.core.structure import spring_supported  # noqa: E402
+from wakeflutter.maps import stability_map  # noqa: E402
+
+RHO = 1.225
+DRAKE = {"diameter": 0.0281, "mass": 1.628, "frequencies": [1.0, 1.1],
+         "damping_ratios": [0.005, 0.005], "axis_angle": 10.0, "drag_coefficient": 1.0}
+GAUSS = {"title": "Gaussian wake", "conductor": DRAKE,
+         "field": {"model": "gaussian-wake", "drag_coefficient": 1.0},
+         "map": {"speed_max": 60.0, "x": {"start": 4, "stop": 24, "num": 81},
+                 "y": {"start": -3.5, "stop": 3.5, "num": 57}}}
+
+
+def _case(**tables):
+    c = copy.deepcopy(GAUSS)
+    for t, v in tables.items():
+        c.setdefault(t, {}).update(v)
+    return c
+
+
+def figure_flow_b(n=60, seed=1):
+    """Critical speed of Flow B against Eq. 36 for random parameters."""
+    rng = np.random.default_rng(seed)
+    rows = []
+    for _ in range(n):
+        m, fx, fy = rng.uniform(0.3, 5), rng.uniform(0.3, 5), rng.uniform(0.3, 5)
+        q, a, cd, b = rng.uniform(0.5, 5), rng.uniform(3, 30), rng.uniform(0.5, 2), 0.03
+        st = spring_supported(m, [fx, fy], [0.01, 0.01])
+        lin = aero.linearise(Sink(q, a).evaluate(np.zeros(1), np.zeros(1)), Circular(cd),
+                             chord=b, wake_diameter=b)
+        sysm = stability.assemble(st, lin, RHO, b)
+        c0 = 0.5 * RHO * b * cd
+        v36 = math.sqrt(m * (2 * math.pi * fx) ** 2 * (a * b) ** 3 / (2 * c0 * (q * b) ** 2))
+        on = stability.critical_speed(sysm, 2 * v36, 2 * math.pi * fx)
+        rows.append((v36, float(on.critical_speed[0])))
+    return np.array(rows)
+
+
+def figure_parkinson_smith(zetas=None):
+    """Galloping onset of the square prism against 4 m ζ ω / (ρ b A1)."""
+    zetas = np.linspace(0.001, 0.02, 20) if zetas is None else zetas
+    m, f, b = 1.0, 2.0, 0.05
+    out = []
+    for z in zetas:
+        st = spring_supported(m, [f], [z], dofs="y")
+        lin = aero.linearise(wf.fields.Uniform().evaluate(np.zeros(1), np.zeros(1)),
+                             ParkinsonSmithSquare(), chord=b, wake_diameter=b)
+        on = stability.critical_speed(stability.assemble(st, lin, RHO, b), 100.0,
+                                      2 * math.pi * f)
+        out.append((z, 4 * m * z * 2 * math.pi * f / (RHO * b * 2.69),
+                    float(on.critical_speed[0])))
+    return np.array(out)
+
+
+def figure_default_map():
+    """The built-in default case (OpenFOAM wake) — what `make demo` draws."""
+    from wakeflutter.cli.extra import default_case_path
+
+    return stability_map(default_case_path())
+
+
+def figure_gaussian_map():
+    return stability_map(GAUSS)
+
+
+def figure_tilt_and_ratio():
+    """Unstable fraction of the Gaussian-wake map against tilt and frequency ratio."""
+    case = _case(sweep={"conductor.axis_angle": [-20.0, -10.0, 0.0, 10.0, 20.0],
+                        "conductor.frequency_ratio": [1.0, 1.05, 1.1, 1.2, 1.3]})
+    case["map"] = {**case["map"], "x": {"start": 4, "stop": 24, "num": 41},
+                   "y": {"start": -3.5, "stop": 3.5, "num": 57}}
+    ds = stability_map(case)
+    frac = (ds.instability == stability.FLUTTER).mean(["x", "y"])
+    vmin = ds.critical_speed.where(ds.instability == stability.FLUTTER).min(["x", "y"])
+    return ds, frac, vmin
+
+
+def figure_damping():
+    """Lowest flutter speed of the Gaussian-wake map against damping ratio."""
+    case = _case(sweep={"conductor.damping_ratio": [0.0025, 0.005, 0.01, 0.02, 0.04]})
+    ds = stability_map(case)
+    return ds, ds.critical_speed.where(ds.instability == stability.FLUTTER).min(["x", "y"])
+
+
+def figure_routes(tmp: Path):
+    """Velocity-field and force-field routes on the same (Gaussian) wake."""
+    from wakeflutter.core.fields import CircularForceField
+    from wakeflutter.io.fields import canonical_field
+
+    x = np.arange(2.0, 26.0001, 0.05)
+    y = np.arange(-4.0, 4.0001, 0.05)
+    gx, gy = np.meshgrid(x, y)
+    c = CircularForceField(GaussianWake(1.0), 1.0).evaluate(gx, gy)
+    ds = canonical_field(x, y, c["drag"], c["lift"], diameter=0.0281, reference_speed=1.0)
+    ds = ds.rename({"phi_x": "drag_coefficient", "phi_y": "lift_coefficient"})
+    p = tmp / "forces.nc"
+    wf.write_field(ds, p)
+    v = stability_map(GAUSS)
+    f = stability_map(_case(map={"route": "force-field", "force_field": str(p)}))
+    return v, f
+
+
+def figure_cfd_vs_gaussian(x_stations=(5.0, 10.0, 20.0)):
+    """φx profiles of the OpenFOAM wake and of the Gaussian model fitted to it."""
+    ds = wf.read_field(ROOT / "data" / "cylinder_wake_re100.nc")
+    field = wf.open_field(ds)
+    y = np.linspace(-4, 4, 161)
+    prof = {xs: field.evaluate(np.full_like(y, xs), y)["phi_x"] for xs in x_stations}
+    # Gaussian model with the same momentum deficit at the farthest station
+    fit = fit_gaussian(ds)
+    model = GaussianWake(*fit)
+    mprof = {xs: model.evaluate(np.full_like(y, xs), y)["phi_x"] for xs in x_stations}
+    return y, prof, mprof, fit
+
+
+def fit_gaussian(ds):
+    """Least-squares (CD, virtual origin) of the Gaussian model to φx for x ≥ 6 D."""
+    from scipy.optimize import least_squares
+
+    sub = ds.sel(x=slice(6.0, None))
+    gx, gy = np.meshgrid(sub.x.values, sub.y.values)
+    target = sub.phi_x.values
+
+    def resid(p):
+        r = GaussianWake(p[0], p[1]).evaluate(gx, gy)["phi_x"] - target
+        return np.nan_to_num(r.ravel(), nan=1.0)
+
+    sol = least_squares(resid, [1.0, 0.0], bounds=([0.05, -20.0], [5.0, 5.5]))
+    return float(sol.x[0]), float(sol.x[1])
+
+
+def figure_time_domain():
+    """Growth rates of the nonlinear simulation at 0.95 and 1.05 of a critical speed."""
+    from wakeflutter.simulate import simulate
+
+    res = wf.analyze_point(GAUSS, 10.0, -1.0)
+    out = []
+    for f in (0.95, 1.05):
+        ds = simulate(GAUSS, 10.0, -1.0, f * res.critical_speed, 300.0)
+        out.append((f, ds.attrs["linear_growth_rate"], ds.attrs["measured_growth_rate"], ds))
+    return res.critical_speed, out
+
+
+def main():
+    import tempfile
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from wakeflutter.plot.maps import plot_map, plot_simulation
+
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--out", type=Path, default=ROOT / "docs" / "figures")
+    args = ap.parse_args()
+    out = args.out
+    out.mkdir(parents=True, exist_ok=True)
+
+    rows = figure_flow_b()
+    fig, ax = plt.subplots(figsize=(5, 4.5), constrained_layout=True)
+    ax.loglog(rows[:, 0], rows[:, 1], "o", ms=4)
+    lim = [rows.min() * 0.8, rows.max() * 1.2]
+    ax.plot(lim, lim, "k-", lw=0.8)
+    ax.set_xlabel("Eq. 36 critical speed [m/s]")
+    ax.set_ylabel("wakeflutter critical speed [m/s]")
+    ax.set_title(f"Flow B, 60 random cases; max rel. diff "
+                 f"{np.abs(rows[:, 1] / rows[:, 0] - 1).max():.1e}")
+    fig.savefig(out / "flow_b.png", dpi=130)
+    plt.close(fig)
+
+    ps = figure_parkinson_smith()
+    fig, ax = plt.subplots(figsize=(5, 4), constrained_layout=True)
+    ax.plot(ps[:, 0], ps[:, 1], "k-", label="4 m ζ ω / (ρ b A1)")
+    ax.plot(ps[:, 0], ps[:, 2], "o", ms=4, label="wakeflutter")
+    ax.set_xlabel("damping ratio ζ")
+    ax.set_ylabel("galloping onset U [m/s]")
+    ax.legend()
+    ax.set_title("Parkinson–Smith square prism, 1 DOF")
+    fig.savefig(out / "parkinson_smith.png", dpi=130)
+    plt.close(fig)
+
+    plot_map(figure_default_map(), out / "default_map.png", contours=[10, 20, 30, 40])
+    plot_map(figure_gaussian_map(), out / "gaussian_map.png", contours=[10, 20, 30, 40],
+             title="Gaussian wake (CD = 1), Drake conductor, tilt 10°, f2/f1 = 1.1")
+
+    ds, frac, vmin = figure_tilt_and_ratio()
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4), constrained_layout=True)
+    for g in frac.axis_angle.values:
+        a1.plot(frac.frequency_ratio, 100 * frac.sel(axis_angle=g), "o-", label=f"{g:g}°")
+        a2.plot(vmin.frequency_ratio, vmin.sel(axis_angle=g), "o-", label=f"{g:g}°")
+    a1.set_xlabel("f2 / f1")
+    a1.set_ylabel("flutter positions [% of map]")
+    a2.set_xlabel("f2 / f1")
+    a2.set_ylabel("lowest flutter speed [m/s]")
+    a1.legend(title="axis tilt")
+    fig.suptitle("Gaussian wake: dependence on axis tilt and frequency ratio")
+    fig.savefig(out / "tilt_ratio.png", dpi=130)
+    plt.close(fig)
+
+    _, vd = figure_damping()
+    fig, ax = plt.subplots(figsize=(5, 4), constrained_layout=True)
+    ax.plot(vd.damping_ratio, vd, "o-")
+    ax.set_xlabel("damping ratio ζ (both axes)")
+    ax.set_ylabel("lowest flutter speed on the map [m/s]")
+    ax.set_title("More damping raises the critical speed")
+    fig.savefig(out / "damping.png", dpi=130)
+    plt.close(fig)
+
+    with tempfile.TemporaryDirectory() as t:
+        v, f = figure_routes(Path(t))
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4), constrained_layout=True, sharey=True)
+    for ax, d, name in zip(axes, (v, f), ("velocity-field route", "force-field route"),
+                           strict=True):
+        cf = ax.contourf(d.x, d.y, d.critical_speed, levels=np.linspace(0, 60, 13),
+                         cmap="viridis_r")
+        ax.set_title(name)
+        ax.set_xlabel("x / D")
+        ax.set_aspect("equal")
+    axes[0].set_ylabel("y / D")
+    fig.colorbar(cf, ax=axes, label="critical speed [m/s]")
+    fig.savefig(out / "routes.png", dpi=130)
+    plt.close(fig)
+
+    y, prof, mprof, fit = figure_cfd_vs_gaussian()
+    fig, ax = plt.subplots(figsize=(6, 4), constrained_layout=True)
+    for k, xs in enumerate(prof):
+        ax.plot(y, prof[xs], color=f"C{k}", label=f"OpenFOAM x = {xs:g} D")
+        ax.plot(y, mprof[xs], "--", color=f"C{k}", label=f"Gaussian x = {xs:g} D")
+    ax.set_xlabel("y / D")
+    ax.set_ylabel("φx")
+    ax.set_title(f"Re = 100 CFD wake vs Gaussian (CD = {fit[0]:.2f}, x_v = {fit[1]:.2f} D)")
+    ax.legend(fontsize=7)
+    fig.savefig(out / "cfd_vs_gaussian.png", dpi=130)
+    plt.close(fig)
+
+    _, sims = figure_time_domain()
+    plot_simulation(sims[1][3], out / "time_domain.png")
+    print(f"figures written to {out}")
+
+
+if __name__ == "__main__":
+    main()
