@@ -27,7 +27,7 @@ NO_DATA_MEANINGS = "none outside_field_or_missing_data reversed_or_stagnant_flow
                    "angle_outside_coefficient_table"
 REVERSED_FLOW_LIMIT = 1e-3   # φx below this: recirculation or stagnation, no quasi-static flow
 
-DEFAULT_CHUNK = 8192   # positions per chunk: fits the working set in cache (measured fastest)
+DEFAULT_CHUNK = 16384  # positions per chunk: the working set stays in cache (measured fastest)
 
 
 def grid_axis(spec, name: str) -> np.ndarray:

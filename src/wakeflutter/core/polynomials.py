@@ -74,6 +74,53 @@ def det_poly2(p, bound: bool = False) -> np.ndarray:
     return total
 
 
+def sparse_det(p, bound: bool = False) -> dict:
+    """Determinant of an n×n matrix (n ≤ 3) of sparse bivariate polynomials.
+
+    ``p[r][c]`` maps (i, j) — the powers of μ and t — to a coefficient (array over the
+    batch, or scalar); only non-zero terms are present, so no work is spent on the
+    structural zeros of a mass-spring-damper entry (m μ² + (c0 + c1 t) μ + k0 + k2 t²).
+    With ``bound`` every term is added (the permanent; pass absolute values).
+    """
+    n = len(p)
+    if n == 1:
+        return dict(p[0][0])
+    if n == 2:
+        perms = (((0, 1), 1), ((1, 0), -1))
+    elif n == 3:
+        perms = (((0, 1, 2), 1), ((1, 2, 0), 1), ((2, 0, 1), 1),
+                 ((0, 2, 1), -1), ((2, 1, 0), -1), ((1, 0, 2), -1))
+    else:
+        raise ValueError(f"sparse_det supports n <= 3, got {n}")
+    total: dict = {}
+    for cols, sign in perms:
+        term = p[0][cols[0]]
+        for r in range(1, n):
+            term = _sparse_mul(term, p[r][cols[r]])
+        w = 1.0 if (bound or sign > 0) else -1.0
+        for key, val in term.items():
+            total[key] = total[key] + w * val if key in total else w * val
+    return total
+
+
+def _sparse_mul(a: dict, b: dict) -> dict:
+    out: dict = {}
+    for (i1, j1), va in a.items():
+        for (i2, j2), vb in b.items():
+            key = (i1 + i2, j1 + j2)
+            prod = va * vb
+            out[key] = out[key] + prod if key in out else prod
+    return out
+
+
+def sparse_to_dense(terms: dict, shape_ij, batch: int) -> np.ndarray:
+    """Dense (I, J, N) coefficients of a sparse bivariate polynomial."""
+    out = np.zeros(tuple(shape_ij) + (batch,))
+    for (i, j), v in terms.items():
+        out[i, j] += v
+    return out
+
+
 def polyval(c: np.ndarray, t) -> np.ndarray:
     """Evaluate batched polynomials ``c`` (m, ...) at ``t`` by Horner's rule."""
     p = c[-1] + 0 * np.asarray(t, dtype=float)
@@ -144,7 +191,7 @@ def split_bernstein(b: np.ndarray):
 
 
 def first_root_in_unit_interval(c: np.ndarray, max_depth: int = 60,
-                                rtol: float = 1e-15) -> np.ndarray:
+                                rtol: float = 1e-13) -> np.ndarray:
     """Smallest t in (0, 1] at which each polynomial changes sign (an odd-order root).
 
     Exact root isolation: a polynomial whose Bernstein coefficients on an interval show
@@ -161,7 +208,7 @@ def first_root_in_unit_interval(c: np.ndarray, max_depth: int = 60,
     max_depth : int
         Subdivision levels (interval width 2**-max_depth).
     rtol : float
-        Relative tolerance of the Newton refinement on t.
+        Relative size of the last Newton step (the error is then ~ rtol²).
 
     Returns
     -------
@@ -248,12 +295,15 @@ def first_root_in_unit_interval(c: np.ndarray, max_depth: int = 60,
     return result
 
 
-def refine_root(c: np.ndarray, lo: np.ndarray, hi: np.ndarray, rtol: float = 1e-15,
-                max_iter: int = 100, f_lo=None, f_hi=None) -> np.ndarray:
+def refine_root(c: np.ndarray, lo: np.ndarray, hi: np.ndarray, rtol: float = 1e-13,
+                max_iter: int = 60, f_lo=None, f_hi=None) -> np.ndarray:
     """Bracketed Newton iteration for the sign change of each polynomial in (lo, hi].
 
-    ``c`` is (m, N). The bracket is kept by the sign at ``hi``: ``lo`` may be a root
-    itself (t = 0 for an undamped structure) and carry no sign. ``f_lo``, ``f_hi`` are the
+    Stops when a Newton step is below ``rtol`` relative: convergence being quadratic, the
+    error after that step is of order rtol², i.e. at rounding (a stricter test would only
+    chase the last bits). ``c`` is (m, N). The bracket is kept by the sign at ``hi``:
+    ``lo`` may be a root itself (t = 0 for an undamped structure) and carry no sign.
+    ``f_lo``, ``f_hi`` are the
     end values from the isolating Bernstein coefficients, when known: where a neighbouring
     root sits within rounding of an end, only the arithmetic that isolated the root knows
     on which side it lies, and its signs must be the ones used.
@@ -268,11 +318,21 @@ def refine_root(c: np.ndarray, lo: np.ndarray, hi: np.ndarray, rtol: float = 1e-
     out = np.where((hi <= lo) | (s_hi == 0), hi, np.nan)
     active = np.flatnonzero(np.isnan(out))
     lo, hi, s_hi = lo[active], hi[active], s_hi[active]
-    # start from the secant (regula falsi) point: close to a simple root already
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = hi - f_hi[active] * (hi - lo) / (f_hi[active] - f_lo[active])
-    t = np.where(np.abs(f_hi[active]) < 1e-3 * np.abs(f_lo[active]), 0.5 * (lo + hi), t)
-    t = np.where(np.isfinite(t) & (t > lo) & (t < hi), t, 0.5 * (lo + hi))
+    # narrow the bracket 16-fold by a 16-point sign scan (exactly one sign change
+    # lies inside: the points with the sign of hi form a suffix), then Newton starts
+    # close enough to converge quadratically instead of bisecting from [0, 1]
+    frac = np.arange(1, 17)[:, None] / 16.0
+    cc = c[:, active]
+    for _ in range(1):
+        pts = lo + frac * (hi - lo)
+        side = np.sign(polyval(cc, pts)) == s_hi
+        side[-1] = True
+        k = np.argmax(side, axis=0)
+        new_hi = np.take_along_axis(pts, k[None, :], axis=0)[0]
+        new_lo = np.where(k > 0, np.take_along_axis(pts, np.maximum(k - 1, 0)[None, :],
+                                                    axis=0)[0], lo)
+        lo, hi = new_lo, new_hi
+    t = 0.5 * (lo + hi)
     for _ in range(max_iter):
         if active.size == 0:
             break
@@ -281,11 +341,16 @@ def refine_root(c: np.ndarray, lo: np.ndarray, hi: np.ndarray, rtol: float = 1e-
         hi = np.where(right, t, hi)
         lo = np.where(right, lo, t)
         with np.errstate(divide="ignore", invalid="ignore"):
-            t_new = t - f / df
-        bad = ~np.isfinite(t_new) | (t_new <= lo) | (t_new >= hi)
-        t_new = np.where(bad, 0.5 * (lo + hi), t_new)
-        done = (np.abs(t_new - t) <= rtol * np.abs(t_new)) | (f == 0) | (hi - lo <= rtol * hi)
-        out[active[done]] = np.where(f[done] == 0, t[done], t_new[done])
+            step = f / df
+        newton = t - step
+        # converged: the Newton step itself is below rtol (judged before the safeguard,
+        # which would replace a step landing on the bracket end by a bisection)
+        conv = np.isfinite(step) & (np.abs(step) <= rtol * np.abs(t))
+        bad = ~np.isfinite(newton) | (newton <= lo) | (newton >= hi)
+        t_new = np.where(bad, 0.5 * (lo + hi), newton)
+        done = conv | (f == 0) | (hi - lo <= rtol * hi)
+        final = np.where(f == 0, t, np.where(conv, np.clip(newton, lo, hi), t_new))
+        out[active[done]] = final[done]
         keep = ~done
         active, t, lo, hi, s_hi = active[keep], t_new[keep], lo[keep], hi[keep], s_hi[keep]
     if active.size:

@@ -25,12 +25,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from .polynomials import (
-    det_poly2,
     first_root_in_unit_interval,
     polyadd,
     polymul,
     polyval,
     sign_at_zero_plus,
+    sparse_det,
+    sparse_to_dense,
 )
 
 STABLE, FLUTTER, DIVERGENCE, NO_DATA = 0, 1, 2, 3
@@ -104,15 +105,19 @@ def characteristic_polynomial(system: SystemMatrices, speed_max: float, omega_re
     for r in range(n):
         line = []
         for c in range(n):
-            e = np.zeros((3, 3, nb))
-            e[0, 0] = f(k0[:, r, c] * row[r])
-            e[0, 2] = f(kv[:, r, c] * (row[r] * speed_max**2))
-            e[1, 0] = f(c0[:, r, c] * (row[r] * omega_ref))
-            e[1, 1] = f(cv[:, r, c] * (row[r] * omega_ref * speed_max))
-            e[2, 0] = f(m[r, c] * row[r] * omega_ref**2)
-            line.append(e)
+            terms = {}
+            for key, val in (((0, 0), k0[:, r, c] * row[r]),
+                             ((0, 2), kv[:, r, c] * (row[r] * speed_max**2)),
+                             ((1, 0), c0[:, r, c] * (row[r] * omega_ref)),
+                             ((1, 1), cv[:, r, c] * (row[r] * omega_ref * speed_max))):
+                if np.any(val):
+                    terms[key] = f(val)
+            if m[r, c]:
+                terms[(2, 0)] = abs(m[r, c] * row[r] * omega_ref**2) if bound else \
+                    m[r, c] * row[r] * omega_ref**2
+            line.append(terms)
         entries.append(line)
-    return det_poly2(entries, bound=bound)
+    return sparse_to_dense(sparse_det(entries, bound=bound), (2 * n + 1, 2 * n + 1), nb)
 
 
 def hurwitz_conditions(a: np.ndarray, bound: bool = False):
