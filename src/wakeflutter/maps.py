@@ -99,7 +99,8 @@ def map_positions(case, x=None, y=None):
 
 
 def stability_map(case, x=None, y=None, *, chunk_size: int = DEFAULT_CHUNK,
-                  progress: bool | None = False) -> xr.Dataset:
+                  progress: bool | None = False, workers: int | None = None,
+                  scheduler: str | None = None) -> xr.Dataset:
     """Map of the critical speed over rest positions (x, y) of the leeward conductor.
 
     Parameters
@@ -112,6 +113,10 @@ def stability_map(case, x=None, y=None, *, chunk_size: int = DEFAULT_CHUNK,
         Positions per vectorised chunk.
     progress : bool or None
         Show a progress bar on stderr (None: only on a terminal and for long maps).
+    workers : int, optional
+        Compute on a local Dask cluster of this many worker processes.
+    scheduler : str, optional
+        Compute on an existing Dask cluster (scheduler address).
 
     Returns
     -------
@@ -120,10 +125,16 @@ def stability_map(case, x=None, y=None, *, chunk_size: int = DEFAULT_CHUNK,
         0 stable, 1 flutter, 2 divergence, 3 no-data), ``onset_frequency`` [Hz],
         ``reduced_velocity`` [1] = critical_speed / (f1 D), ``no_data_reason`` (int8), on
         dims (sweep..., y, x); with static equilibrium also ``deflected_x``,
-        ``deflected_y`` [D], the position at onset.
+        ``deflected_y`` [D], the position at onset. The same numbers, bit for bit,
+        whatever the chunking or the number of workers.
     """
     case = load_case(case)
     xs, ys = map_positions(case, x, y)
+    if workers or scheduler:
+        from .runner import dask_client
+
+        with dask_client(workers, scheduler):
+            return _dask_map(case, xs, ys, chunk_size)
     sweep = case.data.get("sweep") or {}
     if not sweep:
         return _single_map(case, xs, ys, chunk_size, progress)
@@ -136,16 +147,63 @@ def stability_map(case, x=None, y=None, *, chunk_size: int = DEFAULT_CHUNK,
         maps.append(_single_map(sub, xs, ys, chunk_size, False, bar=bar))
     if bar is not None:
         bar.close()
+    return _stack_sweep(maps, sweep, names)
+
+
+def _stack_sweep(maps: list, sweep: dict, names: list) -> xr.Dataset:
+    """Stack one map per combination of sweep values (outer product, in order)."""
     dims = [sweep_dim(k) for k in names]
     shape = [len(sweep[k]) for k in names]
     stacked = xr.concat(maps, dim="_combo", combine_attrs="override", coords="minimal")
-    index = np.arange(len(combos)).reshape(shape)
+    index = np.arange(len(maps)).reshape(shape)
     out = stacked.isel(_combo=xr.DataArray(index, dims=dims))
     for d, k in zip(dims, names, strict=True):
         out = out.assign_coords({d: (d, np.asarray(sweep[k]), {"long_name": k})})
     out = out.drop_vars("_combo", errors="ignore")
     out.attrs["sweep"] = ", ".join(names)
     return out.transpose(*dims, "y", "x")
+
+
+def _dask_map(case, xs, ys, chunk_size):
+    """The map as an xarray computation over chunks (apply_ufunc, dask="parallelized"),
+    sweep values included as broadcast dimensions; runs on the active Dask client."""
+    import dask.array as da
+
+    sweep = case.data.get("sweep") or {}
+    names = list(sweep)
+    models = {}
+    for values in itertools.product(*(sweep[k] for k in names)):
+        sub = case.with_updates(dict(zip(names, values, strict=True))) if names else case
+        models[values] = build_model(sub)
+    static = bool(case["map"]["static_equilibrium"])
+    rows = max(1, chunk_size // xs.size)
+    gx, gy = np.meshgrid(xs, ys)
+    X = xr.DataArray(da.from_array(gx, chunks=(rows, -1)), dims=("y", "x"))
+    Y = xr.DataArray(da.from_array(gy, chunks=(rows, -1)), dims=("y", "x"))
+    n_out = 6 if static else 4
+
+    def block(xb, yb, key):
+        model = models[key]
+        if static:
+            res, xd, yd = evaluate_positions_static(model, xb.ravel(), yb.ravel())
+        else:
+            res = evaluate_positions(model, xb.ravel(), yb.ravel())
+        outs = [getattr(res, k).reshape(xb.shape) for k in
+                ("critical_speed", "instability", "onset_frequency", "no_data_reason")]
+        if static:
+            outs += [xd.reshape(xb.shape), yd.reshape(xb.shape)]
+        return tuple(outs)
+
+    names_out = ["critical_speed", "instability", "onset_frequency", "no_data_reason",
+                 "deflected_x", "deflected_y"][:n_out]
+    dtypes = [float, np.int8, float, np.int8, float, float][:n_out]
+    maps_ = []
+    for key, model in models.items():
+        outs = xr.apply_ufunc(block, X, Y, kwargs={"key": key}, dask="parallelized",
+                              output_dtypes=dtypes, output_core_dims=[[]] * n_out)
+        arrays = dict(zip(names_out, (o.data.compute() for o in outs), strict=True))
+        maps_.append(map_dataset(model.case, model, xs, ys, arrays))
+    return maps_[0] if not names else _stack_sweep(maps_, sweep, names)
 
 
 def sweep_dim(key: str) -> str:

@@ -19,6 +19,14 @@ def add_commands(sub) -> None:
     mp.add_argument("--no-plot", action="store_true", help="do not draw a plot")
     mp.add_argument("--json", action="store_true", help="print the summary as JSON")
     mp.add_argument("--no-progress", action="store_true", help="no progress bar")
+    mp.add_argument("--workers", type=int, metavar="N",
+                    help="compute on a local Dask cluster of N worker processes")
+    mp.add_argument("--scheduler", metavar="ADDRESS",
+                    help="compute on an existing Dask cluster (tcp://host:8786)")
+    mp.add_argument("--resume", action="store_true",
+                    help="continue an interrupted run of the same case into the same output")
+    mp.add_argument("--chunk-size", type=int, default=None, metavar="N",
+                    help="positions per chunk (default 16384)")
     mp.add_argument("--debug", action="store_true", default=argparse.SUPPRESS)
     mp.set_defaults(func=cmd_map)
 
@@ -140,11 +148,17 @@ def default_case_path() -> Path:
 
 
 def cmd_map(args) -> int:
-    from ..maps import format_summary, stability_map, summarize, write_map
+    from ..maps import DEFAULT_CHUNK, format_summary, summarize
+    from ..runner import run_map
 
+    if args.workers is not None and args.workers < 1:
+        raise UsageError(f"--workers must be >= 1, got {args.workers}")
+    if args.chunk_size is not None and args.chunk_size < 1:
+        raise UsageError(f"--chunk-size must be >= 1, got {args.chunk_size}")
     case = args.case or default_case_path()
-    ds = stability_map(case, progress=None if not args.no_progress else False)
-    write_map(ds, args.output)
+    ds = run_map(case, args.output, workers=args.workers, scheduler=args.scheduler,
+                 resume=args.resume, progress=False if args.no_progress else None,
+                 chunk_size=args.chunk_size or DEFAULT_CHUNK)
     png = None
     if not args.no_plot and (args.plot or not args.case):
         from ..plot.maps import plot_map

@@ -1,0 +1,152 @@
+"""Scale-out and long runs: a real Dask LocalCluster gives the serial results bit for bit;
+a map killed with SIGKILL at random moments and resumed equals an uninterrupted run."""
+
+import json
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from wakeflutter.maps import stability_map
+from wakeflutter.runner import run_map
+
+CASE = {
+    "title": "scale test",
+    "conductor": {"diameter": 0.0281, "mass": 1.628, "frequencies": [1.0, 1.1],
+                  "damping_ratios": [0.005, 0.005], "axis_angle": 10.0,
+                  "drag_coefficient": 1.0},
+    "field": {"model": "gaussian-wake", "drag_coefficient": 1.0},
+    "map": {"speed_max": 60.0, "x": {"start": 4, "stop": 24, "num": 61},
+            "y": {"start": -3, "stop": 3, "num": 47}},
+}
+
+
+def _equal(a, b):
+    assert set(a.data_vars) == set(b.data_vars)
+    for v in a.data_vars:
+        np.testing.assert_array_equal(a[v].values, b[v].values, err_msg=v)
+    for k, v in a.attrs.items():
+        if k != "history":
+            assert np.array_equal(np.asarray(v), np.asarray(b.attrs[k])), k
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    distributed = pytest.importorskip("dask.distributed")
+    cl = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  host="127.0.0.1", dashboard_address=None)
+    client = distributed.Client(cl)
+    yield cl
+    client.close()
+    cl.close()
+
+
+def test_local_cluster_bit_for_bit(cluster):
+    serial = stability_map(CASE, chunk_size=500)
+    parallel = stability_map(CASE, chunk_size=500, scheduler=cluster.scheduler_address)
+    _equal(serial, parallel)
+
+
+def test_local_cluster_sweep_bit_for_bit(cluster):
+    case = {**CASE, "sweep": {"conductor.axis_angle": [0.0, 15.0]}}
+    _equal(stability_map(case, chunk_size=700),
+           stability_map(case, chunk_size=700, scheduler=cluster.scheduler_address))
+
+
+def test_runner_on_cluster_equals_serial(cluster, tmp_path):
+    a = run_map(CASE, tmp_path / "a.nc", chunk_size=400)
+    b = run_map(CASE, tmp_path / "b.nc", chunk_size=400, scheduler=cluster.scheduler_address)
+    _equal(xr.open_dataset(tmp_path / "a.nc"), xr.open_dataset(tmp_path / "b.nc"))
+    _equal(a, b)
+
+
+def test_chunking_does_not_change_results():
+    _equal(stability_map(CASE, chunk_size=97), stability_map(CASE, chunk_size=100000))
+
+
+def test_resume_in_process(tmp_path):
+    out = tmp_path / "m.nc"
+    assert run_map(CASE, out, chunk_size=300, stop_after=3) is None
+    assert not out.exists()                       # never a partial output
+    state = json.loads((tmp_path / ".m.nc.part.json").read_text())
+    assert len(state["done"]) == 3
+    ds = run_map(CASE, out, chunk_size=300, resume=True)
+    _equal(ds, stability_map(CASE))
+    assert not (tmp_path / ".m.nc.part").exists()
+
+
+def test_resume_of_a_different_case_is_refused(tmp_path):
+    from wakeflutter.errors import UsageError
+
+    out = tmp_path / "m.nc"
+    run_map(CASE, out, chunk_size=300, stop_after=1)
+    other = {**CASE, "title": "other"}
+    with pytest.raises(UsageError, match="different case"):
+        run_map(other, out, chunk_size=300, resume=True)
+
+
+SLOW_CASE = """
+title = "resume test (static equilibrium: slow enough to kill)"
+[conductor]
+diameter = 0.0281
+mass = 1.628
+frequencies = [1.0, 1.1]
+damping_ratios = [0.005, 0.005]
+axis_angle = 10.0
+drag_coefficient = 1.0
+[field]
+model = "gaussian-wake"
+drag_coefficient = 1.0
+[map]
+speed_max = 60.0
+static_equilibrium = true
+x = { start = 6, stop = 20, num = 40 }
+y = { start = -2.5, stop = 2.5, num = 30 }
+"""
+
+
+def _cli(*args):
+    return [sys.executable, "-m", "wakeflutter", *args]
+
+
+def test_sigkill_and_resume_equals_uninterrupted(tmp_path):
+    """Kill a real subprocess with SIGKILL at random moments (seeded), resume each time;
+    the final file equals an uninterrupted run, and no partial map.nc ever appears."""
+    case = tmp_path / "case.toml"
+    case.write_text(SLOW_CASE)
+    ref = tmp_path / "ref.nc"
+    subprocess.run(_cli("map", str(case), "-o", str(ref), "--no-progress",
+                        "--chunk-size", "60"), check=True, capture_output=True)
+    out = tmp_path / "map.nc"
+    rng = random.Random(20261213)
+    kills = 0
+    args = _cli("map", str(case), "-o", str(out), "--no-progress", "--chunk-size", "60")
+    proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    for _ in range(4):
+        time.sleep(rng.uniform(1.0, 2.5))
+        if proc.poll() is not None:
+            break
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait()
+        kills += 1
+        assert not out.exists()
+        proc = subprocess.Popen([*args, "--resume"], stdout=subprocess.DEVNULL,
+                                stderr=subprocess.DEVNULL)
+    assert proc.wait(timeout=300) == 0
+    assert kills >= 1
+    _equal(xr.open_dataset(ref), xr.open_dataset(out))
+    assert not list(tmp_path.glob(".map.nc.part*"))
+
+
+def test_no_progress_bar_when_not_a_terminal(tmp_path):
+    r = subprocess.run(_cli("map", "-o", str(tmp_path / "m.nc"), "--no-plot"),
+                       capture_output=True, text=True, cwd=tmp_path, check=True)
+    assert "pos/s" not in r.stderr and "%|" not in r.stderr
+    assert Path(tmp_path / "m.nc").exists()
