@@ -46,7 +46,8 @@ def test_force_field_linearisation_equals_numerical_jacobian(frame, x0, y0, spee
     scale_b = max(np.abs(b_num).max(), np.abs(lin.mean).max())
     assert np.abs(lin.A[:2, :2] - a_num).max() <= 1e-7 * scale_a
     assert np.abs(lin.B[:2, :2] - b_num).max() <= 1e-7 * scale_b
-    np.testing.assert_allclose(lin.mean[:2], f(z, z) / (q * speed**2), rtol=1e-12)
+    f0 = f(z, z) / (q * speed**2)
+    np.testing.assert_allclose(lin.mean[:2], f0, rtol=1e-12, atol=1e-12 * np.abs(f0).max())
 
 
 @pytest.mark.parametrize("frame", ["free-stream", "local-flow"])

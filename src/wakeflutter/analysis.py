@@ -161,6 +161,7 @@ class PointResult:
     flow: dict = field(default_factory=dict)
     mean_load: list = field(default_factory=list)
     dofs: str = "xy"
+    reason: str | None = None
 
     def to_dict(self) -> dict:
         """JSON-ready mapping (the ``point --json`` output)."""
@@ -176,6 +177,7 @@ class PointResult:
                            for k, (a, p) in self.mode_shape.items()},
             "flow": self.flow,
             "mean_load_coefficients": self.mean_load,
+            "no_data_reason": self.reason,
             "version": __version__,
         }
 
@@ -195,19 +197,25 @@ def analyze_point(case, x: float, y: float) -> PointResult:
         ``critical_speed`` [m s-1] is None when stable up to ``speed_max``; ``frequency``
         [Hz] is 0 for divergence; ``reduced_velocity`` = critical_speed / (f1 D).
     """
+    from .maps import NO_DATA_MEANINGS, evaluate_positions
+
     model = build_model(case)
     xa, ya = np.atleast_1d(float(x)), np.atleast_1d(float(y))
-    flow, lin, system = linear_system(model, xa, ya)
-    onset = stability.critical_speed(system, model.speed_max, model.omega_ref, valid=lin.valid)
-    kind = int(onset.instability[0])
-    vc = float(onset.critical_speed[0])
-    freq = float(onset.frequency[0])
+    chunk = evaluate_positions(model, xa, ya)        # the map's own rules for no-data
+    flow, lin, system = linear_system(model, xa, ya) if chunk.instability[0] != \
+        stability.NO_DATA else (model.field.evaluate(xa, ya), None, None)
+    kind = int(chunk.instability[0])
+    vc = float(chunk.critical_speed[0])
+    freq = float(chunk.onset_frequency[0])
     result = PointResult(
         x=float(x), y=float(y), critical_speed=None, instability=stability.INSTABILITY_NAMES[kind],
         frequency=None, reduced_velocity=None, dofs=model.structure.dofs,
         flow={k: float(np.asarray(v).ravel()[0]) for k, v in flow.items()},
-        mean_load=[float(v) for v in lin.mean[0]],
+        mean_load=[float(v) for v in lin.mean[0]] if lin is not None else [],
     )
+    if kind == stability.NO_DATA:
+        result.reason = NO_DATA_MEANINGS.split()[int(chunk.no_data_reason[0])]
+        result.flow = {k: (v if np.isfinite(v) else None) for k, v in result.flow.items()}
     if kind in (stability.FLUTTER, stability.DIVERGENCE):
         result.critical_speed = vc
         result.frequency = freq

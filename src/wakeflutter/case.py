@@ -309,7 +309,7 @@ def load_case(path_or_mapping) -> Case:
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:
-        raise CaseError(f"{path}: not UTF-8 text (byte {exc.start}); case files are TOML "
+        raise DataError(f"{path}: not UTF-8 text (byte {exc.start}); case files are TOML "
                         "in UTF-8") from None
     try:
         data = tomllib.loads(text)

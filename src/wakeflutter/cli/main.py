@@ -63,9 +63,11 @@ def cmd_point(args) -> int:
         return 0
     print(f"position        x = {res.x:g} D, y = {res.y:g} D")
     f = res.flow
-    print(f"local flow      phi = ({f.get('phi_x', float('nan')):.6g}, "
-          f"{f.get('phi_y', float('nan')):.6g})")
-    print(f"instability     {res.instability}")
+    px, py = f.get("phi_x"), f.get("phi_y")
+    print("local flow      " + ("outside the field" if px is None or py is None
+                                else f"phi = ({px:.6g}, {py:.6g})"))
+    print(f"instability     {res.instability}"
+          + (f" ({res.reason.replace('_', ' ')})" if res.reason else ""))
     print(f"critical speed  {_fmt(res.critical_speed, 'm/s')}")
     print(f"frequency       {_fmt(res.frequency, 'Hz')}")
     print(f"reduced vel.    {_fmt(res.reduced_velocity)}  (V / (f1 D))")

@@ -320,6 +320,13 @@ def read_netcdf_field(path, *, diameter=None, origin=None, length_unit=None,
     """Read a gridded field from netCDF (see :func:`read_field` for the options)."""
     path = Path(path)
     where = str(path)
+    from .cdfheader import check_classic_header
+
+    with open(path, "rb") as fh:
+        head = fh.read(1 << 20)
+    if head[:3] == b"CDF":
+        size = path.stat().st_size
+        check_classic_header(head if size <= len(head) else path.read_bytes(), where)
     try:
         raw = xr.open_dataset(path, engine="netcdf4", mask_and_scale=True,
                               decode_times=False)
@@ -327,6 +334,7 @@ def read_netcdf_field(path, *, diameter=None, origin=None, length_unit=None,
         raise FieldError(f"{path}: cannot read as netCDF ({type(exc).__name__}: "
                          f"{str(exc)[:200]})") from None
     with raw:
+        _check_declared_sizes(raw, path)
         xs = _find_var(raw, x_variable, X_NAMES, ("projection_x_coordinate",), "X",
                        "x coordinate", where)
         ys = _find_var(raw, y_variable, Y_NAMES, ("projection_y_coordinate",), "Y",
@@ -343,12 +351,21 @@ def read_netcdf_field(path, *, diameter=None, origin=None, length_unit=None,
         ua, va = raw[us], raw[vs]
         xdim = raw[xs].dims[0] if raw[xs].ndim == 1 else None
         ydim = raw[ys].dims[0] if raw[ys].ndim == 1 else None
-        if xdim is None or ydim is None:
-            raise FieldError(f"{path}: coordinates {xs}, {ys} must be 1-D (a regular grid); "
-                             "for point data use a CSV file")
-        ua, va = (_reduce_dims(a, xdim, ydim, time_mean, where) for a in (ua, va))
-        u = ua.transpose(ydim, xdim).values.astype(float)
-        v = va.transpose(ydim, xdim).values.astype(float)
+        if xdim is None or ydim is None or xdim == ydim:
+            raise FieldError(f"{path}: coordinates {xs}, {ys} must be 1-D on two different "
+                             "dimensions (a regular grid); for point data use a CSV file")
+        for a in (ua, va):
+            if xdim not in a.dims or ydim not in a.dims or len(set(a.dims)) != a.ndim:
+                raise FieldError(f"{path}: variable {a.name} has dimensions {a.dims}; "
+                                 f"expected ({ydim}, {xdim}) (in either order, plus length-1 "
+                                 "or time dimensions)")
+        try:
+            ua, va = (_reduce_dims(a, xdim, ydim, time_mean, where) for a in (ua, va))
+            u = ua.transpose(ydim, xdim).values.astype(float)
+            v = va.transpose(ydim, xdim).values.astype(float)
+        except (ValueError, TypeError, IndexError, KeyError, RuntimeError, OSError) as exc:
+            raise FieldError(f"{path}: cannot read {us}, {vs} ({type(exc).__name__}: "
+                             f"{str(exc)[:160]})") from None
         xv = raw[xs].values.astype(float)
         yv = raw[ys].values.astype(float)
         attrs = dict(raw.attrs)
@@ -375,6 +392,26 @@ def read_netcdf_field(path, *, diameter=None, origin=None, length_unit=None,
     return ds
 
 
+MAX_FIELD_VALUES = 2 * 10**8   # 1.6 GB of float64: larger grids are refused, not read
+
+
+def _check_declared_sizes(raw, path: Path) -> None:
+    """Refuse a header that declares more data than the file can hold (a corrupt or
+    truncated classic file) or than memory should: checked before anything is read."""
+    size = path.stat().st_size
+    classic = path.read_bytes()[:3] == b"CDF" if size < 2**31 else False
+    total = 0
+    for name, var in raw.variables.items():
+        n = int(np.prod(var.shape, dtype=np.int64)) if var.shape else 1
+        if n > MAX_FIELD_VALUES:
+            raise FieldError(f"{path}: variable {name} declares {n} values (shape "
+                             f"{var.shape}), more than the {MAX_FIELD_VALUES} a field may have")
+        total += n * var.dtype.itemsize
+    if classic and total > size:
+        raise FieldError(f"{path}: the header declares {total} bytes of data but the file has "
+                         f"{size}: truncated or corrupt")
+
+
 def _attr_float(v):
     try:
         f = float(v)
@@ -389,7 +426,7 @@ def _reduce_dims(a, xdim, ydim, time_mean, where):
             continue
         if a.sizes[d] == 1:
             a = a.isel({d: 0})
-        elif time_mean or d.lower().startswith("time") and time_mean:
+        elif time_mean:
             a = a.mean(d, skipna=True, keep_attrs=True)
         else:
             raise FieldError(f"{where}: variable {a.name} has dimension '{d}' of length "
@@ -575,6 +612,7 @@ def points_to_field(x, y, u, v, *, where, diameter=None, origin=None, length_uni
         raise FieldError(f"{where}: {x.size} point(s); a field needs at least 4 x 4")
     if grid not in ("auto", "regular", "scattered"):
         raise FieldError(f"{where}: grid must be auto, regular or scattered, got {grid!r}")
+    x, y, u, v = _drop_duplicate_points(x, y, u, v, where)
     detected = _detect_grid(x, y, where) if grid != "scattered" else None
     if detected is None and grid == "regular":
         raise FieldError(f"{where}: the points do not form a regular grid")
@@ -635,6 +673,29 @@ def _detect_grid(x, y, where):
                          "coordinates, or read them as scattered points (grid = 'scattered') "
                          "to regrid")
     return None
+
+
+def _drop_duplicate_points(x, y, u, v, where):
+    """Keep one of each repeated (x, y); conflicting values at the same point are an
+    error naming the point and the rows."""
+    order = np.lexsort((y, x))
+    xs, ys = x[order], y[order]
+    same = (np.diff(xs) == 0) & (np.diff(ys) == 0)
+    if not same.any():
+        return x, y, u, v
+    first, second = order[:-1][same], order[1:][same]
+    conflict = ~(np.isclose(u[first], u[second], rtol=1e-12, atol=0, equal_nan=True)
+                 & np.isclose(v[first], v[second], rtol=1e-12, atol=0, equal_nan=True))
+    if conflict.any():
+        a, b = sorted((int(first[conflict][0]), int(second[conflict][0])))
+        raise FieldError(f"{where}: {int(conflict.sum())} duplicated point(s) with conflicting "
+                         f"values, first at x = {x[a]:g}, y = {y[a]:g} (data rows {a + 1} "
+                         f"and {b + 1})")
+    warnings.warn(f"{where}: {int(same.sum())} duplicated point(s) with equal values, kept "
+                  "once", stacklevel=4)
+    keep = np.ones(x.size, dtype=bool)
+    keep[second] = False
+    return x[keep], y[keep], u[keep], v[keep]
 
 
 def _assign_unique(uu, vv, iy, ix, u, v, x, y, where):

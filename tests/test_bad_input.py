@@ -1,0 +1,283 @@
+"""Every kind of bad input, in one table: what the user typed or brought, the exit code,
+and words the single-line message must contain. Run through the real CLI entry point
+(in-process), which must print one line on stderr and no traceback."""
+
+import hashlib
+import os
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+import xarray as xr
+
+from wakeflutter.cli.main import main
+
+GOOD_CASE = """title = "t"
+[conductor]
+diameter = 0.0281
+mass = 1.628
+frequencies = [1.0, 1.1]
+damping_ratios = [0.005, 0.005]
+drag_coefficient = 1.0
+[field]
+model = "gaussian-wake"
+[map]
+speed_max = 60.0
+x = { start = 5, stop = 10, num = 3 }
+y = { start = -1, stop = 1, num = 3 }
+"""
+
+
+def _grid_csv(path, **cols):
+    gx, gy = np.meshgrid(np.linspace(2, 12, 11), np.linspace(-2, 2, 9))
+    data = {"x": gx.ravel(), "y": gy.ravel(), "u": np.ones(gx.size), "v": np.zeros(gx.size)}
+    data.update({k: (v(gx, gy) if callable(v) else v) for k, v in cols.items()})
+    pd.DataFrame(data).to_csv(path, index=False)
+
+
+def _good_nc(path):
+    gx, gy = np.meshgrid(np.linspace(2, 12, 11), np.linspace(-2, 2, 9))
+    xr.Dataset({"phi_x": (("y", "x"), np.ones(gx.shape)),
+                "phi_y": (("y", "x"), np.zeros(gx.shape))},
+               coords={"x": ("x", gx[0], {"units": "1"}),
+                       "y": ("y", gy[:, 0], {"units": "1"})}).to_netcdf(path)
+
+
+def _replace(old, new):
+    return lambda d: (d / "case.toml").write_text(GOOD_CASE.replace(old, new))
+
+
+def _case_with_field(field_table):
+    def make(d):
+        text = GOOD_CASE.replace('[field]\nmodel = "gaussian-wake"', field_table)
+        (d / "case.toml").write_text(text)
+    return make
+
+
+# (id, set-up writing files into the folder, CLI arguments, exit code, words in message)
+ROWS = [
+    # --- files --------------------------------------------------------------------------
+    ("case missing", lambda d: None, ["point", "{d}/nope.toml", "--x", "5", "--y", "0"], 1,
+     ["nope.toml", "no such"]),
+    ("case is a directory", lambda d: (d / "dir.toml").mkdir(),
+     ["point", "{d}/dir.toml", "--x", "5", "--y", "0"], 1, ["directory"]),
+    ("case not UTF-8", lambda d: (d / "case.toml").write_bytes(b"title = \"\xff\xfe\"\n"),
+     ["point", "{d}/case.toml", "--x", "5", "--y", "0"], 1, ["UTF-8"]),
+    ("field file missing", _case_with_field('[field]\nfile = "absent.nc"'),
+     ["point", "{d}/case.toml", "--x", "5", "--y", "0"], 1, ["absent.nc", "no such"]),
+    ("field file empty", lambda d: (d / "e.nc").write_bytes(b""),
+     ["field", "info", "{d}/e.nc"], 1, ["empty"]),
+    ("netCDF truncated", lambda d: (_good_nc(d / "g.nc"), (d / "t.nc").write_bytes(
+        (d / "g.nc").read_bytes()[:300])),
+     ["field", "info", "{d}/t.nc"], 1, ["t.nc", "netCDF"]),
+    ("netCDF corrupt", lambda d: (d / "c.nc").write_bytes(b"CDF\x01" + os.urandom(400)),
+     ["field", "info", "{d}/c.nc"], 1, ["c.nc"]),
+    ("junk named .nc", lambda d: (d / "j.nc").write_bytes(b"hello world" * 10),
+     ["field", "info", "{d}/j.nc"], 1, ["not a netCDF"]),
+    ("binary junk named .csv", lambda d: (d / "b.csv").write_bytes(b"\x00\x01\x02" * 100),
+     ["field", "info", "{d}/b.csv"], 1, ["binary"]),
+    ("wrong encoding (UTF-16)", lambda d: (d / "u.csv").write_bytes(
+        "x,y,u,v\n1,2,3,4\n".encode("utf-16")),
+     ["field", "info", "{d}/u.csv"], 1, ["u.csv"]),
+    ("directory as field", lambda d: (d / "fdir").mkdir(),
+     ["field", "info", "{d}/fdir"], 1, ["fdir", "time folders"]),
+    # --- fields -------------------------------------------------------------------------
+    ("no velocity variables", lambda d: xr.Dataset(
+        {"temperature": (("y", "x"), np.zeros((5, 5)))},
+        coords={"x": np.arange(5.0), "y": np.arange(5.0)}).to_netcdf(d / "nv.nc"),
+     ["field", "info", "{d}/nv.nc", "--length-unit", "D"], 1, ["temperature", "velocity"]),
+    ("no coordinate columns", lambda d: (d / "nc.csv").write_text("a,b,u,v\n1,2,3,4\n" * 20),
+     ["field", "info", "{d}/nc.csv"], 1, ["columns found", "a, b"]),
+    ("non-numeric cell", lambda d: (_grid_csv(d / "n.csv"), (d / "n.csv").write_text(
+        (d / "n.csv").read_text().replace("\n2.0,-2.0,1.0", "\n2.0,-2.0,oops", 1))),
+     ["field", "info", "{d}/n.csv", "--length-unit", "D", "--reference-speed", "1"], 1,
+     ["oops", "row"]),
+    ("infinite value", lambda d: _grid_csv(d / "i.csv", u=lambda gx, gy: np.where(
+        gx.ravel() > 11, np.inf, 1.0)),
+     ["field", "info", "{d}/i.csv", "--length-unit", "D", "--reference-speed", "1"], 1,
+     ["infinite"]),
+    ("conflicting duplicate points", lambda d: (_grid_csv(d / "dup.csv"), open(
+        d / "dup.csv", "a").write("2.0,-2.0,0.5,0.0\n")),
+     ["field", "info", "{d}/dup.csv", "--length-unit", "D", "--reference-speed", "1"], 1,
+     ["duplicated", "conflicting"]),
+    ("single column of points", lambda d: pd.DataFrame(
+        {"x": np.zeros(20), "y": np.linspace(0, 1, 20), "u": 1.0, "v": 0.0}).to_csv(
+        d / "one.csv", index=False),
+     ["field", "info", "{d}/one.csv", "--length-unit", "D", "--reference-speed", "1"], 1,
+     ["at least 4"]),
+    ("nearly regular grid", lambda d: _grid_csv(d / "nr.csv", x=lambda gx, gy: gx.ravel()
+                                                + np.random.default_rng(0).normal(
+                                                    0, 0.003, gx.size)),
+     ["field", "info", "{d}/nr.csv", "--length-unit", "D", "--reference-speed", "1"], 1,
+     ["almost a regular"]),
+    ("non-monotonic coordinates", lambda d: xr.Dataset(
+        {"phi_x": (("y", "x"), np.ones((5, 5))), "phi_y": (("y", "x"), np.zeros((5, 5)))},
+        coords={"x": [0.0, 1.0, 3.0, 2.0, 4.0], "y": np.arange(5.0)}).to_netcdf(
+        d / "nm.nc"),
+     ["field", "info", "{d}/nm.nc", "--length-unit", "D"], 1, ["monotonic"]),
+    ("unknown length unit", lambda d: (d / "uu.csv").write_text(
+        "x [furlong],y [furlong],u,v\n" + "".join(f"{i % 5},{i // 5},1,0\n"
+                                                   for i in range(25))),
+     ["field", "info", "{d}/uu.csv", "--reference-speed", "1"], 1, ["furlong"]),
+    ("dimensional velocities, no reference speed", lambda d: _grid_csv(d / "dv.csv"),
+     ["field", "info", "{d}/dv.csv", "--length-unit", "D"], 1, ["reference_speed"]),
+    # --- coefficient tables -------------------------------------------------------------
+    ("too few angles", lambda d: ((d / "t.csv").write_text("alpha,cd,cl\n0,1,0\n5,1,0\n"),
+                                  (d / "case.toml").write_text(GOOD_CASE.replace(
+                                      "drag_coefficient = 1.0", 'coefficients = "t.csv"'))),
+     ["point", "{d}/case.toml", "--x", "5", "--y", "0"], 1, ["at least 4"]),
+    ("negative drag in table", lambda d: (
+        (d / "t.csv").write_text("alpha,cd,cl\n-10,1,0\n0,-1,0\n5,1,0\n10,1,0\n"),
+        (d / "case.toml").write_text(GOOD_CASE.replace("drag_coefficient = 1.0",
+                                                       'coefficients = "t.csv"'))),
+     ["point", "{d}/case.toml", "--x", "5", "--y", "0"], 1, ["drag coefficient", "0 deg"]),
+    ("angle outside the table at a point", lambda d: (
+        (d / "t.csv").write_text("alpha,cd,cl\n5,1,0\n6,1,0\n7,1,0\n8,1,0\n"),
+        (d / "case.toml").write_text(GOOD_CASE.replace("drag_coefficient = 1.0",
+                                                       'coefficients = "t.csv"'))),
+     ["point", "{d}/case.toml", "--x", "8", "--y", "0.5"], 1, ["outside the table", "deg"]),
+    # --- case files ---------------------------------------------------------------------
+    ("TOML syntax error", lambda d: (d / "case.toml").write_text("title = \n[conductor\n"),
+     ["point", "{d}/case.toml", "--x", "5", "--y", "0"], 2, ["TOML", "line 1"]),
+    ("unknown key with suggestion", _replace("mass = 1.628", "mas = 1.628"),
+     ["point", "{d}/case.toml", "--x", "5", "--y", "0"], 2, ["'mas'", "did you mean 'mass'"]),
+    ("unknown table", lambda d: (d / "case.toml").write_text(GOOD_CASE + "\n[fluids]\n"),
+     ["point", "{d}/case.toml", "--x", "5", "--y", "0"], 2, ["fluids", "fluid"]),
+    ("missing required key", _replace("diameter = 0.0281\n", ""),
+     ["point", "{d}/case.toml", "--x", "5", "--y", "0"], 2, ["diameter", "missing"]),
+    ("wrong type", _replace("mass = 1.628", 'mass = "heavy"'),
+     ["point", "{d}/case.toml", "--x", "5", "--y", "0"], 2, ["mass", "number"]),
+    ("mass <= 0", _replace("mass = 1.628", "mass = 0"),
+     ["point", "{d}/case.toml", "--x", "5", "--y", "0"], 2, ["mass", "> 0"]),
+    ("diameter <= 0", _replace("diameter = 0.0281", "diameter = -1"),
+     ["point", "{d}/case.toml", "--x", "5", "--y", "0"], 2, ["diameter", "> 0"]),
+    ("density <= 0", lambda d: (d / "case.toml").write_text(
+        GOOD_CASE + "\n[fluid]\ndensity = 0.0\n"),
+     ["point", "{d}/case.toml", "--x", "5", "--y", "0"], 2, ["density", "> 0"]),
+    ("frequency <= 0", _replace("frequencies = [1.0, 1.1]", "frequencies = [1.0, 0.0]"),
+     ["point", "{d}/case.toml", "--x", "5", "--y", "0"], 2, ["frequencies[1]", "> 0"]),
+    ("damping < 0", _replace("[0.005, 0.005]", "[-0.1, 0.005]"),
+     ["point", "{d}/case.toml", "--x", "5", "--y", "0"], 2, ["damping_ratios[0]", ">= 0"]),
+    ("damping >= 1", _replace("[0.005, 0.005]", "[0.005, 1.0]"),
+     ["point", "{d}/case.toml", "--x", "5", "--y", "0"], 2, ["damping_ratios[1]", "< 1"]),
+    ("speed_max <= 0", _replace("speed_max = 60.0", "speed_max = 0.0"),
+     ["point", "{d}/case.toml", "--x", "5", "--y", "0"], 2, ["speed_max", "> 0"]),
+    ("grid num < 1", _replace("num = 3 }\ny", "num = 0 }\ny"),
+     ["map", "{d}/case.toml", "-o", "{d}/m.nc"], 2, ["num", ">= 1"]),
+    ("grid stop < start", _replace("start = 5, stop = 10", "start = 10, stop = 5"),
+     ["map", "{d}/case.toml", "-o", "{d}/m.nc"], 2, ["stop", "start"]),
+    ("unknown field model", _replace('model = "gaussian-wake"', 'model = "gausian-wake"'),
+     ["point", "{d}/case.toml", "--x", "5", "--y", "0"], 2, ["did you mean 'gaussian-wake'"]),
+    ("relative path resolved to the case folder", lambda d: (
+        (d / "sub").mkdir(), _good_nc(d / "sub" / "f.nc"),
+        (d / "sub" / "case.toml").write_text(GOOD_CASE.replace(
+            '[field]\nmodel = "gaussian-wake"', '[field]\nfile = "f.nc"'))),
+     ["point", "{d}/sub/case.toml", "--x", "5", "--y", "0"], 0, []),
+    # --- usage --------------------------------------------------------------------------
+    ("unknown option", lambda d: (d / "case.toml").write_text(GOOD_CASE),
+     ["point", "{d}/case.toml", "--x", "5", "--y", "0", "--frobnicate"], 2, ["frobnicate"]),
+    ("missing --x", lambda d: (d / "case.toml").write_text(GOOD_CASE),
+     ["point", "{d}/case.toml", "--y", "0"], 2, ["--x"]),
+    ("bad --workers", lambda d: (d / "case.toml").write_text(GOOD_CASE),
+     ["map", "{d}/case.toml", "--workers", "0", "-o", "{d}/m.nc"], 2, ["--workers"]),
+    ("bad --reference-speed", lambda d: _grid_csv(d / "g.csv"),
+     ["field", "info", "{d}/g.csv", "--reference-speed", "fast"], 2, ["reference-speed"]),
+]
+
+
+@pytest.mark.parametrize("name, setup, argv, code, words", ROWS, ids=[r[0] for r in ROWS])
+def test_bad_input(tmp_path, capsys, name, setup, argv, code, words):
+    setup(tmp_path)
+    args = [a.replace("{d}", str(tmp_path)) for a in argv]
+    assert main(args) == code
+    err = capsys.readouterr().err.strip()
+    if code == 0:
+        return
+    lines = err.splitlines()
+    assert len(lines) == 1, err
+    assert "Traceback" not in err
+    for w in words:
+        assert w.lower() in err.lower(), (w, err)
+
+
+def test_edge_positions_are_no_data_with_reasons(tmp_path, capsys):
+    """Outside the field, in reversed flow, outside the coefficient table: no-data in a
+    map, counted by reason; never inf, never an exception."""
+    gx, gy = np.meshgrid(np.linspace(0, 10, 21), np.linspace(-2, 2, 9))
+    px = np.where((gx < 3) & (np.abs(gy) < 0.6), -0.2, 1.0)   # a recirculation bubble
+    xr.Dataset({"phi_x": (("y", "x"), px), "phi_y": (("y", "x"), np.zeros(gx.shape))},
+               coords={"x": ("x", gx[0], {"units": "1"}),
+                       "y": ("y", gy[:, 0], {"units": "1"})}).to_netcdf(tmp_path / "f.nc")
+    (tmp_path / "case.toml").write_text(GOOD_CASE.replace(
+        '[field]\nmodel = "gaussian-wake"', '[field]\nfile = "f.nc"').replace(
+        "x = { start = 5, stop = 10, num = 3 }", "x = [1.5, 5.0, 20.0]").replace(
+        "y = { start = -1, stop = 1, num = 3 }", "y = [0.0, 1.0]"))
+    assert main(["map", str(tmp_path / "case.toml"), "-o", str(tmp_path / "m.nc"),
+                 "--json"]) == 0
+    import json
+
+    summary = json.loads(capsys.readouterr().out)
+    ds = xr.open_dataset(tmp_path / "m.nc")
+    assert np.isfinite(ds.critical_speed.values[np.isfinite(ds.critical_speed.values)]).all()
+    assert summary["no_data_reasons"]["reversed_or_stagnant_flow"] == 1
+    assert summary["no_data_reasons"]["outside_field_or_missing_data"] == 2
+    ds.close()
+
+
+def test_wake_sanity_warning_names_count_and_place(tmp_path):
+    _grid_csv(tmp_path / "w.csv", u=lambda gx, gy: np.where(gx.ravel() == 12, 3.0, 1.0))
+    import wakeflutter as wf
+
+    with pytest.warns(UserWarning, match=r"9 value\(s\) of phi_x.*first at x = 12 D"):
+        wf.read_field(tmp_path / "w.csv", length_unit="D", reference_speed=1.0)
+
+
+def test_failed_run_keeps_previous_output(tmp_path):
+    out = tmp_path / "m.nc"
+    out.write_bytes(b"previous result")
+    (tmp_path / "case.toml").write_text(GOOD_CASE.replace("mass = 1.628", "mass = -1"))
+    assert main(["map", str(tmp_path / "case.toml"), "-o", str(out)]) == 2
+    assert out.read_bytes() == b"previous result"
+    assert not [p for p in tmp_path.iterdir() if p.name.endswith(".part")]
+
+
+def test_interrupted_write_leaves_nothing(tmp_path, monkeypatch):
+    from wakeflutter.io.atomic import atomic_path
+
+    target = tmp_path / "out.nc"
+    target.write_bytes(b"old")
+    with pytest.raises(KeyboardInterrupt):
+        with atomic_path(target) as tmp:
+            Path(tmp).write_bytes(b"half")
+            raise KeyboardInterrupt
+    assert target.read_bytes() == b"old"
+    assert list(tmp_path.iterdir()) == [target]
+
+
+def test_inputs_are_never_modified(tmp_path):
+    _good_nc(tmp_path / "f.nc")
+    _grid_csv(tmp_path / "f.csv")
+    (tmp_path / "case.toml").write_text(GOOD_CASE.replace(
+        '[field]\nmodel = "gaussian-wake"', '[field]\nfile = "f.nc"'))
+    before = {p.name: (hashlib.sha256(p.read_bytes()).hexdigest(), p.stat().st_mtime_ns)
+              for p in tmp_path.iterdir()}
+    assert main(["map", str(tmp_path / "case.toml"), "-o", str(tmp_path / "m.nc")]) == 0
+    assert main(["field", "info", str(tmp_path / "f.csv"), "--length-unit", "D",
+                 "--reference-speed", "1"]) == 0
+    after = {p.name: (hashlib.sha256(p.read_bytes()).hexdigest(), p.stat().st_mtime_ns)
+             for p in tmp_path.iterdir() if p.name in before}
+    assert before == after
+
+
+def test_no_pickle_eval_exec_in_readers():
+    src = Path(__file__).parents[1] / "src" / "wakeflutter"
+    for p in src.rglob("*.py"):
+        text = p.read_text()
+        for bad in ("import pickle", "pickle.load", "eval(", "exec("):
+            assert bad not in text, (p, bad)
+
+
+def test_debug_shows_the_traceback(tmp_path):
+    with pytest.raises(Exception):  # noqa: B017 - any package error propagates with --debug
+        main(["--debug", "point", str(tmp_path / "none.toml"), "--x", "0", "--y", "0"])
