@@ -1,0 +1,78 @@
+"""The numbers behind docs/validation.md, computed by the same functions that draw its
+figures (scripts/validation.py)."""
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parents[1] / "scripts"))
+import validation as v  # noqa: E402
+
+from wakeflutter.core import stability  # noqa: E402
+
+
+def test_flow_b_figure():
+    rows = v.figure_flow_b(n=20)
+    np.testing.assert_allclose(rows[:, 1], rows[:, 0], rtol=1e-9)
+
+
+def test_parkinson_smith_figure():
+    ps = v.figure_parkinson_smith(np.array([0.002, 0.01]))
+    np.testing.assert_allclose(ps[:, 2], ps[:, 1], rtol=1e-6)
+
+
+def test_tilt_and_ratio_figure():
+    ds, frac, vmin = v.figure_tilt_and_ratio()
+    # no flutter of this kind with equal frequencies (any tilt; untilted in particular)
+    assert float(frac.sel(frequency_ratio=1.0).max()) == 0.0
+    # strong dependence on tilt: at f2/f1 = 1.1 tilting by 10° multiplies the unstable area
+    assert float(frac.sel(axis_angle=10.0, frequency_ratio=1.1)) > \
+        5 * float(frac.sel(axis_angle=0.0, frequency_ratio=1.1))
+    # mirror symmetry: ±γ give the same fraction on a map symmetric in y
+    np.testing.assert_allclose(frac.sel(axis_angle=-20.0), frac.sel(axis_angle=20.0))
+
+
+def test_damping_figure():
+    _, vmin = v.figure_damping()
+    assert np.all(np.diff(vmin.values) > 0)
+
+
+def test_routes_figure(tmp_path):
+    vel, force = v.figure_routes(tmp_path)
+    both = np.isfinite(vel.critical_speed) & np.isfinite(force.critical_speed)
+    assert (vel.instability == force.instability).mean() > 0.99
+    rel = np.abs(force.critical_speed - vel.critical_speed) / vel.critical_speed
+    # the force data are gridded at 0.05 D and interpolated: agreement within 1 %
+    assert float(rel.where(both).median()) < 1e-3
+    assert float(rel.where(both).quantile(0.95)) < 1e-2
+
+
+def test_cfd_vs_gaussian_figure():
+    _, prof, mprof, fit = v.figure_cfd_vs_gaussian()
+    assert 0.3 < fit[0] < 2.0
+    for xs in prof:                                   # same deficit within 0.07 on the axis
+        c = len(prof[xs]) // 2
+        assert abs(prof[xs][c] - mprof[xs][c]) < 0.07
+
+
+@pytest.mark.slow
+def test_time_domain_figure():
+    vc, sims = v.figure_time_domain()
+    for f, lin, meas, _ in sims:
+        assert (lin < 0) == (f < 1)
+        assert meas == pytest.approx(lin, rel=0.02)
+
+
+def test_default_map_figure():
+    ds = v.figure_default_map()
+    kinds = ds.instability.values
+    assert (kinds == stability.FLUTTER).any()
+    # with the 10° tilt the low-speed flutter band is on the y < 0 side of the wake: the
+    # lowest flutter speed there is under half the lowest on the y > 0 side (where the
+    # CFD mean's residual shedding pattern gives scattered high-speed patches)
+    vc = ds.critical_speed.where(ds.instability == stability.FLUTTER)
+    low_neg = float(vc.where(ds.y < 0).min())
+    low_pos = float(vc.where(ds.y > 0).min())
+    assert low_neg < 0.5 * low_pos
