@@ -212,3 +212,29 @@ def test_openfoam_csv_and_case_folder_agree():
     assert float(np.sqrt((diff**2).mean())) < 1e-3
     assert float(diff.sel(x=slice(3.0, None)).max()) < 3e-3
     assert float(np.abs(a.phi_y - bi.phi_y).sel(x=slice(3.0, None)).max()) < 3e-3
+
+
+def test_examples_run(tmp_path, monkeypatch):
+    """The README's example commands work as written."""
+    from pathlib import Path
+
+    from wakeflutter.cli.main import main
+
+    ex = Path(__file__).parents[1] / "examples"
+    monkeypatch.chdir(tmp_path)
+    assert main(["point", str(ex / "flow_b.toml"), "--x", "0", "--y", "0", "--json"]) == 0
+    assert main(["map", str(ex / "gaussian.toml"), "-o", "m.nc", "--plot", "m.png"]) == 0
+    assert main(["map", str(ex / "sweep.toml"), "-o", "s.nc", "--no-plot"]) == 0
+    ds = xr.open_dataset(tmp_path / "s.nc")
+    assert ds.critical_speed.dims == ("axis_angle", "frequency_ratio", "damping_ratio", "y",
+                                      "x")
+    ds.close()
+    assert main(["simulate", str(ex / "gaussian.toml"), "--x", "10", "--y", "-1", "--speed",
+                 "8.8", "--duration", "30", "--plot", "sim.png", "-o", "sim.nc"]) == 0
+    root = Path(__file__).parents[1]
+    assert main(["field", "info", str(root / "data" / "cylinder_wake_re100.nc")]) == 0
+    assert main(["field", "plot", str(root / "data" / "cylinder_wake_re100.nc"), "-o",
+                 "f.png"]) == 0
+    assert main(["field", "import", str(root / "data" / "openfoam_cylinder_re100" /
+                                        "sample_UMean.csv"), "-o", "imp.nc", "--diameter",
+                 "1", "--reference-speed", "1"]) == 0

@@ -355,12 +355,14 @@ def summarize(ds: xr.Dataset) -> dict:
     }
     if has.any():
         vc = np.where(has, ds["critical_speed"].values, np.inf)
-        j, i = np.unravel_index(int(np.argmin(vc)), vc.shape)
+        idx = np.unravel_index(int(np.argmin(vc)), vc.shape)
+        dims = ds["critical_speed"].dims
+        where = {d: float(ds[d].values[i]) for d, i in zip(dims, idx, strict=True)}
         out["lowest_critical_speed"] = {
-            "speed": float(vc[j, i]), "x": float(ds.x.values[i]), "y": float(ds.y.values[j]),
-            "instability": stability.INSTABILITY_NAMES[int(kind[j, i])],
-            "frequency": float(ds["onset_frequency"].values[j, i]),
-            "reduced_velocity": float(ds["reduced_velocity"].values[j, i]),
+            "speed": float(vc[idx]), **where,
+            "instability": stability.INSTABILITY_NAMES[int(kind[idx])],
+            "frequency": float(ds["onset_frequency"].values[idx]),
+            "reduced_velocity": float(ds["reduced_velocity"].values[idx]),
         }
     return out
 
@@ -377,8 +379,10 @@ def format_summary(summary: dict) -> str:
             f"{k.replace('_', ' ')}: {v}" for k, v in summary["no_data_reasons"].items()))
     low = summary["lowest_critical_speed"]
     if low:
+        extra = "".join(f", {k} = {v:g}" for k, v in low.items() if k not in
+                        ("speed", "x", "y", "instability", "frequency", "reduced_velocity"))
         lines.append(f"lowest critical  {low['speed']:.4g} m/s at x = {low['x']:.4g} D, "
-                     f"y = {low['y']:.4g} D ({low['instability']}, "
+                     f"y = {low['y']:.4g} D{extra} ({low['instability']}, "
                      f"{low['frequency']:.4g} Hz, V/(f1 D) = {low['reduced_velocity']:.4g})")
     else:
         lines.append("lowest critical  none: stable everywhere up to speed_max")
