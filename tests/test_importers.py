@@ -316,3 +316,23 @@ def test_galloping_table_matches_parkinson_smith():
     np.testing.assert_allclose(got["cl"], exact["cl"], atol=2e-3)
     assert got["dcl"][20] - got["cd"][20] == pytest.approx(2.69, rel=0.01)
     assert math.isfinite(float(got["cd"][0]))
+
+
+def test_fast_bicubic_equals_fitpack():
+    """The vectorised basis evaluation equals FITPACK's own ``ev`` to rounding (1e-12 of
+    the value scale), values and both derivatives, on a non-uniform grid."""
+    x = np.sort(np.concatenate([np.linspace(2, 12, 23), [2.37, 7.91]]))
+    y = np.linspace(-2, 2, 17) ** 3 / 4
+    gx, gy = np.meshgrid(x, y)
+    f = WAKE.evaluate(gx, gy)
+    ds = wf.io.fields.canonical_field(x, y, f["phi_x"], f["phi_y"], diameter=0.03,
+                                      reference_speed=1.0)
+    opened = wf.open_field(ds)
+    qx, qy = RNG.uniform(2, 12, 500), RNG.uniform(-2, 2, 500)
+    got = opened.evaluate(qx, qy)
+    for comp in ("x", "y"):
+        sp = opened._splines[f"phi_{comp}"]
+        for key, kw in ((f"phi_{comp}", {}), (f"dphi_{comp}_dx", {"dy": 1}),
+                        (f"dphi_{comp}_dy", {"dx": 1})):
+            ref = sp.ev(qy, qx, **kw)
+            assert np.abs(got[key] - ref).max() <= 1e-12 * max(np.abs(ref).max(), 1.0)

@@ -807,6 +807,7 @@ class InterpolatedField:
             filled = _fill_missing(a, missing)
             s = 0.0 if not smoothing else float(smoothing) ** 2 * a.size
             self._splines[v] = RectBivariateSpline(self.y, self.x, filled, kx=3, ky=3, s=s)
+        self._fast = _BicubicEvaluator(self._splines)
 
     def describe(self) -> str:
         return f"interpolated field from {self.source}"
@@ -831,13 +832,13 @@ class InterpolatedField:
         good = self._mask(x, y) & np.isfinite(x) & np.isfinite(y)
         out = {}
         xs, ys = x[good], y[good]
+        vals = self._fast(xs, ys) if xs.size else {}
         for comp, name in (("x", self.variables[0]), ("y", self.variables[1])):
-            spline = self._splines[name]
-            for key, (ddx, ddy) in ((f"phi_{comp}", (0, 0)), (f"dphi_{comp}_dx", (1, 0)),
-                                    (f"dphi_{comp}_dy", (0, 1))):
+            for key, k in ((f"phi_{comp}", 0), (f"dphi_{comp}_dx", 1),
+                           (f"dphi_{comp}_dy", 2)):
                 a = np.full(x.shape, np.nan)
                 if xs.size:
-                    a[good] = spline.ev(ys, xs, dx=ddy, dy=ddx)
+                    a[good] = vals[name][k]
                 out[key] = a
         return out
 
@@ -861,3 +862,70 @@ def _fill_missing(a: np.ndarray, missing: np.ndarray) -> np.ndarray:
 
     _, (iy, ix) = distance_transform_edt(missing, return_indices=True)
     return a[iy, ix]
+
+
+def _cubic_basis(t: np.ndarray, u: np.ndarray):
+    """Span index, the 4 cubic B-spline values and their first derivatives at ``u``.
+
+    Cox–de Boor recursion (Piegl & Tiller A2.2), vectorised over the points; the
+    derivatives from the quadratic basis of the same span:
+    N′_{i,3} = 3 [N_{i,2}/(t_{i+3} − t_i) − N_{i+1,2}/(t_{i+4} − t_{i+1})].
+    """
+    k = 3
+    span = np.clip(np.searchsorted(t, u, side="right") - 1, k, t.size - k - 2)
+    left = [None] + [u - t[span + 1 - j] for j in range(1, k + 1)]
+    right = [None] + [t[span + j] - u for j in range(1, k + 1)]
+    n = [np.ones_like(u)]
+    quad = None
+    for j in range(1, k + 1):
+        saved = np.zeros_like(u)
+        new = []
+        for r in range(j):
+            temp = n[r] / (right[r + 1] + left[j - r])
+            new.append(saved + right[r + 1] * temp)
+            saved = left[j - r] * temp
+        new.append(saved)
+        if j == k - 1:
+            quad = new
+        n = new
+    dn = []
+    for j in range(4):
+        i = span - 3 + j
+        a = quad[j - 1] / (t[i + 3] - t[i]) if j >= 1 else 0.0
+        b = quad[j] / (t[i + 4] - t[i + 1]) if j <= 2 else 0.0
+        dn.append(3.0 * (a - b))
+    return span, n, dn
+
+
+class _BicubicEvaluator:
+    """Value and both first derivatives of several bicubic splines at once.
+
+    Equal, to rounding, to ``RectBivariateSpline.ev`` with dx/dy = 0, 1; but the basis
+    is computed once per point for all the splines on the same knots, and each value is a
+    4 × 4 contraction with the spline's own coefficients.
+    """
+
+    def __init__(self, splines: dict):
+        first = next(iter(splines.values()))
+        self.ty, self.tx = first.tck[0], first.tck[1]     # knots along y, then x
+        shape = (self.ty.size - 4, self.tx.size - 4)
+        self.coef = {k: s.tck[2].reshape(shape) for k, s in splines.items()}
+
+    def __call__(self, x: np.ndarray, y: np.ndarray) -> dict:
+        sy, by, dby = _cubic_basis(self.ty, y)
+        sx, bx, dbx = _cubic_basis(self.tx, x)
+        out = {}
+        for name, c in self.coef.items():
+            val = np.zeros_like(x)
+            ddx = np.zeros_like(x)
+            ddy = np.zeros_like(x)
+            for a in range(4):
+                iy = sy - 3 + a
+                gathered = [c[iy, sx - 3 + b] for b in range(4)]
+                r_val = sum(bx[b] * gathered[b] for b in range(4))
+                r_dx = sum(dbx[b] * gathered[b] for b in range(4))
+                val += by[a] * r_val
+                ddx += by[a] * r_dx
+                ddy += dby[a] * r_val
+            out[name] = (val, ddx, ddy)
+        return out
