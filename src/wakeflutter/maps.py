@@ -167,6 +167,7 @@ def _stack_sweep(maps: list, sweep: dict, names: list) -> xr.Dataset:
 def _dask_map(case, xs, ys, chunk_size):
     """The map as an xarray computation over chunks (apply_ufunc, dask="parallelized"),
     sweep values included as broadcast dimensions; runs on the active Dask client."""
+    import dask
     import dask.array as da
 
     sweep = case.data.get("sweep") or {}
@@ -177,9 +178,10 @@ def _dask_map(case, xs, ys, chunk_size):
         models[values] = build_model(sub)
     static = bool(case["map"]["static_equilibrium"])
     rows = max(1, chunk_size // xs.size)
-    gx, gy = np.meshgrid(xs, ys)
-    X = xr.DataArray(da.from_array(gx, chunks=(rows, -1)), dims=("y", "x"))
-    Y = xr.DataArray(da.from_array(gy, chunks=(rows, -1)), dims=("y", "x"))
+    # coordinates built lazily from the 1-D axes: the graph carries no full-size arrays
+    gx, gy = da.meshgrid(da.from_array(xs, chunks=-1), da.from_array(ys, chunks=rows))
+    X = xr.DataArray(gx, dims=("y", "x"))
+    Y = xr.DataArray(gy, dims=("y", "x"))
     n_out = 6 if static else 4
 
     def block(xb, yb, key):
@@ -201,7 +203,10 @@ def _dask_map(case, xs, ys, chunk_size):
     for key, model in models.items():
         outs = xr.apply_ufunc(block, X, Y, kwargs={"key": key}, dask="parallelized",
                               output_dtypes=dtypes, output_core_dims=[[]] * n_out)
-        arrays = dict(zip(names_out, (o.data.compute() for o in outs), strict=True))
+        # one compute for all outputs: they share each block's task (separate calls
+        # would run every block once per output)
+        computed = dask.compute(*(o.data for o in outs))
+        arrays = dict(zip(names_out, computed, strict=True))
         maps_.append(map_dataset(model.case, model, xs, ys, arrays))
     return maps_[0] if not names else _stack_sweep(maps_, sweep, names)
 
