@@ -9,7 +9,6 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).parents[1] / "scripts"))
 import validation as v  # noqa: E402
-
 from wakeflutter.core import stability  # noqa: E402
 
 
