@@ -109,14 +109,11 @@ def figure_damping():
 def figure_routes(tmp: Path):
     """Velocity-field and force-field routes on the same (Gaussian) wake."""
     from wakeflutter.core.fields import CircularForceField
-    from wakeflutter.io.fields import canonical_field
+    from wakeflutter.io.fields import sample_force_field
 
     x = np.arange(2.0, 26.0001, 0.05)
     y = np.arange(-4.0, 4.0001, 0.05)
-    gx, gy = np.meshgrid(x, y)
-    c = CircularForceField(GaussianWake(1.0), 1.0).evaluate(gx, gy)
-    ds = canonical_field(x, y, c["drag"], c["lift"], diameter=0.0281, reference_speed=1.0)
-    ds = ds.rename({"phi_x": "drag_coefficient", "phi_y": "lift_coefficient"})
+    ds = sample_force_field(CircularForceField(GaussianWake(1.0), 1.0), x, y, diameter=0.0281)
     p = tmp / "forces.nc"
     wf.write_field(ds, p)
     v = stability_map(GAUSS)

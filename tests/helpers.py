@@ -68,13 +68,7 @@ def reference_critical_speed(system, speed_max, num=4001):
 
 
 def single(system, i=0):
-    def pick(a):
-        a = np.asarray(a)
-        return a[i] if a.ndim == 3 else a
-
-    return stability.SystemMatrices(system.mass, pick(system.damping0),
-                                    pick(system.damping_per_speed), pick(system.stiffness0),
-                                    pick(system.stiffness_per_speed2))
+    return system.select(i)
 
 
 # Damping ratios: exactly 0 (an undamped axis, a real edge case) or physically meaningful;

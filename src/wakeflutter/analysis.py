@@ -220,23 +220,13 @@ def analyze_point(case, x: float, y: float) -> PointResult:
         result.critical_speed = vc
         result.frequency = freq
         result.reduced_velocity = vc / (model.structure.reference_frequency * model.chord)
-        one = _single(system, 0)
+        one = system.select(0)
         result.eigenvalues = list(stability.eigenvalues(one, np.array([vc]))[0])
         result.mode_shape = stability.mode_shape(one, vc, freq, model.structure.dofs)
     elif kind == stability.STABLE:
-        one = _single(system, 0)
+        one = system.select(0)
         result.eigenvalues = list(stability.eigenvalues(one, np.array([model.speed_max]))[0])
     return result
-
-
-def _single(system: stability.SystemMatrices, i: int) -> stability.SystemMatrices:
-    def pick(a):
-        a = np.asarray(a)
-        return a[i] if a.ndim == 3 else a
-
-    return stability.SystemMatrices(system.mass, pick(system.damping0),
-                                    pick(system.damping_per_speed), pick(system.stiffness0),
-                                    pick(system.stiffness_per_speed2))
 
 
 def root_locus(case, x: float, y: float, speeds=None, num: int = 401) -> xr.Dataset:
@@ -261,7 +251,7 @@ def root_locus(case, x: float, y: float, speeds=None, num: int = 401) -> xr.Data
     if speeds is None:
         speeds = np.linspace(0.0, model.speed_max, num)
     speeds = np.asarray(speeds, dtype=float)
-    lam = stability.eigenvalues(_single(system, 0), speeds)
+    lam = stability.eigenvalues(system.select(0), speeds)
     with np.errstate(divide="ignore", invalid="ignore"):
         zeta = -lam.real / np.abs(lam)
     ds = xr.Dataset(

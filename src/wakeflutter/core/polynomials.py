@@ -34,46 +34,6 @@ def polyadd(*polys: np.ndarray) -> np.ndarray:
     return out
 
 
-def polymul2(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Product of batched bivariate polynomials (coefficients on axes 0 and 1)."""
-    (ia, ja), (ib, jb) = a.shape[:2], b.shape[:2]
-    shape = (ia + ib - 1, ja + jb - 1) + np.broadcast_shapes(a.shape[2:], b.shape[2:])
-    out = np.zeros(shape)
-    for i in range(ia):
-        for j in range(ja):
-            if a.ndim > 2 and not np.any(a[i, j]):
-                continue
-            out[i:i + ib, j:j + jb] += a[i, j] * b
-    return out
-
-
-def det_poly2(p, bound: bool = False) -> np.ndarray:
-    """Determinant of an n×n matrix (n ≤ 3) of batched bivariate polynomials.
-
-    ``p[r][c]`` has shape (I, J, ...); the result (n(I-1)+1, n(J-1)+1, ...). With
-    ``bound`` every Leibniz term is added (the permanent): pass |p| to get the scale of
-    the rounding error of each coefficient.
-    """
-    n = len(p)
-    if n == 1:
-        return np.array(p[0][0], dtype=float)
-    if n == 2:
-        perms = (((0, 1), 1), ((1, 0), -1))
-    elif n == 3:
-        perms = (((0, 1, 2), 1), ((1, 2, 0), 1), ((2, 0, 1), 1),
-                 ((0, 2, 1), -1), ((2, 1, 0), -1), ((1, 0, 2), -1))
-    else:
-        raise ValueError(f"det_poly2 supports n <= 3, got {n}")
-    total = None
-    for cols, sign in perms:
-        term = p[0][cols[0]]
-        for r in range(1, n):
-            term = polymul2(term, p[r][cols[r]])
-        term = term if (bound or sign > 0) else -term
-        total = term if total is None else total + term
-    return total
-
-
 def sparse_det(p, bound: bool = False) -> dict:
     """Determinant of an n×n matrix (n ≤ 3) of sparse bivariate polynomials.
 

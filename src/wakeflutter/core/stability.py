@@ -52,6 +52,15 @@ class SystemMatrices:
     stiffness0: np.ndarray
     stiffness_per_speed2: np.ndarray
 
+    def select(self, i: int) -> SystemMatrices:
+        """The matrices of position ``i`` of the batch (shared ones kept as they are)."""
+        def pick(a):
+            a = np.asarray(a)
+            return a[i] if a.ndim == 3 else a
+
+        return SystemMatrices(self.mass, pick(self.damping0), pick(self.damping_per_speed),
+                              pick(self.stiffness0), pick(self.stiffness_per_speed2))
+
     def at_speed(self, speed):
         """C and K at the speeds ``speed`` [m s-1] (broadcast against the batch)."""
         v = np.asarray(speed, dtype=float)[..., None, None]

@@ -111,6 +111,21 @@ def _history_line(command=None):
     return f"{now}: wakeflutter {__version__}: {cmd}"
 
 
+def sample_force_field(forces, x, y, *, diameter: float, source: str = "") -> xr.Dataset:
+    """Gridded force-field data (``drag_coefficient``, ``lift_coefficient`` on (y, x) in D)
+    sampled from a force-coefficient field such as ``CircularForceField`` — Price-type
+    data made from any φ field, for the ``force-field`` route."""
+    gx, gy = np.meshgrid(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
+    c = forces.evaluate(gx, gy)
+    ds = canonical_field(x, y, c["drag"], c["lift"], diameter=diameter, reference_speed=1.0,
+                         source=source or "sampled force-coefficient field")
+    ds = ds.rename({"phi_x": "drag_coefficient", "phi_y": "lift_coefficient"})
+    for v, long in (("drag_coefficient", "drag force over free-stream dynamic pressure times b"),
+                    ("lift_coefficient", "lift force over free-stream dynamic pressure times b")):
+        ds[v].attrs = {"units": "1", "long_name": long}
+    return ds
+
+
 def write_field(ds: xr.Dataset, path) -> Path:
     """Write a canonical field to netCDF-4 with compression, atomically."""
     path = Path(path)
