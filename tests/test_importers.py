@@ -318,17 +318,23 @@ def test_galloping_table_matches_parkinson_smith():
     assert math.isfinite(float(got["cd"][0]))
 
 
-def test_fast_bicubic_equals_fitpack():
+@pytest.mark.parametrize("uniform", [True, False], ids=["uniform", "non-uniform"])
+def test_fast_bicubic_equals_fitpack(uniform):
     """The vectorised basis evaluation equals FITPACK's own ``ev`` to rounding (1e-12 of
-    the value scale), values and both derivatives, on a non-uniform grid."""
-    x = np.sort(np.concatenate([np.linspace(2, 12, 23), [2.37, 7.91]]))
-    y = np.linspace(-2, 2, 17) ** 3 / 4
+    the value scale), values and both derivatives, on uniform grids (arithmetic cell
+    index) and non-uniform ones (binary search), including queries exactly on nodes."""
+    if uniform:
+        x, y = np.linspace(2, 12, 41), np.linspace(-2, 2, 17)
+    else:
+        x = np.sort(np.concatenate([np.linspace(2, 12, 23), [2.37, 7.91]]))
+        y = np.linspace(-2, 2, 17) ** 3 / 4
     gx, gy = np.meshgrid(x, y)
     f = WAKE.evaluate(gx, gy)
     ds = wf.io.fields.canonical_field(x, y, f["phi_x"], f["phi_y"], diameter=0.03,
                                       reference_speed=1.0)
     opened = wf.open_field(ds)
-    qx, qy = RNG.uniform(2, 12, 500), RNG.uniform(-2, 2, 500)
+    qx = np.concatenate([RNG.uniform(2, 12, 500), x, np.full(y.size, x[-1])])
+    qy = np.concatenate([RNG.uniform(-2, 2, 500), np.full(x.size, y[3]), y])
     got = opened.evaluate(qx, qy)
     for comp in ("x", "y"):
         sp = opened._splines[f"phi_{comp}"]

@@ -54,9 +54,13 @@ class SystemMatrices:
 
     def select(self, i: int) -> SystemMatrices:
         """The matrices of position ``i`` of the batch (shared ones kept as they are)."""
+        return self.subset(i)
+
+    def subset(self, rows) -> SystemMatrices:
+        """The matrices of the positions ``rows`` of the batch."""
         def pick(a):
             a = np.asarray(a)
-            return a[i] if a.ndim == 3 else a
+            return a[rows] if a.ndim == 3 else a
 
         return SystemMatrices(self.mass, pick(self.damping0), pick(self.damping_per_speed),
                               pick(self.stiffness0), pick(self.stiffness_per_speed2))
@@ -225,13 +229,28 @@ def critical_speed(system: SystemMatrices, speed_max: float, omega_ref: float,
     # absolute value. A coefficient below it is zero in exact arithmetic (an undamped mode
     # makes Δ(t) = O(t) or O(t²) exactly) and must neither be read as a sign at t = 0+
     # nor start a spurious root at t ≈ 1e-16.
-    a_abs = characteristic_polynomial(system, speed_max, omega_ref, bound=True)
-    a_abs = np.where(ok, a_abs, 0.0)
-    last_abs, others_abs = hurwitz_conditions(a_abs, bound=True)
-    noise = 64 * np.finfo(float).eps
-    last = _drop_noise(last, noise * last_abs)
-    others = [_drop_noise(c, noise * ca) for c, ca in zip(others, others_abs, strict=True)]
-    a0 = _drop_noise(others[0], noise * others_abs[0])
+    # Only rows with a near-zero t^0 coefficient can be affected (a damped structure keeps
+    # every Hurwitz condition clearly positive at t = 0, and noise in a higher coefficient
+    # only moves a genuine root by rounding), so the bounds are computed for those only.
+    def small0(c):
+        return np.abs(c[0]) <= 1e-8 * np.max(np.abs(c), axis=0)
+
+    suspect = small0(last)
+    for c in others:
+        suspect |= small0(c)
+    rows = np.flatnonzero(suspect & ok)
+    a0 = others[0]
+    if rows.size:
+        sub = system.subset(rows)
+        a_abs = characteristic_polynomial(sub, speed_max, omega_ref, bound=True)
+        last_abs, others_abs = hurwitz_conditions(a_abs, bound=True)
+        noise = 64 * np.finfo(float).eps
+        last = last.copy()
+        last[:, rows] = _drop_noise(last[:, rows], noise * last_abs)
+        others = [c.copy() for c in others]
+        for c, ca in zip(others, others_abs, strict=True):
+            c[:, rows] = _drop_noise(c[:, rows], noise * ca)
+        a0 = others[0]
     t_div = first_root_in_unit_interval(a0)
     t_flut = first_root_in_unit_interval(last)
     start_unstable = (sign_at_zero_plus(last) < 0) | (sign_at_zero_plus(a0) < 0)

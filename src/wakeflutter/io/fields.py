@@ -822,15 +822,34 @@ class InterpolatedField:
             filled = _fill_missing(a, missing)
             s = 0.0 if not smoothing else float(smoothing) ** 2 * a.size
             self._splines[v] = RectBivariateSpline(self.y, self.x, filled, kx=3, ky=3, s=s)
-        self._fast = _BicubicEvaluator(self._splines)
+        self._fast = _BicubicEvaluator(self._splines, self.x, self.y)
+        self._uniform_x = bool(np.allclose(np.diff(self.x), np.diff(self.x)[0], rtol=1e-9))
+        self._uniform_y = bool(np.allclose(np.diff(self.y), np.diff(self.y)[0], rtol=1e-9))
 
     def describe(self) -> str:
         return f"interpolated field from {self.source}"
 
-    def _mask(self, x, y):
+    @staticmethod
+    def _axis_index(nodes, uniform, u):
+        """Index i of the cell [nodes[i], nodes[i+1]] holding u (arithmetic on a uniform
+        grid, a binary search otherwise), clipped to the grid."""
+        if uniform:
+            i = np.floor((u - nodes[0]) * ((nodes.size - 1) / (nodes[-1] - nodes[0])))
+            i = np.clip(np.nan_to_num(i, nan=0.0), 0, nodes.size - 2).astype(np.intp)
+            # rounding at a node: step back or forward so that nodes[i] <= u < nodes[i+1]
+            i = np.where((i > 0) & (u < nodes[i]), i - 1, i)
+            i = np.where((i < nodes.size - 2) & (u >= nodes[np.minimum(i + 1, nodes.size - 1)]),
+                         i + 1, i)
+            return i
+        return np.clip(np.searchsorted(nodes, u, side="right") - 1, 0, nodes.size - 2)
+
+    def _cells(self, x, y):
+        return (self._axis_index(self.x, self._uniform_x, x),
+                self._axis_index(self.y, self._uniform_y, y))
+
+    def _mask(self, x, y, cells=None):
         inside = (x >= self.x[0]) & (x <= self.x[-1]) & (y >= self.y[0]) & (y <= self.y[-1])
-        ix = np.clip(np.searchsorted(self.x, x, side="right") - 1, 0, self.x.size - 2)
-        iy = np.clip(np.searchsorted(self.y, y, side="right") - 1, 0, self.y.size - 2)
+        ix, iy = self._cells(x, y) if cells is None else cells
         return inside & ~self._bad_cells[iy, ix]
 
     def evaluate_variable(self, name, x, y, dx=0, dy=0):
@@ -844,10 +863,11 @@ class InterpolatedField:
 
     def evaluate(self, x, y):
         x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
-        good = self._mask(x, y) & np.isfinite(x) & np.isfinite(y)
+        cells = self._cells(x, y)
+        good = self._mask(x, y, cells) & np.isfinite(x) & np.isfinite(y)
         out = {}
         xs, ys = x[good], y[good]
-        vals = self._fast(xs, ys) if xs.size else {}
+        vals = self._fast(xs, ys, cells[0][good], cells[1][good]) if xs.size else {}
         for comp, name in (("x", self.variables[0]), ("y", self.variables[1])):
             for key, k in ((f"phi_{comp}", 0), (f"dphi_{comp}_dx", 1),
                            (f"dphi_{comp}_dy", 2)):
@@ -879,7 +899,7 @@ def _fill_missing(a: np.ndarray, missing: np.ndarray) -> np.ndarray:
     return a[iy, ix]
 
 
-def _cubic_basis(t: np.ndarray, u: np.ndarray):
+def _cubic_basis(t: np.ndarray, u: np.ndarray, span=None):
     """Span index, the 4 cubic B-spline values and their first derivatives at ``u``.
 
     Cox–de Boor recursion (Piegl & Tiller A2.2), vectorised over the points; the
@@ -887,7 +907,8 @@ def _cubic_basis(t: np.ndarray, u: np.ndarray):
     N′_{i,3} = 3 [N_{i,2}/(t_{i+3} − t_i) − N_{i+1,2}/(t_{i+4} − t_{i+1})].
     """
     k = 3
-    span = np.clip(np.searchsorted(t, u, side="right") - 1, k, t.size - k - 2)
+    if span is None:
+        span = np.clip(np.searchsorted(t, u, side="right") - 1, k, t.size - k - 2)
     left = [None] + [u - t[span + 1 - j] for j in range(1, k + 1)]
     right = [None] + [t[span + j] - u for j in range(1, k + 1)]
     n = [np.ones_like(u)]
@@ -920,15 +941,27 @@ class _BicubicEvaluator:
     4 × 4 contraction with the spline's own coefficients.
     """
 
-    def __init__(self, splines: dict):
+    def __init__(self, splines: dict, x_nodes=None, y_nodes=None):
         first = next(iter(splines.values()))
         self.ty, self.tx = first.tck[0], first.tck[1]     # knots along y, then x
         shape = (self.ty.size - 4, self.tx.size - 4)
         self.coef = {k: s.tck[2].reshape(shape) for k, s in splines.items()}
+        # knot span of each data cell (the span holding the cell's midpoint)
+        self.span_x = self._spans(self.tx, x_nodes)
+        self.span_y = self._spans(self.ty, y_nodes)
 
-    def __call__(self, x: np.ndarray, y: np.ndarray) -> dict:
-        sy, by, dby = _cubic_basis(self.ty, y)
-        sx, bx, dbx = _cubic_basis(self.tx, x)
+    @staticmethod
+    def _spans(t, nodes):
+        if nodes is None:
+            return None
+        mid = 0.5 * (nodes[:-1] + nodes[1:])
+        return np.clip(np.searchsorted(t, mid, side="right") - 1, 3, t.size - 5)
+
+    def __call__(self, x: np.ndarray, y: np.ndarray, ix=None, iy=None) -> dict:
+        sx = self.span_x[ix] if (ix is not None and self.span_x is not None) else None
+        sy = self.span_y[iy] if (iy is not None and self.span_y is not None) else None
+        sy, by, dby = _cubic_basis(self.ty, y, sy)
+        sx, bx, dbx = _cubic_basis(self.tx, x, sx)
         out = {}
         for name, c in self.coef.items():
             val = np.zeros_like(x)
