@@ -39,14 +39,14 @@ def write_netcdf(tmp, field, h):
 
 
 def write_csv_mm_dimensional_shuffled_descending(tmp, field, h):
-    """Millimetres, velocities in m/s at V0 = 12 m/s, rows shuffled, y written descending,
-    origin moved: the body centre at (100 mm, -50 mm) in source coordinates."""
+    """Millimetres, velocities in m/s at V0 = 12 m/s, rows in descending then shuffled
+    order, origin moved: the body centre at (100 mm, -50 mm) in source coordinates."""
     x, y, gx, gy, px, py = sample(field, h)
     d_mm, v0 = 30.0, 12.0
     xs = gx * d_mm + 100.0
     ys = gy * d_mm - 50.0
-    df = pd.DataFrame({"x [mm]": xs.ravel(), "y [mm]": ys.ravel()[::-1].reshape(-1)[::-1],
-                       "U:0": px.ravel() * v0, "U:1": py.ravel() * v0})
+    df = pd.DataFrame({"x [mm]": xs.ravel()[::-1], "y [mm]": ys.ravel()[::-1],
+                       "U:0": px.ravel()[::-1] * v0, "U:1": py.ravel()[::-1] * v0})
     df = df.iloc[RNG.permutation(len(df))]
     p = tmp / f"f{h}.csv"
     df.to_csv(p, index=False)
@@ -63,8 +63,21 @@ def write_whitespace_paraview_names(tmp, field, h):
     return p, {"length_unit": "D", "reference_speed": 1.0}
 
 
+def write_netcdf_descending_xy_order(tmp, field, h):
+    """Descending coordinates, variables stored on (x, y), NETCDF3, CF standard names."""
+    x, y, _, _, px, py = sample(field, h)
+    ds = xr.Dataset(
+        {"u": (("x", "y"), px[::-1, ::-1].T, {"standard_name": "x_wind", "units": "1"}),
+         "v": (("x", "y"), py[::-1, ::-1].T, {"standard_name": "y_wind", "units": "1"})},
+        coords={"x": ("x", x[::-1], {"axis": "X", "units": "1"}),
+                "y": ("y", y[::-1], {"axis": "Y", "units": "1"})})
+    p = tmp / f"d{h}.nc"
+    ds.to_netcdf(p, format="NETCDF3_64BIT")
+    return p, {}
+
+
 WRITERS = [write_netcdf, write_csv_mm_dimensional_shuffled_descending,
-           write_whitespace_paraview_names]
+           write_whitespace_paraview_names, write_netcdf_descending_xy_order]
 
 
 def errors(field, opened):
@@ -318,8 +331,9 @@ def test_galloping_table_matches_parkinson_smith():
     assert math.isfinite(float(got["cd"][0]))
 
 
-@pytest.mark.parametrize("uniform", [True, False], ids=["uniform", "non-uniform"])
-def test_fast_bicubic_equals_fitpack(uniform):
+@pytest.mark.parametrize("uniform, smoothing", [(True, None), (False, None), (True, 1e-3)],
+                         ids=["uniform", "non-uniform", "smoothing"])
+def test_fast_bicubic_equals_fitpack(uniform, smoothing):
     """The vectorised basis evaluation equals FITPACK's own ``ev`` to rounding (1e-12 of
     the value scale), values and both derivatives, on uniform grids (arithmetic cell
     index) and non-uniform ones (binary search), including queries exactly on nodes."""
@@ -332,7 +346,7 @@ def test_fast_bicubic_equals_fitpack(uniform):
     f = WAKE.evaluate(gx, gy)
     ds = wf.io.fields.canonical_field(x, y, f["phi_x"], f["phi_y"], diameter=0.03,
                                       reference_speed=1.0)
-    opened = wf.open_field(ds)
+    opened = wf.open_field(ds, smoothing=smoothing)
     qx = np.concatenate([RNG.uniform(2, 12, 500), x, np.full(y.size, x[-1])])
     qy = np.concatenate([RNG.uniform(-2, 2, 500), np.full(x.size, y[3]), y])
     got = opened.evaluate(qx, qy)
@@ -342,3 +356,19 @@ def test_fast_bicubic_equals_fitpack(uniform):
                         (f"dphi_{comp}_dy", {"dx": 1})):
             ref = sp.ev(qy, qx, **kw)
             assert np.abs(got[key] - ref).max() <= 1e-12 * max(np.abs(ref).max(), 1.0)
+
+
+def test_smoothing_reduces_noise_in_gradients():
+    """With noise σ = 1e-3 on φ (a PIV-like level) the interpolating spline passes through
+    the noise and its gradients carry O(σ/h); smoothing = σ (FITPACK s = n σ²) removes most
+    of it: the gradient error must drop by at least a factor 3."""
+    x, y, gx, gy, px, py = sample(WAKE, 0.1)
+    rng = np.random.default_rng(11)
+    noisy = [px + rng.normal(0, 1e-3, px.shape), py + rng.normal(0, 1e-3, py.shape)]
+    ds = wf.io.fields.canonical_field(x, y, *noisy, diameter=0.03, reference_speed=1.0)
+    exact = WAKE.evaluate(QX, QY)
+    err = []
+    for smoothing in (None, 1e-3):
+        got = wf.open_field(ds, smoothing=smoothing).evaluate(QX, QY)
+        err.append(np.sqrt(np.mean((got["dphi_x_dy"] - exact["dphi_x_dy"]) ** 2)))
+    assert err[1] < err[0] / 3, err

@@ -238,3 +238,12 @@ def test_examples_run(tmp_path, monkeypatch):
     assert main(["field", "import", str(root / "data" / "openfoam_cylinder_re100" /
                                         "sample_UMean.csv"), "-o", "imp.nc", "--diameter",
                  "1", "--reference-speed", "1"]) == 0
+
+
+def test_sweep_static_equilibrium_on_off():
+    ds = stability_map(with_(CASE, sweep={"map.static_equilibrium": [False, True]}),
+                       x=[10.0, 15.0], y=[-1.5, -1.0])
+    assert ds.critical_speed.dims == ("static_equilibrium", "y", "x")
+    assert np.isnan(ds.deflected_x.sel(static_equilibrium=False)).all()
+    on = ds.sel(static_equilibrium=True)
+    assert np.isfinite(on.deflected_x.where(on.instability == 1)).any()

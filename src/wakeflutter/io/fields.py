@@ -937,43 +937,49 @@ class _BicubicEvaluator:
     """Value and both first derivatives of several bicubic splines at once.
 
     Equal, to rounding, to ``RectBivariateSpline.ev`` with dx/dy = 0, 1; but the basis
-    is computed once per point for all the splines on the same knots, and each value is a
-    4 × 4 contraction with the spline's own coefficients.
+    is computed once per point for all the splines on the same knots (interpolating
+    splines share them; smoothing splines get their own), and each value is a 4 × 4
+    contraction with the spline's own coefficients.
     """
 
     def __init__(self, splines: dict, x_nodes=None, y_nodes=None):
-        first = next(iter(splines.values()))
-        self.ty, self.tx = first.tck[0], first.tck[1]     # knots along y, then x
-        shape = (self.ty.size - 4, self.tx.size - 4)
-        self.coef = {k: s.tck[2].reshape(shape) for k, s in splines.items()}
-        # knot span of each data cell (the span holding the cell's midpoint)
-        self.span_x = self._spans(self.tx, x_nodes)
-        self.span_y = self._spans(self.ty, y_nodes)
+        self.groups = []          # (ty, tx, span_y, span_x, {name: coef})
+        for name, sp in splines.items():
+            ty, tx, c = sp.tck                              # knots along y, then x
+            for g in self.groups:
+                if np.array_equal(g[0], ty) and np.array_equal(g[1], tx):
+                    g[4][name] = c.reshape(ty.size - 4, tx.size - 4)
+                    break
+            else:
+                self.groups.append((ty, tx, self._spans(ty, y_nodes), self._spans(tx, x_nodes),
+                                    {name: c.reshape(ty.size - 4, tx.size - 4)}))
 
     @staticmethod
     def _spans(t, nodes):
+        """Knot span of each data cell (knots are data nodes, so a cell lies in one)."""
         if nodes is None:
             return None
         mid = 0.5 * (nodes[:-1] + nodes[1:])
         return np.clip(np.searchsorted(t, mid, side="right") - 1, 3, t.size - 5)
 
     def __call__(self, x: np.ndarray, y: np.ndarray, ix=None, iy=None) -> dict:
-        sx = self.span_x[ix] if (ix is not None and self.span_x is not None) else None
-        sy = self.span_y[iy] if (iy is not None and self.span_y is not None) else None
-        sy, by, dby = _cubic_basis(self.ty, y, sy)
-        sx, bx, dbx = _cubic_basis(self.tx, x, sx)
         out = {}
-        for name, c in self.coef.items():
-            val = np.zeros_like(x)
-            ddx = np.zeros_like(x)
-            ddy = np.zeros_like(x)
-            for a in range(4):
-                iy = sy - 3 + a
-                gathered = [c[iy, sx - 3 + b] for b in range(4)]
-                r_val = sum(bx[b] * gathered[b] for b in range(4))
-                r_dx = sum(dbx[b] * gathered[b] for b in range(4))
-                val += by[a] * r_val
-                ddx += by[a] * r_dx
-                ddy += dby[a] * r_val
-            out[name] = (val, ddx, ddy)
+        for ty, tx, span_y, span_x, coefs in self.groups:
+            sx = span_x[ix] if (ix is not None and span_x is not None) else None
+            sy = span_y[iy] if (iy is not None and span_y is not None) else None
+            sy, by, dby = _cubic_basis(ty, y, sy)
+            sx, bx, dbx = _cubic_basis(tx, x, sx)
+            for name, c in coefs.items():
+                val = np.zeros_like(x)
+                ddx = np.zeros_like(x)
+                ddy = np.zeros_like(x)
+                for a in range(4):
+                    iy_ = sy - 3 + a
+                    gathered = [c[iy_, sx - 3 + b] for b in range(4)]
+                    r_val = sum(bx[b] * gathered[b] for b in range(4))
+                    r_dx = sum(dbx[b] * gathered[b] for b in range(4))
+                    val += by[a] * r_val
+                    ddx += by[a] * r_dx
+                    ddy += dby[a] * r_val
+                out[name] = (val, ddx, ddy)
         return out
