@@ -162,16 +162,16 @@ def linearise(
     j[..., 1, 1] = w * (s * s * cd + s * c * cl - s * c * dcd - c * c * dcl + cd)
     j[..., 2, 0] = b * w * (2 * c * cm + s * dcm)
     j[..., 2, 1] = b * w * (2 * s * cm - c * dcm)
-    grad = np.empty(shape + (2, 2))
-    grad[..., 0, 0] = flow["dphi_x_dx"]
-    grad[..., 0, 1] = flow["dphi_x_dy"]
-    grad[..., 1, 0] = flow["dphi_y_dx"]
-    grad[..., 1, 1] = flow["dphi_y_dy"]
-    grad = grad / wake_diameter
+    inv_d = 1.0 / wake_diameter
+    g00, g01 = flow["dphi_x_dx"] * inv_d, flow["dphi_x_dy"] * inv_d
+    g10, g11 = flow["dphi_y_dx"] * inv_d, flow["dphi_y_dy"] * inv_d
     w2 = w * w
     dtheta = np.stack([w2 * (dcd * c - dcl * s), w2 * (dcd * s + dcl * c), b * w2 * dcm], axis=-1)
     a_mat = np.empty(shape + (3, 3))
-    a_mat[..., :, :2] = j @ grad
+    # J ∇Φ / D written out: a batched matmul of 3x2 by 2x2 matrices is slow in numpy
+    for i in range(3):
+        a_mat[..., i, 0] = j[..., i, 0] * g00 + j[..., i, 1] * g10
+        a_mat[..., i, 1] = j[..., i, 0] * g01 + j[..., i, 1] * g11
     a_mat[..., :, 2] = dtheta
     b_mat = np.empty(shape + (3, 3))
     b_mat[..., :, :2] = -j

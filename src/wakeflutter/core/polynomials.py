@@ -104,10 +104,15 @@ def sign_at_zero_plus(c: np.ndarray) -> np.ndarray:
 
     Identically zero polynomials get 0.
     """
-    nonzero = c != 0
-    first = np.argmax(nonzero, axis=0)
-    value = np.take_along_axis(c, first[None, :], axis=0)[0]
-    return np.where(nonzero.any(axis=0), np.sign(value), 0.0)
+    out = np.sign(c[0])
+    zero = np.flatnonzero(out == 0)          # only these need the lowest non-zero term
+    if zero.size:
+        sub = c[:, zero]
+        nonzero = sub != 0
+        first = np.argmax(nonzero, axis=0)
+        value = np.take_along_axis(sub, first[None, :], axis=0)[0]
+        out[zero] = np.where(nonzero.any(axis=0), np.sign(value), 0.0)
+    return out
 
 
 @lru_cache(maxsize=32)

@@ -268,7 +268,11 @@ def critical_speed(system: SystemMatrices, speed_max: float, omega_ref: float,
     kind = np.where(ok, kind, NO_DATA)
     t = np.where(ok, t, np.nan)
     w_hat = onset_frequency(a, t, kind)
-    flutter = np.flatnonzero((kind == FLUTTER) & (t > 0))
+    # Polish only where the Hurwitz determinant is ill-conditioned: for three DOFs
+    # (degree 15 in t). For n <= 2 it is degree <= 6 and its root is already accurate
+    # to ~1e-14 (measured against an eigenvalue reference in tests/test_stability_engine.py).
+    flutter = np.flatnonzero((kind == FLUTTER) & (t > 0)) if a.shape[0] > 5 else \
+        np.zeros(0, dtype=int)
     if flutter.size:
         t[flutter], w_hat[flutter] = polish_flutter(a[..., flutter], t[flutter],
                                                     w_hat[flutter])
