@@ -969,13 +969,16 @@ class _BicubicEvaluator:
             sy = span_y[iy] if (iy is not None and span_y is not None) else None
             sy, by, dby = _cubic_basis(ty, y, sy)
             sx, bx, dbx = _cubic_basis(tx, x, sx)
+            ncol = tx.size - 4
+            base = (sy - 3) * ncol + (sx - 3)        # flat index of the 4 x 4 patch corner
             for name, c in coefs.items():
+                flat = c.ravel()
                 val = np.zeros_like(x)
                 ddx = np.zeros_like(x)
                 ddy = np.zeros_like(x)
                 for a in range(4):
-                    iy_ = sy - 3 + a
-                    gathered = [c[iy_, sx - 3 + b] for b in range(4)]
+                    row = base + a * ncol
+                    gathered = [np.take(flat, row + b) for b in range(4)]
                     r_val = sum(bx[b] * gathered[b] for b in range(4))
                     r_dx = sum(dbx[b] * gathered[b] for b in range(4))
                     val += by[a] * r_val
