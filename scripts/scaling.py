@@ -18,6 +18,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
 from wakeflutter.maps import stability_map  # noqa: E402
+from wakeflutter.runner import dask_client  # noqa: E402
 
 
 def main():
@@ -34,27 +35,23 @@ def main():
         "map": {"speed_max": 60.0, "x": {"start": 3, "stop": 25, "num": n},
                 "y": {"start": -3, "stop": 3, "num": n}},
     }
-    from dask.distributed import Client, LocalCluster
-
     t0 = time.perf_counter()
     ref = stability_map(case)
     serial = time.perf_counter() - t0
     print(json.dumps({"mode": "serial", "positions": n * n, "seconds": round(serial, 3)}))
     for workers in (1, 2):
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                               host="127.0.0.1", dashboard_address=None)
-        client = Client(cluster)
-        stability_map(case, x=[5.0], y=[0.0], scheduler=cluster.scheduler_address)  # warm
-        t0 = time.perf_counter()
-        ds = stability_map(case, scheduler=cluster.scheduler_address)
-        dt = time.perf_counter() - t0
+        # the same local cluster as `wakeflutter map --workers N` (runner.dask_client)
+        with dask_client(workers=workers) as client:
+            address = client.scheduler.address
+            stability_map(case, x=[5.0], y=[0.0], scheduler=address)  # warm the workers
+            t0 = time.perf_counter()
+            ds = stability_map(case, scheduler=address)
+            dt = time.perf_counter() - t0
         same = all(bool(((ds[v] == ref[v]) | (ds[v].isnull() & ref[v].isnull())).all())
                    for v in ref.data_vars)
         print(json.dumps({"mode": "dask", "workers": workers, "positions": n * n,
                           "seconds": round(dt, 3), "speedup_vs_serial": round(serial / dt, 2),
                           "identical_to_serial": same}))
-        client.close()
-        cluster.close()
 
 
 if __name__ == "__main__":

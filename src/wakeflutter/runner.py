@@ -91,8 +91,17 @@ def dask_client(workers=None, scheduler=None):
         finally:
             client.close()
         return
-    cluster = LocalCluster(n_workers=int(workers), threads_per_worker=1, processes=True,
-                           host="127.0.0.1", dashboard_address=None)
+    import dask
+
+    # Dask's nanny sets MALLOC_TRIM_THRESHOLD_ in its workers, which (glibc) also fixes
+    # the mmap threshold at 128 KiB: every numpy temporary of a chunk is then mmap'ed and
+    # page-faulted afresh, and a chunk took 1.6-1.9x longer in a worker than in-process.
+    # A 64 MiB mmap threshold restores the in-process speed (docs/scaling.md).
+    environ = dict(dask.config.get("distributed.nanny.pre-spawn-environ", {}))
+    environ.setdefault("MALLOC_MMAP_THRESHOLD_", str(64 * 2**20))
+    with dask.config.set({"distributed.nanny.pre-spawn-environ": environ}):
+        cluster = LocalCluster(n_workers=int(workers), threads_per_worker=1, processes=True,
+                               host="127.0.0.1", dashboard_address=None)
     client = Client(cluster)
     try:
         yield client
