@@ -75,3 +75,34 @@ def single(system, i=0):
 # subnormal values like 5e-324 underflow every rounding bound and are not inputs anyone has.
 ZETA_0_03 = st.one_of(st.just(0.0), st.floats(1e-6, 0.3))
 ZETA_0_005 = st.one_of(st.just(0.0), st.floats(1e-6, 0.05))
+
+
+# A small valid case (Drake conductor in the Gaussian wake), shared by the input tests.
+CASE_TOML = """title = "t"
+[conductor]
+diameter = 0.0281
+mass = 1.628
+frequencies = [1.0, 1.1]
+damping_ratios = [0.005, 0.005]
+drag_coefficient = 1.0
+[field]
+model = "gaussian-wake"
+[map]
+speed_max = 60.0
+x = { start = 5, stop = 10, num = 3 }
+y = { start = -1, stop = 1, num = 3 }
+"""
+
+
+def drake_case(title="Gaussian wake, Drake-like conductor", f2=1.05, nx=21, ny=25,
+               x=(5, 25), y=(-3, 3), f1=0.95):
+    """The Drake conductor in the Gaussian wake as a case mapping (maps and scale tests)."""
+    return {
+        "title": title,
+        "conductor": {"diameter": 0.0281, "mass": 1.628, "frequencies": [f1, f2],
+                      "damping_ratios": [0.005, 0.005], "axis_angle": 10.0,
+                      "drag_coefficient": 1.0},
+        "field": {"model": "gaussian-wake", "drag_coefficient": 1.0},
+        "map": {"speed_max": 60.0, "x": {"start": x[0], "stop": x[1], "num": nx},
+                "y": {"start": y[0], "stop": y[1], "num": ny}},
+    }

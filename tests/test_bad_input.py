@@ -13,20 +13,9 @@ import xarray as xr
 
 from wakeflutter.cli.main import main
 
-GOOD_CASE = """title = "t"
-[conductor]
-diameter = 0.0281
-mass = 1.628
-frequencies = [1.0, 1.1]
-damping_ratios = [0.005, 0.005]
-drag_coefficient = 1.0
-[field]
-model = "gaussian-wake"
-[map]
-speed_max = 60.0
-x = { start = 5, stop = 10, num = 3 }
-y = { start = -1, stop = 1, num = 3 }
-"""
+from .helpers import CASE_TOML
+
+GOOD_CASE = CASE_TOML
 
 
 def _grid_csv(path, **cols):

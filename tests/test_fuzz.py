@@ -18,22 +18,11 @@ from wakeflutter.core.sections import Circular
 from wakeflutter.core.structure import spring_supported
 from wakeflutter.errors import WakeflutterError
 
+from .helpers import CASE_TOML
+
 VALID_CSV = "x,y,u,v\n" + "".join(f"{i % 6},{i // 6 - 2},{1 - 0.01 * i},0.0{i % 3}\n"
                                    for i in range(36))
-VALID_TOML = """title = "t"
-[conductor]
-diameter = 0.0281
-mass = 1.628
-frequencies = [1.0, 1.1]
-damping_ratios = [0.005, 0.005]
-drag_coefficient = 1.0
-[field]
-model = "gaussian-wake"
-[map]
-speed_max = 60.0
-x = { start = 5, stop = 10, num = 3 }
-y = { start = -1, stop = 1, num = 3 }
-"""
+VALID_TOML = CASE_TOML
 
 fuzz = settings(deadline=5000, suppress_health_check=[HealthCheck.function_scoped_fixture,
                                                       HealthCheck.too_slow])

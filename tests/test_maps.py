@@ -11,15 +11,9 @@ import wakeflutter as wf
 from wakeflutter.core import stability
 from wakeflutter.maps import stability_map, summarize, write_map
 
-CASE = {
-    "title": "Gaussian wake, Drake-like conductor",
-    "conductor": {"diameter": 0.0281, "mass": 1.628, "frequencies": [0.95, 1.05],
-                  "damping_ratios": [0.005, 0.005], "axis_angle": 10.0,
-                  "drag_coefficient": 1.0},
-    "field": {"model": "gaussian-wake", "drag_coefficient": 1.0},
-    "map": {"speed_max": 60.0, "x": {"start": 5, "stop": 25, "num": 21},
-            "y": {"start": -3, "stop": 3, "num": 25}},
-}
+from .helpers import drake_case
+
+CASE = drake_case()
 
 
 def with_(base, **tables):

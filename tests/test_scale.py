@@ -17,15 +17,9 @@ import xarray as xr
 from wakeflutter.maps import stability_map
 from wakeflutter.runner import run_map
 
-CASE = {
-    "title": "scale test",
-    "conductor": {"diameter": 0.0281, "mass": 1.628, "frequencies": [1.0, 1.1],
-                  "damping_ratios": [0.005, 0.005], "axis_angle": 10.0,
-                  "drag_coefficient": 1.0},
-    "field": {"model": "gaussian-wake", "drag_coefficient": 1.0},
-    "map": {"speed_max": 60.0, "x": {"start": 4, "stop": 24, "num": 61},
-            "y": {"start": -3, "stop": 3, "num": 47}},
-}
+from .helpers import drake_case
+
+CASE = drake_case("scale test", f1=1.0, f2=1.1, nx=61, ny=47, x=(4, 24))
 
 
 def _equal(a, b):
