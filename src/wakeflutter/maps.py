@@ -505,7 +505,7 @@ def evaluate_positions_static(model: Model, x: np.ndarray, y: np.ndarray):
             break
         vv = np.full(active.size, v)
         qa, conv = _equilibrium(model, x[active], y[active], vv, q[active])
-        stable, _, fin, _ = _stable_at(model, x[active], y[active],
+        stable, _, _, _ = _stable_at(model, x[active], y[active],
                                        np.where(conv[:, None], qa, 0.0), vv)
         lost = ~conv | ~stable
         q[active[~lost]] = qa[~lost]

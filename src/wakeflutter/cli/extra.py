@@ -62,8 +62,11 @@ def add_commands(sub) -> None:
     pl.add_argument("-o", "--output", required=True, help="PNG to write")
     _field_options(pl)
     pl.set_defaults(func=cmd_field_plot)
-    fp.set_defaults(func=lambda args: (_ for _ in ()).throw(
-        UsageError("wakeflutter field: give an action: import, info or plot")))
+    fp.set_defaults(func=_field_without_action)
+
+
+def _field_without_action(args) -> int:
+    raise UsageError("wakeflutter field: give an action: import, info or plot")
 
 
 def _field_options(p) -> None:
