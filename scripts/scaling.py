@@ -26,15 +26,11 @@ def main():
     ap.add_argument("--positions", type=int, default=1_000_000)
     args = ap.parse_args()
     n = int(math.sqrt(args.positions))
-    case = {
-        "title": "scaling",
-        "conductor": {"diameter": 0.0281, "mass": 1.628, "frequencies": [1.0, 1.1],
-                      "damping_ratios": [0.005, 0.005], "axis_angle": 10.0,
-                      "drag_coefficient": 1.0},
-        "field": {"model": "gaussian-wake", "drag_coefficient": 1.0},
-        "map": {"speed_max": 60.0, "x": {"start": 3, "stop": 25, "num": n},
-                "y": {"start": -3, "stop": 3, "num": n}},
-    }
+    from bench import BASE  # the benchmark's own case (scripts/ is on the path)
+
+    case = {**BASE, "title": "scaling",
+            "map": {**BASE["map"], "x": {"start": 3, "stop": 25, "num": n},
+                    "y": {"start": -3, "stop": 3, "num": n}}}
     t0 = time.perf_counter()
     ref = stability_map(case)
     serial = time.perf_counter() - t0
