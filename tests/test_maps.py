@@ -241,3 +241,13 @@ def test_sweep_static_equilibrium_on_off():
     assert np.isnan(ds.deflected_x.sel(static_equilibrium=False)).all()
     on = ds.sel(static_equilibrium=True)
     assert np.isfinite(on.deflected_x.where(on.instability == 1)).any()
+
+
+def test_point_uses_static_equilibrium_like_the_map():
+    case = with_(CASE, map={"static_equilibrium": True})
+    ds = stability_map(case, x=[10.0], y=[-1.0])
+    res = wf.analyze_point(case, 10.0, -1.0)
+    assert res.critical_speed == float(ds.critical_speed.values[0, 0])
+    assert res.deflected == pytest.approx((float(ds.deflected_x.values[0, 0]),
+                                           float(ds.deflected_y.values[0, 0])))
+    assert res.to_dict()["deflected_position"] is not None

@@ -162,6 +162,7 @@ class PointResult:
     mean_load: list = field(default_factory=list)
     dofs: str = "xy"
     reason: str | None = None
+    deflected: tuple | None = None
 
     def to_dict(self) -> dict:
         """JSON-ready mapping (the ``point --json`` output)."""
@@ -178,6 +179,7 @@ class PointResult:
             "flow": self.flow,
             "mean_load_coefficients": self.mean_load,
             "no_data_reason": self.reason,
+            "deflected_position": list(self.deflected) if self.deflected else None,
             "version": __version__,
         }
 
@@ -197,12 +199,21 @@ def analyze_point(case, x: float, y: float) -> PointResult:
         ``critical_speed`` [m s-1] is None when stable up to ``speed_max``; ``frequency``
         [Hz] is 0 for divergence; ``reduced_velocity`` = critical_speed / (f1 D).
     """
-    from .maps import NO_DATA_MEANINGS, evaluate_positions
+    from .maps import NO_DATA_MEANINGS, evaluate_positions, evaluate_positions_static
 
     model = build_model(case)
     xa, ya = np.atleast_1d(float(x)), np.atleast_1d(float(y))
-    chunk = evaluate_positions(model, xa, ya)        # the map's own rules for no-data
-    flow, lin, system = linear_system(model, xa, ya) if chunk.instability[0] != \
+    # the map's own computation, so that `point` and `map` agree at every position
+    deflected = None
+    if model.case["map"]["static_equilibrium"]:
+        chunk, xd, yd = evaluate_positions_static(model, xa, ya)
+        if np.isfinite(xd[0]):
+            deflected = (float(xd[0]), float(yd[0]))
+    else:
+        chunk = evaluate_positions(model, xa, ya)
+    # eigenvalues and mode shape about the position the onset is linearised at
+    xl, yl = (np.array([deflected[0]]), np.array([deflected[1]])) if deflected else (xa, ya)
+    flow, lin, system = linear_system(model, xl, yl) if chunk.instability[0] != \
         stability.NO_DATA else (model.field.evaluate(xa, ya), None, None)
     kind = int(chunk.instability[0])
     vc = float(chunk.critical_speed[0])
@@ -213,6 +224,7 @@ def analyze_point(case, x: float, y: float) -> PointResult:
         flow={k: float(np.asarray(v).ravel()[0]) for k, v in flow.items()},
         mean_load=[float(v) for v in lin.mean[0]] if lin is not None else [],
     )
+    result.deflected = deflected
     if kind == stability.NO_DATA:
         result.reason = NO_DATA_MEANINGS.split()[int(chunk.no_data_reason[0])]
         result.flow = {k: (v if np.isfinite(v) else None) for k, v in result.flow.items()}

@@ -415,7 +415,7 @@ STATIC_BISECTIONS = 34        # 2**-34 * 0.005 < 1e-9 * 0.5: 1e-9 relative at V0
 
 
 def _equilibrium(model, x, y, speed, q, iterations=30, tol=1e-12):
-    """Vectorised Newton for K q = ½ρb V0² C(x + q/D): returns q, converged, lin."""
+    """Vectorised Newton for K q = ½ρb V0² C(x + q/D): returns q and a converged mask."""
     s = model.structure
     idx = np.asarray(s.index)
     n = s.n
@@ -469,12 +469,9 @@ def _stable_at(model, x, y, q, speed):
 
 def _char_at(system, speed, omega_ref):
     """Characteristic-polynomial coefficients a_k at one speed per position: (2n+1, 1, N)."""
-    v = np.asarray(speed, dtype=float)[:, None, None]
-    scaled = stability.SystemMatrices(
-        system.mass, system.damping0 + v * system.damping_per_speed, np.zeros_like(
-            system.damping_per_speed), system.stiffness0 + v * v * system.stiffness_per_speed2,
-        np.zeros_like(system.stiffness_per_speed2))
-    a = stability.characteristic_polynomial(scaled, 1.0, omega_ref)
+    c, k = system.at_speed(speed)
+    fixed = stability.SystemMatrices(system.mass, c, np.zeros_like(c), k, np.zeros_like(k))
+    a = stability.characteristic_polynomial(fixed, 1.0, omega_ref)
     return a[:, :1, :]
 
 

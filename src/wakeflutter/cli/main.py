@@ -69,6 +69,9 @@ def cmd_point(args) -> int:
     print(f"instability     {res.instability}"
           + (f" ({res.reason.replace('_', ' ')})" if res.reason else ""))
     print(f"critical speed  {_fmt(res.critical_speed, 'm/s')}")
+    if res.deflected:
+        print(f"deflected to    x = {res.deflected[0]:.5g} D, y = {res.deflected[1]:.5g} D "
+              "(static equilibrium at onset)")
     print(f"frequency       {_fmt(res.frequency, 'Hz')}")
     print(f"reduced vel.    {_fmt(res.reduced_velocity)}  (V / (f1 D))")
     if res.eigenvalues:
