@@ -54,6 +54,13 @@ def test_local_cluster_sweep_bit_for_bit(cluster):
            stability_map(case, chunk_size=700, scheduler=cluster.scheduler_address))
 
 
+def test_local_cluster_static_equilibrium_sweep(cluster):
+    case = {**CASE, "sweep": {"map.static_equilibrium": [True, False]}}
+    _equal(stability_map(case, x=[10.0, 15.0], y=[-1.5, -1.0]),
+           stability_map(case, x=[10.0, 15.0], y=[-1.5, -1.0],
+                         scheduler=cluster.scheduler_address))
+
+
 def test_runner_on_cluster_equals_serial(cluster, tmp_path):
     a = run_map(CASE, tmp_path / "a.nc", chunk_size=400)
     b = run_map(CASE, tmp_path / "b.nc", chunk_size=400, scheduler=cluster.scheduler_address)

@@ -176,33 +176,26 @@ def _dask_map(case, xs, ys, chunk_size):
     for values in itertools.product(*(sweep[k] for k in names)):
         sub = case.with_updates(dict(zip(names, values, strict=True))) if names else case
         models[values] = build_model(sub)
-    static = bool(case["map"]["static_equilibrium"])
     rows = max(1, chunk_size // xs.size)
     # coordinates built lazily from the 1-D axes: the graph carries no full-size arrays
     gx, gy = da.meshgrid(da.from_array(xs, chunks=-1), da.from_array(ys, chunks=rows))
     X = xr.DataArray(gx, dims=("y", "x"))
     Y = xr.DataArray(gy, dims=("y", "x"))
-    n_out = 6 if static else 4
+    dtype = {"instability": np.int8, "no_data_reason": np.int8}
 
-    def block(xb, yb, key):
-        model = models[key]
-        if static:
-            res, xd, yd = evaluate_positions_static(model, xb.ravel(), yb.ravel())
-        else:
-            res = evaluate_positions(model, xb.ravel(), yb.ravel())
-        outs = [getattr(res, k).reshape(xb.shape) for k in
-                ("critical_speed", "instability", "onset_frequency", "no_data_reason")]
-        if static:
-            outs += [xd.reshape(xb.shape), yd.reshape(xb.shape)]
-        return tuple(outs)
+    def block(xb, yb, key, names_out):
+        res = map_results(models[key], xb.ravel(), yb.ravel())
+        return tuple(res[k].reshape(xb.shape) for k in names_out)
 
-    names_out = ["critical_speed", "instability", "onset_frequency", "no_data_reason",
-                 "deflected_x", "deflected_y"][:n_out]
-    dtypes = [float, np.int8, float, np.int8, float, float][:n_out]
     maps_ = []
     for key, model in models.items():
-        outs = xr.apply_ufunc(block, X, Y, kwargs={"key": key}, dask="parallelized",
-                              output_dtypes=dtypes, output_core_dims=[[]] * n_out)
+        # each combination by its own case: a sweep may switch static equilibrium
+        names_out = (*RESULT_VARS, *(STATIC_VARS if model.case["map"]["static_equilibrium"]
+                                     else ()))
+        outs = xr.apply_ufunc(block, X, Y, kwargs={"key": key, "names_out": names_out},
+                              dask="parallelized",
+                              output_dtypes=[dtype.get(k, float) for k in names_out],
+                              output_core_dims=[[]] * len(names_out))
         # one compute for all outputs: they share each block's task (separate calls
         # would run every block once per output)
         computed = dask.compute(*(o.data for o in outs))
@@ -222,15 +215,8 @@ def _single_map(case, xs, ys, chunk_size, progress, bar=None):
     gx, gy = np.meshgrid(xs, ys)
     flat_x, flat_y = gx.ravel(), gy.ravel()
     n = flat_x.size
-    out = {
-        "critical_speed": np.full(n, np.nan),
-        "instability": np.full(n, stability.NO_DATA, dtype=np.int8),
-        "onset_frequency": np.full(n, np.nan),
-        "no_data_reason": np.zeros(n, dtype=np.int8),
-    }
+    out = {}
     if static:
-        out["deflected_x"] = np.full(n, np.nan)
-        out["deflected_y"] = np.full(n, np.nan)
         chunk_size = min(chunk_size, 2048)
     bounds = range(0, n, chunk_size)
     own_bar = bar is None
@@ -238,15 +224,10 @@ def _single_map(case, xs, ys, chunk_size, progress, bar=None):
         bar = _progress(progress, n, len(bounds))
     for start in bounds:
         stop = min(start + chunk_size, n)
-        if static:
-            res, xd, yd = evaluate_positions_static(model, flat_x[start:stop],
-                                                    flat_y[start:stop])
-            out["deflected_x"][start:stop] = xd
-            out["deflected_y"][start:stop] = yd
-        else:
-            res = evaluate_positions(model, flat_x[start:stop], flat_y[start:stop])
-        for k in ("critical_speed", "instability", "onset_frequency", "no_data_reason"):
-            out[k][start:stop] = getattr(res, k)
+        for k, v in map_results(model, flat_x[start:stop], flat_y[start:stop]).items():
+            if k not in out:
+                out[k] = np.empty(n, dtype=v.dtype)
+            out[k][start:stop] = v
         if bar is not None:
             bar.update(stop - start)
     if own_bar and bar is not None:
@@ -545,3 +526,21 @@ def evaluate_positions_static(model: Model, x: np.ndarray, y: np.ndarray):
         x_def[idx], y_def[idx] = xd, yd
     res = ChunkResult(vc, kind, freq, base.no_data_reason)
     return res, x_def, y_def
+
+
+RESULT_VARS = ("critical_speed", "instability", "onset_frequency", "no_data_reason")
+STATIC_VARS = ("deflected_x", "deflected_y")
+
+
+def map_results(model: Model, x: np.ndarray, y: np.ndarray) -> dict:
+    """The map variables at flat positions, by the case's method (with or without static
+    equilibrium): the one evaluation that serial, chunked, resumed and Dask runs share."""
+    if model.case["map"]["static_equilibrium"]:
+        res, xd, yd = evaluate_positions_static(model, x, y)
+        out = {"deflected_x": xd, "deflected_y": yd}
+    else:
+        res = evaluate_positions(model, x, y)
+        out = {}
+    for k in RESULT_VARS:
+        out[k] = getattr(res, k)
+    return out

@@ -30,16 +30,14 @@ from .core import stability
 from .errors import UsageError
 from .maps import (
     DEFAULT_CHUNK,
-    evaluate_positions,
-    evaluate_positions_static,
+    RESULT_VARS,
+    STATIC_VARS,
     map_dataset,
     map_positions,
+    map_results,
     stability_map,
     write_map,
 )
-
-RESULT_VARS = ("critical_speed", "instability", "onset_frequency", "no_data_reason")
-STATIC_VARS = ("deflected_x", "deflected_y")
 
 
 def chunk_plan(ny: int, nx: int, chunk_size: int) -> list[tuple[int, int]]:
@@ -51,17 +49,8 @@ def chunk_plan(ny: int, nx: int, chunk_size: int) -> list[tuple[int, int]]:
 def compute_chunk(model, xs, ys, j0, j1) -> dict:
     """Results of rows j0..j1 of the map (a pure function: same inputs, same bits)."""
     gx, gy = np.meshgrid(xs, ys[j0:j1])
-    shape = gy.shape
-    out = {}
-    if model.case["map"]["static_equilibrium"]:
-        res, xd, yd = evaluate_positions_static(model, gx.ravel(), gy.ravel())
-        out["deflected_x"] = xd.reshape(shape)
-        out["deflected_y"] = yd.reshape(shape)
-    else:
-        res = evaluate_positions(model, gx.ravel(), gy.ravel())
-    for k in RESULT_VARS:
-        out[k] = getattr(res, k).reshape(shape)
-    return out
+    return {k: v.reshape(gx.shape) for k, v in map_results(model, gx.ravel(),
+                                                           gy.ravel()).items()}
 
 
 def case_fingerprint(case, xs, ys, chunk_size) -> str:
