@@ -38,6 +38,7 @@ class Model:
     route: str = "velocity-field"
     forces: object = None
     force_frame: str = "free-stream"
+    span: object = None
 
     @property
     def omega_ref(self) -> float:
@@ -45,8 +46,19 @@ class Model:
 
 
 def build_structure(case: Case) -> Structure:
-    """The structure of ``[conductor]``."""
+    """The structure of ``[conductor]``.
+
+    With ``[span]``, the section equivalent of the span's first mode: the frequencies
+    (f1, f1 × frequency_ratio) of its mode 1, which set the reference frequency.
+    """
     c = case.conductor
+    if case["span"]:
+        from .spans import span_modes_of
+
+        f1 = float(span_modes_of(case).frequencies[0])
+        return spring_supported(mass=c["mass"], frequencies=[f1, f1 * case["span"][
+            "frequency_ratio"]], damping_ratios=c["damping_ratios"],
+            axis_angle=c["axis_angle"], dofs=c["degrees_of_freedom"])
     if "mass_matrix" in c:
         return from_matrices(c["mass_matrix"], c["damping_matrix"], c["stiffness_matrix"],
                              dofs=c["degrees_of_freedom"],
@@ -118,13 +130,20 @@ def build_model(case) -> Model:
 
         raise CaseError(f"{case.source}: the force-field route gives no moment; use "
                         "degrees_of_freedom without torsion, or route = \"velocity-field\"")
-    return Model(
+    model = Model(
         case=case, field=fld, section=build_section(case), structure=structure,
         wake_diameter=wake_d, chord=c["diameter"], density=case.density,
         speed_max=case.speed_max, orientation=math.radians(c["orientation"]),
         rotation_radius=c["rotation_radius"], route=route, forces=forces,
         force_frame=case["map"]["force_frame"],
     )
+    if case["span"]:
+        from dataclasses import replace
+
+        from .spans import build_span
+
+        model = replace(model, span=build_span(case))
+    return model
 
 
 def linearise_model(model: Model, flow, x, y):
@@ -163,6 +182,8 @@ class PointResult:
     dofs: str = "xy"
     reason: str | None = None
     deflected: tuple | None = None
+    mode: int | None = None
+    span: dict | None = None
 
     def to_dict(self) -> dict:
         """JSON-ready mapping (the ``point --json`` output)."""
@@ -180,6 +201,8 @@ class PointResult:
             "mean_load_coefficients": self.mean_load,
             "no_data_reason": self.reason,
             "deflected_position": list(self.deflected) if self.deflected else None,
+            "mode": self.mode,
+            **({"span": self.span} if self.span is not None else {}),
             "version": __version__,
         }
 
@@ -202,6 +225,10 @@ def analyze_point(case, x: float, y: float) -> PointResult:
     from .maps import NO_DATA_MEANINGS, evaluate_positions, evaluate_positions_static
 
     model = build_model(case)
+    if model.span is not None:
+        from .spans import analyze_span_point
+
+        return analyze_span_point(model, x, y)
     xa, ya = np.atleast_1d(float(x)), np.atleast_1d(float(y))
     # the map's own computation, so that `point` and `map` agree at every position
     deflected = None
@@ -235,6 +262,7 @@ def analyze_point(case, x: float, y: float) -> PointResult:
         one = system.select(0)
         result.eigenvalues = list(stability.eigenvalues(one, np.array([vc]))[0])
         result.mode_shape = stability.mode_shape(one, vc, freq, model.structure.dofs)
+        result.mode = 1   # a section moves as one: the single spanwise mode
     elif kind == stability.STABLE:
         one = system.select(0)
         result.eigenvalues = list(stability.eigenvalues(one, np.array([model.speed_max]))[0])

@@ -192,7 +192,39 @@ SCHEMA: dict[str, dict[str, Key] | Key] = {
         "force_frame": Key(_string(("free-stream", "local-flow")), default="free-stream"),
         "contours": Key(_number_list(None, _positive())),
     },
+    "span": {
+        "length": Key(_positive(), required=True, doc="m"),
+        "tension": Key(_number(0.0), default=0.0, doc="N"),
+        "bending_stiffness": Key(_number(0.0), default=0.0, doc="N m2"),
+        "boundary": Key(_string(("pinned", "clamped", "cantilever")), default="pinned"),
+        "modes": Key(_integer(1), default=3, doc="modes per plane"),
+        "points": Key(_integer(2), default=24, doc="Gauss strips along the span"),
+        "frequency_ratio": Key(_positive(), default=1.0,
+                               doc="plane-2 over plane-1 frequencies of every mode"),
+        "profile": Key(lambda w, v: _profile(w, v)),
+    },
+    "turbulence": {
+        "spectrum": Key(_string(("von-karman", "kaimal", "table")), default="von-karman"),
+        "intensity_u": Key(_number(0.0), doc="sigma_u / V0 along x"),
+        "intensity_v": Key(_number(0.0), doc="sigma_v / V0 along y"),
+        "length_scale": Key(_positive(), doc="m, both components"),
+        "length_scale_u": Key(_positive(), doc="m"),
+        "length_scale_v": Key(_positive(), doc="m"),
+        "coherence_decay_u": Key(_number(0.0), default=10.0, doc="Davenport decay factor"),
+        "coherence_decay_v": Key(_number(0.0), default=10.0, doc="Davenport decay factor"),
+        "table": Key(_string(), doc="CSV of frequency [Hz], psd_u, psd_v [m2 s-2 Hz-1]"),
+        "table_speed": Key(_positive(), doc="m s-1, the mean speed the table was taken at"),
+    },
+    "response": {
+        "speeds": Key(_grid_axis, doc="m s-1: { start, stop, num } or a list"),
+        "frequency_max": Key(_positive(), doc="Hz, default 4 x the highest natural frequency"),
+        "frequencies": Key(_integer(16), default=2000, doc="base frequency points"),
+        "z": Key(_number(0.0, 1.0), default=0.5, doc="fraction of the span length"),
+    },
 }
+
+# tables that exist only when the case has them (no defaults filled in otherwise)
+OPTIONAL_TABLES = ("span", "turbulence", "response")
 
 FIELD_MODEL_KEYS = {
     "uniform": ("speed_ratio", "angle"),
@@ -257,7 +289,13 @@ class Case:
         """A copy with ``{"table.key": value}`` updates applied and validated again."""
         data = copy.deepcopy(self.data)
         data.pop("sweep", None)
+        for name in OPTIONAL_TABLES:
+            if not data.get(name):
+                data.pop(name, None)
         for dotted, value in updates.items():
+            if dotted == "conductor.frequency_ratio" and data.get("span"):
+                data["span"]["frequency_ratio"] = value
+                continue
             if dotted == "conductor.frequency_ratio":
                 f = data["conductor"]["frequencies"]
                 data["conductor"]["frequencies"] = [f[0], f[0] * value]
@@ -332,6 +370,9 @@ def validate(data: dict, source: str = "<mapping>", base_dir: Path | None = None
             value = data.get(name, spec.default)
             out[name] = spec.check(f"{where0}: {name}", value) if name in data else value
             continue
+        if name in OPTIONAL_TABLES and name not in data:
+            out[name] = {}
+            continue
         table = data.get(name, {})
         if not isinstance(table, Mapping):
             raise CaseError(f"{where0}: [{name}] must be a table, got {table!r}")
@@ -348,7 +389,11 @@ def validate(data: dict, source: str = "<mapping>", base_dir: Path | None = None
                 if k.default is not None:
                     checked[key] = copy.deepcopy(k.default)
         out[name] = checked
-    _check_conductor(where0, out["conductor"])
+    _check_conductor(where0, out["conductor"], span=bool(out["span"]))
+    if out["span"]:
+        _check_span(where0, out["span"], out["conductor"])
+    if out["turbulence"]:
+        _check_turbulence(where0, out["turbulence"])
     _check_field(where0, out["field"])
     if out["map"]["route"] == "force-field" and "force_field" not in out["map"]:
         raise CaseError(f"{where0}: [map] route = \"force-field\" needs force_field = "
@@ -358,7 +403,7 @@ def validate(data: dict, source: str = "<mapping>", base_dir: Path | None = None
     return Case(data=out, source=source, base_dir=base_dir or Path.cwd(), text=text)
 
 
-def _check_conductor(where, c):
+def _check_conductor(where, c, span=False):
     dofs = c.get("degrees_of_freedom")
     torsion = "inertia" in c or "torsion_frequency" in c
     if dofs is None:
@@ -368,7 +413,20 @@ def _check_conductor(where, c):
     if matrices and len(matrices) != 3:
         raise CaseError(f"{where}: [conductor] give all of mass_matrix, damping_matrix, "
                         f"stiffness_matrix, or none (found {', '.join(matrices)})")
-    if not matrices:
+    if span:
+        if matrices:
+            raise CaseError(f"{where}: [span] builds the modal matrices itself: remove "
+                            "[conductor] mass_matrix, damping_matrix, stiffness_matrix")
+        if "t" in dofs:
+            raise CaseError(f"{where}: [span] modes are translational: degrees_of_freedom "
+                            f"must be x, y or xy, got '{dofs}'")
+        need = 2 if dofs == "xy" else 1
+        if len(c["damping_ratios"]) == 1:
+            c["damping_ratios"] = c["damping_ratios"] * need
+        if len(c["damping_ratios"]) < need:
+            raise CaseError(f"{where}: [conductor] damping_ratios needs {need} values for "
+                            f"degrees_of_freedom = '{dofs}', got {len(c['damping_ratios'])}")
+    elif not matrices:
         if "frequencies" not in c:
             raise CaseError(f"{where}: [conductor] missing required key 'frequencies' [Hz] "
                             "(or give mass_matrix, damping_matrix, stiffness_matrix)")
@@ -390,6 +448,64 @@ def _check_conductor(where, c):
     if c["section"] == "circular" and not section_keys:
         raise CaseError(f"{where}: [conductor] missing 'drag_coefficient' for the circular "
                         "section (or give coefficients = \"table.csv\", or section = \"square\")")
+
+
+def _profile(where, value):
+    """``[span.profile]``: offsets dx, dy [D] of the rest position at fractions z of L."""
+    if not isinstance(value, Mapping):
+        raise CaseError(f"{where}: expected a table {{ z = [...], dx = [...], dy = [...] }}")
+    allowed = ("z", "dx", "dy", "interpolation")
+    for k in value:
+        if k not in allowed:
+            raise CaseError(f"{where}: unknown key '{k}'{_suggest(k, allowed)}")
+    if "z" not in value:
+        raise CaseError(f"{where}: missing z (fractions of the span length, 0 to 1)")
+    z = _number_list(None, _number(0.0, 1.0))(f"{where}.z", value["z"])
+    if len(z) < 2 or any(b <= a for a, b in zip(z, z[1:], strict=False)):
+        raise CaseError(f"{where}.z: expected at least 2 increasing fractions in [0, 1], "
+                        f"got {z}")
+    out = {"z": z, "interpolation": _string(("linear", "cubic"))(
+        f"{where}.interpolation", value.get("interpolation", "linear"))}
+    for k in ("dx", "dy"):
+        vals = _number_list(None)(f"{where}.{k}", value.get(k, [0.0] * len(z)))
+        if len(vals) != len(z):
+            raise CaseError(f"{where}.{k}: expected {len(z)} values (one per z), "
+                            f"got {len(vals)}")
+        out[k] = vals
+    return out
+
+
+def _check_span(where, sp, c):
+    if sp["tension"] == 0 and sp["bending_stiffness"] == 0:
+        raise CaseError(f"{where}: [span] give tension [N] (a cable or subspan) and/or "
+                        "bending_stiffness [N m2] (a beam or pipe); both are 0")
+    if sp["boundary"] != "pinned" and sp["tension"] != 0:
+        raise CaseError(f"{where}: [span] boundary = \"{sp['boundary']}\" is for beams "
+                        "without tension; use boundary = \"pinned\" with tension")
+    if sp["boundary"] != "pinned" and sp["bending_stiffness"] == 0:
+        raise CaseError(f"{where}: [span] boundary = \"{sp['boundary']}\" needs "
+                        "bending_stiffness [N m2]")
+    if sp["points"] < 2 * sp["modes"]:
+        raise CaseError(f"{where}: [span] points = {sp['points']} is too few for "
+                        f"modes = {sp['modes']}: use at least {2 * sp['modes']} strips")
+
+
+def _check_turbulence(where, t):
+    if t["spectrum"] == "table":
+        if "table" not in t or "table_speed" not in t:
+            raise CaseError(f"{where}: [turbulence] spectrum = \"table\" needs table = "
+                            "\"spectrum.csv\" and table_speed [m s-1]")
+        return
+    for k in ("intensity_u", "intensity_v"):
+        if k not in t:
+            raise CaseError(f"{where}: [turbulence] missing '{k}' (sigma / V0, e.g. 0.1)")
+    for comp in ("u", "v"):
+        key = f"length_scale_{comp}"
+        if key not in t:
+            if "length_scale" not in t:
+                raise CaseError(f"{where}: [turbulence] missing 'length_scale' [m] (or "
+                                f"{key})")
+            t[key] = t["length_scale"]
 
 
 def _check_field(where, f):

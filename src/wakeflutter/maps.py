@@ -49,18 +49,15 @@ class ChunkResult:
     no_data_reason: np.ndarray
 
 
-def evaluate_positions(model: Model, x: np.ndarray, y: np.ndarray) -> ChunkResult:
-    """Critical speeds at flat arrays of rest positions ``x``, ``y`` [D] (one chunk).
+def screen_flow(model: Model, flow: dict):
+    """No-data reasons of evaluated flows, and the flows with those entries made harmless.
 
-    Positions outside the field, in reversed or stagnant flow (φx ≤ 1e-3), or whose rest
-    angle of attack falls outside a (non-extrapolating) coefficient table get
-    ``instability = no-data`` with the reason; nothing raises for a single position.
+    Returns ``reason`` (int8, ``NO_DATA_*``) and a copy of ``flow`` with a uniform
+    stream wherever the reason is not ``NO_DATA_NONE`` (so that linearising never warns).
     """
-    x = np.asarray(x, dtype=float).ravel()
-    y = np.asarray(y, dtype=float).ravel()
-    flow = model.field.evaluate(x, y)
-    reason = np.zeros(x.size, dtype=np.int8)
-    finite = np.ones(x.size, dtype=bool)
+    shape = np.shape(flow["phi_x"])
+    reason = np.zeros(shape, dtype=np.int8)
+    finite = np.ones(shape, dtype=bool)
     for k in flow:
         finite &= np.isfinite(flow[k])
     reason[~finite] = NO_DATA_OUTSIDE
@@ -76,6 +73,21 @@ def evaluate_positions(model: Model, x: np.ndarray, y: np.ndarray) -> ChunkResul
         reason[out_of_table] = NO_DATA_TABLE
         ok &= ~out_of_table
     safe = {k: np.where(ok, v, 1.0 if k == "phi_x" else 0.0) for k, v in flow.items()}
+    return reason, safe
+
+
+def evaluate_positions(model: Model, x: np.ndarray, y: np.ndarray) -> ChunkResult:
+    """Critical speeds at flat arrays of rest positions ``x``, ``y`` [D] (one chunk).
+
+    Positions outside the field, in reversed or stagnant flow (φx ≤ 1e-3), or whose rest
+    angle of attack falls outside a (non-extrapolating) coefficient table get
+    ``instability = no-data`` with the reason; nothing raises for a single position.
+    """
+    x = np.asarray(x, dtype=float).ravel()
+    y = np.asarray(y, dtype=float).ravel()
+    flow = model.field.evaluate(x, y)
+    reason, safe = screen_flow(model, flow)
+    ok = reason == NO_DATA_NONE
     lin = linearise_model(model, safe, x, y)
     system = stability.assemble(model.structure, lin, model.density, model.chord)
     onset = stability.critical_speed(system, model.speed_max, model.omega_ref,
@@ -181,7 +193,7 @@ def _dask_map(case, xs, ys, chunk_size):
     gx, gy = da.meshgrid(da.from_array(xs, chunks=-1), da.from_array(ys, chunks=rows))
     X = xr.DataArray(gx, dims=("y", "x"))
     Y = xr.DataArray(gy, dims=("y", "x"))
-    dtype = {"instability": np.int8, "no_data_reason": np.int8}
+    dtype = {"instability": np.int8, "no_data_reason": np.int8, "mode": np.int8}
 
     def block(xb, yb, key, names_out):
         res = map_results(models[key], xb.ravel(), yb.ravel())
@@ -190,8 +202,7 @@ def _dask_map(case, xs, ys, chunk_size):
     maps_ = []
     for key, model in models.items():
         # each combination by its own case: a sweep may switch static equilibrium
-        names_out = (*RESULT_VARS, *(STATIC_VARS if model.case["map"]["static_equilibrium"]
-                                     else ()))
+        names_out = result_vars(model.case)
         outs = xr.apply_ufunc(block, X, Y, kwargs={"key": key, "names_out": names_out},
                               dask="parallelized",
                               output_dtypes=[dtype.get(k, float) for k in names_out],
@@ -301,11 +312,28 @@ def map_dataset(case: Case, model: Model, xs, ys, arrays: dict) -> xr.Dataset:
             "conductor_diameter": model.chord,
         },
     )
+    where = "midspan position" if case["span"] else "position"
     for name, axis in (("deflected_x", "x"), ("deflected_y", "y")):
         if name in arrays:
             ds[name] = (dims, arrays[name], {
-                "units": "1", "long_name": f"{axis} of the statically deflected position at "
+                "units": "1", "long_name": f"{axis} of the statically deflected {where} at "
                 "onset, over the windward diameter"})
+    if "mode" in arrays:
+        ds["mode"] = (dims, arrays["mode"].astype(np.int8), {
+            "units": "1", "long_name": "spanwise mode number of the growing mode at onset",
+            "comment": "1-based, in order of natural frequency; 0 where stable or no data",
+            "valid_min": np.int8(0)})
+        sp = case["span"]
+        ds.attrs.update({
+            "span_length": sp["length"], "span_length_units": "m",
+            "span_tension": sp["tension"], "span_tension_units": "N",
+            "span_bending_stiffness": sp["bending_stiffness"],
+            "span_bending_stiffness_units": "N m2",
+            "span_boundary": sp["boundary"], "span_modes": sp["modes"],
+            "span_points": sp["points"],
+            "span_natural_frequencies": model.span.modes.frequencies,
+            "span_natural_frequencies_units": "Hz",
+            "position_meaning": "x, y are the spacer-end (span-end) positions"})
     ds.attrs["static_equilibrium"] = int(bool(case["map"]["static_equilibrium"]))
     if case["map"].get("contours"):
         ds.attrs["contours"] = np.asarray(case["map"]["contours"], dtype=float)
@@ -350,6 +378,8 @@ def summarize(ds: xr.Dataset) -> dict:
             "frequency": float(ds["onset_frequency"].values[idx]),
             "reduced_velocity": float(ds["reduced_velocity"].values[idx]),
         }
+        if "mode" in ds:
+            out["lowest_critical_speed"]["mode"] = int(ds["mode"].values[idx])
     return out
 
 
@@ -530,12 +560,30 @@ def evaluate_positions_static(model: Model, x: np.ndarray, y: np.ndarray):
 
 RESULT_VARS = ("critical_speed", "instability", "onset_frequency", "no_data_reason")
 STATIC_VARS = ("deflected_x", "deflected_y")
+SPAN_VARS = ("mode",)
+
+
+def result_vars(case: Case) -> tuple:
+    """Names of the computed map variables of a case (before ``reduced_velocity``)."""
+    return (*RESULT_VARS, *(STATIC_VARS if case["map"]["static_equilibrium"] else ()),
+            *(SPAN_VARS if case["span"] else ()))
 
 
 def map_results(model: Model, x: np.ndarray, y: np.ndarray) -> dict:
-    """The map variables at flat positions, by the case's method (with or without static
-    equilibrium): the one evaluation that serial, chunked, resumed and Dask runs share."""
-    if model.case["map"]["static_equilibrium"]:
+    """The map variables at flat positions, by the case's method (section or span, with or
+    without static equilibrium): the one evaluation that serial, chunked, resumed and Dask
+    runs share."""
+    static = model.case["map"]["static_equilibrium"]
+    if model.span is not None:
+        from .spans import evaluate_span_positions, evaluate_span_static
+
+        if static:
+            res, mode, xd, yd = evaluate_span_static(model, x, y)
+            out = {"deflected_x": xd, "deflected_y": yd, "mode": mode}
+        else:
+            res, mode, _ = evaluate_span_positions(model, x, y)
+            out = {"mode": mode}
+    elif static:
         res, xd, yd = evaluate_positions_static(model, x, y)
         out = {"deflected_x": xd, "deflected_y": yd}
     else:

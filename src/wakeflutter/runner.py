@@ -30,11 +30,10 @@ from .core import stability
 from .errors import UsageError
 from .maps import (
     DEFAULT_CHUNK,
-    RESULT_VARS,
-    STATIC_VARS,
     map_dataset,
     map_positions,
     map_results,
+    result_vars,
     stability_map,
     write_map,
 )
@@ -186,8 +185,7 @@ def run_map(case, output, *, x=None, y=None, chunk_size: int = DEFAULT_CHUNK,
         return None
     with netCDF4.Dataset(part) as nc:
         nc.set_auto_mask(False)
-        arrays = {k: np.array(nc.variables[k][:]) for k in
-                  (*RESULT_VARS, *(STATIC_VARS if static else ()))}
+        arrays = {k: np.array(nc.variables[k][:]) for k in result_vars(case)}
     ds = map_dataset(case, model, xs, ys, arrays)
     write_map(ds, output)
     for p in (part, state_path):
@@ -206,6 +204,8 @@ def _create_part(part: Path, case, model, xs, ys, static: bool) -> None:
     if static:
         arrays["deflected_x"] = np.full(shape, np.nan)
         arrays["deflected_y"] = np.full(shape, np.nan)
+    if case["span"]:
+        arrays["mode"] = np.zeros(shape, dtype=np.int8)
     ds = map_dataset(case, model, xs, ys, arrays)
     # reduced_velocity follows from critical_speed at the end; keep it out of the slabs
     ds = ds.drop_vars("reduced_velocity")

@@ -73,6 +73,18 @@ def cmd_point(args) -> int:
         print(f"deflected to    x = {res.deflected[0]:.5g} D, y = {res.deflected[1]:.5g} D "
               "(static equilibrium at onset)")
     print(f"frequency       {_fmt(res.frequency, 'Hz')}")
+    if res.span is not None:
+        freqs = res.span["natural_frequencies"]
+        print(f"span            L = {res.span['length']:g} m, {res.span['boundary']} ends; "
+              "mode frequencies " + "; ".join(
+                  ", ".join(f"{f:.4g}" for f in row) for row in freqs) + " Hz")
+        if res.mode is not None:
+            print(f"unstable mode   {res.mode} (spanwise, in order of natural frequency)")
+        if "energy_share" in res.span:
+            shares = res.span["energy_share"]
+            print("energy share    " + "; ".join(
+                "plane " + str(k + 1) + ": " + ", ".join(f"{v:.3f}" for v in row)
+                for k, row in enumerate(shares)))
     print(f"reduced vel.    {_fmt(res.reduced_velocity)}  (V / (f1 D))")
     if res.eigenvalues:
         label = "at onset" if res.critical_speed is not None else "at speed_max"

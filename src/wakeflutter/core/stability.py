@@ -410,3 +410,146 @@ def mode_shape(system: SystemMatrices, speed: float, frequency_hz: float, dofs: 
     vec = vec / vec[big]
     return {d: (float(abs(vec[i])), float(np.degrees(np.angle(vec[i]))))
             for i, d in enumerate(dofs)}
+
+
+# --- any number of DOFs: eigenvalue scan and bisection -----------------------------------
+
+SCAN_STEPS = 200        # speed_max / 200: instability windows narrower than this may be missed
+SCAN_BISECTIONS = 44    # 2**-44 / 200 < 1e-15: the bracket shrinks to rounding
+GROWTH_TOL = 1e-12      # max Re λ above this fraction of max |λ| is growth, not rounding
+DIVERGENCE_TOL = 1e-6   # |Im λ| below this fraction of max |λ|: a real root (divergence)
+
+
+@dataclass(frozen=True)
+class ScanOnset(Onset):
+    """An :class:`Onset` with the complex displacement amplitudes of the growing mode."""
+
+    vector: np.ndarray = None
+
+
+def growth_is_positive(mass_inverse, damping, stiffness):
+    """Whether the state matrix has an eigenvalue with Re λ > GROWTH_TOL max |λ| (batched)."""
+    lam = np.linalg.eigvals(_state(mass_inverse, damping, stiffness))
+    scale = np.abs(lam).max(axis=-1)
+    return lam.real.max(axis=-1) > GROWTH_TOL * scale
+
+
+def _state(minv, c, k):
+    n = minv.shape[-1]
+    batch = np.broadcast_shapes(c.shape[:-2], k.shape[:-2])
+    out = np.zeros(batch + (2 * n, 2 * n))
+    out[..., :n, n:] = np.eye(n)
+    out[..., n:, :n] = -(minv @ k)
+    out[..., n:, n:] = -(minv @ c)
+    return out
+
+
+def scan_critical_speed(system: SystemMatrices, speed_max: float,
+                        valid: np.ndarray | None = None, steps: int = SCAN_STEPS,
+                        bisections: int = SCAN_BISECTIONS) -> ScanOnset:
+    """Lowest V0 in (0, speed_max] with a growing eigenvalue, for any number of DOFs.
+
+    The state-matrix eigenvalues are computed at ``steps`` equal speeds (vectorised over the
+    batch); the first unstable speed is refined by bisection to rounding. The growing
+    eigenvalue at the onset gives the kind (a real root: divergence) and the frequency,
+    its eigenvector the mode shape. Unlike :func:`critical_speed` (exact, n ≤ 3), an
+    unstable window narrower than speed_max / steps can be missed.
+
+    Parameters
+    ----------
+    system : SystemMatrices
+        Batch of N positions, any n.
+    speed_max : float
+        [m s-1].
+    valid : ndarray of bool, optional
+        Positions with defined matrices; the others get ``NO_DATA``.
+
+    Returns
+    -------
+    ScanOnset
+        As :func:`critical_speed`, plus ``vector`` (N, n) complex displacement amplitudes
+        of the growing mode at onset (largest entry 1; NaN where stable or no data).
+    """
+    minv = np.linalg.inv(system.mass)
+    n = minv.shape[0]
+    c0, cv, k0, kv = (np.asarray(a, dtype=float) for a in (
+        system.damping0, system.damping_per_speed, system.stiffness0,
+        system.stiffness_per_speed2))
+    n_pos = max(a.shape[0] if a.ndim == 3 else 1 for a in (c0, cv, k0, kv))
+    ok = np.ones(n_pos, dtype=bool) if valid is None else np.asarray(valid, bool).ravel()
+    for a in (c0, cv, k0, kv):
+        if a.ndim == 3:
+            ok &= np.isfinite(a).all(axis=(1, 2))
+
+    def unstable(rows, speed):
+        sub = system.subset(rows)
+        c, k = sub.at_speed(speed)
+        return growth_is_positive(minv, c, k)
+
+    lo = np.zeros(n_pos)
+    hi = np.full(n_pos, np.nan)
+    active = np.flatnonzero(ok)
+    for v in speed_max * np.arange(1, steps + 1) / steps:
+        if active.size == 0:
+            break
+        grow = unstable(active, np.full(active.size, v))
+        hi[active[grow]] = v
+        lo[active[~grow]] = v
+        active = active[~grow]
+    found = np.flatnonzero(np.isfinite(hi))
+    a, b = lo[found], hi[found]
+    for _ in range(bisections):
+        if found.size == 0:
+            break
+        mid = 0.5 * (a + b)
+        grow = unstable(found, mid)
+        b = np.where(grow, mid, b)
+        a = np.where(grow, a, mid)
+    speed = np.full(n_pos, np.nan)
+    kind = np.where(ok, STABLE, NO_DATA).astype(np.int8)
+    freq = np.full(n_pos, np.nan)
+    vector = np.full((n_pos, n), np.nan, dtype=complex)
+    if found.size:
+        b = _secant_polish(system.subset(found), minv, b)
+        onset = np.where(b <= 1e-12 * speed_max, 0.0, b)
+        sub = system.subset(found)
+        c, k = sub.at_speed(b)
+        lam, vec = np.linalg.eig(_state(minv, c, k))
+        scale = np.abs(lam).max(axis=-1)
+        # the growing root; of a conjugate pair, the one with +ω
+        score = lam.real + (lam.imag > 0) * (1e-9 * scale[:, None])
+        pick = np.argmax(score, axis=-1)
+        lam_on = np.take_along_axis(lam, pick[:, None], axis=-1)[:, 0]
+        vec_on = np.take_along_axis(vec, pick[:, None, None], axis=-1)[:, :n, 0]
+        big = np.argmax(np.abs(vec_on), axis=-1)
+        vec_on = vec_on / np.take_along_axis(vec_on, big[:, None], axis=-1)
+        real = np.abs(lam_on.imag) <= DIVERGENCE_TOL * scale
+        speed[found] = onset
+        kind[found] = np.where(real, DIVERGENCE, FLUTTER)
+        freq[found] = np.where(real, 0.0, np.abs(lam_on.imag) / (2 * np.pi))
+        vector[found] = vec_on
+    return ScanOnset(critical_speed=speed, instability=kind, frequency=freq, vector=vector)
+
+
+def _max_growth(system, minv, speed):
+    c, k = system.at_speed(speed)
+    return np.linalg.eigvals(_state(minv, c, k)).real.max(axis=-1)
+
+
+def _secant_polish(system, minv, speed, steps: int = 2):
+    """Move a bisected onset from where max Re λ = GROWTH_TOL max |λ| to where it is 0.
+
+    Secant steps on g(V) = max Re λ(V), a smooth function at a simple crossing; a step
+    that would move by more than 1e-6 V (a kink: two roots exchanging the lead) is not
+    taken.
+    """
+    v = speed.copy()
+    for _ in range(steps):
+        h = 1e-7 * np.maximum(v, 1e-300)
+        g1 = _max_growth(system, minv, v)
+        g0 = _max_growth(system, minv, v - h)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            step = -g1 * h / (g1 - g0)
+        good = np.isfinite(step) & (np.abs(step) <= 1e-6 * v)
+        v = np.where(good, v + step, v)
+    return v

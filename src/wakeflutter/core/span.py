@@ -1,0 +1,204 @@
+"""Structures along their length: modes of a taut cable, beam or pipe, and strip theory.
+
+A span lies along z ∈ [0, L]. Its displacement in the flow plane is a sum of modes,
+
+    (u, v)(z, t) = Σ_k Σ_j e_k φ_j(z) a_kj(t),
+
+with e_k the unit vector of plane k (the structure's principal axes) and φ_j the mode
+shapes. Strip theory gives each strip the section's linearised forces at its own rest
+position; the modal matrices are their integrals against the shapes, by Gauss–Legendre
+quadrature:
+
+    M̃ = ∫ m Φᵀ Φ dz,   Ã = ∫ Φᵀ A(z) Φ dz,   B̃ = ∫ Φᵀ B(z) Φ dz,
+
+with Φ(z) the (d × dN) matrix [e_1 φ_1 … e_1 φ_N, e_2 φ_1 …]. Everything here is a pure
+function of arrays (docs/theory.md §12 derives each line).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import brentq
+
+BOUNDARIES = ("pinned", "clamped", "cantilever")
+
+
+@dataclass(frozen=True)
+class SpanModes:
+    """Mode shapes and natural frequencies of one plane of a span.
+
+    Attributes
+    ----------
+    length : float
+        L [m].
+    frequencies : ndarray, shape (N,)
+        Natural frequencies [Hz], ascending.
+    boundary : str
+        ``"pinned"`` (sine modes: a taut string, or a tensioned beam on pinned ends),
+        ``"clamped"`` (both ends) or ``"cantilever"`` (clamped at z = 0, free at L).
+    wavenumbers : ndarray, shape (N,)
+        β_j [m-1] of the shapes (jπ/L for pinned ends).
+    """
+
+    length: float
+    frequencies: np.ndarray
+    boundary: str
+    wavenumbers: np.ndarray
+
+    @property
+    def n(self) -> int:
+        """Number of modes."""
+        return self.frequencies.size
+
+    def shapes(self, z) -> np.ndarray:
+        """Mode shapes φ_j(z) [-], shape (N, len(z)); sines have unit amplitude."""
+        z = np.asarray(z, dtype=float)
+        bz = self.wavenumbers[:, None] * z[None, :]
+        if self.boundary == "pinned":
+            return np.sin(bz)
+        bl = self.wavenumbers[:, None] * self.length
+        # φ = cosh βz − cos βz − σ (sinh βz − sin βz), written without the cancellation of
+        # cosh − σ sinh for large βL: cosh x − σ sinh x = ((1 − σ) eˣ + (1 + σ) e⁻ˣ) / 2
+        if self.boundary == "clamped":
+            den = np.sinh(bl) - np.sin(bl)
+            one_minus = (-np.exp(-bl) - np.sin(bl) + np.cos(bl)) / den
+        else:
+            den = np.sinh(bl) + np.sin(bl)
+            one_minus = (-np.exp(-bl) + np.sin(bl) - np.cos(bl)) / den
+        sigma = 1.0 - one_minus
+        hyper = 0.5 * (one_minus * np.exp(bz) + (1 + sigma) * np.exp(-bz))
+        return hyper - np.cos(bz) + sigma * np.sin(bz)
+
+    def modal_mass(self, mass: float, points: int = 200) -> np.ndarray:
+        """Modal masses ∫ m φ_j² dz [kg]: m L / 2 for sines, by quadrature otherwise."""
+        if self.boundary == "pinned":
+            return np.full(self.n, 0.5 * mass * self.length)
+        z, w = gauss_points(self.length, points)
+        return mass * (self.shapes(z) ** 2) @ w
+
+
+def span_modes(length: float, mass: float, n_modes: int, tension: float = 0.0,
+               bending_stiffness: float = 0.0, boundary: str = "pinned") -> SpanModes:
+    """Modes of a taut cable or a beam / pipe, in one plane.
+
+    Pinned ends (a cable between spacers, or a pinned beam): φ_j = sin(jπz/L) exactly, with
+    ω_j² = ((jπ/L)² T + (jπ/L)⁴ EI) / m — the taut string nπ/L √(T/m) when EI = 0.
+    Clamped or cantilevered beams (T = 0): the Euler–Bernoulli modes, ω_j = β_j² √(EI/m),
+    with β_j L the roots of cos βL cosh βL = 1 (clamped) or −1 (cantilever).
+
+    Parameters
+    ----------
+    length : float
+        L [m].
+    mass : float
+        m [kg m-1].
+    n_modes : int
+        Modes N.
+    tension : float
+        T [N].
+    bending_stiffness : float
+        EI [N m2].
+    boundary : str
+        ``"pinned"``, ``"clamped"`` or ``"cantilever"``.
+    """
+    if boundary not in BOUNDARIES:
+        raise ValueError(f"boundary must be one of {', '.join(BOUNDARIES)}, got {boundary!r}")
+    j = np.arange(1, n_modes + 1)
+    if boundary == "pinned":
+        beta = j * math.pi / length
+        omega2 = (beta**2 * tension + beta**4 * bending_stiffness) / mass
+    else:
+        if tension:
+            raise ValueError("clamped and cantilever modes are for beams without tension")
+        sign = 1.0 if boundary == "clamped" else -1.0
+        offset = 0.5 if boundary == "clamped" else -0.5
+        roots = []
+        for k in j:
+            centre = (k + offset) * math.pi
+            roots.append(brentq(lambda x: math.cos(x) - sign / math.cosh(x),
+                                centre - 0.5 * math.pi + 1e-9, centre + 0.5 * math.pi - 1e-9,
+                                xtol=1e-15, rtol=4 * np.finfo(float).eps))
+        beta = np.array(roots) / length
+        omega2 = beta**4 * bending_stiffness / mass
+    freqs = np.sqrt(omega2) / (2 * math.pi)
+    return SpanModes(length=float(length), frequencies=freqs, boundary=boundary,
+                     wavenumbers=beta)
+
+
+def gauss_points(length: float, points: int):
+    """Gauss–Legendre nodes z [m] and weights [m] on [0, L]."""
+    x, w = np.polynomial.legendre.leggauss(points)
+    return 0.5 * length * (x + 1.0), 0.5 * length * w
+
+
+def plane_vectors(dofs: str, axis_angle: float) -> np.ndarray:
+    """Unit vectors of the planes of motion in the structure's DOF space, shape (d, d).
+
+    ``"xy"``: the principal axes at ``axis_angle`` [rad] from +x (axis 1) and +90° from it
+    (axis 2); one translational DOF: that axis alone.
+    """
+    if dofs == "xy":
+        c, s = math.cos(axis_angle), math.sin(axis_angle)
+        return np.array([[c, -s], [s, c]])
+    return np.ones((1, 1))
+
+
+def modal_basis(shapes: np.ndarray, planes: np.ndarray) -> np.ndarray:
+    """Φ at the strips: shape (P, d, d·N), plane-major columns (plane k, mode j → k N + j).
+
+    Parameters
+    ----------
+    shapes : ndarray, shape (N, P)
+        φ_j at the strips.
+    planes : ndarray, shape (d, d)
+        Columns e_k from :func:`plane_vectors`.
+    """
+    n, p = shapes.shape
+    d = planes.shape[0]
+    phi = np.einsum("ik,jp->pikj", planes, shapes)        # (P, d, d, N)
+    return phi.reshape(p, d, d * n)
+
+
+def modal_matrix(strip_matrices: np.ndarray, basis: np.ndarray, weights: np.ndarray):
+    """∫ Φᵀ X(z) Φ dz by quadrature: X (..., P, d, d) → (..., dN, dN)."""
+    xb = np.einsum("...pij,pjl->...pil", strip_matrices, basis)
+    return np.einsum("p,pik,...pil->...kl", weights, basis, xb)
+
+
+def modal_vector(strip_vectors: np.ndarray, basis: np.ndarray, weights: np.ndarray):
+    """∫ Φᵀ f(z) dz by quadrature: f (..., P, d) → (..., dN)."""
+    return np.einsum("p,pik,...pi->...k", weights, basis, strip_vectors)
+
+
+def modal_structure(modes: SpanModes, mass: float, damping_ratios, frequency_ratio: float,
+                    n_planes: int):
+    """Modal M̃, C̃, K̃ [kg, kg s-1, kg s-2], diagonal, plane-major.
+
+    Plane 1 has the modes' frequencies, plane 2 those times ``frequency_ratio``; plane k has
+    damping ratio ``damping_ratios[k]`` in every mode.
+    """
+    mm = modes.modal_mass(mass)
+    w = 2 * math.pi * modes.frequencies
+    m_d, c_d, k_d = [], [], []
+    for k in range(n_planes):
+        wk = w * (frequency_ratio if k == 1 else 1.0)
+        m_d.append(mm)
+        c_d.append(2 * damping_ratios[k] * wk * mm)
+        k_d.append(wk * wk * mm)
+    return (np.diag(np.concatenate(m_d)), np.diag(np.concatenate(c_d)),
+            np.diag(np.concatenate(k_d)))
+
+
+def dominant_mode(vectors: np.ndarray, modal_masses: np.ndarray, n_planes: int) -> np.ndarray:
+    """Spanwise mode number (1-based) carrying most of the kinetic energy of each vector.
+
+    ``vectors`` (R, d·N) complex modal amplitudes; energy share of mode j is
+    Σ_k |a_kj|² M_j.
+    """
+    r = vectors.shape[0]
+    a = np.abs(vectors.reshape(r, n_planes, -1)) ** 2
+    share = a.sum(axis=1) * modal_masses[None, :]
+    return np.argmax(share, axis=1) + 1

@@ -1,0 +1,405 @@
+"""Subspans, cables and pipes along their length: the case's ``[span]`` as a modal model.
+
+The edge between the case and :mod:`wakeflutter.core.span`: builds the modes, the strips
+and the rest-position profile, assembles the modal system at a batch of spacer-end
+positions (x, y) and finds its critical speed with the any-n engine
+(:func:`~wakeflutter.core.stability.scan_critical_speed`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .core import span as core_span
+from .core import stability
+from .core.span import SpanModes
+
+
+@dataclass(frozen=True)
+class SpanModel:
+    """The modal description of a span (everything that does not depend on the position).
+
+    Attributes
+    ----------
+    modes : SpanModes
+        Shapes and frequencies of plane 1 (plane 2: times ``frequency_ratio``).
+    z, weights : ndarray, shape (P,)
+        Gauss strips [m] and their weights [m].
+    offset_x, offset_y : ndarray, shape (P,)
+        Rest position of each strip relative to the spacer-end position [D].
+    basis : ndarray, shape (P, d, d N)
+        Φ at the strips.
+    mass_matrix, damping_matrix, stiffness_matrix : ndarray, shape (d N, d N)
+        Modal M̃ [kg], C̃ [kg s-1], K̃ [kg s-2].
+    n_planes : int
+        d: 2 for ``"xy"``, 1 for a single plane.
+    planes : ndarray, shape (d, d)
+        Plane unit vectors (columns) in the structure's DOF space.
+    frequency_ratio : float
+    dofs : str
+        ``"xy"``, ``"x"`` or ``"y"``.
+    """
+
+    modes: SpanModes
+    z: np.ndarray
+    weights: np.ndarray
+    offset_x: np.ndarray
+    offset_y: np.ndarray
+    basis: np.ndarray
+    mass_matrix: np.ndarray
+    damping_matrix: np.ndarray
+    stiffness_matrix: np.ndarray
+    n_planes: int
+    planes: np.ndarray
+    frequency_ratio: float
+    dofs: str = "xy"
+
+    @property
+    def natural_frequencies(self) -> np.ndarray:
+        """Frequencies [Hz] of every modal coordinate, plane-major, shape (d N,)."""
+        f = self.modes.frequencies
+        return np.concatenate([f * (self.frequency_ratio if k == 1 else 1.0)
+                               for k in range(self.n_planes)])
+
+    @property
+    def modal_masses(self) -> np.ndarray:
+        """M_j [kg] of the modes of one plane, shape (N,)."""
+        return np.diag(self.mass_matrix)[: self.modes.n]
+
+
+def span_modes_of(case) -> SpanModes:
+    """The plane-1 modes of the case's ``[span]``."""
+    sp = case["span"]
+    return core_span.span_modes(sp["length"], case.conductor["mass"], sp["modes"],
+                                tension=sp["tension"], bending_stiffness=sp["bending_stiffness"],
+                                boundary=sp["boundary"])
+
+
+def profile_offsets(profile: dict | None, fraction: np.ndarray):
+    """Offsets (dx, dy) [D] of the rest position at fractions z/L of the span."""
+    if not profile:
+        return np.zeros(fraction.shape), np.zeros(fraction.shape)
+    zp = np.asarray(profile["z"], dtype=float)
+    out = []
+    for key in ("dx", "dy"):
+        vals = np.asarray(profile[key], dtype=float)
+        if profile["interpolation"] == "cubic" and zp.size >= 3:
+            from scipy.interpolate import CubicSpline
+
+            out.append(CubicSpline(zp, vals, bc_type="not-a-knot")(fraction))
+        else:
+            out.append(np.interp(fraction, zp, vals))
+    return out[0], out[1]
+
+
+def build_span(case) -> SpanModel:
+    """The :class:`SpanModel` of a case with ``[span]``."""
+    sp = case["span"]
+    c = case.conductor
+    modes = span_modes_of(case)
+    z, w = core_span.gauss_points(sp["length"], sp["points"])
+    dx, dy = profile_offsets(sp.get("profile"), z / sp["length"])
+    dofs = c["degrees_of_freedom"]
+    planes = core_span.plane_vectors(dofs, math.radians(c["axis_angle"]))
+    n_planes = planes.shape[0]
+    basis = core_span.modal_basis(modes.shapes(z), planes)
+    m, cc, k = core_span.modal_structure(modes, c["mass"], c["damping_ratios"],
+                                         sp["frequency_ratio"], n_planes)
+    return SpanModel(modes=modes, z=z, weights=w, offset_x=dx, offset_y=dy, basis=basis,
+                     mass_matrix=m, damping_matrix=cc, stiffness_matrix=k,
+                     n_planes=n_planes, planes=planes, frequency_ratio=sp["frequency_ratio"],
+                     dofs=dofs)
+
+
+def strip_positions(span: SpanModel, x, y):
+    """Rest positions [D] of every strip, shape (N, P), for spacer-end positions (N,)."""
+    x = np.asarray(x, dtype=float).ravel()
+    y = np.asarray(y, dtype=float).ravel()
+    return x[:, None] + span.offset_x[None, :], y[:, None] + span.offset_y[None, :]
+
+
+def span_system(model, x, y, displacement=None):
+    """Modal system matrices at spacer-end positions (x, y) [D].
+
+    Parameters
+    ----------
+    model : Model
+        With ``model.span``.
+    x, y : ndarray, shape (N,)
+    displacement : ndarray, shape (N, d N), optional
+        Modal static displacements [m]: the strips are linearised about the deflected
+        shape instead of the rest profile.
+
+    Returns
+    -------
+    system : SystemMatrices
+        (d N)-DOF matrices of the batch.
+    reason : ndarray of int8, shape (N,)
+        No-data reason of the first strip that has one (0 where every strip has data).
+    lin : LinearAero
+        The strips' linearisation, shape (N, P, ...).
+    """
+    from .analysis import linearise_model
+    from .maps import NO_DATA_NONE, screen_flow
+
+    span = model.span
+    xs, ys = strip_positions(span, x, y)
+    if displacement is not None:
+        du, dv = strip_displacement(span, displacement)
+        xs = xs + du / model.wake_diameter
+        ys = ys + dv / model.wake_diameter
+    n, p = xs.shape
+    flow = model.field.evaluate(xs.ravel(), ys.ravel())
+    reason_strip, safe = screen_flow(model, flow)
+    reason_strip = reason_strip.reshape(n, p)
+    bad = reason_strip != NO_DATA_NONE
+    first = np.argmax(bad, axis=1)
+    reason = np.where(bad.any(axis=1), reason_strip[np.arange(n), first], NO_DATA_NONE)
+    lin = linearise_model(model, safe, xs.ravel(), ys.ravel())
+    idx = np.asarray(model.structure.index)
+    q = 0.5 * model.density * model.chord
+
+    def modal(mat):
+        sub = mat[:, idx[:, None], idx[None, :]].reshape(n, p, idx.size, idx.size)
+        return core_span.modal_matrix(sub, span.basis, span.weights)
+
+    valid = lin.valid.reshape(n, p).all(axis=1) & (reason == NO_DATA_NONE)
+    a_mod = modal(np.where(np.isfinite(lin.A), lin.A, 0.0))
+    b_mod = modal(np.where(np.isfinite(lin.B), lin.B, 0.0))
+    system = stability.SystemMatrices(
+        mass=span.mass_matrix, damping0=span.damping_matrix, damping_per_speed=-q * b_mod,
+        stiffness0=span.stiffness_matrix, stiffness_per_speed2=-q * a_mod)
+    reason = np.where(valid | (reason != NO_DATA_NONE), reason, 1).astype(np.int8)
+    return system, reason, lin
+
+
+def strip_displacement(span: SpanModel, modal_displacement: np.ndarray):
+    """Displacements (u, v) [m] at the strips, each (N, P), from modal amplitudes (N, d N)."""
+    disp = np.einsum("pik,nk->npi", span.basis, modal_displacement)   # (N, P, d)
+    return _to_xy(span, disp)
+
+
+def _to_xy(span, disp):
+    """Split DOF-space displacements (..., d) into u and v by the structure's DOFs."""
+    if span.dofs == "xy":
+        return disp[..., 0], disp[..., 1]
+    zero = np.zeros(disp.shape[:-1])
+    return (disp[..., 0], zero) if span.dofs == "x" else (zero, disp[..., 0])
+
+
+def evaluate_span_positions(model, x, y):
+    """Critical speed, kind, frequency and unstable mode at spacer-end positions.
+
+    Returns
+    -------
+    ChunkResult, mode, vector
+        ``mode`` (int8, 1-based spanwise mode number, 0 where stable or no data) and the
+        complex modal amplitudes of the growing mode at onset, (N, d N).
+    """
+    from .maps import NO_DATA_NONE, NO_DATA_OUTSIDE, ChunkResult
+
+    x = np.asarray(x, dtype=float).ravel()
+    y = np.asarray(y, dtype=float).ravel()
+    system, reason, _ = span_system(model, x, y)
+    ok = reason == NO_DATA_NONE
+    onset = stability.scan_critical_speed(system, model.speed_max, valid=ok)
+    kind = onset.instability
+    mode = np.zeros(x.size, dtype=np.int8)
+    has = np.isin(kind, (stability.FLUTTER, stability.DIVERGENCE))
+    if has.any():
+        mode[has] = core_span.dominant_mode(onset.vector[has], model.span.modal_masses,
+                                            model.span.n_planes)
+    reason = np.where((kind == stability.NO_DATA) & (reason == NO_DATA_NONE),
+                      NO_DATA_OUTSIDE, reason).astype(np.int8)
+    return ChunkResult(onset.critical_speed, kind.astype(np.int8), onset.frequency,
+                       reason), mode, onset.vector
+
+
+# --- static equilibrium along the span: the mean drag blows the middle further -----------
+
+def span_static_shape(model, x, y, speed, a0, iterations=30, tol=1e-12):
+    """Vectorised Newton for K̃ a = ½ρb V0² ∫ Φᵀ C(x(z) + u(z)/D) dz.
+
+    Returns the modal displacements a [m] (N, d N), a converged mask, and the system
+    linearised about them.
+    """
+    span = model.span
+    idx = np.asarray(model.structure.index)
+    kq = 0.5 * model.density * model.chord * speed**2
+    a = a0.copy()
+    nd = a.shape[1]
+    converged = np.zeros(x.size, dtype=bool)
+    system = reason = None
+    for _ in range(iterations):
+        system, reason, lin = span_system(model, x, y, displacement=a)
+        n, p = x.size, span.z.size
+        mean = lin.mean[:, idx].reshape(n, p, idx.size)
+        force = core_span.modal_vector(np.where(np.isfinite(mean), mean, 0.0),
+                                       span.basis, span.weights)
+        resid = a @ span.stiffness_matrix.T - kq[:, None] * force
+        jac = span.stiffness_matrix[None] + kq[:, None, None] * system.stiffness_per_speed2 \
+            / (0.5 * model.density * model.chord)
+        good = reason == 0
+        step = np.zeros_like(a)
+        with np.errstate(all="ignore"):
+            det_ok = np.abs(np.linalg.det(np.where(good[:, None, None], jac, np.eye(nd)))) > 0
+            good &= det_ok
+            if good.any():
+                step[good] = -np.linalg.solve(jac[good], resid[good][..., None])[..., 0]
+        a = np.where(good[:, None], a + step, np.nan)
+        size = np.abs(step).max(axis=1) / model.wake_diameter
+        converged = good & (size <= tol)
+        if converged.all() or not good.any():
+            break
+    system, reason, _ = span_system(model, x, y, displacement=np.where(
+        np.isfinite(a), a, 0.0))
+    return a, converged & (reason == 0), system
+
+
+def _unstable_about(system, speed):
+    c, k = system.at_speed(speed)
+    return stability.growth_is_positive(np.linalg.inv(system.mass), c, k)
+
+
+def evaluate_span_static(model, x, y):
+    """Critical speeds of spans linearised about their static shape at each speed.
+
+    As :func:`wakeflutter.maps.evaluate_positions_static`, with the modal equilibrium: a
+    scan over ``STATIC_SPEED_STEPS`` speeds with Newton continuation, then bisection. A
+    speed without equilibrium is a divergence. Returns the ChunkResult, the unstable mode,
+    and the midspan position at onset (x, y) [D].
+    """
+    from .maps import STATIC_BISECTIONS, STATIC_SPEED_STEPS, ChunkResult
+
+    x = np.asarray(x, dtype=float).ravel()
+    y = np.asarray(y, dtype=float).ravel()
+    base, _, _ = evaluate_span_positions(model, x, y)       # no-data reasons at rest
+    n = x.size
+    ok = base.instability != stability.NO_DATA
+    nd = model.span.mass_matrix.shape[0]
+    a = np.zeros((n, nd))
+    v_lo = np.zeros(n)
+    v_hi = np.full(n, np.nan)
+    active = np.flatnonzero(ok)
+    for v in model.speed_max * np.arange(1, STATIC_SPEED_STEPS + 1) / STATIC_SPEED_STEPS:
+        if active.size == 0:
+            break
+        vv = np.full(active.size, v)
+        aa, conv, system = span_static_shape(model, x[active], y[active], vv, a[active])
+        lost = ~conv
+        if (~lost).any():
+            lost[~lost] = _unstable_about(system.subset(np.flatnonzero(~lost)), vv[~lost])
+        a[active[~lost]] = aa[~lost]
+        v_lo[active[~lost]] = v
+        v_hi[active[lost]] = v
+        active = active[~lost]
+    idx = np.flatnonzero(np.isfinite(v_hi))
+    lo, hi, a_lo = v_lo[idx], v_hi[idx], a[idx]
+    for _ in range(STATIC_BISECTIONS):
+        if idx.size == 0:
+            break
+        mid = 0.5 * (lo + hi)
+        am, conv, system = span_static_shape(model, x[idx], y[idx], mid, a_lo)
+        good = conv.copy()
+        if good.any():
+            good[good] = ~_unstable_about(system.subset(np.flatnonzero(good)), mid[good])
+        lo = np.where(good, mid, lo)
+        a_lo = np.where(good[:, None], am, a_lo)
+        hi = np.where(good, hi, mid)
+    vc = np.full(n, np.nan)
+    kind = np.where(ok, stability.STABLE, stability.NO_DATA).astype(np.int8)
+    freq = np.full(n, np.nan)
+    mode = np.zeros(n, dtype=np.int8)
+    x_mid, y_mid = np.full(n, np.nan), np.full(n, np.nan)
+    if idx.size:
+        ah, conv, system = span_static_shape(model, x[idx], y[idx], hi, a_lo)
+        # the growing mode at V = hi: a one-speed "scan" with speed_max = hi
+        c, k = system.at_speed(hi)
+        fixed = stability.SystemMatrices(system.mass, c, np.zeros_like(c), k,
+                                         np.zeros_like(k))
+        onset = stability.scan_critical_speed(fixed, 1.0, steps=1, bisections=0)
+        diverged = ~conv | (onset.instability == stability.DIVERGENCE) | \
+            (onset.instability == stability.STABLE)
+        vc[idx] = hi
+        kind[idx] = np.where(diverged, stability.DIVERGENCE, stability.FLUTTER)
+        freq[idx] = np.where(diverged, 0.0, onset.frequency)
+        vec = np.where(np.isfinite(onset.vector), onset.vector, 0.0)
+        has_vec = np.isfinite(onset.vector).all(axis=1)
+        m = core_span.dominant_mode(vec, model.span.modal_masses, model.span.n_planes)
+        mode[idx] = np.where(has_vec, m, 1)
+        xm, ym = midspan_position(model, x[idx], y[idx], a_lo)
+        x_mid[idx], y_mid[idx] = xm, ym
+    res = ChunkResult(vc, kind, freq, base.no_data_reason)
+    return res, mode, x_mid, y_mid
+
+
+def midspan_position(model, x, y, modal_displacement):
+    """Position [D] of the midspan section, deflected by modal amplitudes [m]."""
+    span = model.span
+    mid = np.array([0.5 * span.modes.length])
+    dx, dy = profile_offsets(model.case["span"].get("profile"), np.array([0.5]))
+    basis = core_span.modal_basis(span.modes.shapes(mid), span.planes)
+    disp = np.einsum("pik,nk->npi", basis, np.where(np.isfinite(modal_displacement),
+                                                     modal_displacement, 0.0))
+    u, v = _to_xy(span, disp)
+    return (x + dx[0] + u[:, 0] / model.wake_diameter,
+            y + dy[0] + v[:, 0] / model.wake_diameter)
+
+
+def analyze_span_point(model, x: float, y: float):
+    """:func:`wakeflutter.analysis.analyze_point` for a span (spacer-end position x, y [D]).
+
+    Adds ``mode`` (the spanwise mode number that goes unstable) and ``span``: the natural
+    frequencies, the energy share of every modal coordinate in the growing mode, and the
+    deflected midspan position with static equilibrium.
+    """
+    from .analysis import PointResult
+    from .maps import NO_DATA_MEANINGS
+
+    xa, ya = np.atleast_1d(float(x)), np.atleast_1d(float(y))
+    span = model.span
+    static = model.case["map"]["static_equilibrium"]
+    if static:
+        res, mode, xm, ym = evaluate_span_static(model, xa, ya)
+        vector = None
+    else:
+        res, mode, vector = evaluate_span_positions(model, xa, ya)
+    kind = int(res.instability[0])
+    vc = float(res.critical_speed[0])
+    xs, ys = strip_positions(span, xa, ya)
+    mid = np.argmin(np.abs(span.z - 0.5 * span.modes.length))
+    flow = model.field.evaluate(xs[:, mid], ys[:, mid])
+    out = PointResult(
+        x=float(x), y=float(y), critical_speed=None,
+        instability=stability.INSTABILITY_NAMES[kind], frequency=None,
+        reduced_velocity=None, dofs=model.structure.dofs,
+        flow={k: (float(v[0]) if np.isfinite(v[0]) else None) for k, v in flow.items()})
+    info = {"natural_frequencies": [[float(f) for f in row] for row in
+                                    span.natural_frequencies.reshape(span.n_planes, -1)],
+            "planes": span.n_planes, "length": span.modes.length,
+            "boundary": span.modes.boundary}
+    if kind == stability.NO_DATA:
+        out.reason = NO_DATA_MEANINGS.split()[int(res.no_data_reason[0])]
+    elif kind in (stability.FLUTTER, stability.DIVERGENCE):
+        out.critical_speed = vc
+        out.frequency = float(res.onset_frequency[0])
+        out.reduced_velocity = vc / (model.structure.reference_frequency * model.chord)
+        out.mode = int(mode[0])
+        if static:
+            out.deflected = (float(xm[0]), float(ym[0]))
+        else:
+            system, _, _ = span_system(model, xa, ya)
+            one = system.select(0)
+            out.eigenvalues = list(stability.eigenvalues(one, np.array([vc]))[0])
+            vec = vector[0].reshape(span.n_planes, -1)
+            share = np.abs(vec) ** 2 * span.modal_masses[None, :]
+            info["energy_share"] = [[float(v) for v in row] for row in share / share.sum()]
+    else:
+        system, _, _ = span_system(model, xa, ya)
+        out.eigenvalues = list(stability.eigenvalues(system.select(0),
+                                                     np.array([model.speed_max]))[0])
+    out.span = info
+    return out

@@ -1,0 +1,314 @@
+"""Spans along their length (issue #7): modes, strip theory and the modal system.
+
+References are independent of the code under test: closed-form string and beam results,
+the section engine (exact Routh–Hurwitz, n ≤ 3) for each mode of a span in a field that
+does not vary along it, and modal integrals worked out by hand (docs/theory.md §12).
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+
+import numpy as np
+import pytest
+
+from wakeflutter.analysis import analyze_point, build_model, linear_system
+from wakeflutter.core import span as core_span
+from wakeflutter.core import stability
+from wakeflutter.maps import stability_map
+from wakeflutter.spans import evaluate_span_positions, span_static_shape, span_system
+
+SUBSPAN = {
+    "conductor": {"diameter": 0.0281, "mass": 1.628, "damping_ratios": [0.005, 0.005],
+                  "axis_angle": 10.0, "drag_coefficient": 1.0},
+    "field": {"model": "gaussian-wake"},
+    "map": {"speed_max": 100.0},
+    "span": {"length": 60.0, "tension": 28000.0, "modes": 3, "points": 24,
+             "frequency_ratio": 1.1},
+}
+
+
+def _case(**span):
+    c = copy.deepcopy(SUBSPAN)
+    c["span"].update(span)
+    return c
+
+
+# --- modes ---------------------------------------------------------------------------
+
+def test_taut_string_frequencies_are_n_pi_over_l_sqrt_t_over_m():
+    length, tension, mass = 60.0, 28000.0, 1.628
+    modes = core_span.span_modes(length, mass, 6, tension=tension)
+    n = np.arange(1, 7)
+    expected = n * math.pi / length * math.sqrt(tension / mass) / (2 * math.pi)
+    np.testing.assert_allclose(modes.frequencies, expected, rtol=1e-15)
+
+
+def test_pinned_beam_with_tension_frequencies():
+    # ω² = ((nπ/L)² T + (nπ/L)⁴ EI) / m, exact for sine modes on pinned ends
+    modes = core_span.span_modes(12.0, 30.0, 4, tension=5e4, bending_stiffness=2e6)
+    k = np.arange(1, 5) * math.pi / 12.0
+    np.testing.assert_allclose(2 * math.pi * modes.frequencies,
+                               np.sqrt((k**2 * 5e4 + k**4 * 2e6) / 30.0), rtol=1e-15)
+
+
+@pytest.mark.parametrize("boundary, roots", [
+    # β L of Euler–Bernoulli beams (Blevins, Formulas for natural frequency, table 8-1)
+    ("clamped", [4.730040745, 7.853204624, 10.995607838, 14.137165491]),
+    ("cantilever", [1.875104069, 4.694091133, 7.854757438, 10.995540734]),
+])
+def test_beam_modes_roots_and_boundary_conditions(boundary, roots):
+    length = 8.0
+    modes = core_span.span_modes(length, 20.0, 4, bending_stiffness=3e5, boundary=boundary)
+    # the table's 10 significant digits: half a unit of the last is < 3e-10 relative
+    np.testing.assert_allclose(modes.wavenumbers * length, roots, rtol=3e-10)
+    np.testing.assert_allclose(2 * math.pi * modes.frequencies,
+                               modes.wavenumbers**2 * math.sqrt(3e5 / 20.0), rtol=1e-14)
+    h = 1e-6 * length
+    ends = modes.shapes(np.array([0.0, h, length - h, length]))
+    assert np.abs(ends[:, 0]).max() < 1e-12                 # φ(0) = 0
+    assert np.abs(ends[:, 1] / h).max() < 1e-4              # φ'(0) = 0 (clamped at 0)
+    if boundary == "clamped":
+        assert np.abs(ends[:, 3]).max() < 1e-9              # φ(L) = 0
+        assert np.abs((ends[:, 3] - ends[:, 2]) / h).max() < 1e-4
+    # orthogonality by quadrature: ∫ φ_i φ_j dz = 0 for i ≠ j
+    z, w = core_span.gauss_points(length, 200)
+    gram = (modes.shapes(z) * w) @ modes.shapes(z).T
+    off = gram - np.diag(np.diag(gram))
+    assert np.abs(off).max() < 1e-10 * np.abs(np.diag(gram)).max()
+
+
+def test_sine_modal_mass_and_quadrature_orthogonality():
+    modes = core_span.span_modes(60.0, 1.628, 5, tension=28000.0)
+    z, w = core_span.gauss_points(60.0, 24)
+    gram = 1.628 * (modes.shapes(z) * w) @ modes.shapes(z).T
+    # 24 Gauss points integrate sin(jπζ) sin(kπζ), j, k <= 5, to rounding
+    np.testing.assert_allclose(gram, np.diag(modes.modal_mass(1.628)), atol=1e-12 * 48.84)
+
+
+# --- a span in a field that does not vary along it = one section per mode ---------------
+
+def _sub_block(system, rows):
+    r = np.asarray(rows)
+    pick = (slice(None), r[:, None], r[None, :])
+    return stability.SystemMatrices(
+        system.mass[r[:, None], r[None, :]], system.damping0[r[:, None], r[None, :]],
+        system.damping_per_speed[pick], system.stiffness0[r[:, None], r[None, :]],
+        system.stiffness_per_speed2[pick])
+
+
+def test_uniform_span_is_a_section_for_each_mode():
+    model = build_model(_case(modes=3))
+    rng = np.random.default_rng(7)
+    x = rng.uniform(3.0, 15.0, 300)
+    y = rng.uniform(-2.0, 2.0, 300)
+    system, reason, _ = span_system(model, x, y)
+    assert (reason == 0).all()
+    nmodes = 3
+    # modal aerodynamic matrices couple no two spanwise modes (orthogonal shapes)
+    for mat in (system.damping_per_speed, system.stiffness_per_speed2):
+        mode_of = np.tile(np.arange(nmodes), 2)
+        cross = mode_of[:, None] != mode_of[None, :]
+        assert np.abs(mat[:, cross]).max() < 1e-13 * np.abs(mat).max()
+    freqs = model.span.modes.frequencies
+    section_vc = []
+    for j in range(nmodes):
+        sec = copy.deepcopy(SUBSPAN)
+        del sec["span"]
+        sec["conductor"]["frequencies"] = [freqs[j], 1.1 * freqs[j]]
+        smodel = build_model(sec)
+        _, lin, ssys = linear_system(smodel, x, y)
+        exact = stability.critical_speed(ssys, smodel.speed_max, smodel.omega_ref,
+                                         valid=lin.valid)
+        block = _sub_block(system, [j, nmodes + j])
+        from_span = stability.critical_speed(block, model.speed_max, smodel.omega_ref)
+        np.testing.assert_array_equal(from_span.instability, exact.instability)
+        both = np.isfinite(exact.critical_speed)
+        assert both.sum() > 20
+        # the modal block is (L/2) x the section's matrices up to quadrature rounding
+        np.testing.assert_allclose(from_span.critical_speed[both], exact.critical_speed[both],
+                                   rtol=1e-10)
+        np.testing.assert_allclose(from_span.frequency[both], exact.frequency[both],
+                                   rtol=1e-10)
+        section_vc.append(np.where(np.isfinite(exact.critical_speed), exact.critical_speed,
+                                   np.inf))
+    # the coupled span: the lowest mode's onset, by the any-n engine, and it names mode j
+    res, mode, _ = evaluate_span_positions(model, x, y)
+    lowest = np.min(section_vc, axis=0)
+    which = np.argmin(section_vc, axis=0) + 1
+    has = np.isfinite(lowest)
+    np.testing.assert_array_equal(np.isfinite(res.critical_speed), has)
+    # scan + bisection + secant polish against the exact engine (tests/test_stability_engine)
+    np.testing.assert_allclose(res.critical_speed[has], lowest[has], rtol=1e-9)
+    np.testing.assert_array_equal(mode[has], which[has])
+
+
+def test_mode_two_is_reported_when_mode_one_is_held_stable():
+    # with speed_max between V_cr of mode 1 and 2, nothing; with the frequencies of the
+    # string, V_cr,n = n V_cr,1 exactly (reduced-velocity scaling)
+    model = build_model(_case(modes=2))
+    one, _, _ = evaluate_span_positions(model, np.array([6.0]), np.array([-0.5]))
+    v1 = one.critical_speed[0]
+    section = copy.deepcopy(SUBSPAN)
+    del section["span"]
+    f = model.span.modes.frequencies
+    section["conductor"]["frequencies"] = [f[1], 1.1 * f[1]]
+    res = analyze_point(section, 6.0, -0.5)
+    np.testing.assert_allclose(res.critical_speed, 2 * v1, rtol=1e-9)
+
+
+# --- a position that varies along the span: the modal integral by hand --------------------
+
+def _hand_integral(j, k):
+    """I_jk = ∫₀¹ ζ(1−ζ) sin(jπζ) sin(kπζ) dζ in closed form.
+
+    sin sin = ½[cos((j−k)πζ) − cos((j+k)πζ)], and ∫₀¹ ζ(1−ζ) cos(mπζ) dζ is 1/6 for
+    m = 0 and −(1 + (−1)^m) / (mπ)² otherwise (two integrations by parts).
+    """
+    def c(m):
+        return 1 / 6 if m == 0 else -(1 + (-1) ** m) / (m * math.pi) ** 2
+
+    return 0.5 * (c(j - k) - c(j + k))
+
+
+def test_quadratic_profile_gives_the_hand_modal_integral():
+    # Flow A (φx = 1 − y/a), circular section, no lift: A_xy = −2 CD φx / (a D),
+    # B_xx = −2 CD φx, B_yy = −CD φx, all others 0, so with y(ζ) = y0 + 4δ ζ(1−ζ),
+    # φx(ζ) = (1 − y0/a) − (4δ/a) ζ(1−ζ) and every modal integral is L [·] of
+    # ½(1 − y0/a) δ_jk − (4δ/a) I_jk.
+    a_dist, y0, delta, cd = 10.0, 0.5, -0.8, 1.2
+    length, d = 50.0, 0.03
+    case = {
+        "conductor": {"diameter": d, "mass": 2.0, "damping_ratios": [0.01, 0.01],
+                      "drag_coefficient": cd},
+        "field": {"model": "shear", "distance": a_dist},
+        "map": {"speed_max": 50.0},
+        "span": {"length": length, "tension": 2e4, "modes": 4, "points": 20,
+                 "profile": {"z": [0.0, 0.5, 1.0], "dy": [0.0, delta, 0.0],
+                             "interpolation": "cubic"}},
+    }
+    model = build_model(case)
+    system, reason, _ = span_system(model, np.array([3.0]), np.array([y0]))
+    q = 0.5 * model.density * d
+    n = 4
+    hand = np.array([[0.5 * (1 - y0 / a_dist) * (j == k) - 4 * delta / a_dist *
+                      _hand_integral(j, k) for k in range(1, n + 1)] for j in range(1, n + 1)])
+    a_mod = -system.stiffness_per_speed2[0] / q
+    b_mod = -system.damping_per_speed[0] / q
+    wake_d = model.wake_diameter
+    scale = 2 * cd * length / (a_dist * wake_d)
+    # 20 Gauss points integrate (quadratic) × sin × sin, harmonics <= 8, to rounding
+    np.testing.assert_allclose(a_mod[:n, n:], -scale * hand, atol=1e-13 * scale)
+    np.testing.assert_allclose(a_mod[:n, :n], 0.0, atol=1e-13 * scale)
+    np.testing.assert_allclose(a_mod[n:, :], 0.0, atol=1e-13 * scale)
+    np.testing.assert_allclose(b_mod[:n, :n], -2 * cd * length * hand, atol=1e-12)
+    np.testing.assert_allclose(b_mod[n:, n:], -cd * length * hand, atol=1e-12)
+    np.testing.assert_allclose(b_mod[:n, n:], 0.0, atol=1e-12)
+
+
+def test_static_shape_in_uniform_drag_is_the_string_parabola_series():
+    # uniform flow: constant drag F = ½ρ b V² CD on every strip, so the modal amplitudes
+    # are exact, a_n = ∫ F sin(nπz/L) dz / K_n = F L (1 − (−1)^n) / (nπ K_n), and the
+    # midspan deflection is the truncated sine series of F z (L − z) / (2T)
+    case = _case(modes=7, points=32)
+    case["field"] = {"model": "uniform"}
+    case["conductor"]["axis_angle"] = 0.0
+    model = build_model(case)
+    speed = np.array([25.0])
+    a, conv, _ = span_static_shape(model, np.array([5.0]), np.array([0.0]), speed,
+                                   np.zeros((1, 14)))
+    assert conv.all()
+    force = 0.5 * model.density * 0.0281 * 25.0**2 * 1.0
+    n = np.arange(1, 8)
+    kn = 2 * math.pi * model.span.modes.frequencies
+    kn = kn**2 * 0.5 * 1.628 * 60.0
+    expected = force * 60.0 / (n * math.pi * kn) * (1 - (-1.0) ** n)
+    # even modes get zero load: quadrature rounding, 1e-15 of the largest amplitude
+    np.testing.assert_allclose(a[0, :7], expected, rtol=1e-12, atol=1e-15 * expected[0])
+    np.testing.assert_allclose(a[0, 7:], 0.0, atol=1e-15)
+    series = np.sum(expected * np.sin(n * math.pi / 2))
+    parabola = force * 60.0**2 / (8 * 28000.0)
+    # an alternating series of decreasing terms 4 F L² / (n³π³ T): the first omitted
+    # term (n = 9) bounds the truncation error
+    assert abs(series - parabola) < 4 * force * 60.0**2 / (28000.0 * 9**3 * math.pi**3)
+
+
+# --- convergence (reported in docs/validation.md §8 by scripts/validation.py) ------------
+
+def test_critical_speed_converges_with_modes_and_points():
+    profile = {"z": [0.0, 0.5, 1.0], "dy": [0.0, -0.3, 0.0], "interpolation": "cubic"}
+    x, y = np.array([6.0]), np.array([-0.5])
+
+    def vc(modes, points):
+        model = build_model(_case(modes=modes, points=points, profile=profile))
+        return evaluate_span_positions(model, x, y)[0].critical_speed[0]
+
+    # a profile symmetric about midspan couples no antisymmetric (even) mode to mode 1
+    np.testing.assert_allclose(vc(2, 40), vc(1, 40), rtol=1e-12)
+    by_modes = np.array([vc(m, 40) for m in (1, 3, 5, 7, 9)])
+    steps = np.abs(np.diff(by_modes))
+    assert np.all(np.isfinite(by_modes))
+    assert steps[0] > 1e-8 * by_modes[0]         # the coupling is real, not rounding
+    assert steps[-1] < 0.2 * steps[0]            # the modal series converges
+    assert steps[-1] < 1e-8 * by_modes[-1]
+    by_points = np.array([vc(3, p) for p in (6, 8, 12, 24, 48)])
+    # Gauss quadrature of smooth integrands: exponential convergence in the strips
+    assert abs(by_points[-2] - by_points[-1]) < 1e-12 * by_points[-1]
+    assert abs(by_points[0] - by_points[-1]) > abs(by_points[2] - by_points[-1])
+
+
+# --- case files, maps and the CLI contract ------------------------------------------------
+
+def test_point_json_adds_mode(tmp_path, capsys):
+    import json
+
+    from wakeflutter.cli.main import main
+
+    from .helpers import CASE_TOML
+
+    tilted = CASE_TOML.replace("drag_coefficient = 1.0\n",
+                               "drag_coefficient = 1.0\naxis_angle = 10.0\n", 1)
+    spanned = tmp_path / "span.toml"
+    spanned.write_text(tilted.replace("frequencies = [1.0, 1.1]\n", "") +
+                       "\n[span]\nlength = 60.0\ntension = 28000.0\nmodes = 2\npoints = 8\n"
+                       "frequency_ratio = 1.1\n")
+    assert main(["point", str(spanned), "--x", "6", "--y", "-0.5", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["mode"] == 1 and out["instability"] == "flutter"
+    assert len(out["span"]["natural_frequencies"]) == 2
+    plain = tmp_path / "plain.toml"
+    plain.write_text(tilted)
+    assert main(["point", str(plain), "--x", "6", "--y", "-0.5", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["mode"] == 1
+
+
+def test_span_map_has_mode_and_matches_points():
+    case = _case(modes=2, points=8)
+    case["map"].update({"x": {"start": 4.0, "stop": 10.0, "num": 4},
+                        "y": {"start": -1.5, "stop": 1.5, "num": 5}, "speed_max": 40.0})
+    ds = stability_map(case)
+    assert ds["mode"].dtype == np.int8
+    unstable = np.isin(ds["instability"].values, (1, 2))
+    assert unstable.any() and (~unstable).any()
+    assert (ds["mode"].values[unstable] >= 1).all()
+    assert (ds["mode"].values[~unstable] == 0).all()
+    j, i = np.argwhere(unstable)[0]
+    p = analyze_point(case, float(ds.x[i]), float(ds.y[j]))
+    assert p.critical_speed == ds["critical_speed"].values[j, i]
+    assert p.mode == ds["mode"].values[j, i]
+    chunked = stability_map(case, chunk_size=3)
+    for v in ("critical_speed", "mode", "instability"):
+        np.testing.assert_array_equal(chunked[v].values, ds[v].values)
+
+
+def test_span_static_equilibrium_map_runs_and_deflects_midspan():
+    case = _case(modes=2, points=8)
+    case["map"].update({"x": [5.0, 8.0], "y": [-0.6], "speed_max": 40.0,
+                        "static_equilibrium": True})
+    ds = stability_map(case)
+    assert "deflected_x" in ds and "mode" in ds
+    moved = ds["deflected_x"].values - ds["x"].values[None, :]
+    ok = np.isfinite(moved)
+    assert ok.any() and (moved[ok] > 0).all()       # drag blows the midspan downstream
+
