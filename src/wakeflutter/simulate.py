@@ -175,3 +175,188 @@ def measured_growth_rate(ds: xr.Dataset, frequency: float, small: float) -> floa
         return float("nan")
     slope, _ = np.polyfit(env_t[use], np.log(env[use]), 1)
     return float(slope)
+
+
+# --- buffeting in the time domain: the Monte-Carlo check of the spectral method ---------
+
+def _strip_forces(model, xs, ys, disp, rates, speed):
+    """Nonlinear quasi-static forces (fx, fy, moment) at strips (any broadcast shape)."""
+    if model.route == "force-field":
+        return aero.force_field_forces(
+            model.field, model.forces, xs, ys, disp, rates, speed, density=model.density,
+            chord=model.chord, wake_diameter=model.wake_diameter, frame=model.force_frame)
+    return aero.quasi_static_forces(
+        model.field, model.section, xs, ys, disp, rates, speed, density=model.density,
+        chord=model.chord, wake_diameter=model.wake_diameter,
+        orientation=model.orientation, rotation_radius=model.rotation_radius)
+
+
+def simulate_buffeting(case, x: float, y: float, speed: float, duration: float, *,
+                       members: int = 16, seed: int = 0, transient: float | None = None,
+                       steps_per_period: int = 40, frequency_cut: float | None = None
+                       ) -> xr.Dataset:
+    """Nonlinear quasi-static response to synthetic turbulence, for ``members`` seeds.
+
+    The turbulence of the case's ``[turbulence]`` is synthesised by the spectral
+    representation (:func:`~wakeflutter.core.turbulence.synthesize`; with Davenport
+    coherence between the strips of a span) and added to the relative velocity,
+    W = V0 φ + w′ − q̇, in the full nonlinear forces (Eqs. 3–6) at every strip. The mean
+    load at the rest position is removed (the position given is the mean position at this
+    speed, as the spectral method assumes). Fixed-step RK4 with ``steps_per_period`` steps
+    per period of the highest natural frequency (its numerical damping, ~(ωh)⁶/144 per
+    step, is below 1e-6 of critical); the turbulence is sampled at half steps.
+
+    Parameters
+    ----------
+    case : path, mapping or Case
+        With ``[turbulence]`` (and optionally ``[span]``).
+    x, y : float
+        Mean position [D].
+    speed : float
+        V0 [m s-1].
+    duration : float
+        Recorded time after the transient [s].
+    members : int
+        Independent realisations (integrated together, vectorised).
+    seed : int
+        Seed of the random phases (numpy PCG64).
+    transient : float, optional
+        Discarded start [s]; default 5 / (ζ_min ω) of the least damped mode.
+    frequency_cut : float, optional
+        Highest synthesised frequency [Hz]; default 5 × the highest natural frequency.
+
+    Returns
+    -------
+    xarray.Dataset
+        ``u``, ``v`` (member, time) [m] at the section (the response point of a span), and
+        attributes: ``variance_u``, ``variance_v`` (ensemble means of each member's
+        variance) with their standard errors, the time step and frequency band.
+    """
+    from .core import span as core_span
+    from .core.structure import DOF_INDEX
+    from .core.turbulence import davenport_coherence, synthesize
+    from .errors import CaseError
+    from .response import turbulence_spectra
+
+    model = build_model(case)
+    case = model.case
+    if not case["turbulence"]:
+        raise CaseError(f"{case.source}: a buffeting simulation needs a [turbulence] table")
+    dofs = model.structure.dofs
+    if model.span is None:
+        n = model.structure.n
+        basis = np.eye(n)[None]
+        weights = np.ones(1)
+        xs, ys = np.array([float(x)]), np.array([float(y)])
+        mass, damp, stiff = (model.structure.mass_matrix, model.structure.damping_matrix,
+                             model.structure.stiffness_matrix)
+        out_map = np.eye(n)
+        z = None
+    else:
+        from .spans import strip_positions
+
+        sp = model.span
+        dofs = sp.dofs
+        basis, weights = sp.basis, sp.weights
+        xs, ys = (a[0] for a in strip_positions(sp, [x], [y]))
+        mass, damp, stiff = sp.mass_matrix, sp.damping_matrix, sp.stiffness_matrix
+        zr = case["response"].get("z", 0.5) * sp.modes.length
+        out_map = core_span.modal_basis(sp.modes.shapes(np.array([zr])), sp.planes)[0]
+        z = sp.z
+    nd = mass.shape[0]
+    p = xs.size
+    w2, _ = np.linalg.eig(np.linalg.solve(mass, stiff))
+    f_top = float(np.sqrt(np.max(w2.real))) / (2 * math.pi)
+    h = 1.0 / (steps_per_period * f_top)
+    if transient is None:
+        lam = _coupled_eigenvalues(model, x, y, speed)
+        decay = np.min(-lam.real)
+        if decay <= 0:
+            raise ComputationError(f"V0 = {speed:g} m/s is not below the critical speed at "
+                                   f"x = {x:g}, y = {y:g} D: the response is unbounded")
+        transient = 5.0 / decay
+    steps = int(math.ceil((duration + transient) / h))
+    n_t = 2 * steps + 2
+    dt_s = 0.5 * h
+    df = 1.0 / (n_t * dt_s)
+    f_cut = 5 * f_top if frequency_cut is None else frequency_cut
+    k_count = min(int(f_cut / df), n_t // 2 - 1)
+    fk = df * np.arange(1, k_count + 1)
+    s_u, s_v = turbulence_spectra(case, fk, speed)
+    rng = np.random.default_rng(seed)
+    t = case["turbulence"]
+    coh = [None, None] if z is None else [
+        davenport_coherence(fk, z[:, None] - z[None, :], speed, t[f"coherence_decay_{c}"])
+        for c in ("u", "v")]
+    turb_u = synthesize(s_u, df, n_t, dt_s, rng, coherence=coh[0], members=members)
+    turb_v = synthesize(s_v, df, n_t, dt_s, rng, coherence=coh[1], members=members)
+    minv = np.linalg.inv(mass)
+    comp_index = [DOF_INDEX[d] for d in dofs]
+
+    def to_dof(a):          # (R, nd) → three (R, P) arrays u, v, θ
+        disp = np.einsum("pik,rk->rpi", basis, a)
+        full = [np.zeros((members, p))] * 3
+        for j, ci in enumerate(comp_index):
+            full[ci] = disp[..., j]
+        return full
+
+    def generalised(fx, fy, mz):
+        f = (fx, fy, mz)
+        fd = np.stack([np.broadcast_to(f[ci], (members, p)) for ci in comp_index], axis=-1)
+        return np.einsum("p,pik,rpi->rk", weights, basis, fd)
+
+    zero = [np.zeros((members, p))] * 3
+    q0 = generalised(*_strip_forces(model, xs, ys, zero, zero, speed))
+
+    def rhs(a, da, j):
+        disp = to_dof(a)
+        vel = to_dof(da)
+        rel = (vel[0] - turb_u[:, :, j], vel[1] - turb_v[:, :, j], vel[2])
+        q = generalised(*_strip_forces(model, xs, ys, tuple(disp), rel, speed)) - q0
+        return da, (q - da @ damp.T - a @ stiff.T) @ minv.T
+
+    a = np.zeros((members, nd))
+    da = np.zeros((members, nd))
+    first = int(math.ceil(transient / h))
+    record = np.empty((steps - first, members, out_map.shape[0]))
+    for step in range(steps):
+        j = 2 * step
+        k1a, k1v = rhs(a, da, j)
+        k2a, k2v = rhs(a + 0.5 * h * k1a, da + 0.5 * h * k1v, j + 1)
+        k3a, k3v = rhs(a + 0.5 * h * k2a, da + 0.5 * h * k2v, j + 1)
+        k4a, k4v = rhs(a + h * k3a, da + h * k3v, j + 2)
+        a = a + h / 6 * (k1a + 2 * k2a + 2 * k3a + k4a)
+        da = da + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
+        if step + 1 > first:
+            record[step - first] = a @ out_map.T
+        if not np.all(np.isfinite(a)):
+            raise ComputationError(f"buffeting simulation diverged at t = {step * h:g} s")
+    names = {"x": "u", "y": "v", "t": "theta"}
+    time = h * np.arange(first + 1, steps + 1)
+    ds = xr.Dataset(coords={"member": np.arange(members),
+                            "time": ("time", time, {"units": "s"})})
+    for j, d in enumerate(dofs):
+        rec = record[:, :, j].T
+        var = rec.var(axis=1)
+        name = names[d]
+        ds[name] = (("member", "time"), rec, {"units": "rad" if d == "t" else "m",
+                                              "long_name": f"buffeting displacement {name}"})
+        ds.attrs[f"variance_{name}"] = float(var.mean())
+        ds.attrs[f"variance_{name}_standard_error"] = float(var.std(ddof=1) /
+                                                            math.sqrt(members))
+    ds.attrs.update({"title": f"buffeting simulation at x = {x:g} D, y = {y:g} D, "
+                              f"V0 = {speed:g} m/s", "source": f"wakeflutter {__version__}",
+                     "time_step": h, "transient": float(transient),
+                     "frequency_band": [float(fk[0]), float(fk[-1])], "seed": int(seed)})
+    return ds
+
+
+def _coupled_eigenvalues(model, x, y, speed):
+    """Eigenvalues of the linearised system (section or span) at rest position, speed."""
+    if model.span is None:
+        _, _, system = linear_system(model, np.array([float(x)]), np.array([float(y)]))
+    else:
+        from .spans import span_system
+
+        system, _, _ = span_system(model, np.array([float(x)]), np.array([float(y)]))
+    return stability.eigenvalues(system.select(0), np.array([float(speed)]))[0]

@@ -1,10 +1,12 @@
-"""Subcommands beyond ``point``: map, field (import, info, plot)."""
+"""Subcommands beyond ``point``: map, simulate, response, field (import, info, plot)."""
 
 from __future__ import annotations
 
 import argparse
 import json
 from pathlib import Path
+
+import numpy as np
 
 from ..errors import UsageError
 
@@ -42,6 +44,20 @@ def add_commands(sub) -> None:
     sm.add_argument("--plot", metavar="PNG", help="orbit and histories")
     sm.add_argument("--debug", action="store_true", default=argparse.SUPPRESS)
     sm.set_defaults(func=cmd_simulate)
+
+    rp = sub.add_parser("response", help="buffeting response to turbulence against V0")
+    rp.add_argument("case", help="TOML case file with [turbulence]")
+    rp.add_argument("--x", type=float, required=True, help="position x [D]")
+    rp.add_argument("--y", type=float, required=True, help="position y [D]")
+    rp.add_argument("--speeds", type=float, nargs="+", metavar="V",
+                    help="speeds V0 [m/s] (default [response] speeds, else up to V_cr)")
+    rp.add_argument("-o", "--output", default="response.nc",
+                    help="netCDF output (default response.nc)")
+    rp.add_argument("--plot", metavar="PNG", nargs="?", const="response.png",
+                    help="also plot (default response.png when given without a name)")
+    rp.add_argument("--json", action="store_true", help="print the RMS curve as JSON")
+    rp.add_argument("--debug", action="store_true", default=argparse.SUPPRESS)
+    rp.set_defaults(func=cmd_response)
 
     fp = sub.add_parser("field", help="import, inspect and plot flow fields")
     from .main import _Parser
@@ -207,4 +223,43 @@ def cmd_simulate(args) -> int:
     for what, path in (("output", args.output), ("plot", args.plot)):
         if path:
             print(f"{what:21s} {Path(path).resolve()}")
+    return 0
+
+
+def cmd_response(args) -> int:
+    from ..response import buffeting_response, write_response
+
+    ds = buffeting_response(args.case, args.x, args.y, speeds=args.speeds)
+    write_response(ds, args.output)
+    if args.plot:
+        from ..plot.response import plot_response
+
+        plot_response(ds, args.plot)
+    vc = ds.attrs["critical_speed"]
+    comps = [str(c) for c in ds["component"].values]
+    if args.json:
+        import math
+
+        rms = ds["displacement_rms"].values
+        print(json.dumps({
+            "x": args.x, "y": args.y,
+            "critical_speed": None if not math.isfinite(vc) else vc,
+            "speed": ds["speed"].values.tolist(),
+            "displacement_rms": {c: [None if not math.isfinite(v) else v for v in rms[:, j]]
+                                 for j, c in enumerate(comps)},
+            "output": str(Path(args.output).resolve()),
+            "plot": str(Path(args.plot).resolve()) if args.plot else None}))
+        return 0
+    d = ds.attrs["conductor_diameter"]
+    print(f"position         x = {args.x:g} D, y = {args.y:g} D")
+    print("critical speed   " + (f"{vc:.6g} m/s ({ds.attrs['instability']})"
+                                 if vc == vc else "none up to speed_max"))
+    print("speed [m/s]  " + "  ".join(f"RMS {c} / D" for c in comps))
+    for i, v in enumerate(ds["speed"].values):
+        vals = ds["displacement_rms"].values[i] / d
+        print(f"{v:10.4g}  " + "  ".join(
+            ("  unstable" if not np.isfinite(x) else f"{x:10.4g}") for x in vals))
+    print(f"response         {Path(args.output).resolve()}")
+    if args.plot:
+        print(f"plot             {Path(args.plot).resolve()}")
     return 0

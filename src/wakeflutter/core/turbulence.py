@@ -1,0 +1,114 @@
+"""Turbulence of the oncoming wind: spectra, spanwise coherence and synthetic histories.
+
+u′ is the fluctuation along x (the mean wind), v′ the one along y (across the stream, in
+the plane of motion). Spectra are one-sided, in frequency f [Hz]: σ² = ∫₀^∞ S(f) df.
+Length scales are integral scales L; n = f L / V is the reduced frequency.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.special import gamma
+
+# von Kármán's constant written exactly, so that each spectrum integrates to σ²:
+# ∫₀^∞ 4 dn / (1 + a n²)^(5/6) = 1  ⇔  √a = 2 √π Γ(1/3) / Γ(5/6)   (a = 70.78…)
+VON_KARMAN_A = (2 * math.sqrt(math.pi) * gamma(1 / 3) / gamma(5 / 6)) ** 2
+SPECTRA = ("von-karman", "kaimal", "table")
+
+
+def von_karman_psd(frequency, sigma, length_scale, speed, component: str = "u"):
+    """von Kármán spectrum S(f) [m2 s-2 Hz-1].
+
+    Along-wind: f S / σ² = 4n / (1 + a n²)^(5/6); across-wind (v or w):
+    f S / σ² = 4n (1 + (8/3) 4a n²) / (1 + 4a n²)^(11/6), with a = VON_KARMAN_A (70.8 in
+    ESDU's rounding) and n = f L / V.
+    """
+    f = np.asarray(frequency, dtype=float)
+    n = f * length_scale / speed
+    scale = sigma * sigma * length_scale / speed
+    a = VON_KARMAN_A
+    if component == "u":
+        return scale * 4.0 / (1 + a * n * n) ** (5 / 6)
+    b = 4 * a
+    return scale * 4.0 * (1 + (8 / 3) * b * n * n) / (1 + b * n * n) ** (11 / 6)
+
+
+def kaimal_psd(frequency, sigma, length_scale, speed, component: str = "u"):
+    """Kaimal spectrum in IEC 61400-1 form, S(f) = 4σ² L / V / (1 + 6 f L / V)^(5/3).
+
+    The same form for both components, each with its own σ and L; it integrates to σ².
+    """
+    f = np.asarray(frequency, dtype=float)
+    lv = length_scale / speed
+    return 4.0 * sigma * sigma * lv / (1 + 6 * f * lv) ** (5 / 3)
+
+
+PSD_MODELS = {"von-karman": von_karman_psd, "kaimal": kaimal_psd}
+
+
+def table_psd(frequency, table_frequency, table_psd_values, table_speed, speed):
+    """A measured spectrum taken at ``table_speed``, carried to ``speed`` [m s-1].
+
+    At fixed intensity and length scale, S(f; V) = σ² (L/V) F(f L / V) with σ ∝ V, so
+    S(f; V) = (V / V_t) S_t(f V_t / V). Linear interpolation; 0 outside the table.
+    """
+    f = np.asarray(frequency, dtype=float)
+    ratio = speed / table_speed
+    return ratio * np.interp(f / ratio, table_frequency, table_psd_values, left=np.nan,
+                             right=0.0)
+
+
+def davenport_coherence(frequency, separation, speed, decay: float):
+    """Root-coherence exp(−c f Δz / V) [-] of a component at points Δz [m] apart."""
+    f = np.asarray(frequency, dtype=float)
+    return np.exp(-decay * f[..., None, None] * np.abs(separation) / speed)
+
+
+def synthesize(psd_values, frequency_step: float, times_count: int, time_step: float,
+               rng: np.random.Generator, coherence=None, members: int = 1) -> np.ndarray:
+    """Gaussian histories with a given one-sided spectrum (Shinozuka–Deodatis).
+
+    x_p(t) = Σ_k Σ_q H_pq(f_k) √(2 S(f_k) Δf) cos(2π f_k t + θ_qk), θ uniform on [0, 2π),
+    with H the Cholesky factor of the coherence matrix (identity for one point), evaluated
+    by FFT on the time grid t = 0, Δt, …  The frequencies are f_k = k Δf, k = 1 … K,
+    with Δf = 1 / (times_count Δt): each history is periodic with period
+    times_count Δt and its variance over one period is exactly Σ S(f_k) Δf.
+
+    Parameters
+    ----------
+    psd_values : ndarray, shape (K,)
+        S(f_k) [units² Hz-1] at f_k = k Δf; K must be below times_count / 2.
+    frequency_step : float
+        Δf [Hz]; must equal 1 / (times_count time_step).
+    times_count : int
+    time_step : float
+        [s].
+    rng : numpy.random.Generator
+    coherence : ndarray, shape (K, P, P), optional
+        Coherence matrices of P points.
+    members : int
+        Independent realisations.
+
+    Returns
+    -------
+    ndarray, shape (members, P, times_count)
+    """
+    s = np.asarray(psd_values, dtype=float)
+    k_count = s.size
+    if not math.isclose(frequency_step * times_count * time_step, 1.0, rel_tol=1e-9):
+        raise ValueError("frequency_step must be 1 / (times_count * time_step)")
+    if k_count >= times_count // 2:
+        raise ValueError("too many frequencies for the time grid (Nyquist)")
+    p = 1 if coherence is None else coherence.shape[-1]
+    amp = np.sqrt(2 * s * frequency_step)                              # (K,)
+    phase = rng.uniform(0.0, 2 * math.pi, size=(members, p, k_count))
+    z = np.exp(1j * phase) * amp                                        # (R, P, K)
+    if coherence is not None:
+        chol = np.linalg.cholesky(coherence + 1e-12 * np.eye(p))        # (K, P, P)
+        z = np.einsum("kpq,rqk->rpk", chol, z)
+    spec = np.zeros((members, p, times_count // 2 + 1), dtype=complex)
+    spec[..., 1:k_count + 1] = z
+    # irfft of c_k gives (1/N) Σ c_k e^{2πikn/N} + conj: times N/2 for Σ |c| cos(...)
+    return np.fft.irfft(spec, n=times_count, axis=-1) * (times_count / 2)

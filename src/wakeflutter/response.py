@@ -1,0 +1,263 @@
+"""Buffeting response of a section or a span to the oncoming turbulence (quasi-static).
+
+The case's ``[turbulence]`` gives the spectra and coherence, ``[response]`` the speeds and
+the frequency resolution; the result is an :class:`xarray.Dataset` of RMS displacements
+against V0 and of response spectra, CF-annotated, with the critical speed of the same
+position (where the RMS grows without bound).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import xarray as xr
+
+from ._version import __version__
+from .analysis import build_model, linear_system
+from .core import response as core_response
+from .core import span as core_span
+from .core import stability
+from .core.turbulence import PSD_MODELS, davenport_coherence, table_psd
+from .errors import CaseError, DataError
+
+COMPONENT_NAMES = {"x": "u", "y": "v", "t": "theta"}
+SPAN_PROFILE_POINTS = 41
+
+
+def turbulence_spectra(case, frequency, speed):
+    """One-sided S_u(f), S_v(f) [m2 s-2 Hz-1] of the case's ``[turbulence]`` at V0 = speed."""
+    t = case["turbulence"]
+    if t["spectrum"] == "table":
+        from .io.spectra import read_turbulence_table
+
+        data, _ = read_turbulence_table(case.resolve(t["table"]))
+        out = []
+        for key in ("psd_u", "psd_v"):
+            s = table_psd(frequency, data["frequency"], data[key], t["table_speed"], speed)
+            out.append(np.where(np.isnan(s), data[key][0] * speed / t["table_speed"], s))
+        return out
+    model = PSD_MODELS[t["spectrum"]]
+    return [model(frequency, t[f"intensity_{c}"] * speed, t[f"length_scale_{c}"], speed,
+                  component=c) for c in ("u", "v")]
+
+
+def _gains(model, x, y):
+    """System matrices, buffeting gains G_c (n, P), strip z [m] and output map (k, n)."""
+    idx = np.asarray(model.structure.index)
+    xa, ya = np.atleast_1d(float(x)), np.atleast_1d(float(y))
+    if model.span is None:
+        _, lin, system = linear_system(model, xa, ya)
+        if not lin.valid[0]:
+            raise DataError(f"no flow data at x = {x:g}, y = {y:g} D: no response")
+        b = lin.B[0][idx][:, :2]
+        gains = [-b[:, [c]] for c in range(2)]
+        return system.select(0), gains, None, np.eye(idx.size), model.structure.dofs
+    from .spans import span_system
+
+    span = model.span
+    system, reason, lin = span_system(model, xa, ya)
+    if reason[0]:
+        raise DataError(f"no flow data along the span at x = {x:g}, y = {y:g} D: no response")
+    p = span.z.size
+    b = lin.B.reshape(p, 3, 3)[:, idx][:, :, :2]                          # (P, d, 2)
+    gains = [np.einsum("p,pik,pi->kp", span.weights, span.basis, -b[:, :, c])
+             for c in range(2)]
+    zr = model.case["response"].get("z", 0.5) * span.modes.length
+    out_map = core_span.modal_basis(span.modes.shapes(np.array([zr])), span.planes)[0]
+    return system.select(0), gains, span.z, out_map, span.dofs
+
+
+def default_speeds(model, critical: float | None, num: int = 40) -> np.ndarray:
+    """V0 [m s-1] for the RMS curve: up to just below the critical speed (or speed_max)."""
+    top = model.speed_max if critical is None else critical
+    frac = 1 - np.geomspace(1.0, 1e-3, num)           # denser toward the top
+    return top * (0.05 + 0.95 * (frac - frac[0]) / (frac[-1] - frac[0]) * (1 - 1e-3))
+
+
+def buffeting_response(case, x: float, y: float, speeds=None) -> xr.Dataset:
+    """RMS displacements and response spectra against V0 at one position.
+
+    Parameters
+    ----------
+    case : path, mapping or Case
+        With ``[turbulence]``; ``[response]`` optional.
+    x, y : float
+        Rest position [D] (the spacer-end position for a span).
+    speeds : array_like, optional
+        V0 [m s-1]; default ``[response] speeds``, else 40 speeds up to 0.999 of the
+        critical speed (or speed_max when stable).
+
+    Returns
+    -------
+    xarray.Dataset
+        ``displacement_rms`` (speed, component) [m], ``displacement_psd`` (speed,
+        frequency, component) [m2 Hz-1], ``minimum_damping_ratio`` (speed), ``stable``
+        (speed); for a span also ``displacement_rms_along_span`` (speed, z, component).
+        RMS values are NaN at speeds where the system is unstable.
+    """
+    model = build_model(case)
+    case = model.case
+    if not case["turbulence"]:
+        raise CaseError(f"{case.source}: the response needs a [turbulence] table "
+                        "(intensity_u, intensity_v, length_scale; see the README)")
+    if case["map"]["static_equilibrium"]:
+        raise CaseError(f"{case.source}: the buffeting response is linearised about the rest "
+                        "position; set [map] static_equilibrium = false (or give the "
+                        "deflected shape as [span.profile])")
+    from .maps import evaluate_positions
+    from .spans import evaluate_span_positions
+
+    xa, ya = np.atleast_1d(float(x)), np.atleast_1d(float(y))
+    onset = evaluate_span_positions(model, xa, ya)[0] if model.span is not None else \
+        evaluate_positions(model, xa, ya)
+    kind = int(onset.instability[0])
+    critical = float(onset.critical_speed[0]) if kind in (1, 2) else None
+    if speeds is None:
+        spec = case["response"].get("speeds")
+        if spec is not None:
+            from .maps import grid_axis
+
+            speeds = grid_axis(spec, "speeds")
+        else:
+            speeds = default_speeds(model, critical)
+    speeds = np.asarray(speeds, dtype=float).ravel()
+    if speeds.size == 0 or np.any(speeds <= 0) or not np.all(np.isfinite(speeds)):
+        raise CaseError(f"{case.source}: [response] speeds must be positive, got {speeds}")
+    system, gains, z_strips, out_map, dofs = _gains(model, x, y)
+    natural = _natural_frequencies(system)
+    f_max = case["response"].get("frequency_max", 4.0 * natural.max())
+    n_base = case["response"].get("frequencies", 2000)
+    f_base = np.concatenate([[0.0], np.geomspace(1e-4 * natural.min(), f_max, n_base - 1)])
+    q = 0.5 * model.density * model.chord
+    t = case["turbulence"]
+    n = system.mass.shape[0]
+    comps = [COMPONENT_NAMES[d] for d in dofs]
+    out_xy = out_map            # (components, n): generalised coordinates → u, v (, θ)
+    rms = np.full((speeds.size, len(comps)), np.nan)
+    psd = np.full((speeds.size, f_base.size, len(comps)), np.nan)
+    zeta_min = np.full(speeds.size, np.nan)
+    stable = np.zeros(speeds.size, dtype=np.int8)
+    z_out = None
+    if model.span is not None:
+        z_out = np.linspace(0.0, model.span.modes.length, SPAN_PROFILE_POINTS)
+        along = np.full((speeds.size, z_out.size, len(comps)), np.nan)
+        shapes_out = core_span.modal_basis(model.span.modes.shapes(z_out), model.span.planes)
+    minv = np.linalg.inv(system.mass)
+    for i, v in enumerate(speeds):      # a few tens of speeds, each fully vectorised
+        c, k = system.at_speed(np.array([v]))
+        c, k = c.reshape(n, n), k.reshape(n, n)
+        lam = np.linalg.eigvals(stability.state_matrix(system.mass, c, k))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            zeta_min[i] = np.min(-lam.real / np.abs(lam))
+        if not stability.growth_is_positive(minv, c[None], k[None])[0] and \
+                np.all(lam.real < 0):
+            stable[i] = 1
+        else:
+            continue
+        f_res = core_response.resonance_frequencies(lam)
+        f_res = f_res[f_res <= f_max]
+        f_all = np.unique(np.concatenate([f_base, f_res]))
+        cov_all = _modal_psd(system, c, k, gains, z_strips, t, case, f_all, v, q)
+        cov = core_response.integrate_psd(f_all, cov_all)                    # (n, n)
+        at_base = np.searchsorted(f_all, f_base)
+        s_out = np.einsum("ki,fij,kj->fk", out_xy, cov_all[at_base], out_xy.conj()).real
+        psd[i] = s_out
+        rms[i] = np.sqrt(np.maximum(np.einsum("ki,ij,kj->k", out_xy, cov, out_xy).real, 0))
+        if model.span is not None:
+            var = np.einsum("zki,ij,zkj->zk", shapes_out, cov, shapes_out).real
+            along[i] = np.sqrt(np.maximum(var, 0.0))
+    ds = _dataset(case, model, x, y, speeds, f_base, comps, rms, psd, zeta_min, stable,
+                  critical, kind, f_max)
+    if model.span is not None:
+        ds["displacement_rms_along_span"] = (("speed", "z", "component"), along, {
+            "units": "m", "long_name": "RMS buffeting displacement along the span"})
+        ds = ds.assign_coords(z=("z", z_out, {"units": "m", "long_name": "position along "
+                                               "the span"}))
+        ds.attrs["response_z"] = float(case["response"].get("z", 0.5)
+                                       * model.span.modes.length)
+        ds.attrs["response_z_units"] = "m"
+    return ds
+
+
+def _modal_psd(system, c, k, gains, z_strips, t, case, f, v, q):
+    """S_a(f) (F, n, n) at one speed."""
+    s_u, s_v = turbulence_spectra(case, f, v)
+    if z_strips is None:
+        coh = [None, None]
+    else:
+        dz = z_strips[:, None] - z_strips[None, :]
+        coh = [davenport_coherence(f, dz, v, t[f"coherence_decay_{comp}"])
+               for comp in ("u", "v")]
+    s_q = core_response.force_psd(gains, [s_u, s_v], coh, q * v)
+    h = core_response.frequency_response(system.mass, c, k, f)
+    return core_response.response_psd(h, s_q)
+
+
+def _natural_frequencies(system) -> np.ndarray:
+    w2 = np.linalg.eigvals(np.linalg.solve(system.mass, system.stiffness0)).real
+    return np.sqrt(np.maximum(w2, 1e-30)) / (2 * math.pi)
+
+
+def _dataset(case, model, x, y, speeds, f_base, comps, rms, psd, zeta_min, stable,
+             critical, kind, f_max):
+    from .maps import _history
+
+    t = case["turbulence"]
+    units = {"u": "m", "v": "m", "theta": "rad"}
+    ds = xr.Dataset(
+        {
+            "displacement_rms": (("speed", "component"), rms, {
+                "units": "m (rad for theta)", "long_name": "RMS buffeting displacement",
+                "comment": "NaN where the linear system is unstable (unbounded)"}),
+            "displacement_psd": (("speed", "frequency", "component"), psd, {
+                "units": "m2 Hz-1 (rad2 Hz-1 for theta)",
+                "long_name": "one-sided power spectral density of the displacement",
+                "comment": "on the base frequency grid; the RMS integrates a finer grid "
+                           "around every resonance"}),
+            "minimum_damping_ratio": ("speed", zeta_min, {
+                "units": "1", "long_name": "smallest aeroelastic modal damping ratio"}),
+            "stable": ("speed", stable, {
+                "long_name": "linear system stable at this speed",
+                "flag_values": np.array([0, 1], dtype=np.int8),
+                "flag_meanings": "unstable stable"}),
+        },
+        coords={
+            "speed": ("speed", speeds, {"units": "m s-1", "long_name": "free-stream speed"}),
+            "frequency": ("frequency", f_base, {"units": "Hz"}),
+            "component": ("component", np.array(comps), {
+                "long_name": "displacement component: u along x, v along y",
+                "units_of_each": " ".join(units[c] for c in comps)}),
+        },
+        attrs={
+            "Conventions": "CF-1.10",
+            "title": (case["title"] or "wakeflutter buffeting response"),
+            "source": f"wakeflutter {__version__}",
+            "history": _history(),
+            "references": "quasi-static buffeting theory (Davenport 1962) in a non-uniform "
+                          "mean flow",
+            "case_toml": case.text, "case_file": case.source,
+            "x": float(x), "y": float(y),
+            "critical_speed": float(critical) if critical is not None else np.nan,
+            "critical_speed_units": "m s-1",
+            "instability": stability.INSTABILITY_NAMES[kind],
+            "speed_max": model.speed_max,
+            "turbulence_spectrum": t["spectrum"],
+            "frequency_max": float(f_max), "frequency_max_units": "Hz",
+            "conductor_diameter": model.chord,
+        },
+    )
+    for key in ("intensity_u", "intensity_v", "length_scale_u", "length_scale_v",
+                "coherence_decay_u", "coherence_decay_v"):
+        if key in t:
+            ds.attrs[f"turbulence_{key}"] = float(t[key])
+    return ds
+
+
+def write_response(ds: xr.Dataset, path) -> None:
+    """Write a response dataset to netCDF-4, atomically."""
+    from .io.atomic import atomic_path
+
+    enc = {v: {"zlib": True, "complevel": 4} for v in ds.data_vars}
+    with atomic_path(path) as tmp:
+        ds.to_netcdf(tmp, format="NETCDF4", engine="netcdf4", encoding=enc)
