@@ -312,3 +312,64 @@ def test_span_static_equilibrium_map_runs_and_deflects_midspan():
     ok = np.isfinite(moved)
     assert ok.any() and (moved[ok] > 0).all()       # drag blows the midspan downstream
 
+
+
+# --- modes from a file (e.g. a finite-element model) ------------------------------------
+
+def _write_modes(path, z, shapes, names=None):
+    names = names or [f"mode_{j + 1}" for j in range(len(shapes))]
+    header = "z [m]," + ",".join(names)
+    np.savetxt(path, np.column_stack([z, *shapes]), delimiter=",", header=header,
+               comments="")
+
+
+@pytest.mark.parametrize("boundary", ["pinned", "clamped"])
+def test_modes_file_reproduces_the_analytic_modes(tmp_path, boundary):
+    if boundary == "pinned":
+        analytic = _case(modes=3, points=24)
+    else:
+        analytic = _case(modes=3, points=24, tension=0.0, bending_stiffness=4e6,
+                         boundary="clamped")
+    ref = build_model(analytic)
+    z = np.linspace(0.0, 60.0, 241)
+    shapes = ref.span.modes.shapes(z)
+    # columns out of frequency order, to check the sorting
+    path = tmp_path / "modes.csv"
+    _write_modes(path, z, shapes[[2, 0, 1]])
+    case = _case(modes=3, points=24)
+    case["span"].pop("tension")
+    case["span"].update({"modes_file": str(path),
+                         "mode_frequencies": list(ref.span.modes.frequencies[[2, 0, 1]])})
+    model = build_model(case)
+    np.testing.assert_array_equal(model.span.modes.frequencies, ref.span.modes.frequencies)
+    x = np.linspace(4.0, 12.0, 25)
+    y = np.full(25, -0.6)
+    a, _, _ = evaluate_span_positions(ref, x, y)
+    b, mode_b, _ = evaluate_span_positions(model, x, y)
+    np.testing.assert_array_equal(a.instability, b.instability)
+    has = np.isfinite(a.critical_speed)
+    assert has.sum() > 10
+    # cubic-spline shapes at h = L/240: error ~ (βh)⁴/384 < 1e-8 for β L <= 11
+    np.testing.assert_allclose(b.critical_speed[has], a.critical_speed[has], rtol=1e-7)
+    assert (mode_b[has] == 1).all()
+
+
+def test_modes_file_errors_name_the_problem(tmp_path):
+    from wakeflutter.errors import CaseError, DataError
+
+    z = np.linspace(0.0, 50.0, 11)
+    path = tmp_path / "modes.csv"
+    _write_modes(path, z, [np.sin(np.pi * z / 50.0)])
+    case = _case(modes=1, points=8)
+    case["span"].pop("tension")
+    case["span"].update({"modes_file": str(path), "mode_frequencies": [1.0]})
+    with pytest.raises(DataError, match="z runs from 0 to 50 m; expected 0 to the span "
+                                        "length 60 m"):
+        build_model(case)
+    case["span"]["length"] = 50.0
+    case["span"]["mode_frequencies"] = [1.0, 2.0]
+    with pytest.raises(DataError, match="1 shape columns"):
+        build_model(case)
+    del case["span"]["mode_frequencies"]
+    with pytest.raises(CaseError, match="needs mode_frequencies"):
+        build_model(case)

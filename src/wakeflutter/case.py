@@ -197,7 +197,10 @@ SCHEMA: dict[str, dict[str, Key] | Key] = {
         "tension": Key(_number(0.0), default=0.0, doc="N"),
         "bending_stiffness": Key(_number(0.0), default=0.0, doc="N m2"),
         "boundary": Key(_string(("pinned", "clamped", "cantilever")), default="pinned"),
-        "modes": Key(_integer(1), default=3, doc="modes per plane"),
+        "modes": Key(_integer(1), doc="modes per plane (default 3, or all of modes_file)"),
+        "modes_file": Key(_string(), doc="CSV of z [m] and mode shapes (e.g. from FE)"),
+        "mode_frequencies": Key(_number_list(None, _positive()),
+                                doc="Hz, one per column of modes_file"),
         "points": Key(_integer(2), default=24, doc="Gauss strips along the span"),
         "frequency_ratio": Key(_positive(), default=1.0,
                                doc="plane-2 over plane-1 frequencies of every mode"),
@@ -476,6 +479,25 @@ def _profile(where, value):
 
 
 def _check_span(where, sp, c):
+    if "modes_file" in sp:
+        if "mode_frequencies" not in sp:
+            raise CaseError(f"{where}: [span] modes_file needs mode_frequencies [Hz], one "
+                            "per shape column")
+        for key in ("tension", "bending_stiffness"):
+            if sp[key]:
+                raise CaseError(f"{where}: [span] {key} does not apply with modes_file "
+                                "(the modes and their frequencies are given)")
+        sp.setdefault("modes", len(sp["mode_frequencies"]))
+        if sp["modes"] > len(sp["mode_frequencies"]):
+            raise CaseError(f"{where}: [span] modes = {sp['modes']} but only "
+                            f"{len(sp['mode_frequencies'])} mode_frequencies are given")
+        if sp["points"] < 2 * sp["modes"]:
+            raise CaseError(f"{where}: [span] points = {sp['points']} is too few for "
+                            f"modes = {sp['modes']}: use at least {2 * sp['modes']} strips")
+        return
+    if "mode_frequencies" in sp:
+        raise CaseError(f"{where}: [span] mode_frequencies needs modes_file (the shapes)")
+    sp.setdefault("modes", 3)
     if sp["tension"] == 0 and sp["bending_stiffness"] == 0:
         raise CaseError(f"{where}: [span] give tension [N] (a cable or subspan) and/or "
                         "bending_stiffness [N m2] (a beam or pipe); both are 0")

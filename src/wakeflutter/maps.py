@@ -329,7 +329,7 @@ def map_dataset(case: Case, model: Model, xs, ys, arrays: dict) -> xr.Dataset:
             "span_tension": sp["tension"], "span_tension_units": "N",
             "span_bending_stiffness": sp["bending_stiffness"],
             "span_bending_stiffness_units": "N m2",
-            "span_boundary": sp["boundary"], "span_modes": sp["modes"],
+            "span_boundary": model.span.modes.boundary, "span_modes": sp["modes"],
             "span_points": sp["points"],
             "span_natural_frequencies": model.span.modes.frequencies,
             "span_natural_frequencies_units": "Hz",

@@ -155,14 +155,11 @@ def buffeting_response(case, x: float, y: float, speeds=None) -> xr.Dataset:
             stable[i] = 1
         else:
             continue
-        f_res = core_response.resonance_frequencies(lam)
-        f_res = f_res[f_res <= f_max]
-        f_all = np.unique(np.concatenate([f_base, f_res]))
-        cov_all = _modal_psd(system, c, k, gains, z_strips, t, case, f_all, v, q)
-        cov = core_response.integrate_psd(f_all, cov_all)                    # (n, n)
-        at_base = np.searchsorted(f_all, f_base)
-        s_out = np.einsum("ki,fij,kj->fk", out_xy, cov_all[at_base], out_xy.conj()).real
-        psd[i] = s_out
+        nodes, weights = core_response.resonance_quadrature(lam, f_max, f_base[1], n_base)
+        s_nodes = _modal_psd(system, c, k, gains, z_strips, t, case, nodes, v, q)
+        cov = np.einsum("f,fij->ij", weights, s_nodes)          # covariance of a (n, n)
+        s_base = _modal_psd(system, c, k, gains, z_strips, t, case, f_base, v, q)
+        psd[i] = np.einsum("ki,fij,kj->fk", out_xy, s_base, out_xy.conj()).real
         rms[i] = np.sqrt(np.maximum(np.einsum("ki,ij,kj->k", out_xy, cov, out_xy).real, 0))
         if model.span is not None:
             var = np.einsum("zki,ij,zkj->zk", shapes_out, cov, shapes_out).real
@@ -213,8 +210,8 @@ def _dataset(case, model, x, y, speeds, f_base, comps, rms, psd, zeta_min, stabl
             "displacement_psd": (("speed", "frequency", "component"), psd, {
                 "units": "m2 Hz-1 (rad2 Hz-1 for theta)",
                 "long_name": "one-sided power spectral density of the displacement",
-                "comment": "on the base frequency grid; the RMS integrates a finer grid "
-                           "around every resonance"}),
+                "comment": "on the base frequency grid; the RMS is integrated on nodes "
+                           "that resolve every resonance peak"}),
             "minimum_damping_ratio": ("speed", zeta_min, {
                 "units": "1", "long_name": "smallest aeroelastic modal damping ratio"}),
             "stable": ("speed", stable, {

@@ -71,11 +71,35 @@ class SpanModel:
 
 
 def span_modes_of(case) -> SpanModes:
-    """The plane-1 modes of the case's ``[span]``."""
+    """The plane-1 modes of the case's ``[span]``: analytic, or from ``modes_file``."""
     sp = case["span"]
+    if "modes_file" in sp:
+        return _file_modes(case)
     return core_span.span_modes(sp["length"], case.conductor["mass"], sp["modes"],
                                 tension=sp["tension"], bending_stiffness=sp["bending_stiffness"],
                                 boundary=sp["boundary"])
+
+
+def _file_modes(case):
+    from .errors import DataError
+    from .io.modes import read_modes
+
+    sp = case["span"]
+    path = case.resolve(sp["modes_file"])
+    data, meta = read_modes(path)
+    freqs = np.asarray(sp["mode_frequencies"], dtype=float)
+    if freqs.size != data["shapes"].shape[0]:
+        raise DataError(f"{path}: {data['shapes'].shape[0]} shape columns "
+                        f"({', '.join(meta['names'])}) but [span] mode_frequencies has "
+                        f"{freqs.size} values")
+    length = sp["length"]
+    z = data["z"]
+    if abs(z[0]) > 1e-9 * length or abs(z[-1] - length) > 1e-6 * length:
+        raise DataError(f"{path}: z runs from {z[0]:g} to {z[-1]:g} m; expected 0 to the "
+                        f"span length {length:g} m")
+    order = np.argsort(freqs, kind="stable")[: sp["modes"]]
+    return core_span.TabulatedModes(length=float(length), frequencies=freqs[order],
+                                    z_grid=z, shape_grid=data["shapes"][order])
 
 
 def profile_offsets(profile: dict | None, fraction: np.ndarray):

@@ -56,24 +56,67 @@ def response_psd(transfer, forces):
     return np.einsum("fik,fkl,fjl->fij", transfer, forces, transfer.conj())
 
 
-def resonance_frequencies(eigenvalues, points: int = 64, span: float = 200.0):
-    """Frequencies [Hz] that resolve every lightly damped resonance peak.
+def resonance_quadrature(eigenvalues, frequency_max: float, frequency_low: float,
+                         points: int = 2001, base_share: float = 0.5):
+    """Nodes f [Hz] and weights [Hz] for ∫₀^fmax S(f) df with sharp resonance peaks.
 
-    For λ = −σ + iω (σ > 0) the peak of |H|² is a Lorentzian of half-width σ about ω; the
-    points ω + σ tan θ, θ uniform in (−θm, θm) with tan θm = ``span``, are equally spaced
-    in the Lorentzian's cumulative integral, so the trapezoidal rule resolves the peak
-    however sharp it is.
+    A smooth monotone change of variable u(f) ∈ [0, 1],
+
+        u'(f) ∝ s / ((f_lo + f) ln(1 + fmax/f_lo)) + (1 − s)/R Σ_r (σ_r/π) / ((f − f_r)² + σ_r²),
+
+    spreads ``base_share`` s of the nodes logarithmically and gives each of the R
+    eigenvalues λ_r = −2π σ_r ± 2πi f_r (Im ≥ 0; real roots give f_r = 0) an equal share,
+    distributed like its Lorentzian peak. In u the integrand S / u' is smooth however
+    sharp the peaks are (a Lorentzian becomes a constant), so Simpson's rule on a uniform
+    u grid converges at its O(h⁴) rate near the critical speed too. u(f) is inverted by
+    vectorised bisection.
+
+    Returns
+    -------
+    nodes, weights : ndarray, shape (points,)
+        ``points`` is made odd (Simpson).
     """
     lam = np.asarray(eigenvalues)
-    lam = lam[lam.imag > 0]
-    theta_max = np.arctan(span)
-    theta = np.linspace(-theta_max, theta_max, points)
-    f = (lam.imag[:, None] + np.abs(lam.real)[:, None] * np.tan(theta)[None, :]) / (2 * np.pi)
-    return f[f > 0].ravel()
+    lam = lam[(lam.imag >= 0) & (lam.real < 0)]
+    f_r = lam.imag / (2 * np.pi)
+    sig = -lam.real / (2 * np.pi)
+    keep = f_r <= frequency_max + 50 * sig
+    f_r, sig = f_r[keep], sig[keep]
+    n_res = f_r.size
+    s = base_share if n_res else 1.0
+    log_norm = np.log1p(frequency_max / frequency_low)
 
+    def atan_part(f):
+        return (np.arctan((f[..., None] - f_r) / sig) - np.arctan(-f_r / sig)) / np.pi
 
-def integrate_psd(frequency, psd):
-    """∫ S df by the trapezoidal rule over the first axis of ``psd`` (sorted f)."""
-    from scipy.integrate import trapezoid
+    end_res = atan_part(np.array([frequency_max]))[0] if n_res else np.zeros(0)
 
-    return trapezoid(psd, frequency, axis=0)
+    def u_of(f):
+        out = s * np.log1p(f / frequency_low) / log_norm
+        if n_res:
+            out = out + (1 - s) / n_res * np.sum(atan_part(f) / end_res, axis=-1)
+        return out
+
+    def du_df(f):
+        out = s / ((frequency_low + f) * log_norm)
+        if n_res:
+            lor = (sig / np.pi) / ((f[..., None] - f_r) ** 2 + sig**2) / end_res
+            out = out + (1 - s) / n_res * np.sum(lor, axis=-1)
+        return out
+
+    points = points + (1 - points % 2)
+    u = np.linspace(0.0, 1.0, points)
+    lo = np.zeros(points)
+    hi = np.full(points, float(frequency_max))
+    for _ in range(64):               # bisection to 2⁻⁶⁴ fmax: below rounding
+        mid = 0.5 * (lo + hi)
+        below = u_of(mid) < u
+        lo = np.where(below, mid, lo)
+        hi = np.where(below, hi, mid)
+    f = 0.5 * (lo + hi)
+    f[0], f[-1] = 0.0, frequency_max
+    h = 1.0 / (points - 1)
+    simpson = np.ones(points)
+    simpson[1:-1:2] = 4.0
+    simpson[2:-1:2] = 2.0
+    return f, simpson * h / 3.0 / du_df(f)

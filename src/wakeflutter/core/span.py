@@ -80,6 +80,49 @@ class SpanModes:
         return mass * (self.shapes(z) ** 2) @ w
 
 
+@dataclass(frozen=True, eq=False)
+class TabulatedModes:
+    """Mode shapes given on a z grid (e.g. from a finite-element model), with frequencies.
+
+    Same interface as :class:`SpanModes`; shapes are interpolated by not-a-knot cubic
+    splines (exact for shapes that are cubic between samples, O(h⁴) otherwise).
+
+    Attributes
+    ----------
+    length : float
+        L [m] (the grid spans [0, L]).
+    frequencies : ndarray, shape (N,)
+        [Hz], ascending.
+    z_grid : ndarray, shape (G,)
+        [m].
+    shape_grid : ndarray, shape (N, G)
+        φ_j at the grid [-].
+    """
+
+    length: float
+    frequencies: np.ndarray
+    z_grid: np.ndarray
+    shape_grid: np.ndarray
+    boundary: str = "user"
+
+    @property
+    def n(self) -> int:
+        """Number of modes."""
+        return self.frequencies.size
+
+    def shapes(self, z) -> np.ndarray:
+        """φ_j(z) [-], shape (N, len(z))."""
+        from scipy.interpolate import CubicSpline
+
+        spline = CubicSpline(self.z_grid, self.shape_grid, axis=1, bc_type="not-a-knot")
+        return spline(np.asarray(z, dtype=float))
+
+    def modal_mass(self, mass: float, points: int = 200) -> np.ndarray:
+        """∫ m φ_j² dz [kg] by Gauss quadrature of the interpolated shapes."""
+        z, w = gauss_points(self.length, points)
+        return mass * (self.shapes(z) ** 2) @ w
+
+
 def span_modes(length: float, mass: float, n_modes: int, tension: float = 0.0,
                bending_stiffness: float = 0.0, boundary: str = "pinned") -> SpanModes:
     """Modes of a taut cable or a beam / pipe, in one plane.
