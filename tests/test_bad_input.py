@@ -37,6 +37,13 @@ def _replace(old, new):
     return lambda d: (d / "case.toml").write_text(GOOD_CASE.replace(old, new))
 
 
+SPAN = "[span]\nlength = 60.0\ntension = 2e4\n"
+
+
+def _append(text):
+    return lambda d: (d / "case.toml").write_text(GOOD_CASE + text)
+
+
 def _case_with_field(field_table):
     def make(d):
         text = GOOD_CASE.replace('[field]\nmodel = "gaussian-wake"', field_table)
@@ -163,6 +170,51 @@ ROWS = [
         (d / "sub" / "case.toml").write_text(GOOD_CASE.replace(
             '[field]\nmodel = "gaussian-wake"', '[field]\nfile = "f.nc"'))),
      ["point", "{d}/sub/case.toml", "--x", "5", "--y", "0"], 0, []),
+    # --- spans and turbulence (issue #7) -------------------------------------------------
+    ("span without length", _append("[span]\ntension = 2e4\n"),
+     ["point", "{d}/case.toml", "--x", "5", "--y", "0"], 2, ["[span]", "length"]),
+    ("span without stiffness", _append("[span]\nlength = 60.0\n"),
+     ["point", "{d}/case.toml", "--x", "5", "--y", "0"], 2, ["tension", "bending_stiffness"]),
+    ("span with torsion", lambda d: (d / "case.toml").write_text(GOOD_CASE.replace(
+        "drag_coefficient = 1.0\n", "drag_coefficient = 1.0\ndegrees_of_freedom = \"xyt\"\n"
+        "inertia = 1e-4\ntorsion_frequency = 2.0\n", 1) + SPAN),
+     ["point", "{d}/case.toml", "--x", "5", "--y", "0"], 2, ["translational", "xyt"]),
+    ("span too few points", _append("[span]\nlength = 60.0\ntension = 2e4\nmodes = 5\n"
+                                    "points = 6\n"),
+     ["point", "{d}/case.toml", "--x", "5", "--y", "0"], 2, ["points = 6", "at least 10"]),
+    ("span profile not increasing", _append(SPAN + "[span.profile]\nz = [0.0, 0.6, 0.5]\n"
+                                            "dy = [0, 1, 0]\n"),
+     ["point", "{d}/case.toml", "--x", "5", "--y", "0"], 2, ["profile.z", "increasing"]),
+    ("span profile length mismatch", _append(SPAN + "[span.profile]\nz = [0.0, 1.0]\n"
+                                             "dy = [0, 1, 0]\n"),
+     ["point", "{d}/case.toml", "--x", "5", "--y", "0"], 2, ["profile.dy", "2 values"]),
+    ("clamped with tension", _append("[span]\nlength = 60.0\ntension = 2e4\n"
+                                     "boundary = \"clamped\"\n"),
+     ["point", "{d}/case.toml", "--x", "5", "--y", "0"], 2, ["clamped", "without tension"]),
+    ("modes file missing", _append("[span]\nlength = 60.0\nmodes_file = \"m.csv\"\n"
+                                   "mode_frequencies = [1.0]\n"),
+     ["point", "{d}/case.toml", "--x", "5", "--y", "0"], 1, ["m.csv", "no such"]),
+    ("modes file without z", lambda d: (
+        (d / "m.csv").write_text("s_m,mode_1\n0,0\n1,1\n"),
+        (d / "case.toml").write_text(GOOD_CASE + "[span]\nlength = 1.0\nmodes_file = "
+                                     "\"m.csv\"\nmode_frequencies = [1.0]\n")),
+     ["point", "{d}/case.toml", "--x", "5", "--y", "0"], 1, ["no 'z' column", "s_m"]),
+    ("response without turbulence", lambda d: (d / "case.toml").write_text(GOOD_CASE),
+     ["response", "{d}/case.toml", "--x", "5", "--y", "0"], 2, ["[turbulence]"]),
+    ("turbulence without intensity", _append("[turbulence]\nlength_scale = 40.0\n"),
+     ["response", "{d}/case.toml", "--x", "5", "--y", "0"], 2, ["intensity_u"]),
+    ("turbulence table missing", _append("[turbulence]\nspectrum = \"table\"\n"
+                                         "table = \"s.csv\"\ntable_speed = 10.0\n"),
+     ["response", "{d}/case.toml", "--x", "5", "--y", "0"], 1, ["s.csv", "no such"]),
+    ("turbulence table negative", lambda d: (
+        (d / "s.csv").write_text("frequency,psd_u,psd_v\n0.1,1,1\n0.2,-1,1\n"),
+        (d / "case.toml").write_text(GOOD_CASE + "[turbulence]\nspectrum = \"table\"\n"
+                                     "table = \"s.csv\"\ntable_speed = 10.0\n")),
+     ["response", "{d}/case.toml", "--x", "5", "--y", "0"], 1, ["row 3", "negative"]),
+    ("response speeds not positive", _append("[turbulence]\nintensity_u = 0.1\n"
+                                             "intensity_v = 0.1\nlength_scale = 40.0\n"),
+     ["response", "{d}/case.toml", "--x", "5", "--y", "0", "--speeds", "0", "3"], 2,
+     ["speeds", "positive"]),
     # --- usage --------------------------------------------------------------------------
     ("unknown option", lambda d: (d / "case.toml").write_text(GOOD_CASE),
      ["point", "{d}/case.toml", "--x", "5", "--y", "0", "--frobnicate"], 2, ["frobnicate"]),
