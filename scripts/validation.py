@@ -162,6 +162,68 @@ def figure_time_domain():
     return res.critical_speed, out
 
 
+SUBSPAN_CASE = ROOT / "examples" / "subspan.toml"
+
+
+def _subspan(**span):
+    from wakeflutter.case import load_case
+
+    case = load_case(SUBSPAN_CASE)
+    return case.with_updates({f"span.{k}": v for k, v in span.items()}) if span else case
+
+
+def figure_span_convergence(x=6.0, y=-0.5, modes=(1, 3, 5, 7, 9), points=(6, 8, 12, 24, 48)):
+    """Critical speed of the subspan example at one spacer-end position against the number
+    of modes per plane (40 strips) and of strips (3 modes)."""
+    from wakeflutter.spans import evaluate_span_positions
+
+    def vc(**span):
+        model = wf.build_model(_subspan(**span))
+        return float(evaluate_span_positions(model, np.array([x]), np.array([y]))[0]
+                     .critical_speed[0])
+
+    return ({m: vc(modes=m, points=40) for m in modes},
+            {p: vc(modes=3, points=p) for p in points})
+
+
+def figure_subspan_map():
+    """The subspan example's map, and the section map at the subspan's midspan offset with
+    the mode-1 frequencies (the single-section approximation of the same subspan)."""
+    span = stability_map(_subspan())
+    case = _subspan()
+    f1 = float(span.attrs["span_natural_frequencies"][0])
+    data = copy.deepcopy(case.data)
+    for t in ("span", "turbulence", "response"):
+        data.pop(t, None)
+    data["conductor"]["frequencies"] = [f1, 1.1 * f1]
+    section = stability_map(data, x=span.x.values, y=span.y.values - 0.3)
+    return span, section
+
+
+def figure_buffeting(members=32, duration=300.0, fractions=(0.3, 0.55, 0.8), seed=2):
+    """RMS against V0 by the spectral method for the subspan example at (6, −0.5) D, with
+    Monte-Carlo points from the nonlinear time-domain simulation (section case of
+    tests/test_response.py at the same position)."""
+    from wakeflutter.response import buffeting_response
+    from wakeflutter.simulate import simulate_buffeting
+
+    section = {"title": "Drake section, Gaussian wake", "conductor": DRAKE,
+               "field": {"model": "gaussian-wake"}, "map": {"speed_max": 60.0},
+               "turbulence": {"intensity_u": 0.03, "intensity_v": 0.03, "length_scale": 5.0}}
+    curve = buffeting_response(section, 6.0, -0.5)
+    vc = curve.attrs["critical_speed"]
+    mc = []
+    for k, frac in enumerate(fractions):
+        sim = simulate_buffeting(section, 6.0, -0.5, frac * vc, duration, members=members,
+                                 seed=seed + k)
+        mc.append((frac * vc, {c: (sim.attrs[f"variance_{c}"],
+                                   sim.attrs[f"variance_{c}_standard_error"])
+                               for c in ("u", "v")}))
+    spectral = buffeting_response(section, 6.0, -0.5, speeds=[v for v, _ in mc])
+    span = buffeting_response(_subspan(), 6.0, -0.5)
+    return curve, mc, spectral, span
+
+
 def main():
     import tempfile
 
@@ -257,6 +319,67 @@ def main():
 
     _, sims = figure_time_domain()
     plot_simulation(sims[1][3], out / "time_domain.png")
+
+    by_modes, by_points = figure_span_convergence()
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4), constrained_layout=True)
+    ref_m = list(by_modes.values())[-1]
+    ms = list(by_modes)
+    a1.semilogy(ms[:-1], [abs(by_modes[m] - ref_m) / ref_m for m in ms[:-1]], "o-")
+    a1.set_xlabel("modes per plane (odd: a symmetric profile couples no even mode)")
+    a1.set_ylabel(f"|V_cr − V_cr({ms[-1]} modes)| / V_cr")
+    a1.set_title("modal convergence (40 strips)")
+    ref_p = list(by_points.values())[-1]
+    ps = list(by_points)
+    a2.semilogy(ps[:-1], [max(abs(by_points[p] - ref_p) / ref_p, 1e-17) for p in ps[:-1]],
+                "o-")
+    a2.set_xlabel("Gauss strips along the span")
+    a2.set_ylabel(f"|V_cr − V_cr({ps[-1]} strips)| / V_cr")
+    a2.set_title("quadrature convergence (3 modes)")
+    fig.suptitle("Subspan example at (6, −0.5) D: V_cr = " f"{ref_m:.6f} m/s")
+    fig.savefig(out / "span_convergence.png", dpi=130)
+    plt.close(fig)
+
+    span_map, section_map = figure_subspan_map()
+    plot_map(span_map, out / "subspan_map.png", contours=[10, 20, 30, 40],
+             title="60 m subspan (3 modes per plane, midspan 0.3 D low), by spacer-end "
+                   "position")
+    fig, ax = plt.subplots(figsize=(6, 4.5), constrained_layout=True)
+    a = span_map.critical_speed.values.ravel()
+    b = section_map.critical_speed.values.ravel()
+    ok = np.isfinite(a) & np.isfinite(b)
+    ax.loglog(b[ok], a[ok], ".", ms=3)
+    lim = [min(a[ok].min(), b[ok].min()) * 0.9, max(a[ok].max(), b[ok].max()) * 1.1]
+    ax.plot(lim, lim, "k-", lw=0.8)
+    ax.set_xlabel("section at the midspan position, mode-1 frequencies [m/s]")
+    ax.set_ylabel("subspan (strip theory, 3 modes) [m/s]")
+    ax.set_title("critical speeds: subspan against one section")
+    fig.savefig(out / "subspan_vs_section.png", dpi=130)
+    plt.close(fig)
+
+    curve, mc, _, span_resp = figure_buffeting()
+    from wakeflutter.plot.response import plot_response
+
+    plot_response(span_resp, out / "subspan_response.png")
+    fig, ax = plt.subplots(figsize=(6.5, 4.5), constrained_layout=True)
+    d = DRAKE["diameter"]
+    for k, comp in enumerate(("u", "v")):
+        ax.plot(curve.speed, curve.displacement_rms.sel(component=comp) / d, color=f"C{k}",
+                label=f"spectral, {comp}")
+        for v, res in mc:
+            var, se = res[comp]
+            lo, hi = math.sqrt(max(var - 2 * se, 0)), math.sqrt(var + 2 * se)
+            ax.errorbar([v], [math.sqrt(var) / d], yerr=[[(math.sqrt(var) - lo) / d],
+                                                        [(hi - math.sqrt(var)) / d]],
+                        fmt="o", color=f"C{k}", ms=5, capsize=3)
+    ax.axvline(curve.attrs["critical_speed"], color="C3", ls="--", label="critical speed")
+    ax.set_yscale("log")
+    ax.set_xlabel("V0 [m/s]")
+    ax.set_ylabel("RMS displacement / D")
+    ax.set_title("buffeting: spectral method (lines) vs nonlinear Monte Carlo\n"
+                 "(points: 32 members × 300 s, ±2 standard errors)")
+    ax.legend(fontsize=8)
+    fig.savefig(out / "buffeting_mc.png", dpi=130)
+    plt.close(fig)
     print(f"figures written to {out}")
 
 

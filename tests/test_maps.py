@@ -232,6 +232,30 @@ def test_examples_run(tmp_path, monkeypatch):
     assert main(["field", "import", str(root / "data" / "openfoam_cylinder_re100" /
                                         "sample_UMean.csv"), "-o", "imp.nc", "--diameter",
                  "1", "--reference-speed", "1"]) == 0
+    assert main(["map", str(ex / "subspan.toml"), "-o", "subspan.nc", "--plot",
+                 "subspan.png"]) == 0
+    with xr.open_dataset(tmp_path / "subspan.nc") as sub:
+        assert sub["mode"].attrs["long_name"].startswith("spanwise mode number")
+    assert main(["response", str(ex / "subspan.toml"), "--x", "6", "--y", "-0.5", "-o",
+                 "response.nc", "--plot", "response.png"]) == 0
+    with xr.open_dataset(tmp_path / "response.nc") as resp:
+        assert resp["displacement_rms"].dims == ("speed", "component")
+        assert resp["displacement_rms_along_span"].dims == ("speed", "z", "component")
+        assert resp.attrs["critical_speed"] == pytest.approx(7.2998, rel=1e-4)
+    assert (tmp_path / "response.png").stat().st_size > 10000
+
+
+def test_readme_python_snippet_runs(monkeypatch):
+    """The README's Python block, executed as written from the repository root."""
+    from pathlib import Path
+
+    root = Path(__file__).parents[1]
+    text = (root / "README.md").read_text()
+    block = text.split("```python\n", 1)[1].split("```", 1)[0]
+    monkeypatch.chdir(root)
+    namespace: dict = {}
+    exec(compile(block, "README.md", "exec"), namespace)   # noqa: S102 (our own docs)
+    assert namespace["ds"]["critical_speed"].dims == ("y", "x")
 
 
 def test_sweep_static_equilibrium_on_off():

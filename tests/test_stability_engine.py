@@ -117,3 +117,27 @@ def test_roots_on_subdivision_points(roots, first):
     c = np.polynomial.polynomial.polyfromroots([*roots, 1.7, -0.4])
     t = first_root_in_unit_interval(c[:, None])
     assert t[0] == pytest.approx(first, rel=1e-12)
+
+
+@pytest.mark.parametrize("dofs", ["xy", "xyt"])
+def test_eigenvalue_scan_engine_matches_the_exact_engine(dofs):
+    # the any-n engine (scan, bisection, secant polish) against the exact polynomial
+    # engine on random wake positions: the same kind and the same onset to 1e-11 (its
+    # tolerance max Re λ > 1e-12 max|λ| is removed by the secant steps; measured 2e-13)
+    rng = np.random.default_rng(4)
+    n = 400
+    x, y = rng.uniform(3.0, 15.0, n), rng.uniform(-2.5, 2.5, n)
+    st_ = spring_supported(1.628, [1.0, 1.1], [0.005, 0.005], axis_angle=10.0, dofs=dofs,
+                           inertia=2e-4, torsion_frequency=1.7, torsion_damping_ratio=0.01)
+    lin = aero.linearise(GaussianWake().evaluate(x, y), PolySection(), chord=0.0281,
+                         wake_diameter=0.0281, rotation_radius=0.01)
+    system = stability.assemble(st_, lin, 1.225, 0.0281)
+    exact = stability.critical_speed(system, 60.0, 2 * math.pi, valid=lin.valid)
+    scan = stability.scan_critical_speed(system, 60.0, valid=lin.valid)
+    np.testing.assert_array_equal(scan.instability, exact.instability)
+    has = np.isfinite(exact.critical_speed) & (exact.critical_speed > 0)
+    assert has.sum() > 40
+    np.testing.assert_allclose(scan.critical_speed[has], exact.critical_speed[has],
+                               rtol=1e-11)
+    flutter = exact.instability == stability.FLUTTER
+    np.testing.assert_allclose(scan.frequency[flutter], exact.frequency[flutter], rtol=1e-9)

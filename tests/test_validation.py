@@ -75,3 +75,24 @@ def test_default_map_figure():
     low_neg = float(vc.where(ds.y < 0).min())
     low_pos = float(vc.where(ds.y > 0).min())
     assert low_neg < 0.5 * low_pos
+
+
+def test_span_convergence_figure():
+    by_modes, by_points = v.figure_span_convergence()
+    ref_m = by_modes[9]
+    assert abs(by_modes[1] - ref_m) / ref_m > 5e-7          # the coupling is visible
+    assert abs(by_modes[7] - ref_m) / ref_m < 1e-9
+    assert abs(by_points[12] - by_points[48]) / by_points[48] < 1e-11
+
+
+@pytest.mark.slow
+def test_subspan_map_figure():
+    span, section = v.figure_subspan_map()
+    unstable = np.isin(span.instability.values, (1, 2))
+    assert 0.25 < unstable.mean() < 0.4
+    assert (span["mode"].values[unstable] == 1).all()
+    a, b = span.critical_speed.values, section.critical_speed.values
+    both = np.isfinite(a) & np.isfinite(b)
+    ratio = a[both] / b[both]
+    assert 0.95 < np.median(ratio) < 1.0
+    assert ratio.min() < 0.85 and ratio.max() > 1.15     # a section is not a subspan

@@ -68,11 +68,14 @@ def _gains(model, x, y):
     return system.select(0), gains, span.z, out_map, span.dofs
 
 
-def default_speeds(model, critical: float | None, num: int = 40) -> np.ndarray:
-    """V0 [m s-1] for the RMS curve: up to just below the critical speed (or speed_max)."""
+def default_speeds(model, critical: float | None) -> np.ndarray:
+    """V0 [m s-1] for the RMS curve: 28 even steps from 5 % to 95 % of the critical speed
+    (or speed_max when stable), then 11 closing in geometrically to 0.999 of it."""
     top = model.speed_max if critical is None else critical
-    frac = 1 - np.geomspace(1.0, 1e-3, num)           # denser toward the top
-    return top * (0.05 + 0.95 * (frac - frac[0]) / (frac[-1] - frac[0]) * (1 - 1e-3))
+    if critical is None:
+        return top * np.linspace(0.05, 1.0, 40)
+    return top * np.concatenate([np.linspace(0.05, 0.95, 28),
+                                 1 - np.geomspace(0.05, 1e-3, 12)[1:]])
 
 
 def buffeting_response(case, x: float, y: float, speeds=None) -> xr.Dataset:
@@ -85,8 +88,8 @@ def buffeting_response(case, x: float, y: float, speeds=None) -> xr.Dataset:
     x, y : float
         Rest position [D] (the spacer-end position for a span).
     speeds : array_like, optional
-        V0 [m s-1]; default ``[response] speeds``, else 40 speeds up to 0.999 of the
-        critical speed (or speed_max when stable).
+        V0 [m s-1]; default ``[response] speeds``, else 39 speeds up to 0.999 of the
+        critical speed (or 40 up to speed_max when stable).
 
     Returns
     -------
