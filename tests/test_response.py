@@ -191,20 +191,24 @@ def _band_budget(ds, sim, comp):
     return trapezoid(np.where(out, s, 0.0), f)
 
 
+def _assert_monte_carlo_agrees(ds, sim, sharp):
+    for comp in ("u", "v"):
+        var_spec = float(ds["displacement_rms"].sel(component=comp)[0]) ** 2
+        var_td = sim.attrs[f"variance_{comp}"]
+        se = sim.attrs[f"variance_{comp}_standard_error"]
+        # 4 standard errors of the ensemble mean (estimated from the members), the band
+        # the synthesis leaves out, and the O(I²) = 1e-3 relative second-order force terms
+        budget = 4 * se + _band_budget(ds, sim, comp) + 1e-3 * var_spec
+        assert abs(var_td - var_spec) < budget, (comp, var_td, var_spec, budget)
+        assert se < sharp * var_spec         # the check is sharp: a few % standard error
+
+
 @pytest.mark.slow
 def test_monte_carlo_matches_spectral_rms_section():
     speed = 4.0
     ds = buffeting_response(SECTION, X, Y, speeds=[speed])
     sim = simulate_buffeting(SECTION, X, Y, speed, 400.0, members=64, seed=11)
-    for comp in ("u", "v"):
-        var_spec = float(ds["displacement_rms"].sel(component=comp)[0]) ** 2
-        var_td = sim.attrs[f"variance_{comp}"]
-        se = sim.attrs[f"variance_{comp}_standard_error"]
-        # 4 standard errors of the 64-member mean (estimated from the members), the band
-        # the synthesis leaves out, and the O(I²) = 1e-3 relative second-order force terms
-        budget = 4 * se + _band_budget(ds, sim, comp) + 1e-3 * var_spec
-        assert abs(var_td - var_spec) < budget, (comp, var_td, var_spec, budget)
-        assert se < 0.03 * var_spec          # the check is sharp: ≤ 3 % standard error
+    _assert_monte_carlo_agrees(ds, sim, sharp=0.03)
 
 
 @pytest.mark.slow
@@ -218,9 +222,4 @@ def test_monte_carlo_matches_spectral_rms_span_with_coherence():
     speed = 4.0
     ds = buffeting_response(case, X, Y, speeds=[speed])
     sim = simulate_buffeting(case, X, Y, speed, 300.0, members=48, seed=5)
-    for comp in ("u", "v"):
-        var_spec = float(ds["displacement_rms"].sel(component=comp)[0]) ** 2
-        var_td = sim.attrs[f"variance_{comp}"]
-        se = sim.attrs[f"variance_{comp}_standard_error"]
-        budget = 4 * se + _band_budget(ds, sim, comp) + 1e-3 * var_spec
-        assert abs(var_td - var_spec) < budget, (comp, var_td, var_spec, budget)
+    _assert_monte_carlo_agrees(ds, sim, sharp=0.04)

@@ -9,12 +9,12 @@ returns the arrays plus metadata, pvlib style.
 
 from __future__ import annotations
 
-import re
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import DataError
+from .tables import numeric_column, read_csv
 
 Z_NAMES = ("z", "s", "position")
 
@@ -39,16 +39,8 @@ def read_modes(path) -> tuple[dict, dict]:
     DataError
         Missing file or z column, non-numeric cells, repeated z, fewer than 4 rows.
     """
-    import pandas as pd
-
     path = Path(path)
-    try:
-        df = pd.read_csv(path, comment="#", skipinitialspace=True)
-    except FileNotFoundError:
-        raise DataError(f"{path}: no such mode-shape table") from None
-    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
-        raise DataError(f"{path}: not a CSV table of z and mode shapes ({exc})") from None
-    names = {re.sub(r"\s*[\[(].*$", "", str(c)).strip().lower(): c for c in df.columns}
+    df, names = read_csv(path, "mode-shape table of z and mode shapes")
     zcol = next((names[n] for n in Z_NAMES if n in names), None)
     if zcol is None:
         raise DataError(f"{path}: no 'z' column (found {', '.join(map(str, df.columns))}; "
@@ -56,14 +48,7 @@ def read_modes(path) -> tuple[dict, dict]:
     shape_cols = [c for c in df.columns if c != zcol]
     if not shape_cols:
         raise DataError(f"{path}: no mode-shape columns beside '{zcol}'")
-    values = {}
-    for c in [zcol, *shape_cols]:
-        col = pd.to_numeric(df[c], errors="coerce").to_numpy(dtype=float)
-        bad = np.flatnonzero(~np.isfinite(col))
-        if bad.size:
-            raise DataError(f"{path}: row {bad[0] + 2}, column '{c}': expected a finite "
-                            f"number, got {df[c].iloc[bad[0]]!r}")
-        values[c] = col
+    values = {c: numeric_column(path, df, c) for c in [zcol, *shape_cols]}
     z = values[zcol]
     if z.size < 4:
         raise DataError(f"{path}: needs at least 4 rows of z for cubic interpolation, "

@@ -7,12 +7,12 @@ non-negative. Returns the arrays and metadata, pvlib style.
 
 from __future__ import annotations
 
-import re
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import DataError
+from .tables import numeric_column, read_csv
 
 FREQUENCY_NAMES = ("frequency", "f", "freq")
 
@@ -38,17 +38,8 @@ def read_turbulence_table(path) -> tuple[dict, dict]:
     DataError
         Missing file or column, non-numeric or negative values, unsorted frequencies.
     """
-    import pandas as pd
-
     path = Path(path)
-    try:
-        df = pd.read_csv(path, comment="#", skipinitialspace=True)
-    except FileNotFoundError:
-        raise DataError(f"{path}: no such turbulence table") from None
-    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
-        raise DataError(f"{path}: not a CSV table of frequency, psd_u, psd_v ({exc})") \
-            from None
-    names = {re.sub(r"\s*[\[(].*$", "", str(c)).strip().lower(): c for c in df.columns}
+    df, names = read_csv(path, "turbulence table of frequency, psd_u, psd_v")
     cols = {}
     for key, options in (("frequency", FREQUENCY_NAMES), ("psd_u", ("psd_u", "su")),
                          ("psd_v", ("psd_v", "sv"))):
@@ -56,12 +47,7 @@ def read_turbulence_table(path) -> tuple[dict, dict]:
         if found is None:
             raise DataError(f"{path}: no '{key}' column (found {', '.join(map(str, df.columns))};"
                             " expected frequency, psd_u, psd_v)")
-        values = pd.to_numeric(df[found], errors="coerce").to_numpy(dtype=float)
-        bad = np.flatnonzero(~np.isfinite(values))
-        if bad.size:
-            raise DataError(f"{path}: row {bad[0] + 2}, column '{found}': expected a finite "
-                            f"number, got {df[found].iloc[bad[0]]!r}")
-        cols[key] = values
+        cols[key] = numeric_column(path, df, found)
     f = cols["frequency"]
     if f.size < 2:
         raise DataError(f"{path}: needs at least 2 rows, found {f.size}")
