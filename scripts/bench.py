@@ -33,6 +33,8 @@ from wakeflutter import maps  # noqa: E402
 from wakeflutter.analysis import build_model, linear_system  # noqa: E402
 from wakeflutter.core import stability  # noqa: E402
 from wakeflutter.core.fields import CircularForceField, GaussianWake  # noqa: E402
+from wakeflutter.maps import map_results  # noqa: E402
+from wakeflutter.spans import span_system  # noqa: E402
 
 BASE = {
     "title": "bench",
@@ -103,7 +105,14 @@ def engine(model, x, y, static=False):
     t0 = time.perf_counter()
     vc = np.empty(x.size)
     step = maps.DEFAULT_CHUNK if not static else 2048
+    if model.span is not None:
+        step = 2048
     for s in range(0, x.size, step):
+        if model.span is not None:
+            res = map_results(model, x[s:s + step], y[s:s + step])
+            vc[s:s + step] = np.where(np.isin(res["instability"], (1, 2)),
+                                      res["critical_speed"], np.nan)
+            continue
         if static:
             res, _, _ = maps.evaluate_positions_static(model, x[s:s + step], y[s:s + step])
         else:
@@ -119,6 +128,13 @@ def naive(model, x, y, static=False):
     for i in range(x.size):
         if static:
             out[i] = naive_static(model, float(x[i]), float(y[i]), model.speed_max)
+            continue
+        if model.span is not None:
+            # the plain loop for a span: strips, modal integrals, then the same scan
+            system, reason, _ = span_system(model, x[i:i + 1], y[i:i + 1])
+            out[i] = math.nan if reason[0] else naive_critical_speed(
+                system.mass, system.damping0, system.damping_per_speed[0],
+                system.stiffness0, system.stiffness_per_speed2[0], model.speed_max)
             continue
         _, lin, system = linear_system(model, x[i:i + 1], y[i:i + 1])
         if not lin.valid[0]:
@@ -184,6 +200,13 @@ def torsion_case():
     return {**BASE, "conductor": c}
 
 
+def span_case():
+    """The subspan example: 3 modes per plane (12 states), 24 strips, a sagging profile."""
+    from wakeflutter.case import load_case
+
+    return load_case(ROOT / "examples" / "subspan.toml")
+
+
 def run_case(name, case, n_engine, n_naive, rng, static=False):
     model = build_model(case)
     x, y = positions(n_engine, rng)
@@ -237,6 +260,8 @@ def main():
         run_case("gaussian-wake 2-DOF static equilibrium", static, max(n // 100, 2000),
                  max(m // 10, 10), rng, static=True)
         run_case("gaussian-wake 3-DOF torsion", torsion_case(), max(n // 10, 2000), m, rng)
+        run_case("subspan 3 modes x 2 planes, 24 strips", span_case(), max(n // 100, 2000),
+                 max(m // 3, 10), rng)
     if args.scaling:
         scaling(rng, [10_000, 100_000, 1_000_000, 10_000_000])
 
