@@ -215,6 +215,13 @@ ROWS = [
                                              "intensity_v = 0.1\nlength_scale = 40.0\n"),
      ["response", "{d}/case.toml", "--x", "5", "--y", "0", "--speeds", "0", "3"], 2,
      ["speeds", "positive"]),
+    ("response with a sweep", _append("[turbulence]\nintensity_u = 0.1\nintensity_v = 0.1\n"
+                                      "length_scale = 40.0\n[sweep]\n"
+                                      "\"conductor.axis_angle\" = [0.0, 10.0]\n"),
+     ["response", "{d}/case.toml", "--x", "5", "--y", "0"], 2, ["[sweep]"]),
+    ("modal masses count", _append("[span]\nlength = 1.0\nmodes_file = \"m.csv\"\n"
+                                   "mode_frequencies = [1.0, 2.0]\nmodal_masses = [1.0]\n"),
+     ["point", "{d}/case.toml", "--x", "5", "--y", "0"], 2, ["modal_masses", "2 values"]),
     # --- usage --------------------------------------------------------------------------
     ("unknown option", lambda d: (d / "case.toml").write_text(GOOD_CASE),
      ["point", "{d}/case.toml", "--x", "5", "--y", "0", "--frobnicate"], 2, ["frobnicate"]),

@@ -373,3 +373,37 @@ def test_modes_file_errors_name_the_problem(tmp_path):
     del case["span"]["mode_frequencies"]
     with pytest.raises(CaseError, match="needs mode_frequencies"):
         build_model(case)
+
+
+def test_modes_file_normalisation_and_per_mode_damping(tmp_path):
+    # FE shapes come in any normalisation with their generalised masses: shapes × 2 with
+    # masses × 4 is the same structure (every modal matrix scales by 4), so the same onset
+    ref = build_model(_case(modes=2, points=16))
+    z = np.linspace(0.0, 60.0, 241)
+    path = tmp_path / "modes.csv"
+    _write_modes(path, z, 2.0 * ref.span.modes.shapes(z))
+    case = _case(modes=2, points=16)
+    case["span"].pop("tension")
+    case["span"].update({"modes_file": str(path),
+                         "mode_frequencies": list(ref.span.modes.frequencies),
+                         "modal_masses": [4 * 0.5 * 1.628 * 60.0] * 2,
+                         "mode_damping_ratios": [0.005, 0.005]})
+    x, y = np.linspace(4.0, 10.0, 13), np.full(13, -0.6)
+    a, _, _ = evaluate_span_positions(ref, x, y)
+    b, _, _ = evaluate_span_positions(build_model(case), x, y)
+    has = np.isfinite(a.critical_speed)
+    assert has.sum() > 5
+    np.testing.assert_allclose(b.critical_speed[has], a.critical_speed[has], rtol=1e-7)
+    # more damping in mode 1 alone raises its onset to that of a section so damped
+    case["span"]["mode_damping_ratios"] = [0.02, 0.005]
+    c, _, _ = evaluate_span_positions(build_model(case), x, y)
+    section = copy.deepcopy(SUBSPAN)
+    del section["span"]
+    f1 = ref.span.modes.frequencies[0]
+    section["conductor"].update({"frequencies": [f1, 1.1 * f1], "damping_ratios": [0.02, 0.02]})
+    sm = build_model(section)
+    _, lin, ssys = linear_system(sm, x, y)
+    exact = stability.critical_speed(ssys, sm.speed_max, sm.omega_ref, valid=lin.valid)
+    ok = np.isfinite(exact.critical_speed) & (exact.critical_speed < 2 * a.critical_speed)
+    assert ok.sum() > 3
+    np.testing.assert_allclose(c.critical_speed[ok], exact.critical_speed[ok], rtol=1e-7)

@@ -201,6 +201,10 @@ SCHEMA: dict[str, dict[str, Key] | Key] = {
         "modes_file": Key(_string(), doc="CSV of z [m] and mode shapes (e.g. from FE)"),
         "mode_frequencies": Key(_number_list(None, _positive()),
                                 doc="Hz, one per column of modes_file"),
+        "modal_masses": Key(_number_list(None, _positive()),
+                            doc="kg, generalised masses of modes_file (default ∫ m φ² dz)"),
+        "mode_damping_ratios": Key(_number_list(None, _damping),
+                                   doc="per mode of modes_file (default damping_ratios)"),
         "points": Key(_integer(2), default=24, doc="Gauss strips along the span"),
         "frequency_ratio": Key(_positive(), default=1.0,
                                doc="plane-2 over plane-1 frequencies of every mode"),
@@ -487,6 +491,10 @@ def _check_span(where, sp, c):
             if sp[key]:
                 raise CaseError(f"{where}: [span] {key} does not apply with modes_file "
                                 "(the modes and their frequencies are given)")
+        for key in ("modal_masses", "mode_damping_ratios"):
+            if key in sp and len(sp[key]) != len(sp["mode_frequencies"]):
+                raise CaseError(f"{where}: [span] {key} needs {len(sp['mode_frequencies'])} "
+                                f"values (one per mode_frequencies), got {len(sp[key])}")
         sp.setdefault("modes", len(sp["mode_frequencies"]))
         if sp["modes"] > len(sp["mode_frequencies"]):
             raise CaseError(f"{where}: [span] modes = {sp['modes']} but only "
@@ -495,8 +503,9 @@ def _check_span(where, sp, c):
             raise CaseError(f"{where}: [span] points = {sp['points']} is too few for "
                             f"modes = {sp['modes']}: use at least {2 * sp['modes']} strips")
         return
-    if "mode_frequencies" in sp:
-        raise CaseError(f"{where}: [span] mode_frequencies needs modes_file (the shapes)")
+    for key in ("mode_frequencies", "modal_masses", "mode_damping_ratios"):
+        if key in sp:
+            raise CaseError(f"{where}: [span] {key} needs modes_file (the shapes)")
     sp.setdefault("modes", 3)
     if sp["tension"] == 0 and sp["bending_stiffness"] == 0:
         raise CaseError(f"{where}: [span] give tension [N] (a cable or subspan) and/or "

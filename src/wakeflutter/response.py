@@ -104,6 +104,9 @@ def buffeting_response(case, x: float, y: float, speeds=None) -> xr.Dataset:
     if not case["turbulence"]:
         raise CaseError(f"{case.source}: the response needs a [turbulence] table "
                         "(intensity_u, intensity_v, length_scale; see the README)")
+    if case.data.get("sweep"):
+        raise CaseError(f"{case.source}: the response is computed for one case; remove "
+                        "[sweep] (or run one case per value)")
     if case["map"]["static_equilibrium"]:
         raise CaseError(f"{case.source}: the buffeting response is linearised about the rest "
                         "position; set [map] static_equilibrium = false (or give the "

@@ -98,8 +98,12 @@ def _file_modes(case):
         raise DataError(f"{path}: z runs from {z[0]:g} to {z[-1]:g} m; expected 0 to the "
                         f"span length {length:g} m")
     order = np.argsort(freqs, kind="stable")[: sp["modes"]]
+    extra = {}
+    for key, attr in (("modal_masses", "masses"), ("mode_damping_ratios", "damping_ratios")):
+        if key in sp:
+            extra[attr] = np.asarray(sp[key], dtype=float)[order]
     return core_span.TabulatedModes(length=float(length), frequencies=freqs[order],
-                                    z_grid=z, shape_grid=data["shapes"][order])
+                                    z_grid=z, shape_grid=data["shapes"][order], **extra)
 
 
 def profile_offsets(profile: dict | None, fraction: np.ndarray):

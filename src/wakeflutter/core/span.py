@@ -97,6 +97,10 @@ class TabulatedModes:
         [m].
     shape_grid : ndarray, shape (N, G)
         φ_j at the grid [-].
+    masses : ndarray, shape (N,), optional
+        Generalised masses [kg] of the FE model (default ∫ m φ_j² dz).
+    damping_ratios : ndarray, shape (N,), optional
+        Per-mode damping ratios (default the case's per-plane ratios).
     """
 
     length: float
@@ -104,6 +108,8 @@ class TabulatedModes:
     z_grid: np.ndarray
     shape_grid: np.ndarray
     boundary: str = "user"
+    masses: np.ndarray | None = None
+    damping_ratios: np.ndarray | None = None
 
     @property
     def n(self) -> int:
@@ -118,7 +124,9 @@ class TabulatedModes:
         return spline(np.asarray(z, dtype=float))
 
     def modal_mass(self, mass: float, points: int = 200) -> np.ndarray:
-        """∫ m φ_j² dz [kg] by Gauss quadrature of the interpolated shapes."""
+        """The given generalised masses, else ∫ m φ_j² dz [kg] by Gauss quadrature."""
+        if self.masses is not None:
+            return np.asarray(self.masses, dtype=float)
         z, w = gauss_points(self.length, points)
         return mass * (self.shapes(z) ** 2) @ w
 
@@ -221,15 +229,18 @@ def modal_structure(modes: SpanModes, mass: float, damping_ratios, frequency_rat
     """Modal M̃, C̃, K̃ [kg, kg s-1, kg s-2], diagonal, plane-major.
 
     Plane 1 has the modes' frequencies, plane 2 those times ``frequency_ratio``; plane k has
-    damping ratio ``damping_ratios[k]`` in every mode.
+    damping ratio ``damping_ratios[k]`` in every mode, unless the modes carry their own
+    (a modes file's ``mode_damping_ratios``, then in both planes).
     """
     mm = modes.modal_mass(mass)
     w = 2 * math.pi * modes.frequencies
+    per_mode = getattr(modes, "damping_ratios", None)
     m_d, c_d, k_d = [], [], []
     for k in range(n_planes):
         wk = w * (frequency_ratio if k == 1 else 1.0)
+        zeta = damping_ratios[k] if per_mode is None else np.asarray(per_mode, dtype=float)
         m_d.append(mm)
-        c_d.append(2 * damping_ratios[k] * wk * mm)
+        c_d.append(2 * zeta * wk * mm)
         k_d.append(wk * wk * mm)
     return (np.diag(np.concatenate(m_d)), np.diag(np.concatenate(c_d)),
             np.diag(np.concatenate(k_d)))
