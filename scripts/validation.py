@@ -200,6 +200,18 @@ def figure_subspan_map():
     return span, section
 
 
+def figure_slanted_span(modes=(3, 5)):
+    """A subspan whose ends sit 6 D apart across the stream (dy = −3 … +3 D along it):
+    maps with 3 and 5 modes per plane, for the unstable mode and the modal convergence."""
+    out = {}
+    for m in modes:
+        case = _subspan(modes=m, points=24,
+                        profile={"z": [0.0, 1.0], "dy": [-3.0, 3.0], "dx": [0.0, 0.0],
+                                 "interpolation": "linear"})
+        out[m] = stability_map(case)
+    return out
+
+
 def figure_buffeting(members=32, duration=300.0, fractions=(0.3, 0.55, 0.8), seed=2):
     """RMS against V0 by the spectral method for the subspan example at (6, −0.5) D, with
     Monte-Carlo points from the nonlinear time-domain simulation (section case of
@@ -355,6 +367,10 @@ def main():
     ax.set_title("critical speeds: subspan against one section")
     fig.savefig(out / "subspan_vs_section.png", dpi=130)
     plt.close(fig)
+
+    slanted = figure_slanted_span()
+    plot_map(slanted[5], out / "slanted_span_map.png", contours=[10, 20, 30, 40],
+             title="subspan across the wake (dy −3 … +3 D), 5 modes per plane")
 
     curve, mc, _, span_resp = figure_buffeting()
     from wakeflutter.plot.response import plot_response

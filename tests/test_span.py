@@ -407,3 +407,33 @@ def test_modes_file_normalisation_and_per_mode_damping(tmp_path):
     ok = np.isfinite(exact.critical_speed) & (exact.critical_speed < 2 * a.critical_speed)
     assert ok.sum() > 3
     np.testing.assert_allclose(c.critical_speed[ok], exact.critical_speed[ok], rtol=1e-7)
+
+
+def test_a_span_across_the_wake_goes_unstable_in_higher_modes():
+    # ends at y0 ∓ 3 D: the wake's unstable band meets only part of the span, and at some
+    # spacer-end positions the growing mode is antisymmetric (mode 2). Independent checks:
+    # the modal series has converged there (4 and 5 modes agree), every truncation with
+    # mode 2 in it names mode 2, and with mode 1 alone most of those positions are not
+    # unstable there at all (at one a separate mode-1 branch sets in 1 % earlier: the
+    # coupling changes which branch goes first, so "most", not "all"). Measured: 3 modes
+    # are up to 20 % off near 90 m/s here, where 4 and 5 agree to 0.2 %.
+    profile = {"z": [0.0, 1.0], "dy": [-3.0, 3.0]}
+    gx, gy = np.meshgrid(np.linspace(4.0, 20.0, 9), np.linspace(-3.0, 3.0, 13))
+    x, y = gx.ravel(), gy.ravel()
+
+    def run(modes):
+        model = build_model(_case(modes=modes, points=24, profile=profile))
+        return evaluate_span_positions(model, x, y)
+
+    five, mode, _ = run(5)
+    second = mode == 2
+    assert second.sum() >= 5
+    four, mode_four, _ = run(4)
+    np.testing.assert_allclose(four.critical_speed[second], five.critical_speed[second],
+                               rtol=1e-2)
+    for modes in (2, 3):
+        _, named, _ = run(modes)
+        assert np.mean(named[second] == 2) >= 0.9
+    one, _, _ = run(1)
+    vc1 = np.where(np.isfinite(one.critical_speed), one.critical_speed, np.inf)
+    assert np.mean(vc1[second] > 1.05 * five.critical_speed[second]) >= 0.75

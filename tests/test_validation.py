@@ -96,3 +96,16 @@ def test_subspan_map_figure():
     ratio = a[both] / b[both]
     assert 0.95 < np.median(ratio) < 1.0
     assert ratio.min() < 0.85 and ratio.max() > 1.15     # a section is not a subspan
+
+
+@pytest.mark.slow
+def test_slanted_span_figure():
+    maps = v.figure_slanted_span()
+    five = maps[5]
+    unstable = np.isin(five.instability.values, (1, 2))
+    higher = five["mode"].values >= 2
+    assert higher.sum() > 0.1 * unstable.sum()
+    a, b = maps[3].critical_speed.values, five.critical_speed.values
+    both = np.isfinite(a) & np.isfinite(b)
+    rel = np.abs(a[both] / b[both] - 1)
+    assert np.median(rel) < 1e-3 and rel.max() < 0.1

@@ -28,6 +28,8 @@ def plot_map(ds, path, contours=None, title=None) -> None:
 
     Stable positions are white with a light hatch, no-data positions grey; the windward
     conductor is drawn to scale at the origin; ``contours`` [m s-1] adds labelled lines.
+    A span map (with ``mode``) is labelled by the spacer-end position and outlines where a
+    higher spanwise mode goes unstable first.
     """
     plt = _pyplot()
     from matplotlib.colors import ListedColormap
@@ -60,17 +62,25 @@ def plot_map(ds, path, contours=None, title=None) -> None:
     div = kind == 2
     if div.any():
         ax.contour(x, y, div.astype(float), levels=[0.5], colors="r", linewidths=1.0)
+    higher = "mode" in ds and bool((ds["mode"].values >= 2).any())
+    if higher:
+        ax.contour(x, y, (ds["mode"].values >= 2).astype(float), levels=[0.5],
+                   colors="m", linewidths=1.2, linestyles="--")
     _draw_body(ax)
     ax.set_xlim(*extent_x)
     ax.set_ylim(y.min(), y.max())
     ax.set_aspect("equal")
-    ax.set_xlabel("x / D (downstream of the windward conductor)")
-    ax.set_ylabel("y / D")
+    where = "spacer-end " if "mode" in ds else ""
+    ax.set_xlabel(f"{where}x / D (downstream of the windward conductor)")
+    ax.set_ylabel(f"{where}y / D")
     handles = [Patch(facecolor="white", edgecolor="k", hatch="...", label="stable up to "
                      f"{ds.attrs.get('speed_max', float('nan')):g} m/s"),
                Patch(facecolor="0.75", label="no data"),
                Patch(facecolor="none", edgecolor="r", label="divergence region"),
                Patch(facecolor="0.2", label="windward conductor")]
+    if higher:
+        handles.insert(3, Patch(facecolor="none", edgecolor="m", linestyle="--",
+                                label="unstable in mode 2 or higher"))
     ax.legend(handles=handles, loc="upper left", fontsize=8, framealpha=0.9)
     ax.set_title(title or ds.attrs.get("title", "stability map"))
     with atomic_path(path) as tmp:
