@@ -437,3 +437,34 @@ def test_a_span_across_the_wake_goes_unstable_in_higher_modes():
     one, _, _ = run(1)
     vc1 = np.where(np.isfinite(one.critical_speed), one.critical_speed, np.inf)
     assert np.mean(vc1[second] > 1.05 * five.critical_speed[second]) >= 0.75
+
+
+@pytest.mark.slow
+def test_span_time_domain_growth_matches_the_modal_eigenvalues():
+    # the nonlinear strip forces (Eqs. 3-6 at each strip, Gauss-weighted onto the modes),
+    # integrated by RK4 from a 1e-3 D perturbation: below and above V_cr the small-
+    # amplitude growth rate is the linear eigenvalue's (measured 4e-6 and 7e-5 relative;
+    # 2 % asserted, as for the section in tests/test_validation.py)
+    from wakeflutter.simulate import simulate
+
+    case = _case(modes=2, points=8, profile={"z": [0.0, 1.0], "dy": [-1.0, 1.0]})
+    res = analyze_point(case, 6.0, -0.5)
+    assert res.instability == "flutter"
+    for factor in (0.95, 1.05):
+        ds = simulate(case, 6.0, -0.5, factor * res.critical_speed, 200.0)
+        lin, meas = ds.attrs["linear_growth_rate"], ds.attrs["measured_growth_rate"]
+        assert (lin < 0) == (factor < 1)
+        assert meas == pytest.approx(lin, rel=0.02)
+
+
+def test_root_locus_of_a_span_is_its_modal_system():
+    from wakeflutter.analysis import root_locus
+
+    case = _case(modes=2, points=8)
+    res = analyze_point(case, 6.0, -0.5)
+    locus = root_locus(case, 6.0, -0.5, speeds=[0.5 * res.critical_speed,
+                                                res.critical_speed, 1.01 * res.critical_speed])
+    assert locus.sizes["eigenvalue"] == 8                   # 2 modes x 2 planes, 2 states
+    growth = locus["growth_rate"].max("eigenvalue").values
+    assert growth[0] < 0 < growth[2]
+    assert abs(growth[1]) < 1e-9 * np.abs(locus["frequency"].values).max()

@@ -270,7 +270,8 @@ def analyze_point(case, x: float, y: float) -> PointResult:
 
 
 def root_locus(case, x: float, y: float, speeds=None, num: int = 401) -> xr.Dataset:
-    """Eigenvalues of the linearised system against V0 at one position.
+    """Eigenvalues of the linearised system against V0 at one position (a span: of its
+    modal system, the position being the spacer-end position).
 
     Parameters
     ----------
@@ -287,7 +288,12 @@ def root_locus(case, x: float, y: float, speeds=None, num: int = 401) -> xr.Data
         ``damping_ratio`` [-] on dims (speed, eigenvalue).
     """
     model = build_model(case)
-    _, lin, system = linear_system(model, np.atleast_1d(float(x)), np.atleast_1d(float(y)))
+    if model.span is not None:
+        from .spans import span_system
+
+        system, _, _ = span_system(model, np.atleast_1d(float(x)), np.atleast_1d(float(y)))
+    else:
+        _, _, system = linear_system(model, np.atleast_1d(float(x)), np.atleast_1d(float(y)))
     if speeds is None:
         speeds = np.linspace(0.0, model.speed_max, num)
     speeds = np.asarray(speeds, dtype=float)

@@ -1,9 +1,14 @@
-"""Time-domain check of the linear theory: the full nonlinear quasi-static equations.
+"""Time-domain checks of the linear theory: the full nonlinear quasi-static equations.
 
-M q̈ + C q̇ + K q = F(q, q̇) with F from Eqs. 3–6 evaluated at the moving position
-(``core.aero.quasi_static_forces``), the mean load removed by starting from the static
-equilibrium at the speed, integrated by an explicit Runge–Kutta method (DOP853) at
+Sections: M q̈ + C q̇ + K q = F(q, q̇) with F from Eqs. 3–6 evaluated at the moving
+position (``core.aero.quasi_static_forces``), the mean load removed by starting from the
+static equilibrium at the speed, integrated by an explicit Runge–Kutta method (DOP853) at
 tight tolerances from a small perturbation along the linear critical mode.
+
+Spans, and buffeting of both: the same forces at every Gauss strip, projected on the
+modes (a section is one strip with Φ = I), the mean load at the rest profile removed,
+integrated by fixed-step RK4 for a batch of members at once (with synthetic turbulence in
+the relative velocity for buffeting).
 """
 
 from __future__ import annotations
@@ -91,6 +96,13 @@ def simulate(case, x: float, y: float, speed: float, duration: float, *,
     from scipy.integrate import solve_ivp
 
     model = build_model(case)
+    if model.span is not None:
+        if model.case["map"]["static_equilibrium"]:
+            from .errors import CaseError
+
+            raise CaseError(f"{model.case.source}: simulate of a span starts from the rest "
+                            "profile; set [map] static_equilibrium = false")
+        return _simulate_span(model, x, y, speed, duration, amplitude)
     s = model.structure
     n = s.n
     q_eq = static_equilibrium_point(model, x, y, speed)
@@ -232,8 +244,6 @@ def simulate_buffeting(case, x: float, y: float, speed: float, duration: float, 
         attributes: ``variance_u``, ``variance_v`` (ensemble means of each member's
         variance) with their standard errors, the time step and frequency band.
     """
-    from .core import span as core_span
-    from .core.structure import DOF_INDEX
     from .core.turbulence import davenport_coherence, synthesize
     from .errors import CaseError
     from .response import turbulence_spectra
@@ -242,32 +252,8 @@ def simulate_buffeting(case, x: float, y: float, speed: float, duration: float, 
     case = model.case
     if not case["turbulence"]:
         raise CaseError(f"{case.source}: a buffeting simulation needs a [turbulence] table")
-    dofs = model.structure.dofs
-    if model.span is None:
-        n = model.structure.n
-        basis = np.eye(n)[None]
-        weights = np.ones(1)
-        xs, ys = np.array([float(x)]), np.array([float(y)])
-        mass, damp, stiff = (model.structure.mass_matrix, model.structure.damping_matrix,
-                             model.structure.stiffness_matrix)
-        out_map = np.eye(n)
-        z = None
-    else:
-        from .spans import strip_positions
-
-        sp = model.span
-        dofs = sp.dofs
-        basis, weights = sp.basis, sp.weights
-        xs, ys = (a[0] for a in strip_positions(sp, [x], [y]))
-        mass, damp, stiff = sp.mass_matrix, sp.damping_matrix, sp.stiffness_matrix
-        zr = case["response"].get("z", 0.5) * sp.modes.length
-        out_map = core_span.modal_basis(sp.modes.shapes(np.array([zr])), sp.planes)[0]
-        z = sp.z
-    nd = mass.shape[0]
-    p = xs.size
-    w2, _ = np.linalg.eig(np.linalg.solve(mass, stiff))
-    f_top = float(np.sqrt(np.max(w2.real))) / (2 * math.pi)
-    h = 1.0 / (steps_per_period * f_top)
+    strips = _strip_model(model, x, y)
+    h, f_top = _time_step(strips, steps_per_period)
     if transient is None:
         lam = _coupled_eigenvalues(model, x, y, speed)
         decay = np.min(-lam.real)
@@ -285,52 +271,17 @@ def simulate_buffeting(case, x: float, y: float, speed: float, duration: float, 
     s_u, s_v = turbulence_spectra(case, fk, speed)
     rng = np.random.default_rng(seed)
     t = case["turbulence"]
+    z = strips["z"]
     coh = [None, None] if z is None else [
         davenport_coherence(fk, z[:, None] - z[None, :], speed, t[f"coherence_decay_{c}"])
         for c in ("u", "v")]
     turb_u = synthesize(s_u, df, n_t, dt_s, rng, coherence=coh[0], members=members)
     turb_v = synthesize(s_v, df, n_t, dt_s, rng, coherence=coh[1], members=members)
-    minv = np.linalg.inv(mass)
-    comp_index = [DOF_INDEX[d] for d in dofs]
-
-    def to_dof(a):          # (R, nd) → three (R, P) arrays u, v, θ
-        disp = np.einsum("pik,rk->rpi", basis, a)
-        full = [np.zeros((members, p))] * 3
-        for j, ci in enumerate(comp_index):
-            full[ci] = disp[..., j]
-        return full
-
-    def generalised(fx, fy, mz):
-        f = (fx, fy, mz)
-        fd = np.stack([np.broadcast_to(f[ci], (members, p)) for ci in comp_index], axis=-1)
-        return np.einsum("p,pik,rpi->rk", weights, basis, fd)
-
-    zero = [np.zeros((members, p))] * 3
-    q0 = generalised(*_strip_forces(model, xs, ys, zero, zero, speed))
-
-    def rhs(a, da, j):
-        disp = to_dof(a)
-        vel = to_dof(da)
-        rel = (vel[0] - turb_u[:, :, j], vel[1] - turb_v[:, :, j], vel[2])
-        q = generalised(*_strip_forces(model, xs, ys, tuple(disp), rel, speed)) - q0
-        return da, (q - da @ damp.T - a @ stiff.T) @ minv.T
-
-    a = np.zeros((members, nd))
-    da = np.zeros((members, nd))
+    nd = strips["mass"].shape[0]
     first = int(math.ceil(transient / h))
-    record = np.empty((steps - first, members, out_map.shape[0]))
-    for step in range(steps):
-        j = 2 * step
-        k1a, k1v = rhs(a, da, j)
-        k2a, k2v = rhs(a + 0.5 * h * k1a, da + 0.5 * h * k1v, j + 1)
-        k3a, k3v = rhs(a + 0.5 * h * k2a, da + 0.5 * h * k2v, j + 1)
-        k4a, k4v = rhs(a + h * k3a, da + h * k3v, j + 2)
-        a = a + h / 6 * (k1a + 2 * k2a + 2 * k3a + k4a)
-        da = da + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
-        if step + 1 > first:
-            record[step - first] = a @ out_map.T
-        if not np.all(np.isfinite(a)):
-            raise ComputationError(f"buffeting simulation diverged at t = {step * h:g} s")
+    record = _integrate(model, strips, speed, h, steps, np.zeros((members, nd)),
+                        np.zeros((members, nd)), turb_u, turb_v, first)
+    dofs = strips["dofs"]
     names = {"x": "u", "y": "v", "t": "theta"}
     time = h * np.arange(first + 1, steps + 1)
     ds = xr.Dataset(coords={"member": np.arange(members),
@@ -360,3 +311,134 @@ def _coupled_eigenvalues(model, x, y, speed):
 
         system, _, _ = span_system(model, np.array([float(x)]), np.array([float(y)]))
     return stability.eigenvalues(system.select(0), np.array([float(speed)]))[0]
+
+
+def _strip_model(model, x, y) -> dict:
+    """Strips, modal basis and modal M, C, K of a section (one strip, Φ = I) or a span."""
+    from .core import span as core_span
+
+    if model.span is None:
+        n = model.structure.n
+        st = model.structure
+        return {"basis": np.eye(n)[None], "weights": np.ones(1),
+                "xs": np.array([float(x)]), "ys": np.array([float(y)]),
+                "mass": st.mass_matrix, "damping": st.damping_matrix,
+                "stiffness": st.stiffness_matrix, "out_map": np.eye(n), "z": None,
+                "dofs": st.dofs}
+    from .spans import strip_positions
+
+    sp = model.span
+    zr = model.case["response"].get("z", 0.5) * sp.modes.length
+    xs, ys = (a[0] for a in strip_positions(sp, [x], [y]))
+    return {"basis": sp.basis, "weights": sp.weights, "xs": xs, "ys": ys,
+            "mass": sp.mass_matrix, "damping": sp.damping_matrix,
+            "stiffness": sp.stiffness_matrix,
+            "out_map": core_span.modal_basis(sp.modes.shapes(np.array([zr])), sp.planes)[0],
+            "z": sp.z, "dofs": sp.dofs}
+
+
+def _time_step(strips, steps_per_period):
+    w2 = np.linalg.eigvals(np.linalg.solve(strips["mass"], strips["stiffness"]))
+    f_top = float(np.sqrt(np.max(w2.real))) / (2 * math.pi)
+    return 1.0 / (steps_per_period * f_top), f_top
+
+
+def _integrate(model, strips, speed, h, steps, a, da, turb_u, turb_v, first):
+    """RK4 of M ä + C ȧ + K a = Q(a, ȧ, w′) − Q(0, 0, 0) for a batch of members.
+
+    Q are the generalised nonlinear strip forces; w′ (members, P, 2 steps + 1) sampled at
+    half steps (None: no turbulence). Returns the output displacements (steps − first,
+    members, components) after step ``first``.
+    """
+    from .core.structure import DOF_INDEX
+
+    basis, weights = strips["basis"], strips["weights"]
+    xs, ys = strips["xs"], strips["ys"]
+    damp, stiff = strips["damping"], strips["stiffness"]
+    minv = np.linalg.inv(strips["mass"])
+    out_map = strips["out_map"]
+    members = a.shape[0]
+    p = xs.size
+    comp_index = [DOF_INDEX[d] for d in strips["dofs"]]
+
+    def to_dof(q):          # (R, nd) → three (R, P) arrays u, v, θ
+        disp = np.einsum("pik,rk->rpi", basis, q)
+        full = [np.zeros((members, p))] * 3
+        for j, ci in enumerate(comp_index):
+            full[ci] = disp[..., j]
+        return full
+
+    def generalised(fx, fy, mz):
+        f = (fx, fy, mz)
+        fd = np.stack([np.broadcast_to(f[ci], (members, p)) for ci in comp_index], axis=-1)
+        return np.einsum("p,pik,rpi->rk", weights, basis, fd)
+
+    zero = [np.zeros((members, p))] * 3
+    q0 = generalised(*_strip_forces(model, xs, ys, zero, zero, speed))
+
+    def rhs(q, dq, j):
+        disp = to_dof(q)
+        vel = to_dof(dq)
+        if turb_u is not None:
+            vel[0] = vel[0] - turb_u[:, :, j]
+            vel[1] = vel[1] - turb_v[:, :, j]
+        force = generalised(*_strip_forces(model, xs, ys, tuple(disp), tuple(vel), speed))
+        return dq, (force - q0 - dq @ damp.T - q @ stiff.T) @ minv.T
+
+    record = np.empty((steps - first, members, out_map.shape[0]))
+    for step in range(steps):
+        j = 2 * step
+        k1a, k1v = rhs(a, da, j)
+        k2a, k2v = rhs(a + 0.5 * h * k1a, da + 0.5 * h * k1v, j + 1)
+        k3a, k3v = rhs(a + 0.5 * h * k2a, da + 0.5 * h * k2v, j + 1)
+        k4a, k4v = rhs(a + h * k3a, da + h * k3v, j + 2)
+        a = a + h / 6 * (k1a + 2 * k2a + 2 * k3a + k4a)
+        da = da + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
+        if step + 1 > first:
+            record[step - first] = a @ out_map.T
+        if not np.all(np.isfinite(a)):
+            raise ComputationError(f"time integration diverged at t = {step * h:g} s")
+    return record
+
+
+def _simulate_span(model, x, y, speed, duration, amplitude, steps_per_period=40):
+    """Flutter check of a span: the nonlinear strip forces from a small perturbation."""
+    strips = _strip_model(model, x, y)
+    h, _ = _time_step(strips, steps_per_period)
+    from .spans import span_system
+
+    system, reason, _ = span_system(model, np.array([float(x)]), np.array([float(y)]))
+    if reason[0]:
+        raise ComputationError(f"no flow data along the span at x = {x:g}, y = {y:g} D")
+    c, k = system.at_speed(np.array([float(speed)]))
+    n = system.mass.shape[0]
+    lam, vec = np.linalg.eig(stability.state_matrix(system.mass, c.reshape(n, n),
+                                                    k.reshape(n, n)))
+    i = int(np.argmax(lam.real + 1e-9 * (lam.imag > 0)))
+    mode = vec[:, i]
+    mode = np.real(mode / mode[np.argmax(np.abs(mode[:n]))])
+    # amplitude as a fraction of D at the largest modal coordinate (shapes peak at ~1)
+    a0 = (amplitude * model.chord * mode[:n])[None]
+    da0 = (amplitude * model.chord * mode[n:])[None]
+    steps = int(math.ceil(duration / h))
+    record = _integrate(model, strips, speed, h, steps, a0, da0, None, None, 0)
+    names = {"x": ("u", "displacement along x at the response point"),
+             "y": ("v", "displacement along y at the response point")}
+    ds = xr.Dataset(coords={"time": ("time", h * np.arange(1, steps + 1), {"units": "s"})})
+    for j, d in enumerate(strips["dofs"]):
+        name, long = names[d]
+        ds[name] = ("time", record[:, 0, j], {"units": "m", "long_name": long})
+    f_lin = abs(lam[i].imag) / (2 * math.pi)
+    growth = measured_growth_rate(ds, max(f_lin, 1e-3), small=0.02 * model.chord)
+    disp = np.sqrt(sum(ds[nm].values ** 2 for nm in ("u", "v") if nm in ds))
+    tail = disp[int(0.8 * disp.size):]
+    ds.attrs.update({
+        "title": f"span time-domain simulation, spacer ends at x = {x:g} D, y = {y:g} D, "
+                 f"V0 = {speed:g} m/s",
+        "source": f"wakeflutter {__version__}", "x": float(x), "y": float(y),
+        "speed": float(speed), "linear_growth_rate": float(lam[i].real),
+        "linear_frequency": float(f_lin), "measured_growth_rate": float(growth),
+        "final_amplitude": float(tail.max()) if tail.size else float("nan"),
+        "final_amplitude_units": "m", "diameter": float(model.chord), "time_step": h,
+        "response_z": float(model.case["response"].get("z", 0.5) * model.span.modes.length)})
+    return ds
