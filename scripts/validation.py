@@ -212,6 +212,17 @@ def figure_slanted_span(modes=(3, 5)):
     return out
 
 
+def figure_sagged_subspan(axial_stiffness=3.5e7):
+    """The subspan example with its vertical modes from the cable's sag (Irvine, Drake
+    EA ≈ 3.5e7 N) instead of the assumed frequency_ratio = 1.1."""
+    data = copy.deepcopy(_subspan().data)
+    for t in ("turbulence", "response"):
+        data.pop(t, None)
+    data["span"].pop("frequency_ratio")
+    data["span"]["axial_stiffness"] = axial_stiffness
+    return stability_map(data)
+
+
 def figure_buffeting(members=32, duration=300.0, fractions=(0.3, 0.55, 0.8), seed=2):
     """RMS against V0 by the spectral method for the subspan example at (6, −0.5) D, with
     Monte-Carlo points from the nonlinear time-domain simulation (section case of
@@ -371,6 +382,10 @@ def main():
     slanted = figure_slanted_span()
     plot_map(slanted[5], out / "slanted_span_map.png", contours=[10, 20, 30, 40],
              title="subspan across the wake (dy −3 … +3 D), 5 modes per plane")
+
+    plot_map(figure_sagged_subspan(), out / "sagged_subspan_map.png",
+             contours=[10, 20, 30, 40],
+             title="the same subspan, vertical modes from its sag (EA = 3.5e7 N, λ² = 1.46)")
 
     curve, mc, _, span_resp = figure_buffeting()
     from wakeflutter.plot.response import plot_response

@@ -219,6 +219,10 @@ ROWS = [
                                       "length_scale = 40.0\n[sweep]\n"
                                       "\"conductor.axis_angle\" = [0.0, 10.0]\n"),
      ["response", "{d}/case.toml", "--x", "5", "--y", "0"], 2, ["[sweep]"]),
+    ("sag with a frequency ratio", _append("[span]\nlength = 60.0\ntension = 2e4\n"
+                                           "axial_stiffness = 3.5e7\nfrequency_ratio = 1.1\n"),
+     ["point", "{d}/case.toml", "--x", "5", "--y", "0"], 2, ["axial_stiffness",
+                                                              "frequency_ratio"]),
     ("modal masses count", _append("[span]\nlength = 1.0\nmodes_file = \"m.csv\"\n"
                                    "mode_frequencies = [1.0, 2.0]\nmodal_masses = [1.0]\n"),
      ["point", "{d}/case.toml", "--x", "5", "--y", "0"], 2, ["modal_masses", "2 values"]),

@@ -468,3 +468,63 @@ def test_root_locus_of_a_span_is_its_modal_system():
     growth = locus["growth_rate"].max("eigenvalue").values
     assert growth[0] < 0 < growth[2]
     assert abs(growth[1]) < 1e-9 * np.abs(locus["frequency"].values).max()
+
+
+# --- the sagged cable's in-plane modes (Irvine) --------------------------------------------
+
+def _sag_ea(lam2, length=60.0, mass=1.628, tension=28000.0):
+    """EA that gives the Irvine parameter λ² (it is linear in EA)."""
+    return lam2 / core_span.irvine_parameter(length, mass, tension, 1.0)
+
+
+def test_sagged_cable_crossover_and_taut_limit():
+    # λ² = 4π²: the first symmetric in-plane mode has exactly the frequency of the first
+    # antisymmetric one, ω̄ = 2π (Irvine & Caughey 1974, the "crossover")
+    modes = core_span.sagged_cable_modes(60.0, 1.628, 28000.0, _sag_ea(4 * math.pi**2), 3)
+    sym = modes.omega_bar[modes.symmetric]
+    assert sym[0] == pytest.approx(2 * math.pi, rel=1e-13)
+    # λ² → 0: the taut string, ω̄ = nπ, shapes sin(nπz/L)
+    taut = core_span.sagged_cable_modes(60.0, 1.628, 28000.0, _sag_ea(1e-9), 4)
+    np.testing.assert_allclose(taut.omega_bar, np.pi * np.arange(1, 5), rtol=1e-9)
+    z = np.linspace(0.0, 60.0, 61)
+    np.testing.assert_allclose(taut.shapes(z), core_span.span_modes(60.0, 1.628, 4,
+                               tension=28000.0).shapes(z), atol=1e-8)
+
+
+@pytest.mark.parametrize("lam2", [0.5, 1.46, 4 * math.pi**2, 150.0])
+def test_sagged_cable_modes_diagonalise_the_cable_operator(lam2):
+    # the in-plane operator of the shallow sagged cable, H v'' − (EA/L_e)(mg/H)² ∫v = m v̈,
+    # in Galerkin form: its stiffness and mass matrices on the computed shapes must be
+    # diagonal with K_jj = ω_j² M_jj (derivatives by central differences, h = 1e-6 L:
+    # 1e-9 relative)
+    length, mass, tension = 60.0, 1.628, 28000.0
+    ea = _sag_ea(lam2)
+    modes = core_span.sagged_cable_modes(length, mass, tension, ea, 5)
+    g = 9.80665
+    cable_length = length * (1 + (mass * g * length / tension) ** 2 / 8)
+    k_cable = ea / cable_length * (mass * g / tension) ** 2
+    k = modes.stiffness_matrix(tension, k_cable)
+    m = np.diag(modes.modal_mass(mass))
+    z, w = core_span.gauss_points(length, 200)
+    gram = mass * (modes.shapes(z) * w) @ modes.shapes(z).T
+    assert np.abs(gram - np.diag(np.diag(gram))).max() < 1e-12 * gram.max()
+    assert np.abs(k - np.diag(np.diag(k))).max() < 1e-9 * k.max()
+    np.testing.assert_allclose(np.diag(k), (2 * np.pi * modes.frequencies) ** 2 * np.diag(m),
+                               rtol=1e-9)
+    ends = modes.shapes(np.array([0.0, length]))
+    assert np.abs(ends).max() < 1e-12
+
+
+def test_sagged_subspan_has_stiffer_vertical_mode_one_only():
+    # Drake, 60 m at 28 kN, EA = 3.5e7 N: λ² ≈ 1.46. The sag stiffens the symmetric
+    # in-plane modes only: mode 1 vertical/horizontal ≈ 1.058, mode 2 exactly 1
+    case = _case(modes=3, points=24)
+    case["span"].pop("frequency_ratio")
+    case["span"]["axial_stiffness"] = 3.5e7
+    model = build_model(case)
+    horizontal, vertical = model.span.plane_modes
+    ratio = vertical.frequencies / horizontal.frequencies
+    assert 1.03 < ratio[0] < 1.1
+    assert ratio[1] == pytest.approx(1.0, abs=1e-15)
+    res, mode, _ = evaluate_span_positions(model, np.array([6.0, 8.0]), np.array([-0.6, -0.8]))
+    assert (res.instability == stability.FLUTTER).all() and (mode == 1).all()

@@ -109,3 +109,15 @@ def test_slanted_span_figure():
     both = np.isfinite(a) & np.isfinite(b)
     rel = np.abs(a[both] / b[both] - 1)
     assert np.median(rel) < 1e-3 and rel.max() < 0.1
+
+
+@pytest.mark.slow
+def test_sagged_subspan_figure():
+    ds = v.figure_sagged_subspan()
+    f = ds.attrs["span_natural_frequencies"]
+    assert 1.05 < f[3] / f[0] < 1.07                     # the sag stiffens mode 1 ...
+    assert f[4] == pytest.approx(f[1], rel=1e-14)          # ... and not mode 2
+    unstable = np.isin(ds.instability.values, (1, 2))
+    assert 0.25 < unstable.mean() < 0.35
+    # closer frequencies than the assumed f2/f1 = 1.1: a lower lowest critical speed
+    assert float(ds.critical_speed.min()) < 5.0

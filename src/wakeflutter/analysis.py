@@ -48,17 +48,17 @@ class Model:
 def build_structure(case: Case) -> Structure:
     """The structure of ``[conductor]``.
 
-    With ``[span]``, the section equivalent of the span's first mode: the frequencies
-    (f1, f1 × frequency_ratio) of its mode 1, which set the reference frequency.
+    With ``[span]``, the section equivalent of the span's first mode: the first
+    frequency of each plane, which also set the reference frequency.
     """
     c = case.conductor
     if case["span"]:
-        from .spans import span_modes_of
+        from .spans import plane_modes_of
 
-        f1 = float(span_modes_of(case).frequencies[0])
-        return spring_supported(mass=c["mass"], frequencies=[f1, f1 * case["span"][
-            "frequency_ratio"]], damping_ratios=c["damping_ratios"],
-            axis_angle=c["axis_angle"], dofs=c["degrees_of_freedom"])
+        firsts = [float(m.frequencies[0]) for m in plane_modes_of(case)]
+        return spring_supported(mass=c["mass"], frequencies=firsts * (2 // len(firsts)),
+                                damping_ratios=c["damping_ratios"],
+                                axis_angle=c["axis_angle"], dofs=c["degrees_of_freedom"])
     if "mass_matrix" in c:
         return from_matrices(c["mass_matrix"], c["damping_matrix"], c["stiffness_matrix"],
                              dofs=c["degrees_of_freedom"],

@@ -208,6 +208,8 @@ SCHEMA: dict[str, dict[str, Key] | Key] = {
         "points": Key(_integer(2), default=24, doc="Gauss strips along the span"),
         "frequency_ratio": Key(_positive(), default=1.0,
                                doc="plane-2 over plane-1 frequencies of every mode"),
+        "axial_stiffness": Key(_positive(), doc="EA [N]: plane 2 gets the sagged cable's "
+                                                "in-plane modes (Irvine)"),
         "profile": Key(lambda w, v: _profile(w, v)),
     },
     "turbulence": {
@@ -507,6 +509,18 @@ def _check_span(where, sp, c):
         if key in sp:
             raise CaseError(f"{where}: [span] {key} needs modes_file (the shapes)")
     sp.setdefault("modes", 3)
+    if "axial_stiffness" in sp:
+        problems = [why for bad, why in (
+            (sp["tension"] == 0, "tension [N] > 0"),
+            (sp["bending_stiffness"] != 0, "bending_stiffness = 0"),
+            (sp["boundary"] != "pinned", "boundary = \"pinned\""),
+            (sp["frequency_ratio"] != 1.0, "no frequency_ratio (the sag sets plane 2)"),
+            (c["degrees_of_freedom"] == "x", "degrees_of_freedom xy or y (the sag acts in "
+                                              "the vertical plane)"))
+            if bad]
+        if problems:
+            raise CaseError(f"{where}: [span] axial_stiffness (a sagged cable) needs "
+                            + "; ".join(problems))
     if sp["tension"] == 0 and sp["bending_stiffness"] == 0:
         raise CaseError(f"{where}: [span] give tension [N] (a cable or subspan) and/or "
                         "bending_stiffness [N m2] (a beam or pipe); both are 0")

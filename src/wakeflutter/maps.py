@@ -331,8 +331,9 @@ def map_dataset(case: Case, model: Model, xs, ys, arrays: dict) -> xr.Dataset:
             "span_bending_stiffness_units": "N m2",
             "span_boundary": model.span.modes.boundary, "span_modes": sp["modes"],
             "span_points": sp["points"],
-            "span_natural_frequencies": model.span.modes.frequencies,
+            "span_natural_frequencies": model.span.natural_frequencies,
             "span_natural_frequencies_units": "Hz",
+            "span_natural_frequencies_comment": "every plane's modes, plane 1 first",
             "position_meaning": "x, y are the spacer-end (span-end) positions"})
     ds.attrs["static_equilibrium"] = int(bool(case["map"]["static_equilibrium"]))
     if case["map"].get("contours"):

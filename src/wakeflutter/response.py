@@ -16,7 +16,6 @@ import xarray as xr
 from ._version import __version__
 from .analysis import build_model, linear_system
 from .core import response as core_response
-from .core import span as core_span
 from .core import stability
 from .core.turbulence import PSD_MODELS, davenport_coherence, table_psd
 from .errors import CaseError, DataError
@@ -64,7 +63,7 @@ def _gains(model, x, y):
     gains = [np.einsum("p,pik,pi->kp", span.weights, span.basis, -b[:, :, c])
              for c in range(2)]
     zr = model.case["response"].get("z", 0.5) * span.modes.length
-    out_map = core_span.modal_basis(span.modes.shapes(np.array([zr])), span.planes)[0]
+    out_map = span.basis_at(zr)[0]
     return system.select(0), gains, span.z, out_map, span.dofs
 
 
@@ -148,7 +147,7 @@ def buffeting_response(case, x: float, y: float, speeds=None) -> xr.Dataset:
     if model.span is not None:
         z_out = np.linspace(0.0, model.span.modes.length, SPAN_PROFILE_POINTS)
         along = np.full((speeds.size, z_out.size, len(comps)), np.nan)
-        shapes_out = core_span.modal_basis(model.span.modes.shapes(z_out), model.span.planes)
+        shapes_out = model.span.basis_at(z_out)
     minv = np.linalg.inv(system.mass)
     for i, v in enumerate(speeds):      # a few tens of speeds, each fully vectorised
         c, k = system.at_speed(np.array([v]))

@@ -315,7 +315,6 @@ def _coupled_eigenvalues(model, x, y, speed):
 
 def _strip_model(model, x, y) -> dict:
     """Strips, modal basis and modal M, C, K of a section (one strip, Φ = I) or a span."""
-    from .core import span as core_span
 
     if model.span is None:
         n = model.structure.n
@@ -333,7 +332,7 @@ def _strip_model(model, x, y) -> dict:
     return {"basis": sp.basis, "weights": sp.weights, "xs": xs, "ys": ys,
             "mass": sp.mass_matrix, "damping": sp.damping_matrix,
             "stiffness": sp.stiffness_matrix,
-            "out_map": core_span.modal_basis(sp.modes.shapes(np.array([zr])), sp.planes)[0],
+            "out_map": sp.basis_at(zr)[0],
             "z": sp.z, "dofs": sp.dofs}
 
 

@@ -25,7 +25,10 @@ class SpanModel:
     Attributes
     ----------
     modes : SpanModes
-        Shapes and frequencies of plane 1 (plane 2: times ``frequency_ratio``).
+        Shapes and frequencies of plane 1 (the span's reference modes).
+    plane_modes : tuple
+        The modes of every plane (plane 2: plane 1's with frequencies × frequency_ratio,
+        or the sagged cable's in-plane modes).
     z, weights : ndarray, shape (P,)
         Gauss strips [m] and their weights [m].
     offset_x, offset_y : ndarray, shape (P,)
@@ -38,12 +41,12 @@ class SpanModel:
         d: 2 for ``"xy"``, 1 for a single plane.
     planes : ndarray, shape (d, d)
         Plane unit vectors (columns) in the structure's DOF space.
-    frequency_ratio : float
     dofs : str
         ``"xy"``, ``"x"`` or ``"y"``.
     """
 
     modes: SpanModes
+    plane_modes: tuple
     z: np.ndarray
     weights: np.ndarray
     offset_x: np.ndarray
@@ -54,20 +57,44 @@ class SpanModel:
     stiffness_matrix: np.ndarray
     n_planes: int
     planes: np.ndarray
-    frequency_ratio: float
     dofs: str = "xy"
 
     @property
     def natural_frequencies(self) -> np.ndarray:
         """Frequencies [Hz] of every modal coordinate, plane-major, shape (d N,)."""
-        f = self.modes.frequencies
-        return np.concatenate([f * (self.frequency_ratio if k == 1 else 1.0)
-                               for k in range(self.n_planes)])
+        return np.concatenate([m.frequencies for m in self.plane_modes])
 
     @property
     def modal_masses(self) -> np.ndarray:
-        """M_j [kg] of the modes of one plane, shape (N,)."""
-        return np.diag(self.mass_matrix)[: self.modes.n]
+        """M_kj [kg] of every plane's modes, shape (d, N)."""
+        return np.diag(self.mass_matrix).reshape(self.n_planes, -1)
+
+    def basis_at(self, z) -> np.ndarray:
+        """Φ at positions z [m]: shape (len(z), d, d N)."""
+        z = np.atleast_1d(np.asarray(z, dtype=float))
+        return core_span.modal_basis([m.shapes(z) for m in self.plane_modes], self.planes)
+
+
+def plane_modes_of(case) -> tuple:
+    """The modes of each plane of the case's ``[span]``.
+
+    Plane 2 (axis 2: vertical when axis_angle = 0) has plane 1's shapes at
+    ``frequency_ratio`` times the frequencies, or, with ``axial_stiffness``, the in-plane
+    modes of the sagged cable (Irvine); a single ``y`` plane is the vertical one.
+    """
+    from dataclasses import replace
+
+    sp = case["span"]
+    dofs = case.conductor["degrees_of_freedom"]
+    first = span_modes_of(case)
+    if "axial_stiffness" in sp:
+        sagged = core_span.sagged_cable_modes(sp["length"], case.conductor["mass"],
+                                              sp["tension"], sp["axial_stiffness"],
+                                              sp["modes"])
+        return (sagged,) if dofs == "y" else (first, sagged)
+    if dofs != "xy":
+        return (first,)
+    return (first, replace(first, frequencies=first.frequencies * sp["frequency_ratio"]))
 
 
 def span_modes_of(case) -> SpanModes:
@@ -127,19 +154,18 @@ def build_span(case) -> SpanModel:
     """The :class:`SpanModel` of a case with ``[span]``."""
     sp = case["span"]
     c = case.conductor
-    modes = span_modes_of(case)
+    plane_modes = plane_modes_of(case)
     z, w = core_span.gauss_points(sp["length"], sp["points"])
     dx, dy = profile_offsets(sp.get("profile"), z / sp["length"])
     dofs = c["degrees_of_freedom"]
     planes = core_span.plane_vectors(dofs, math.radians(c["axis_angle"]))
     n_planes = planes.shape[0]
-    basis = core_span.modal_basis(modes.shapes(z), planes)
-    m, cc, k = core_span.modal_structure(modes, c["mass"], c["damping_ratios"],
-                                         sp["frequency_ratio"], n_planes)
-    return SpanModel(modes=modes, z=z, weights=w, offset_x=dx, offset_y=dy, basis=basis,
-                     mass_matrix=m, damping_matrix=cc, stiffness_matrix=k,
-                     n_planes=n_planes, planes=planes, frequency_ratio=sp["frequency_ratio"],
-                     dofs=dofs)
+    basis = core_span.modal_basis([m_.shapes(z) for m_ in plane_modes], planes)
+    m, cc, k = core_span.modal_structure(plane_modes, c["mass"], c["damping_ratios"])
+    return SpanModel(modes=plane_modes[0], plane_modes=plane_modes, z=z, weights=w,
+                     offset_x=dx, offset_y=dy, basis=basis, mass_matrix=m,
+                     damping_matrix=cc, stiffness_matrix=k, n_planes=n_planes,
+                     planes=planes, dofs=dofs)
 
 
 def strip_positions(span: SpanModel, x, y):
@@ -367,9 +393,8 @@ def evaluate_span_static(model, x, y):
 def midspan_position(model, x, y, modal_displacement):
     """Position [D] of the midspan section, deflected by modal amplitudes [m]."""
     span = model.span
-    mid = np.array([0.5 * span.modes.length])
     dx, dy = profile_offsets(model.case["span"].get("profile"), np.array([0.5]))
-    basis = core_span.modal_basis(span.modes.shapes(mid), span.planes)
+    basis = span.basis_at(0.5 * span.modes.length)
     disp = np.einsum("pik,nk->npi", basis, np.where(np.isfinite(modal_displacement),
                                                      modal_displacement, 0.0))
     u, v = _to_xy(span, disp)
@@ -423,7 +448,7 @@ def analyze_span_point(model, x: float, y: float):
             one = system.select(0)
             out.eigenvalues = list(stability.eigenvalues(one, np.array([vc]))[0])
             vec = vector[0].reshape(span.n_planes, -1)
-            share = np.abs(vec) ** 2 * span.modal_masses[None, :]
+            share = np.abs(vec) ** 2 * span.modal_masses
             info["energy_share"] = [[float(v) for v in row] for row in share / share.sum()]
     else:
         system, _, _ = span_system(model, xa, ya)

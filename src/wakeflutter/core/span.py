@@ -179,6 +179,111 @@ def span_modes(length: float, mass: float, n_modes: int, tension: float = 0.0,
                      wavenumbers=beta)
 
 
+def irvine_parameter(length: float, mass: float, tension: float, axial_stiffness: float,
+                     gravity: float = 9.80665) -> float:
+    """λ² = (m g L / H)² L / (H L_e / EA) of a shallow sagged cable [-] (Irvine 1981).
+
+    H is the horizontal tension (the case's ``tension``), L_e ≈ L (1 + (m g L / H)² / 8)
+    the cable length over the span of the parabolic profile.
+    """
+    ratio = mass * gravity * length / tension
+    cable_length = length * (1 + ratio * ratio / 8)
+    return ratio * ratio * length * axial_stiffness / (tension * cable_length)
+
+
+@dataclass(frozen=True, eq=False)
+class SaggedCableModes:
+    """In-plane (vertical) modes of a shallow sagged cable (Irvine & Caughey 1974).
+
+    Antisymmetric modes are those of the taut string, ω̄ = 2kπ with ω̄ = ωL / √(H/m);
+    symmetric modes are stiffened by the extra cable tension they cause:
+    tan(ω̄/2) = ω̄/2 − (4/λ²)(ω̄/2)³, with shapes 1 − tan(ω̄/2) sin(ω̄ζ) − cos(ω̄ζ),
+    ζ = z/L, scaled like the sines (∫₀¹ φ² dζ = ½, ∫ φ > 0). Both kinds, merged in order
+    of frequency.
+
+    Attributes
+    ----------
+    length : float
+        L [m].
+    frequencies : ndarray, shape (N,)
+        [Hz], ascending.
+    omega_bar : ndarray, shape (N,)
+        ω̄ of each mode [-].
+    symmetric : ndarray of bool, shape (N,)
+    irvine : float
+        λ² [-].
+    norms : ndarray, shape (N,)
+        Divisors of the raw shapes (set by :func:`sagged_cable_modes`).
+    """
+
+    length: float
+    frequencies: np.ndarray
+    omega_bar: np.ndarray
+    symmetric: np.ndarray
+    irvine: float
+    norms: np.ndarray
+    boundary: str = "sagged"
+
+    @property
+    def n(self) -> int:
+        """Number of modes."""
+        return self.frequencies.size
+
+    def shapes(self, z) -> np.ndarray:
+        """φ_j(z) [-], shape (N, len(z))."""
+        zeta = np.asarray(z, dtype=float)[None, :] / self.length
+        wb = self.omega_bar[:, None]
+        half = 0.5 * wb
+        # (1 − tan(ω̄/2) sin(ω̄ζ) − cos(ω̄ζ)) cos(ω̄/2): no pole where tan(ω̄/2) is large
+        sym = np.cos(half) * (1 - np.cos(wb * zeta)) - np.sin(half) * np.sin(wb * zeta)
+        anti = np.sin(wb * zeta)
+        return np.where(self.symmetric[:, None], sym, anti) / self.norms[:, None]
+
+    def modal_mass(self, mass: float, points: int = 200) -> np.ndarray:
+        """∫ m φ_j² dz [kg] by Gauss quadrature."""
+        z, w = gauss_points(self.length, points)
+        return mass * (self.shapes(z) ** 2) @ w
+
+    def stiffness_matrix(self, tension: float, cable_stiffness: float,
+                         points: int = 200) -> np.ndarray:
+        """Galerkin stiffness H ∫ φi' φj' dz + k_c ∫ φi dz ∫ φj dz [N m-1] of the shapes,
+        k_c = (EA / L_e)(m g / H)²: diagonal, ω_j² M_j, for the exact modes."""
+        z, w = gauss_points(self.length, points)
+        h = 1e-6 * self.length
+        d = (self.shapes(z + h) - self.shapes(z - h)) / (2 * h)
+        phi = self.shapes(z)
+        return tension * (d * w) @ d.T + cable_stiffness * np.outer(phi @ w, phi @ w)
+
+
+def sagged_cable_modes(length: float, mass: float, tension: float, axial_stiffness: float,
+                       n_modes: int, gravity: float = 9.80665) -> SaggedCableModes:
+    """The first ``n_modes`` in-plane modes of a shallow sagged cable (pinned supports at
+    the same level), by frequency; see :class:`SaggedCableModes`."""
+    lam2 = irvine_parameter(length, mass, tension, axial_stiffness, gravity)
+    sym = []
+    for k in range(1, n_modes + 1):
+        lo, hi = (k - 0.5) * math.pi, (k + 0.5) * math.pi
+        # g(x) = tan x − x + (4/λ²) x³ rises strictly on each branch of tan; times cos x
+        # it has no poles and the same single root
+        x = brentq(lambda x: math.sin(x) - math.cos(x) * (x - 4 * x**3 / lam2), lo, hi,
+                   xtol=1e-15, rtol=4 * np.finfo(float).eps)
+        sym.append(2 * x)
+    anti = [2 * k * math.pi for k in range(1, n_modes + 1)]
+    wb = np.array(sym + anti)
+    is_sym = np.array([True] * n_modes + [False] * n_modes)
+    order = np.argsort(wb, kind="stable")[:n_modes]
+    wb, is_sym = wb[order], is_sym[order]
+    freqs = wb / (2 * math.pi * length) * math.sqrt(tension / mass)
+    raw = SaggedCableModes(length=float(length), frequencies=freqs, omega_bar=wb,
+                           symmetric=is_sym, irvine=float(lam2), norms=np.ones(wb.size))
+    zeta, w = gauss_points(1.0, 200)
+    phi = raw.shapes(zeta * length)
+    norms = np.sqrt(2 * (phi**2) @ w) * np.where(phi @ w < 0, -1.0, 1.0)
+    norms = np.where(is_sym, norms, 1.0)           # the sines are already so scaled
+    return SaggedCableModes(length=float(length), frequencies=freqs, omega_bar=wb,
+                            symmetric=is_sym, irvine=float(lam2), norms=norms)
+
+
 def gauss_points(length: float, points: int):
     """Gauss–Legendre nodes z [m] and weights [m] on [0, L]."""
     x, w = np.polynomial.legendre.leggauss(points)
@@ -197,20 +302,24 @@ def plane_vectors(dofs: str, axis_angle: float) -> np.ndarray:
     return np.ones((1, 1))
 
 
-def modal_basis(shapes: np.ndarray, planes: np.ndarray) -> np.ndarray:
+def modal_basis(shapes, planes: np.ndarray) -> np.ndarray:
     """Φ at the strips: shape (P, d, d·N), plane-major columns (plane k, mode j → k N + j).
 
     Parameters
     ----------
-    shapes : ndarray, shape (N, P)
-        φ_j at the strips.
+    shapes : ndarray, shape (N, P), or a sequence of d such arrays
+        φ_j at the strips: the same shapes in every plane, or each plane's own.
     planes : ndarray, shape (d, d)
         Columns e_k from :func:`plane_vectors`.
     """
-    n, p = shapes.shape
     d = planes.shape[0]
-    phi = np.einsum("ik,jp->pikj", planes, shapes)        # (P, d, d, N)
-    return phi.reshape(p, d, d * n)
+    per_plane = [np.asarray(shapes)] * d if isinstance(shapes, np.ndarray) else \
+        [np.asarray(s_) for s_ in shapes]
+    n, p = per_plane[0].shape
+    out = np.empty((p, d, d * n))
+    for k, sk in enumerate(per_plane):
+        out[:, :, k * n:(k + 1) * n] = planes[:, k][None, :, None] * sk.T[:, None, :]
+    return out
 
 
 def modal_matrix(strip_matrices: np.ndarray, basis: np.ndarray, weights: np.ndarray):
@@ -224,20 +333,18 @@ def modal_vector(strip_vectors: np.ndarray, basis: np.ndarray, weights: np.ndarr
     return np.einsum("p,pik,...pi->...k", weights, basis, strip_vectors)
 
 
-def modal_structure(modes: SpanModes, mass: float, damping_ratios, frequency_ratio: float,
-                    n_planes: int):
+def modal_structure(plane_modes, mass: float, damping_ratios):
     """Modal M̃, C̃, K̃ [kg, kg s-1, kg s-2], diagonal, plane-major.
 
-    Plane 1 has the modes' frequencies, plane 2 those times ``frequency_ratio``; plane k has
-    damping ratio ``damping_ratios[k]`` in every mode, unless the modes carry their own
-    (a modes file's ``mode_damping_ratios``, then in both planes).
+    ``plane_modes`` holds the modes of each plane (their frequencies already those of
+    the plane); plane k has damping ratio ``damping_ratios[k]`` in every mode, unless the
+    modes carry their own (a modes file's ``mode_damping_ratios``, then in both planes).
     """
-    mm = modes.modal_mass(mass)
-    w = 2 * math.pi * modes.frequencies
-    per_mode = getattr(modes, "damping_ratios", None)
     m_d, c_d, k_d = [], [], []
-    for k in range(n_planes):
-        wk = w * (frequency_ratio if k == 1 else 1.0)
+    for k, modes in enumerate(plane_modes):
+        mm = modes.modal_mass(mass)
+        wk = 2 * math.pi * modes.frequencies
+        per_mode = getattr(modes, "damping_ratios", None)
         zeta = damping_ratios[k] if per_mode is None else np.asarray(per_mode, dtype=float)
         m_d.append(mm)
         c_d.append(2 * zeta * wk * mm)
@@ -249,10 +356,11 @@ def modal_structure(modes: SpanModes, mass: float, damping_ratios, frequency_rat
 def dominant_mode(vectors: np.ndarray, modal_masses: np.ndarray, n_planes: int) -> np.ndarray:
     """Spanwise mode number (1-based) carrying most of the kinetic energy of each vector.
 
-    ``vectors`` (R, d·N) complex modal amplitudes; energy share of mode j is
-    Σ_k |a_kj|² M_j.
+    ``vectors`` (R, d·N) complex modal amplitudes, ``modal_masses`` (d, N) (or (N,), the
+    same in every plane); the energy share of mode j is Σ_k |a_kj|² M_kj.
     """
     r = vectors.shape[0]
     a = np.abs(vectors.reshape(r, n_planes, -1)) ** 2
-    share = a.sum(axis=1) * modal_masses[None, :]
+    masses = np.broadcast_to(np.asarray(modal_masses), a.shape[1:])
+    share = (a * masses[None]).sum(axis=1)
     return np.argmax(share, axis=1) + 1
