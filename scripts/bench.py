@@ -200,11 +200,18 @@ def torsion_case():
     return {**BASE, "conductor": c}
 
 
-def span_case():
-    """The subspan example: 3 modes per plane (12 states), 24 strips, a sagging profile."""
+def span_case(straight=False):
+    """The subspan example: 3 modes per plane (12 states), 24 strips, a sagging profile
+    (its modes couple: the eigenvalue scan); ``straight``: without the profile (uncoupled
+    modes: the exact engine per mode)."""
     from wakeflutter.case import load_case
 
-    return load_case(ROOT / "examples" / "subspan.toml")
+    case = load_case(ROOT / "examples" / "subspan.toml")
+    if not straight:
+        return case
+    data = {k: v for k, v in case.data.items() if k not in ("turbulence", "response")}
+    data["span"] = {k: v for k, v in data["span"].items() if k != "profile"}
+    return data
 
 
 def run_case(name, case, n_engine, n_naive, rng, static=False):
@@ -260,8 +267,10 @@ def main():
         run_case("gaussian-wake 2-DOF static equilibrium", static, max(n // 100, 2000),
                  max(m // 10, 10), rng, static=True)
         run_case("gaussian-wake 3-DOF torsion", torsion_case(), max(n // 10, 2000), m, rng)
-        run_case("subspan 3 modes x 2 planes, 24 strips", span_case(), max(n // 100, 2000),
-                 max(m // 3, 10), rng)
+        run_case("subspan 3 modes x 2 planes, 24 strips, sagging profile (coupled)",
+                 span_case(), max(n // 100, 2000), max(m // 3, 10), rng)
+        run_case("subspan 3 modes x 2 planes, 24 strips, straight (uncoupled)",
+                 span_case(straight=True), max(n // 10, 2000), max(m // 3, 10), rng)
     if args.scaling:
         scaling(rng, [10_000, 100_000, 1_000_000, 10_000_000])
 

@@ -133,15 +133,24 @@ def test_uniform_span_is_a_section_for_each_mode():
                                    rtol=1e-10)
         section_vc.append(np.where(np.isfinite(exact.critical_speed), exact.critical_speed,
                                    np.inf))
-    # the coupled span: the lowest mode's onset, by the any-n engine, and it names mode j
+    # the whole span: the lowest mode's onset, and it names mode j. evaluate_span_positions
+    # sees the uncoupled blocks and takes the exact engine per mode; the any-n scan of the
+    # full 6-DOF system must agree with it (the scan's accuracy, 1e-11)
     res, mode, _ = evaluate_span_positions(model, x, y)
+    from wakeflutter.spans import uncoupled_modes
+
+    assert uncoupled_modes(system, 2).all()
     lowest = np.min(section_vc, axis=0)
     which = np.argmin(section_vc, axis=0) + 1
     has = np.isfinite(lowest)
     np.testing.assert_array_equal(np.isfinite(res.critical_speed), has)
-    # scan + bisection + secant polish against the exact engine (tests/test_stability_engine)
-    np.testing.assert_allclose(res.critical_speed[has], lowest[has], rtol=1e-9)
+    np.testing.assert_allclose(res.critical_speed[has], lowest[has], rtol=1e-12)
     np.testing.assert_array_equal(mode[has], which[has])
+    scan = stability.scan_critical_speed(system, model.speed_max)
+    np.testing.assert_array_equal(scan.instability, res.instability)
+    np.testing.assert_allclose(scan.critical_speed[has], lowest[has], rtol=1e-10)
+    np.testing.assert_array_equal(
+        core_span.dominant_mode(scan.vector[has], model.span.modal_masses, 2), which[has])
 
 
 def test_mode_two_is_reported_when_mode_one_is_held_stable():

@@ -259,17 +259,100 @@ def evaluate_span_positions(model, x, y):
     y = np.asarray(y, dtype=float).ravel()
     system, reason, _ = span_system(model, x, y)
     ok = reason == NO_DATA_NONE
-    onset = stability.scan_critical_speed(system, model.speed_max, valid=ok)
-    kind = onset.instability
-    mode = np.zeros(x.size, dtype=np.int8)
-    has = np.isin(kind, (stability.FLUTTER, stability.DIVERGENCE))
-    if has.any():
-        mode[has] = core_span.dominant_mode(onset.vector[has], model.span.modal_masses,
-                                            model.span.n_planes)
+    n = x.size
+    span = model.span
+    decoupled = ok & uncoupled_modes(system, span.n_planes)
+    vc = np.full(n, np.nan)
+    kind = np.where(ok, stability.STABLE, stability.NO_DATA).astype(np.int8)
+    freq = np.full(n, np.nan)
+    mode = np.zeros(n, dtype=np.int8)
+    vector = np.full((n, system.mass.shape[0]), np.nan, dtype=complex)
+    rows = np.flatnonzero(ok & ~decoupled)
+    if rows.size:       # coupled modes: the any-n eigenvalue scan
+        onset = stability.scan_critical_speed(system.subset(rows), model.speed_max)
+        vc[rows], kind[rows], freq[rows] = (onset.critical_speed, onset.instability,
+                                            onset.frequency)
+        vector[rows] = onset.vector
+        has = np.isin(onset.instability, (stability.FLUTTER, stability.DIVERGENCE))
+        mode[rows[has]] = core_span.dominant_mode(onset.vector[has], span.modal_masses,
+                                                  span.n_planes)
+    rows = np.flatnonzero(decoupled)
+    if rows.size:       # every mode on its own: the exact engine, block by block
+        blocks = _mode_blocks(span)
+        best = np.full(rows.size, np.inf)
+        for j, dofs in enumerate(blocks):
+            sub = _dof_subsystem(system.subset(rows), dofs)
+            omega = 2 * np.pi * span.natural_frequencies[dofs[0]]
+            on = stability.critical_speed(sub, model.speed_max, omega)
+            v = np.where(np.isin(on.instability, (stability.FLUTTER, stability.DIVERGENCE)),
+                         on.critical_speed, np.inf)
+            take = v < best
+            best = np.where(take, v, best)
+            idx = rows[take]
+            vc[idx], kind[idx], freq[idx] = (on.critical_speed[take], on.instability[take],
+                                             on.frequency[take])
+            mode[idx] = j + 1
+        unstable = rows[np.isfinite(best)]
+        if unstable.size:
+            vector[unstable] = _onset_vectors(system.subset(unstable), vc[unstable])
     reason = np.where((kind == stability.NO_DATA) & (reason == NO_DATA_NONE),
                       NO_DATA_OUTSIDE, reason).astype(np.int8)
-    return ChunkResult(onset.critical_speed, kind.astype(np.int8), onset.frequency,
-                       reason), mode, onset.vector
+    return ChunkResult(vc, kind.astype(np.int8), freq, reason), mode, vector
+
+
+UNCOUPLED_TOL = 1e-13   # relative size of the modal coupling terms treated as rounding
+
+
+def _mode_blocks(span) -> list:
+    """The DOFs (plane-major indices) of each spanwise mode j: [j, N + j, ...]."""
+    n_modes = span.modes.n
+    return [[k * n_modes + j for k in range(span.n_planes)] for j in range(n_modes)]
+
+
+def uncoupled_modes(system, n_planes: int) -> np.ndarray:
+    """Positions whose modal matrices couple no two spanwise modes (beyond rounding).
+
+    Then the system is a set of independent d-DOF blocks, one per mode, and the exact
+    polynomial engine applies to each: a span whose rest position does not vary along
+    it, with shapes orthogonal in the uniform mass (sines, beam modes), is such a system.
+    """
+    nd = system.mass.shape[0]
+    n_modes = nd // n_planes
+    mode_of = np.tile(np.arange(n_modes), n_planes)
+    cross = mode_of[:, None] != mode_of[None, :]
+    out = np.ones(np.shape(system.damping_per_speed)[0], dtype=bool)
+    for mat, shared in ((system.mass, True), (system.damping0, True),
+                        (system.stiffness0, True), (system.damping_per_speed, False),
+                        (system.stiffness_per_speed2, False)):
+        a = np.abs(np.asarray(mat))
+        if shared:
+            if a[cross].max(initial=0.0) > UNCOUPLED_TOL * a.max():
+                return np.zeros_like(out)
+            continue
+        scale = a.reshape(a.shape[0], -1).max(axis=1)
+        out &= a[:, cross].max(axis=1, initial=0.0) <= UNCOUPLED_TOL * scale
+    return out
+
+
+def _dof_subsystem(system, dofs):
+    r = np.asarray(dofs)
+    sel = (r[:, None], r[None, :])
+    return stability.SystemMatrices(
+        system.mass[sel], system.damping0[sel], system.damping_per_speed[(slice(None),) + sel],
+        system.stiffness0[sel], system.stiffness_per_speed2[(slice(None),) + sel])
+
+
+def _onset_vectors(system, speeds):
+    """Displacement amplitudes of the root on the imaginary axis (or at 0) at the onset."""
+    c, k = system.at_speed(speeds)
+    n = system.mass.shape[0]
+    lam, vec = np.linalg.eig(stability.state_matrix(system.mass, c, k))
+    scale = np.abs(lam).max(axis=-1)
+    score = lam.real + (lam.imag > 0) * (1e-9 * scale[:, None])
+    pick = np.argmax(score, axis=-1)
+    out = np.take_along_axis(vec, pick[:, None, None], axis=-1)[:, :n, 0]
+    big = np.argmax(np.abs(out), axis=-1)
+    return out / np.take_along_axis(out, big[:, None], axis=-1)
 
 
 # --- static equilibrium along the span: the mean drag blows the middle further -----------
