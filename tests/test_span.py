@@ -537,3 +537,12 @@ def test_sagged_subspan_has_stiffer_vertical_mode_one_only():
     assert ratio[1] == pytest.approx(1.0, abs=1e-15)
     res, mode, _ = evaluate_span_positions(model, np.array([6.0, 8.0]), np.array([-0.6, -0.8]))
     assert (res.instability == stability.FLUTTER).all() and (mode == 1).all()
+
+
+def test_coupled_span_batch_with_no_onset():
+    # regression (found by hypothesis): a coupled batch in which nothing goes unstable
+    model = build_model(_case(modes=2, points=8, profile={"z": [0.0, 1.0], "dy": [0.0, 0.5]}))
+    res, mode, vec = evaluate_span_positions(model, np.array([10.0, 12.0]),
+                                             np.array([3.4, 3.4]))
+    assert (res.instability == stability.STABLE).all() and (mode == 0).all()
+    assert np.isnan(vec).all()

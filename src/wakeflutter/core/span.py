@@ -359,8 +359,8 @@ def dominant_mode(vectors: np.ndarray, modal_masses: np.ndarray, n_planes: int) 
     ``vectors`` (R, d·N) complex modal amplitudes, ``modal_masses`` (d, N) (or (N,), the
     same in every plane); the energy share of mode j is Σ_k |a_kj|² M_kj.
     """
-    r = vectors.shape[0]
-    a = np.abs(vectors.reshape(r, n_planes, -1)) ** 2
+    r, nd = vectors.shape
+    a = np.abs(vectors.reshape(r, n_planes, nd // n_planes)) ** 2
     masses = np.broadcast_to(np.asarray(modal_masses), a.shape[1:])
     share = (a * masses[None]).sum(axis=1)
     return np.argmax(share, axis=1) + 1
