@@ -37,13 +37,17 @@ class _Reader:
         n = self.count()
         self.take(n + (-n) % 4)
 
-    def attrs(self):
+    def listing(self, expected_tag, what, min_bytes_each):
+        """The length of a dimension, attribute or variable list (0 when absent)."""
         tag, n = self.int32(), self.count()
         if tag == _ABSENT and n == 0:
-            return
-        if tag != _ATT:
-            self.fail("bad attribute-list tag")
-        for _ in range(self._bounded(n, 12)):
+            return 0
+        if tag != expected_tag:
+            self.fail(f"bad {what}-list tag")
+        return self._bounded(n, min_bytes_each)
+
+    def attrs(self):
+        for _ in range(self.listing(_ATT, "attribute", 12)):
             self.name()
             typ = self.int32()
             if typ not in _SIZES:
@@ -68,20 +72,11 @@ def check_classic_header(data: bytes, where: str) -> None:
     r = _Reader(data, where, big=version == 5)
     r.take(4)
     r.count()  # number of records
-    tag, n = r.int32(), r.count()
-    if not (tag == _ABSENT and n == 0):
-        if tag != _DIM:
-            r.fail("bad dimension-list tag")
-        for _ in range(r._bounded(n, 8)):
-            r.name()
-            r.count()
+    for _ in range(r.listing(_DIM, "dimension", 8)):
+        r.name()
+        r.count()
     r.attrs()
-    tag, n = r.int32(), r.count()
-    if tag == _ABSENT and n == 0:
-        return
-    if tag != _VAR:
-        r.fail("bad variable-list tag")
-    for _ in range(r._bounded(n, 16)):
+    for _ in range(r.listing(_VAR, "variable", 16)):
         r.name()
         ndims = r.count()
         for _ in range(r._bounded(ndims, 4)):
