@@ -8,6 +8,7 @@ import math
 
 import numpy as np
 import pandas as pd
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -25,20 +26,15 @@ VALID_SPECTRUM = "frequency [Hz],psd_u,psd_v\n" + "".join(
     f"{f:g},{1 / (1 + f) ** 2:.6g},{0.5 / (1 + f) ** 2:.6g}\n" for f in np.geomspace(0.01, 10, 12))
 
 
+@pytest.mark.parametrize("reader, valid", [(wf.read_modes, VALID_MODES),
+                                           (wf.read_turbulence_table, VALID_SPECTRUM)],
+                         ids=["modes", "spectrum"])
 @fuzz
 @given(edits=edits)
-def test_modes_reader_mutated(tmp_path_factory, edits):
-    p = tmp_path_factory.mktemp("modes") / "m.csv"
-    p.write_bytes(mutate(VALID_MODES.encode(), edits))
-    _read_quietly(wf.read_modes, p)
-
-
-@fuzz
-@given(edits=edits)
-def test_spectrum_reader_mutated(tmp_path_factory, edits):
-    p = tmp_path_factory.mktemp("spec") / "s.csv"
-    p.write_bytes(mutate(VALID_SPECTRUM.encode(), edits))
-    _read_quietly(wf.read_turbulence_table, p)
+def test_table_reader_mutated(tmp_path_factory, reader, valid, edits):
+    p = tmp_path_factory.mktemp("table") / "t.csv"
+    p.write_bytes(mutate(valid.encode(), edits))
+    _read_quietly(reader, p)
 
 
 @fuzz

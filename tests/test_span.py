@@ -89,15 +89,6 @@ def test_sine_modal_mass_and_quadrature_orthogonality():
 
 # --- a span in a field that does not vary along it = one section per mode ---------------
 
-def _sub_block(system, rows):
-    r = np.asarray(rows)
-    pick = (slice(None), r[:, None], r[None, :])
-    return stability.SystemMatrices(
-        system.mass[r[:, None], r[None, :]], system.damping0[r[:, None], r[None, :]],
-        system.damping_per_speed[pick], system.stiffness0[r[:, None], r[None, :]],
-        system.stiffness_per_speed2[pick])
-
-
 def test_uniform_span_is_a_section_for_each_mode():
     model = build_model(_case(modes=3))
     rng = np.random.default_rng(7)
@@ -121,7 +112,7 @@ def test_uniform_span_is_a_section_for_each_mode():
         _, lin, ssys = linear_system(smodel, x, y)
         exact = stability.critical_speed(ssys, smodel.speed_max, smodel.omega_ref,
                                          valid=lin.valid)
-        block = _sub_block(system, [j, nmodes + j])
+        block = system.restrict([j, nmodes + j])
         from_span = stability.critical_speed(block, model.speed_max, smodel.omega_ref)
         np.testing.assert_array_equal(from_span.instability, exact.instability)
         both = np.isfinite(exact.critical_speed)

@@ -430,7 +430,6 @@ def _equilibrium(model, x, y, speed, q, iterations=30, tol=1e-12):
     """Vectorised Newton for K q = ½ρb V0² C(x + q/D): returns q and a converged mask."""
     s = model.structure
     idx = np.asarray(s.index)
-    n = s.n
     kq = 0.5 * model.density * model.chord * speed**2
     converged = np.zeros(x.size, dtype=bool)
     for _ in range(iterations):
@@ -441,19 +440,30 @@ def _equilibrium(model, x, y, speed, q, iterations=30, tol=1e-12):
         a = lin.A[:, idx[:, None], idx[None, :]]
         resid = q @ s.stiffness_matrix.T - kq[:, None] * mean
         jac = s.stiffness_matrix[None] - kq[:, None, None] * a
-        with np.errstate(all="ignore"):
-            ok = np.isfinite(jac).all(axis=(1, 2)) & np.isfinite(resid).all(axis=1)
-            step = np.zeros_like(q)
-            good = ok & (np.abs(np.linalg.det(np.where(ok[:, None, None], jac, np.eye(n))))
-                         > 0)
-            if good.any():
-                step[good] = -np.linalg.solve(jac[good], resid[good][..., None])[..., 0]
-        q = np.where(good[:, None], q + step, np.nan)
-        size = np.abs(step).max(axis=1) / model.wake_diameter
-        converged = good & (size <= tol)
+        q, good, converged = newton_step(q, resid, jac, np.ones(x.size, dtype=bool),
+                                         model.wake_diameter, tol)
         if converged.all() or not good.any():
             break
     return q, converged
+
+
+def newton_step(state, resid, jac, ok, length: float, tol: float):
+    """One batched Newton step state − jac⁻¹ resid where it can be taken.
+
+    Rows with ``ok`` false, a non-finite residual or Jacobian, or a singular Jacobian get
+    NaN (no equilibrium found from there). Returns the new state, the rows stepped, and
+    the rows whose step was at most ``tol`` × ``length`` (converged).
+    """
+    n = jac.shape[-1]
+    with np.errstate(all="ignore"):
+        good = ok & np.isfinite(jac).all(axis=(1, 2)) & np.isfinite(resid).all(axis=1)
+        step = np.zeros_like(state)
+        good &= np.abs(np.linalg.det(np.where(good[:, None, None], jac, np.eye(n)))) > 0
+        if good.any():
+            step[good] = -np.linalg.solve(jac[good], resid[good][..., None])[..., 0]
+    new = np.where(good[:, None], state + step, np.nan)
+    converged = good & (np.abs(step).max(axis=1) / length <= tol)
+    return new, good, converged
 
 
 def _displaced(model, x, y, q):
@@ -502,41 +512,15 @@ def evaluate_positions_static(model: Model, x: np.ndarray, y: np.ndarray):
     base = evaluate_positions(model, x, y)        # no-data reasons at the rest position
     n = x.size
     ok = base.instability != stability.NO_DATA
-    nd = model.structure.n
-    q = np.zeros((n, nd))
-    v_lo = np.zeros(n)
-    found = np.zeros(n, dtype=bool)
-    v_hi = np.full(n, np.nan)
-    speeds = model.speed_max * np.arange(1, STATIC_SPEED_STEPS + 1) / STATIC_SPEED_STEPS
-    active = np.flatnonzero(ok)
-    for v in speeds:
-        if active.size == 0:
-            break
-        vv = np.full(active.size, v)
-        qa, conv = _equilibrium(model, x[active], y[active], vv, q[active])
-        stable, _, _, _ = _stable_at(model, x[active], y[active],
-                                       np.where(conv[:, None], qa, 0.0), vv)
-        lost = ~conv | ~stable
-        q[active[~lost]] = qa[~lost]
-        v_lo[active[~lost]] = v
-        hit = active[lost]
-        found[hit] = True
-        v_hi[hit] = v
-        active = active[~lost]
-    # bisection on the bracket [v_lo, v_hi] from the last stable equilibrium
-    idx = np.flatnonzero(found)
-    lo, hi, q_lo = v_lo[idx], v_hi[idx], q[idx]
-    for _ in range(STATIC_BISECTIONS):
-        if idx.size == 0:
-            break
-        mid = 0.5 * (lo + hi)
-        qm, conv = _equilibrium(model, x[idx], y[idx], mid, q_lo)
-        stable, _, _, _ = _stable_at(model, x[idx], y[idx], np.where(conv[:, None], qm, 0.0),
-                                     mid)
-        good = conv & stable
-        lo = np.where(good, mid, lo)
-        q_lo = np.where(good[:, None], qm, q_lo)
-        hi = np.where(good, hi, mid)
+
+    def holds(rows, speeds, q0):
+        q, conv = _equilibrium(model, x[rows], y[rows], speeds, q0)
+        stable, _, _, _ = _stable_at(model, x[rows], y[rows],
+                                     np.where(conv[:, None], q, 0.0), speeds)
+        return q, conv & stable
+
+    idx, hi, q_lo = static_onsets(ok, np.zeros((n, model.structure.n)), model.speed_max,
+                                  holds)
     vc = np.full(n, np.nan)
     kind = np.where(ok, stability.STABLE, stability.NO_DATA).astype(np.int8)
     freq = np.full(n, np.nan)
@@ -557,6 +541,45 @@ def evaluate_positions_static(model: Model, x: np.ndarray, y: np.ndarray):
         x_def[idx], y_def[idx] = xd, yd
     res = ChunkResult(vc, kind, freq, base.no_data_reason)
     return res, x_def, y_def
+
+
+def static_onsets(ok, state0, speed_max: float, holds):
+    """Speeds at which a statically deflected system first fails, for a batch.
+
+    Scans ``STATIC_SPEED_STEPS`` equal speeds up to ``speed_max``, continuing each row's
+    equilibrium state from the previous speed, then bisects ``STATIC_BISECTIONS`` times
+    from the last good state. ``holds(rows, speeds, states)`` returns the new states and
+    whether each row still has a stable equilibrium there.
+
+    Returns
+    -------
+    rows, speed, state
+        The rows that fail up to speed_max, the first failing speed (the bracket's upper
+        end), and the last good equilibrium state.
+    """
+    state = state0.copy()
+    v_lo = np.zeros(ok.size)
+    v_hi = np.full(ok.size, np.nan)
+    active = np.flatnonzero(ok)
+    for v in speed_max * np.arange(1, STATIC_SPEED_STEPS + 1) / STATIC_SPEED_STEPS:
+        if active.size == 0:
+            break
+        new, good = holds(active, np.full(active.size, v), state[active])
+        state[active[good]] = new[good]
+        v_lo[active[good]] = v
+        v_hi[active[~good]] = v
+        active = active[good]
+    rows = np.flatnonzero(np.isfinite(v_hi))
+    lo, hi, state_lo = v_lo[rows], v_hi[rows], state[rows]
+    for _ in range(STATIC_BISECTIONS):
+        if rows.size == 0:
+            break
+        mid = 0.5 * (lo + hi)
+        new, good = holds(rows, mid, state_lo)
+        lo = np.where(good, mid, lo)
+        state_lo = np.where(good[:, None], new, state_lo)
+        hi = np.where(good, hi, mid)
+    return rows, hi, state_lo
 
 
 RESULT_VARS = ("critical_speed", "instability", "onset_frequency", "no_data_reason")

@@ -197,7 +197,7 @@ def span_system(model, x, y, displacement=None):
         The strips' linearisation, shape (N, P, ...).
     """
     from .analysis import linearise_model
-    from .maps import NO_DATA_NONE, screen_flow
+    from .maps import NO_DATA_NONE, NO_DATA_OUTSIDE, screen_flow
 
     span = model.span
     xs, ys = strip_positions(span, x, y)
@@ -226,8 +226,8 @@ def span_system(model, x, y, displacement=None):
     system = stability.SystemMatrices(
         mass=span.mass_matrix, damping0=span.damping_matrix, damping_per_speed=-q * b_mod,
         stiffness0=span.stiffness_matrix, stiffness_per_speed2=-q * a_mod)
-    reason = np.where(valid | (reason != NO_DATA_NONE), reason, 1).astype(np.int8)
-    return system, reason, lin
+    reason = np.where(valid | (reason != NO_DATA_NONE), reason, NO_DATA_OUTSIDE)
+    return system, reason.astype(np.int8), lin
 
 
 def strip_displacement(span: SpanModel, modal_displacement: np.ndarray):
@@ -281,7 +281,7 @@ def evaluate_span_positions(model, x, y):
         blocks = _mode_blocks(span)
         best = np.full(rows.size, np.inf)
         for j, dofs in enumerate(blocks):
-            sub = _dof_subsystem(system.subset(rows), dofs)
+            sub = system.subset(rows).restrict(dofs)
             omega = 2 * np.pi * span.natural_frequencies[dofs[0]]
             on = stability.critical_speed(sub, model.speed_max, omega)
             v = np.where(np.isin(on.instability, (stability.FLUTTER, stability.DIVERGENCE)),
@@ -334,14 +334,6 @@ def uncoupled_modes(system, n_planes: int) -> np.ndarray:
     return out
 
 
-def _dof_subsystem(system, dofs):
-    r = np.asarray(dofs)
-    sel = (r[:, None], r[None, :])
-    return stability.SystemMatrices(
-        system.mass[sel], system.damping0[sel], system.damping_per_speed[(slice(None),) + sel],
-        system.stiffness0[sel], system.stiffness_per_speed2[(slice(None),) + sel])
-
-
 def _onset_vectors(system, speeds):
     """Displacement amplitudes of the root on the imaginary axis (or at 0) at the onset."""
     c, k = system.at_speed(speeds)
@@ -366,10 +358,10 @@ def span_static_shape(model, x, y, speed, a0, iterations=30, tol=1e-12):
     span = model.span
     idx = np.asarray(model.structure.index)
     kq = 0.5 * model.density * model.chord * speed**2
+    from .maps import newton_step
+
     a = a0.copy()
-    nd = a.shape[1]
     converged = np.zeros(x.size, dtype=bool)
-    system = reason = None
     for _ in range(iterations):
         system, reason, lin = span_system(model, x, y, displacement=a)
         n, p = x.size, span.z.size
@@ -379,16 +371,7 @@ def span_static_shape(model, x, y, speed, a0, iterations=30, tol=1e-12):
         resid = a @ span.stiffness_matrix.T - kq[:, None] * force
         jac = span.stiffness_matrix[None] + kq[:, None, None] * system.stiffness_per_speed2 \
             / (0.5 * model.density * model.chord)
-        good = reason == 0
-        step = np.zeros_like(a)
-        with np.errstate(all="ignore"):
-            det_ok = np.abs(np.linalg.det(np.where(good[:, None, None], jac, np.eye(nd)))) > 0
-            good &= det_ok
-            if good.any():
-                step[good] = -np.linalg.solve(jac[good], resid[good][..., None])[..., 0]
-        a = np.where(good[:, None], a + step, np.nan)
-        size = np.abs(step).max(axis=1) / model.wake_diameter
-        converged = good & (size <= tol)
+        a, good, converged = newton_step(a, resid, jac, reason == 0, model.wake_diameter, tol)
         if converged.all() or not good.any():
             break
     system, reason, _ = span_system(model, x, y, displacement=np.where(
@@ -409,50 +392,30 @@ def evaluate_span_static(model, x, y):
     speed without equilibrium is a divergence. Returns the ChunkResult, the unstable mode,
     and the midspan position at onset (x, y) [D].
     """
-    from .maps import STATIC_BISECTIONS, STATIC_SPEED_STEPS, ChunkResult
+    from .maps import ChunkResult, static_onsets
 
     x = np.asarray(x, dtype=float).ravel()
     y = np.asarray(y, dtype=float).ravel()
     base, _, _ = evaluate_span_positions(model, x, y)       # no-data reasons at rest
     n = x.size
     ok = base.instability != stability.NO_DATA
-    nd = model.span.mass_matrix.shape[0]
-    a = np.zeros((n, nd))
-    v_lo = np.zeros(n)
-    v_hi = np.full(n, np.nan)
-    active = np.flatnonzero(ok)
-    for v in model.speed_max * np.arange(1, STATIC_SPEED_STEPS + 1) / STATIC_SPEED_STEPS:
-        if active.size == 0:
-            break
-        vv = np.full(active.size, v)
-        aa, conv, system = span_static_shape(model, x[active], y[active], vv, a[active])
-        lost = ~conv
-        if (~lost).any():
-            lost[~lost] = _unstable_about(system.subset(np.flatnonzero(~lost)), vv[~lost])
-        a[active[~lost]] = aa[~lost]
-        v_lo[active[~lost]] = v
-        v_hi[active[lost]] = v
-        active = active[~lost]
-    idx = np.flatnonzero(np.isfinite(v_hi))
-    lo, hi, a_lo = v_lo[idx], v_hi[idx], a[idx]
-    for _ in range(STATIC_BISECTIONS):
-        if idx.size == 0:
-            break
-        mid = 0.5 * (lo + hi)
-        am, conv, system = span_static_shape(model, x[idx], y[idx], mid, a_lo)
+
+    def holds(rows, speeds, a0):
+        a, conv, system = span_static_shape(model, x[rows], y[rows], speeds, a0)
         good = conv.copy()
         if good.any():
-            good[good] = ~_unstable_about(system.subset(np.flatnonzero(good)), mid[good])
-        lo = np.where(good, mid, lo)
-        a_lo = np.where(good[:, None], am, a_lo)
-        hi = np.where(good, hi, mid)
+            good[good] = ~_unstable_about(system.subset(np.flatnonzero(good)), speeds[good])
+        return a, good
+
+    idx, hi, a_lo = static_onsets(ok, np.zeros((n, model.span.mass_matrix.shape[0])),
+                                  model.speed_max, holds)
     vc = np.full(n, np.nan)
     kind = np.where(ok, stability.STABLE, stability.NO_DATA).astype(np.int8)
     freq = np.full(n, np.nan)
     mode = np.zeros(n, dtype=np.int8)
     x_mid, y_mid = np.full(n, np.nan), np.full(n, np.nan)
     if idx.size:
-        ah, conv, system = span_static_shape(model, x[idx], y[idx], hi, a_lo)
+        _, conv, system = span_static_shape(model, x[idx], y[idx], hi, a_lo)
         # the growing mode at V = hi: a one-speed "scan" with speed_max = hi
         c, k = system.at_speed(hi)
         fixed = stability.SystemMatrices(system.mass, c, np.zeros_like(c), k,

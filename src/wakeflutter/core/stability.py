@@ -65,6 +65,19 @@ class SystemMatrices:
         return SystemMatrices(self.mass, pick(self.damping0), pick(self.damping_per_speed),
                               pick(self.stiffness0), pick(self.stiffness_per_speed2))
 
+    def restrict(self, dofs) -> SystemMatrices:
+        """The matrices of the DOFs ``dofs`` only (indices into the n of the system)."""
+        r = np.asarray(dofs)
+        sel = (r[:, None], r[None, :])
+
+        def pick(a):
+            a = np.asarray(a)
+            return a[(slice(None),) + sel] if a.ndim == 3 else a[sel]
+
+        return SystemMatrices(pick(self.mass), pick(self.damping0),
+                              pick(self.damping_per_speed), pick(self.stiffness0),
+                              pick(self.stiffness_per_speed2))
+
     def at_speed(self, speed):
         """C and K at the speeds ``speed`` [m s-1] (broadcast against the batch)."""
         v = np.asarray(speed, dtype=float)[..., None, None]
