@@ -24,21 +24,31 @@ COMPONENT_NAMES = {"x": "u", "y": "v", "t": "theta"}
 SPAN_PROFILE_POINTS = 41
 
 
-def turbulence_spectra(case, frequency, speed):
-    """One-sided S_u(f), S_v(f) [m2 s-2 Hz-1] of the case's ``[turbulence]`` at V0 = speed."""
+def turbulence_spectra(case):
+    """The case's ``[turbulence]`` as a function (frequency [Hz], V0 [m s-1]) →
+    [S_u, S_v], one-sided [m2 s-2 Hz-1]. A table is read once, here."""
     t = case["turbulence"]
     if t["spectrum"] == "table":
         from .io.spectra import read_turbulence_table
 
         data, _ = read_turbulence_table(case.resolve(t["table"]))
-        out = []
-        for key in ("psd_u", "psd_v"):
-            s = table_psd(frequency, data["frequency"], data[key], t["table_speed"], speed)
-            out.append(np.where(np.isnan(s), data[key][0] * speed / t["table_speed"], s))
-        return out
+
+        def from_table(frequency, speed):
+            out = []
+            for key in ("psd_u", "psd_v"):
+                s = table_psd(frequency, data["frequency"], data[key], t["table_speed"],
+                              speed)
+                out.append(np.where(np.isnan(s), data[key][0] * speed / t["table_speed"], s))
+            return out
+
+        return from_table
     model = PSD_MODELS[t["spectrum"]]
-    return [model(frequency, t[f"intensity_{c}"] * speed, t[f"length_scale_{c}"], speed,
-                  component=c) for c in ("u", "v")]
+
+    def from_model(frequency, speed):
+        return [model(frequency, t[f"intensity_{c}"] * speed, t[f"length_scale_{c}"], speed,
+                      component=c) for c in ("u", "v")]
+
+    return from_model
 
 
 def _gains(model, x, y):
@@ -136,6 +146,7 @@ def buffeting_response(case, x: float, y: float, speeds=None) -> xr.Dataset:
     f_base = np.concatenate([[0.0], np.geomspace(1e-4 * natural.min(), f_max, n_base - 1)])
     q = 0.5 * model.density * model.chord
     t = case["turbulence"]
+    spectra = turbulence_spectra(case)
     n = system.mass.shape[0]
     comps = [COMPONENT_NAMES[d] for d in dofs]
     out_xy = out_map            # (components, n): generalised coordinates → u, v (, θ)
@@ -161,9 +172,9 @@ def buffeting_response(case, x: float, y: float, speeds=None) -> xr.Dataset:
         else:
             continue
         nodes, weights = core_response.resonance_quadrature(lam, f_max, f_base[1], n_base)
-        s_nodes = _modal_psd(system, c, k, gains, z_strips, t, case, nodes, v, q)
+        s_nodes = _modal_psd(system, c, k, gains, z_strips, t, spectra, nodes, v, q)
         cov = np.einsum("f,fij->ij", weights, s_nodes)          # covariance of a (n, n)
-        s_base = _modal_psd(system, c, k, gains, z_strips, t, case, f_base, v, q)
+        s_base = _modal_psd(system, c, k, gains, z_strips, t, spectra, f_base, v, q)
         psd[i] = np.einsum("ki,fij,kj->fk", out_xy, s_base, out_xy.conj()).real
         rms[i] = np.sqrt(np.maximum(np.einsum("ki,ij,kj->k", out_xy, cov, out_xy).real, 0))
         if model.span is not None:
@@ -182,9 +193,9 @@ def buffeting_response(case, x: float, y: float, speeds=None) -> xr.Dataset:
     return ds
 
 
-def _modal_psd(system, c, k, gains, z_strips, t, case, f, v, q):
+def _modal_psd(system, c, k, gains, z_strips, t, spectra, f, v, q):
     """S_a(f) (F, n, n) at one speed."""
-    s_u, s_v = turbulence_spectra(case, f, v)
+    s_u, s_v = spectra(f, v)
     if z_strips is None:
         coh = [None, None]
     else:

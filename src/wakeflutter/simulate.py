@@ -268,7 +268,7 @@ def simulate_buffeting(case, x: float, y: float, speed: float, duration: float, 
     f_cut = 5 * f_top if frequency_cut is None else frequency_cut
     k_count = min(int(f_cut / df), n_t // 2 - 1)
     fk = df * np.arange(1, k_count + 1)
-    s_u, s_v = turbulence_spectra(case, fk, speed)
+    s_u, s_v = turbulence_spectra(case)(fk, speed)
     rng = np.random.default_rng(seed)
     t = case["turbulence"]
     z = strips["z"]

@@ -294,7 +294,8 @@ def evaluate_span_positions(model, x, y):
             mode[idx] = j + 1
         unstable = rows[np.isfinite(best)]
         if unstable.size:
-            vector[unstable] = _onset_vectors(system.subset(unstable), vc[unstable])
+            vector[unstable] = stability.growing_mode(system.subset(unstable),
+                                                      vc[unstable])[1]
     reason = np.where((kind == stability.NO_DATA) & (reason == NO_DATA_NONE),
                       NO_DATA_OUTSIDE, reason).astype(np.int8)
     return ChunkResult(vc, kind.astype(np.int8), freq, reason), mode, vector
@@ -332,19 +333,6 @@ def uncoupled_modes(system, n_planes: int) -> np.ndarray:
         scale = a.reshape(a.shape[0], -1).max(axis=1)
         out &= a[:, cross].max(axis=1, initial=0.0) <= UNCOUPLED_TOL * scale
     return out
-
-
-def _onset_vectors(system, speeds):
-    """Displacement amplitudes of the root on the imaginary axis (or at 0) at the onset."""
-    c, k = system.at_speed(speeds)
-    n = system.mass.shape[0]
-    lam, vec = np.linalg.eig(stability.state_matrix(system.mass, c, k))
-    scale = np.abs(lam).max(axis=-1)
-    score = lam.real + (lam.imag > 0) * (1e-9 * scale[:, None])
-    pick = np.argmax(score, axis=-1)
-    out = np.take_along_axis(vec, pick[:, None, None], axis=-1)[:, :n, 0]
-    big = np.argmax(np.abs(out), axis=-1)
-    return out / np.take_along_axis(out, big[:, None], axis=-1)
 
 
 # --- static equilibrium along the span: the mean drag blows the middle further -----------

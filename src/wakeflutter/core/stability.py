@@ -383,16 +383,7 @@ def polish_flutter(a: np.ndarray, t: np.ndarray, w: np.ndarray, iterations: int 
 
 def state_matrix(mass, damping, stiffness):
     """First-order state matrix [[0, I], [−M⁻¹K, −M⁻¹C]] (batched over leading axes)."""
-    n = mass.shape[-1]
-    minv = np.linalg.inv(mass)
-    c = np.asarray(damping)
-    k = np.asarray(stiffness)
-    batch = np.broadcast_shapes(c.shape[:-2], k.shape[:-2])
-    out = np.zeros(batch + (2 * n, 2 * n))
-    out[..., :n, n:] = np.eye(n)
-    out[..., n:, :n] = -minv @ k
-    out[..., n:, n:] = -minv @ c
-    return out
+    return _state(np.linalg.inv(mass), np.asarray(damping), np.asarray(stiffness))
 
 
 def eigenvalues(system: SystemMatrices, speeds) -> np.ndarray:
@@ -525,23 +516,31 @@ def scan_critical_speed(system: SystemMatrices, speed_max: float,
     if found.size:
         b = _secant_polish(system.subset(found), minv, b)
         onset = np.where(b <= 1e-12 * speed_max, 0.0, b)
-        sub = system.subset(found)
-        c, k = sub.at_speed(b)
-        lam, vec = np.linalg.eig(_state(minv, c, k))
-        scale = np.abs(lam).max(axis=-1)
-        # the growing root; of a conjugate pair, the one with +ω
-        score = lam.real + (lam.imag > 0) * (1e-9 * scale[:, None])
-        pick = np.argmax(score, axis=-1)
-        lam_on = np.take_along_axis(lam, pick[:, None], axis=-1)[:, 0]
-        vec_on = np.take_along_axis(vec, pick[:, None, None], axis=-1)[:, :n, 0]
-        big = np.argmax(np.abs(vec_on), axis=-1)
-        vec_on = vec_on / np.take_along_axis(vec_on, big[:, None], axis=-1)
+        lam_on, vec_on, scale = growing_mode(system.subset(found), b)
         real = np.abs(lam_on.imag) <= DIVERGENCE_TOL * scale
         speed[found] = onset
         kind[found] = np.where(real, DIVERGENCE, FLUTTER)
         freq[found] = np.where(real, 0.0, np.abs(lam_on.imag) / (2 * np.pi))
         vector[found] = vec_on
     return ScanOnset(critical_speed=speed, instability=kind, frequency=freq, vector=vector)
+
+
+def growing_mode(system: SystemMatrices, speeds):
+    """The least stable root at each position's speed, with its displacement shape.
+
+    Of a conjugate pair, the root with +ω. Returns λ (N,) [s-1], the displacement part of
+    its eigenvector (N, n), largest entry 1, and max |λ| (N,).
+    """
+    n = system.mass.shape[0]
+    c, k = system.at_speed(speeds)
+    lam, vec = np.linalg.eig(state_matrix(system.mass, c, k))
+    scale = np.abs(lam).max(axis=-1)
+    score = lam.real + (lam.imag > 0) * (1e-9 * scale[:, None])
+    pick = np.argmax(score, axis=-1)
+    lam_on = np.take_along_axis(lam, pick[:, None], axis=-1)[:, 0]
+    vec_on = np.take_along_axis(vec, pick[:, None, None], axis=-1)[:, :n, 0]
+    big = np.argmax(np.abs(vec_on), axis=-1)
+    return lam_on, vec_on / np.take_along_axis(vec_on, big[:, None], axis=-1), scale
 
 
 def _max_growth(system, minv, speed):
