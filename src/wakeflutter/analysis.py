@@ -165,6 +165,17 @@ def linear_system(model: Model, x, y):
     return flow, lin, system
 
 
+def position_system(model: Model, x, y) -> stability.SystemMatrices:
+    """The linearised system at rest positions (x, y) [D]: the section's, or for a span
+    its modal system (x, y the spacer-end position)."""
+    x, y = np.atleast_1d(np.asarray(x, dtype=float)), np.atleast_1d(np.asarray(y, dtype=float))
+    if model.span is not None:
+        from .spans import span_system
+
+        return span_system(model, x, y)[0]
+    return linear_system(model, x, y)[2]
+
+
 @dataclass
 class PointResult:
     """Stability of one rest position."""
@@ -288,12 +299,7 @@ def root_locus(case, x: float, y: float, speeds=None, num: int = 401) -> xr.Data
         ``damping_ratio`` [-] on dims (speed, eigenvalue).
     """
     model = build_model(case)
-    if model.span is not None:
-        from .spans import span_system
-
-        system, _, _ = span_system(model, np.atleast_1d(float(x)), np.atleast_1d(float(y)))
-    else:
-        _, _, system = linear_system(model, np.atleast_1d(float(x)), np.atleast_1d(float(y)))
+    system = position_system(model, float(x), float(y))
     if speeds is None:
         speeds = np.linspace(0.0, model.speed_max, num)
     speeds = np.asarray(speeds, dtype=float)

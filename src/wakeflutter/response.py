@@ -120,14 +120,11 @@ def buffeting_response(case, x: float, y: float, speeds=None) -> xr.Dataset:
         raise CaseError(f"{case.source}: the buffeting response is linearised about the rest "
                         "position; set [map] static_equilibrium = false (or give the "
                         "deflected shape as [span.profile])")
-    from .maps import evaluate_positions
-    from .spans import evaluate_span_positions
+    from .maps import map_results
 
-    xa, ya = np.atleast_1d(float(x)), np.atleast_1d(float(y))
-    onset = evaluate_span_positions(model, xa, ya)[0] if model.span is not None else \
-        evaluate_positions(model, xa, ya)
-    kind = int(onset.instability[0])
-    critical = float(onset.critical_speed[0]) if kind in (1, 2) else None
+    onset = map_results(model, np.atleast_1d(float(x)), np.atleast_1d(float(y)))
+    kind = int(onset["instability"][0])
+    critical = float(onset["critical_speed"][0]) if kind in (1, 2) else None
     if speeds is None:
         spec = case["response"].get("speeds")
         if spec is not None:

@@ -19,7 +19,7 @@ import numpy as np
 import xarray as xr
 
 from ._version import __version__
-from .analysis import build_model, linear_system
+from .analysis import build_model, linear_system, position_system
 from .core import aero, stability
 from .errors import ComputationError
 
@@ -304,12 +304,7 @@ def simulate_buffeting(case, x: float, y: float, speed: float, duration: float, 
 
 def _coupled_eigenvalues(model, x, y, speed):
     """Eigenvalues of the linearised system (section or span) at rest position, speed."""
-    if model.span is None:
-        _, _, system = linear_system(model, np.array([float(x)]), np.array([float(y)]))
-    else:
-        from .spans import span_system
-
-        system, _, _ = span_system(model, np.array([float(x)]), np.array([float(y)]))
+    system = position_system(model, float(x), float(y))
     return stability.eigenvalues(system.select(0), np.array([float(speed)]))[0]
 
 
