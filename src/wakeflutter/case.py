@@ -486,25 +486,33 @@ def _profile(where, value):
 
 def _check_span(where, sp, c):
     if "modes_file" in sp:
-        if "mode_frequencies" not in sp:
-            raise CaseError(f"{where}: [span] modes_file needs mode_frequencies [Hz], one "
-                            "per shape column")
-        for key in ("tension", "bending_stiffness"):
-            if sp[key]:
-                raise CaseError(f"{where}: [span] {key} does not apply with modes_file "
-                                "(the modes and their frequencies are given)")
-        for key in ("modal_masses", "mode_damping_ratios"):
-            if key in sp and len(sp[key]) != len(sp["mode_frequencies"]):
-                raise CaseError(f"{where}: [span] {key} needs {len(sp['mode_frequencies'])} "
-                                f"values (one per mode_frequencies), got {len(sp[key])}")
-        sp.setdefault("modes", len(sp["mode_frequencies"]))
-        if sp["modes"] > len(sp["mode_frequencies"]):
-            raise CaseError(f"{where}: [span] modes = {sp['modes']} but only "
-                            f"{len(sp['mode_frequencies'])} mode_frequencies are given")
-        if sp["points"] < 2 * sp["modes"]:
-            raise CaseError(f"{where}: [span] points = {sp['points']} is too few for "
-                            f"modes = {sp['modes']}: use at least {2 * sp['modes']} strips")
-        return
+        _check_span_file(where, sp)
+    else:
+        _check_span_analytic(where, sp, c)
+    if sp["points"] < 2 * sp["modes"]:
+        raise CaseError(f"{where}: [span] points = {sp['points']} is too few for "
+                        f"modes = {sp['modes']}: use at least {2 * sp['modes']} strips")
+
+
+def _check_span_file(where, sp):
+    if "mode_frequencies" not in sp:
+        raise CaseError(f"{where}: [span] modes_file needs mode_frequencies [Hz], one "
+                        "per shape column")
+    for key in ("tension", "bending_stiffness"):
+        if sp[key]:
+            raise CaseError(f"{where}: [span] {key} does not apply with modes_file "
+                            "(the modes and their frequencies are given)")
+    for key in ("modal_masses", "mode_damping_ratios"):
+        if key in sp and len(sp[key]) != len(sp["mode_frequencies"]):
+            raise CaseError(f"{where}: [span] {key} needs {len(sp['mode_frequencies'])} "
+                            f"values (one per mode_frequencies), got {len(sp[key])}")
+    sp.setdefault("modes", len(sp["mode_frequencies"]))
+    if sp["modes"] > len(sp["mode_frequencies"]):
+        raise CaseError(f"{where}: [span] modes = {sp['modes']} but only "
+                        f"{len(sp['mode_frequencies'])} mode_frequencies are given")
+
+
+def _check_span_analytic(where, sp, c):
     for key in ("mode_frequencies", "modal_masses", "mode_damping_ratios"):
         if key in sp:
             raise CaseError(f"{where}: [span] {key} needs modes_file (the shapes)")
@@ -530,9 +538,6 @@ def _check_span(where, sp, c):
     if sp["boundary"] != "pinned" and sp["bending_stiffness"] == 0:
         raise CaseError(f"{where}: [span] boundary = \"{sp['boundary']}\" needs "
                         "bending_stiffness [N m2]")
-    if sp["points"] < 2 * sp["modes"]:
-        raise CaseError(f"{where}: [span] points = {sp['points']} is too few for "
-                        f"modes = {sp['modes']}: use at least {2 * sp['modes']} strips")
 
 
 def _check_turbulence(where, t):
