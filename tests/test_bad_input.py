@@ -223,6 +223,10 @@ ROWS = [
                                            "axial_stiffness = 3.5e7\nfrequency_ratio = 1.1\n"),
      ["point", "{d}/case.toml", "--x", "5", "--y", "0"], 2, ["axial_stiffness",
                                                               "frequency_ratio"]),
+    ("modes file with sag", _append("[span]\nlength = 1.0\nmodes_file = \"m.csv\"\n"
+                                    "mode_frequencies = [1.0]\naxial_stiffness = 3.5e7\n"),
+     ["point", "{d}/case.toml", "--x", "5", "--y", "0"], 2, ["axial_stiffness",
+                                                              "modes_file"]),
     ("modal masses count", _append("[span]\nlength = 1.0\nmodes_file = \"m.csv\"\n"
                                    "mode_frequencies = [1.0, 2.0]\nmodal_masses = [1.0]\n"),
      ["point", "{d}/case.toml", "--x", "5", "--y", "0"], 2, ["modal_masses", "2 values"]),

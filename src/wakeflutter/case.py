@@ -498,8 +498,8 @@ def _check_span_file(where, sp):
     if "mode_frequencies" not in sp:
         raise CaseError(f"{where}: [span] modes_file needs mode_frequencies [Hz], one "
                         "per shape column")
-    for key in ("tension", "bending_stiffness"):
-        if sp[key]:
+    for key in ("tension", "bending_stiffness", "axial_stiffness"):
+        if sp.get(key):
             raise CaseError(f"{where}: [span] {key} does not apply with modes_file "
                             "(the modes and their frequencies are given)")
     for key in ("modal_masses", "mode_damping_ratios"):
