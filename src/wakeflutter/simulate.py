@@ -110,14 +110,7 @@ def simulate(case, x: float, y: float, speed: float, duration: float, *,
     ye = y + (q_eq[s.dofs.index("y")] / model.wake_diameter if "y" in s.dofs else 0.0)
     # the least stable mode of the linearisation about the equilibrium
     _, lin, system = linear_system(model, np.array([xe]), np.array([ye]))
-    c, kk = system.at_speed(np.array([speed]))
-    a_state = stability.state_matrix(s.mass_matrix, c[0] if c.ndim == 3 else c,
-                                     kk[0] if kk.ndim == 3 else kk)
-    a_state = a_state.reshape(2 * n, 2 * n)
-    lam, vec = np.linalg.eig(a_state)
-    i = int(np.argmax(lam.real + 1e-9 * (lam.imag > 0)))
-    mode = vec[:, i]
-    mode = np.real(mode / mode[np.argmax(np.abs(mode[:n]))])
+    lam, mode = _least_stable_mode(system, speed)
     z0 = np.concatenate([q_eq, np.zeros(n)]) + amplitude * model.chord * mode
     minv = np.linalg.inv(s.mass_matrix)
 
@@ -126,7 +119,7 @@ def simulate(case, x: float, y: float, speed: float, duration: float, *,
         f = _forces(model, x, y, q, dq, speed)
         return np.concatenate([dq, minv @ (f - s.damping_matrix @ dq - s.stiffness_matrix @ q)])
 
-    f_ref = max(s.reference_frequency, abs(lam[i].imag) / (2 * math.pi), 1e-3)
+    f_ref = max(s.reference_frequency, abs(lam.imag) / (2 * math.pi), 1e-3)
     t_eval = np.arange(0.0, duration, 1.0 / (samples_per_period * f_ref))
     sol = solve_ivp(rhs, (0.0, duration), z0, method="DOP853", t_eval=t_eval, rtol=rtol,
                     atol=1e-14 * model.chord)
@@ -140,22 +133,38 @@ def simulate(case, x: float, y: float, speed: float, duration: float, *,
         name, unit, long = names[d]
         data[name] = ("time", sol.y[j] - q_eq[j], {"units": unit, "long_name": long})
     ds = xr.Dataset(data, coords={"time": ("time", sol.t, {"units": "s"})})
-    growth = measured_growth_rate(ds, f_ref, small=0.02 * model.chord)
-    disp = np.sqrt(sum(ds[nm].values ** 2 for nm in ("u", "v") if nm in ds))
-    tail = disp[int(0.8 * disp.size):]
     ds.attrs.update({
         "title": f"time-domain simulation at x = {x:g} D, y = {y:g} D, V0 = {speed:g} m/s",
         "source": f"wakeflutter {__version__}",
         "x": float(x), "y": float(y), "speed": float(speed),
         "equilibrium_x": float(xe), "equilibrium_y": float(ye),
-        "linear_growth_rate": float(lam[i].real),
-        "linear_frequency": float(abs(lam[i].imag) / (2 * math.pi)),
-        "measured_growth_rate": float(growth),
-        "final_amplitude": float(tail.max()) if tail.size else float("nan"),
-        "final_amplitude_units": "m",
-        "diameter": float(model.chord),
+        **_growth_attrs(ds, lam, f_ref, model.chord),
     })
     return ds
+
+
+def _least_stable_mode(system, speed):
+    """The least stable root of one position's system at ``speed`` (of a pair, +ω) and its
+    real state vector [q, q̇], scaled so that its largest displacement entry is 1."""
+    n = system.mass.shape[0]
+    c, k = system.at_speed(np.array([float(speed)]))
+    lam, vec = np.linalg.eig(stability.state_matrix(system.mass, c.reshape(n, n),
+                                                    k.reshape(n, n)))
+    i = int(np.argmax(lam.real + 1e-9 * (lam.imag > 0)))
+    mode = vec[:, i]
+    return lam[i], np.real(mode / mode[np.argmax(np.abs(mode[:n]))])
+
+
+def _growth_attrs(ds, lam, f_ref: float, diameter: float) -> dict:
+    """Linear and measured growth rates and the final amplitude of a flutter simulation."""
+    growth = measured_growth_rate(ds, f_ref, small=0.02 * diameter)
+    disp = np.sqrt(sum(ds[nm].values ** 2 for nm in ("u", "v") if nm in ds))
+    tail = disp[int(0.8 * disp.size):]
+    return {"linear_growth_rate": float(lam.real),
+            "linear_frequency": float(abs(lam.imag) / (2 * math.pi)),
+            "measured_growth_rate": float(growth),
+            "final_amplitude": float(tail.max()) if tail.size else float("nan"),
+            "final_amplitude_units": "m", "diameter": float(diameter)}
 
 
 def measured_growth_rate(ds: xr.Dataset, frequency: float, small: float) -> float:
@@ -404,13 +413,8 @@ def _simulate_span(model, x, y, speed, duration, amplitude, steps_per_period=40)
     system, reason, _ = span_system(model, np.array([float(x)]), np.array([float(y)]))
     if reason[0]:
         raise ComputationError(f"no flow data along the span at x = {x:g}, y = {y:g} D")
-    c, k = system.at_speed(np.array([float(speed)]))
     n = system.mass.shape[0]
-    lam, vec = np.linalg.eig(stability.state_matrix(system.mass, c.reshape(n, n),
-                                                    k.reshape(n, n)))
-    i = int(np.argmax(lam.real + 1e-9 * (lam.imag > 0)))
-    mode = vec[:, i]
-    mode = np.real(mode / mode[np.argmax(np.abs(mode[:n]))])
+    lam, mode = _least_stable_mode(system, speed)
     # amplitude as a fraction of D at the largest modal coordinate (shapes peak at ~1)
     a0 = (amplitude * model.chord * mode[:n])[None]
     da0 = (amplitude * model.chord * mode[n:])[None]
@@ -422,17 +426,12 @@ def _simulate_span(model, x, y, speed, duration, amplitude, steps_per_period=40)
     for j, d in enumerate(strips["dofs"]):
         name, long = names[d]
         ds[name] = ("time", record[:, 0, j], {"units": "m", "long_name": long})
-    f_lin = abs(lam[i].imag) / (2 * math.pi)
-    growth = measured_growth_rate(ds, max(f_lin, 1e-3), small=0.02 * model.chord)
-    disp = np.sqrt(sum(ds[nm].values ** 2 for nm in ("u", "v") if nm in ds))
-    tail = disp[int(0.8 * disp.size):]
+    f_lin = abs(lam.imag) / (2 * math.pi)
     ds.attrs.update({
         "title": f"span time-domain simulation, spacer ends at x = {x:g} D, y = {y:g} D, "
                  f"V0 = {speed:g} m/s",
         "source": f"wakeflutter {__version__}", "x": float(x), "y": float(y),
-        "speed": float(speed), "linear_growth_rate": float(lam[i].real),
-        "linear_frequency": float(f_lin), "measured_growth_rate": float(growth),
-        "final_amplitude": float(tail.max()) if tail.size else float("nan"),
-        "final_amplitude_units": "m", "diameter": float(model.chord), "time_step": h,
+        "speed": float(speed), **_growth_attrs(ds, lam, max(f_lin, 1e-3), model.chord),
+        "time_step": h,
         "response_z": float(model.case["response"].get("z", 0.5) * model.span.modes.length)})
     return ds
