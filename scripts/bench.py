@@ -114,7 +114,7 @@ def engine(model, x, y, static=False):
                                       res["critical_speed"], np.nan)
             continue
         if static:
-            res, _, _ = maps.evaluate_positions_static(model, x[s:s + step], y[s:s + step])
+            res, _, _, _ = maps.evaluate_positions_static(model, x[s:s + step], y[s:s + step])
         else:
             res = maps.evaluate_positions(model, x[s:s + step], y[s:s + step])
         vc[s:s + step] = np.where(np.isin(res.instability, (1, 2)), res.critical_speed,

@@ -36,8 +36,10 @@ def test_map_contract(gmap, tmp_path):
     assert ds.critical_speed.attrs["units"] == "m s-1"
     assert ds.onset_frequency.attrs["units"] == "Hz"
     assert ds.instability.dtype == np.int8
-    assert list(ds.instability.attrs["flag_values"]) == [0, 1, 2, 3]
-    assert ds.instability.attrs["flag_meanings"] == "stable flutter divergence no-data"
+    # issue #11: galloping (one translation DOF) is flag 4, appended so 0-3 keep meaning
+    assert list(ds.instability.attrs["flag_values"]) == [0, 1, 2, 3, 4]
+    assert ds.instability.attrs["flag_meanings"] == \
+        "stable flutter divergence no-data galloping"
     assert "axis_angle = 10.0" in ds.attrs["case_toml"]
     assert ds.attrs["wakeflutter_version"] == wf.__version__
     assert "history" in ds.attrs

@@ -7,8 +7,9 @@ answers (dicts for one point, xarray for sweeps over speed).
 
 from __future__ import annotations
 
+import functools
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import xarray as xr
@@ -138,29 +139,45 @@ def build_model(case) -> Model:
         force_frame=case["map"]["force_frame"],
     )
     if case["span"]:
-        from dataclasses import replace
-
         from .spans import build_span
 
         model = replace(model, span=build_span(case))
     return model
 
 
-def linearise_model(model: Model, flow, x, y):
-    """The linearised aerodynamics of the model's route at rest positions (x, y) [D]."""
+def linearise_model(model: Model, flow, x, y, twist=0.0, extrapolate: bool = False):
+    """The linearised aerodynamics of the model's route at positions (x, y) [D].
+
+    ``twist`` [rad] (scalar or per position) is a static rotation added to the section's
+    orientation θ0: the linearisation about a twisted equilibrium. ``extrapolate`` lets a
+    coefficient table be evaluated beyond its range (Newton trial iterates only).
+    """
     if model.route == "force-field":
         return aero.linearise_force_field(flow, model.forces.evaluate(x, y),
                                           wake_diameter=model.wake_diameter,
                                           frame=model.force_frame)
-    return aero.linearise(flow, model.section, chord=model.chord,
-                          wake_diameter=model.wake_diameter, orientation=model.orientation,
+    section = extrapolating(model.section) if extrapolate else model.section
+    return aero.linearise(flow, section, chord=model.chord,
+                          wake_diameter=model.wake_diameter,
+                          orientation=model.orientation + np.asarray(twist, dtype=float),
                           rotation_radius=model.rotation_radius)
 
 
-def linear_system(model: Model, x, y):
-    """Linearised aerodynamics and assembled matrices at rest positions ``(x, y)`` [D]."""
+@functools.lru_cache(maxsize=16)
+def extrapolating(section: Section) -> Section:
+    """The section with its table extrapolated beyond its range (itself if not a table)."""
+    from .core.sections import Tabulated
+
+    if isinstance(section, Tabulated) and not section.periodic and not section.extrapolate:
+        return replace(section, extrapolate=True)
+    return section
+
+
+def linear_system(model: Model, x, y, twist=0.0):
+    """Linearised aerodynamics and assembled matrices at positions ``(x, y)`` [D] (with a
+    static ``twist`` [rad] added to the orientation)."""
     flow = model.field.evaluate(x, y)
-    lin = linearise_model(model, flow, x, y)
+    lin = linearise_model(model, flow, x, y, twist=twist)
     system = stability.assemble(model.structure, lin, model.density, model.chord)
     return flow, lin, system
 
@@ -193,6 +210,7 @@ class PointResult:
     dofs: str = "xy"
     reason: str | None = None
     deflected: tuple | None = None
+    deflected_twist: float | None = None
     mode: int | None = None
     span: dict | None = None
 
@@ -212,6 +230,8 @@ class PointResult:
             "mean_load_coefficients": self.mean_load,
             "no_data_reason": self.reason,
             "deflected_position": list(self.deflected) if self.deflected else None,
+            **({"deflected_twist": self.deflected_twist}
+               if self.deflected_twist is not None else {}),
             "mode": self.mode,
             **({"span": self.span} if self.span is not None else {}),
             "version": __version__,
@@ -233,7 +253,12 @@ def analyze_point(case, x: float, y: float) -> PointResult:
         ``critical_speed`` [m s-1] is None when stable up to ``speed_max``; ``frequency``
         [Hz] is 0 for divergence; ``reduced_velocity`` = critical_speed / (f1 D).
     """
-    from .maps import NO_DATA_MEANINGS, evaluate_positions, evaluate_positions_static
+    from .maps import (
+        NO_DATA_MEANINGS,
+        evaluate_positions,
+        evaluate_positions_static,
+        label_kinds,
+    )
 
     model = build_model(case)
     if model.span is not None:
@@ -242,16 +267,18 @@ def analyze_point(case, x: float, y: float) -> PointResult:
         return analyze_span_point(model, x, y)
     xa, ya = np.atleast_1d(float(x)), np.atleast_1d(float(y))
     # the map's own computation, so that `point` and `map` agree at every position
-    deflected = None
+    deflected, twist = None, 0.0
     if model.case["map"]["static_equilibrium"]:
-        chunk, xd, yd = evaluate_positions_static(model, xa, ya)
+        chunk, xd, yd, td = evaluate_positions_static(model, xa, ya)
         if np.isfinite(xd[0]):
             deflected = (float(xd[0]), float(yd[0]))
+            twist = float(td[0])
     else:
         chunk = evaluate_positions(model, xa, ya)
+    chunk = label_kinds(model, chunk)
     # eigenvalues and mode shape about the position the onset is linearised at
     xl, yl = (np.array([deflected[0]]), np.array([deflected[1]])) if deflected else (xa, ya)
-    flow, lin, system = linear_system(model, xl, yl) if chunk.instability[0] != \
+    flow, lin, system = linear_system(model, xl, yl, twist) if chunk.instability[0] != \
         stability.NO_DATA else (model.field.evaluate(xa, ya), None, None)
     kind = int(chunk.instability[0])
     vc = float(chunk.critical_speed[0])
@@ -263,10 +290,12 @@ def analyze_point(case, x: float, y: float) -> PointResult:
         mean_load=[float(v) for v in lin.mean[0]] if lin is not None else [],
     )
     result.deflected = deflected
+    if deflected is not None and "t" in model.structure.dofs:
+        result.deflected_twist = twist
     if kind == stability.NO_DATA:
         result.reason = NO_DATA_MEANINGS.split()[int(chunk.no_data_reason[0])]
         result.flow = {k: (v if np.isfinite(v) else None) for k, v in result.flow.items()}
-    if kind in (stability.FLUTTER, stability.DIVERGENCE):
+    if kind in stability.UNSTABLE_KINDS:
         result.critical_speed = vc
         result.frequency = freq
         result.reduced_velocity = vc / (model.structure.reference_frequency * model.chord)

@@ -23,8 +23,9 @@ from .errors import CaseError
 
 # reasons why a position has no result
 NO_DATA_NONE, NO_DATA_OUTSIDE, NO_DATA_REVERSED, NO_DATA_TABLE = 0, 1, 2, 3
+NO_DATA_NO_EQUILIBRIUM = 4    # static equilibrium: Newton could not follow the branch
 NO_DATA_MEANINGS = "none outside_field_or_missing_data reversed_or_stagnant_flow " \
-                   "angle_outside_coefficient_table"
+                   "angle_outside_coefficient_table static_equilibrium_not_found"
 REVERSED_FLOW_LIMIT = 1e-3   # φx below this: recirculation or stagnation, no quasi-static flow
 
 DEFAULT_CHUNK = 16384  # positions per chunk: the working set stays in cache (measured fastest)
@@ -49,11 +50,13 @@ class ChunkResult:
     no_data_reason: np.ndarray
 
 
-def screen_flow(model: Model, flow: dict):
+def screen_flow(model: Model, flow: dict, twist=0.0):
     """No-data reasons of evaluated flows, and the flows with those entries made harmless.
 
-    Returns ``reason`` (int8, ``NO_DATA_*``) and a copy of ``flow`` with a uniform
-    stream wherever the reason is not ``NO_DATA_NONE`` (so that linearising never warns).
+    ``twist`` [rad] is the static rotation added to the section's orientation θ0 (the
+    angle of attack checked against a coefficient table is θ0 + twist − β). Returns
+    ``reason`` (int8, ``NO_DATA_*``) and a copy of ``flow`` with a uniform stream wherever
+    the reason is not ``NO_DATA_NONE`` (so that linearising never warns).
     """
     shape = np.shape(flow["phi_x"])
     reason = np.zeros(shape, dtype=np.int8)
@@ -61,14 +64,15 @@ def screen_flow(model: Model, flow: dict):
     for k in flow:
         finite &= np.isfinite(flow[k])
     reason[~finite] = NO_DATA_OUTSIDE
-    reversed_ = finite & (np.asarray(flow["phi_x"]) <= REVERSED_FLOW_LIMIT)
+    with np.errstate(invalid="ignore"):
+        reversed_ = finite & (np.asarray(flow["phi_x"]) <= REVERSED_FLOW_LIMIT)
     reason[reversed_] = NO_DATA_REVERSED
     ok = reason == NO_DATA_NONE
     if isinstance(model.section, Tabulated) and not model.section.periodic \
-            and not model.section.extrapolate:
+            and not model.section.extrapolate and model.route != "force-field":
         lo, hi = model.section.range_rad
         with np.errstate(invalid="ignore"):
-            alpha = model.orientation - np.arctan2(flow["phi_y"], flow["phi_x"])
+            alpha = model.orientation + twist - np.arctan2(flow["phi_y"], flow["phi_x"])
         out_of_table = ok & ((alpha < lo) | (alpha > hi))
         reason[out_of_table] = NO_DATA_TABLE
         ok &= ~out_of_table
@@ -272,8 +276,8 @@ def map_dataset(case: Case, model: Model, xs, ys, arrays: dict) -> xr.Dataset:
                            "where stable up to speed_max or no data"}),
             "instability": (dims, arrays["instability"].astype(np.int8), {
                 "long_name": "kind of instability at the critical speed",
-                "flag_values": np.array([0, 1, 2, 3], dtype=np.int8),
-                "flag_meanings": "stable flutter divergence no-data"}),
+                "flag_values": np.array(list(stability.INSTABILITY_NAMES), dtype=np.int8),
+                "flag_meanings": " ".join(stability.INSTABILITY_NAMES.values())}),
             "onset_frequency": (dims, arrays["onset_frequency"], {
                 "units": "Hz", "long_name": "frequency of the growing mode at onset",
                 "comment": "0 for divergence"}),
@@ -281,7 +285,7 @@ def map_dataset(case: Case, model: Model, xs, ys, arrays: dict) -> xr.Dataset:
                 "units": "1", "long_name": "critical speed over f1 D"}),
             "no_data_reason": (dims, arrays["no_data_reason"].astype(np.int8), {
                 "long_name": "why a position has no result",
-                "flag_values": np.array([0, 1, 2, 3], dtype=np.int8),
+                "flag_values": np.arange(len(NO_DATA_MEANINGS.split()), dtype=np.int8),
                 "flag_meanings": NO_DATA_MEANINGS}),
         },
         coords={
@@ -355,7 +359,7 @@ def summarize(ds: xr.Dataset) -> dict:
     """Fraction unstable, lowest critical speed and where, its kind and frequency."""
     kind = ds["instability"].values
     n = kind.size
-    has = np.isin(kind, (stability.FLUTTER, stability.DIVERGENCE))
+    has = np.isin(kind, stability.UNSTABLE_KINDS)
     counts = {name: int((kind == code).sum()) for code, name in
               stability.INSTABILITY_NAMES.items()}
     reasons = ds["no_data_reason"].values
@@ -389,7 +393,10 @@ def format_summary(summary: dict) -> str:
     lines = [f"positions        {summary['positions']}",
              f"unstable         {100 * summary['fraction_unstable']:.1f} % "
              f"(flutter {summary['counts']['flutter']}, divergence "
-             f"{summary['counts']['divergence']}, stable {summary['counts']['stable']}, "
+             f"{summary['counts']['divergence']}, "
+             + (f"galloping {summary['counts']['galloping']}, "
+                if summary['counts'].get('galloping') else "")
+             + f"stable {summary['counts']['stable']}, "
              f"no data {summary['counts']['no-data']})"]
     if summary["no_data_reasons"]:
         lines.append("no data because  " + ", ".join(
@@ -424,69 +431,245 @@ def write_map(ds: xr.Dataset, path) -> None:
 
 STATIC_SPEED_STEPS = 200      # scan spacing 0.5 % of speed_max: no wider window is missed
 STATIC_BISECTIONS = 34        # 2**-34 * 0.005 < 1e-9 * 0.5: 1e-9 relative at V0 >= 0.5 % Vmax
+NEWTON_ITERATIONS = 40
+NEWTON_TOL = 1e-12            # converged: full step below this fraction of max(D, |q|)
+NEWTON_HALVINGS = 12          # a trial outside the field is pulled back by halving the step
+BRANCH_TOL = 1e-3             # re-solve within this fraction of max(D, |q|): same branch
+FOLD_TOL = 1e-2               # K(V) scaled to a unit structural diagonal has a singular value
+                              # below this at the last equilibrium: a fold (~1e-6 there)
 
 
-def _equilibrium(model, x, y, speed, q, iterations=30, tol=1e-12):
-    """Vectorised Newton for K q = ½ρb V0² C(x + q/D): returns q and a converged mask."""
+def newton_solve(evaluate, state0, scale, iterations: int = NEWTON_ITERATIONS,
+                 tol: float = NEWTON_TOL):
+    """Batched, safeguarded Newton iteration for residual(state) = 0.
+
+    ``evaluate(rows, state)`` returns the residual (m, n), its Jacobian (m, n, n) and a
+    mask of rows where both are finite (the trial lies inside the data). A step whose trial
+    is not finite is halved up to ``NEWTON_HALVINGS`` times: a trial iterate is never an
+    error, only a row that cannot move. A row converges when a full step is at most ``tol``
+    times ``scale(state)`` in every component.
+
+    Returns
+    -------
+    state, converged
+        The last iterate (NaN where no finite iterate was found) and the converged rows.
+    """
+    state = np.array(state0, dtype=float, copy=True)
+    n_rows, n = state.shape
+    resid, jac, alive = evaluate(np.arange(n_rows), state)
+    converged = np.zeros(n_rows, dtype=bool)
+    for _ in range(iterations):
+        act = np.flatnonzero(alive & ~converged)
+        if act.size == 0:
+            break
+        with np.errstate(all="ignore"):
+            j = jac[act]
+            solvable = np.isfinite(np.linalg.cond(j))
+            step = np.zeros((act.size, n))
+            if solvable.any():
+                step[solvable] = -np.linalg.solve(j[solvable],
+                                                  resid[act][solvable][..., None])[..., 0]
+        alive[act[~solvable]] = False
+        act, step = act[solvable], step[solvable]
+        factor = np.ones(act.size)
+        found = np.zeros(act.size, dtype=bool)
+        pending = np.arange(act.size)
+        for _h in range(NEWTON_HALVINGS + 1):
+            trial = state[act[pending]] + factor[pending, None] * step[pending]
+            r, jj, fin = evaluate(act[pending], trial)
+            done = pending[fin]
+            resid[act[done]], jac[act[done]] = r[fin], jj[fin]
+            state[act[done]] = trial[fin]
+            found[done] = True
+            pending = pending[~fin]
+            if pending.size == 0:
+                break
+            factor[pending] *= 0.5
+        alive[act[~found]] = False
+        full = found & (factor == 1.0)
+        small = (np.abs(step) <= tol * scale(state[act])).all(axis=1)
+        converged[act[full & small]] = True
+    state[~alive & ~converged] = np.nan
+    return state, converged
+
+
+@dataclass(frozen=True)
+class StaticProblem:
+    """What the static continuation needs of a batch of rest positions (sections or spans).
+
+    ``solve(rows, speeds, state0)`` returns the equilibrium states, a converged mask and the
+    no-data reason at each converged equilibrium (``NO_DATA_NONE`` where it lies in the
+    data); ``stable(rows, speeds, states)`` whether the linearisation about converged
+    equilibria is stable; ``system(rows, states)`` that linearisation; ``scale(states)``
+    the length (or angle) of each component against which changes are judged.
+    """
+
+    solve: object
+    stable: object
+    system: object
+    scale: object
+
+
+@dataclass(frozen=True)
+class StaticOnsets:
+    """Result of :func:`static_continuation` for the rows that lose stability."""
+
+    rows: np.ndarray
+    speed: np.ndarray        # the critical speed [m s-1]: upper end of the final bracket
+    kind: np.ndarray         # FLUTTER or DIVERGENCE, NO_DATA where the data ran out
+    reason: np.ndarray       # no-data reason (NO_DATA_* ) where kind is NO_DATA
+    state: np.ndarray        # the equilibrium the onset is linearised at
+    system: stability.SystemMatrices   # linearisation about ``state``
+
+
+def static_continuation(problem: StaticProblem, ok, n_state: int, speed_max: float):
+    """Follow each row's static equilibrium in V0 and find where, and how, it fails.
+
+    A scan of ``STATIC_SPEED_STEPS`` speeds, each continued by Newton's method from the
+    previous equilibrium, finds the first speed whose equilibrium is unstable or missing;
+    ``STATIC_BISECTIONS`` bisections bracket it to 1e-9 relative. The failure is then
+    classified on the tracked branch (docs/theory.md §9):
+
+    - the equilibrium at the bracket's upper end exists on the same branch and is unstable:
+      divergence if det K(V) changed sign (a real root crossed zero), else flutter;
+    - it exists but has left the data (outside the field, reversed flow, outside the
+      table): no data, with that reason;
+    - otherwise, if K(V) at the last equilibrium is singular to the bracket's resolution:
+      a fold of the static branch (the equilibrium ceases to exist), divergence;
+    - it no longer exists otherwise: no data, ``NO_DATA_NO_EQUILIBRIUM`` (Newton could not
+      follow the branch; never reported as an instability).
+    """
+    def holds(rows, speeds, state0):
+        state, conv, reason = problem.solve(rows, speeds, state0)
+        good = conv & (reason == NO_DATA_NONE)
+        if good.any():
+            good[good] = problem.stable(rows[good], speeds[good], state[good])
+        return state, good
+
+    rows, lo, hi, state_lo = static_onsets(ok, np.zeros((ok.size, n_state)), speed_max, holds)
+    kind = np.full(rows.size, stability.NO_DATA, dtype=np.int8)
+    reason = np.full(rows.size, NO_DATA_NO_EQUILIBRIUM, dtype=np.int8)
+    if rows.size == 0:
+        empty = problem.system(rows, state_lo)
+        return StaticOnsets(rows, hi, kind, reason, state_lo, empty)
+    state_hi, conv, reason_hi = problem.solve(rows, hi, state_lo)
+    with np.errstate(invalid="ignore"):
+        same = conv & (np.abs(state_hi - state_lo) <= BRANCH_TOL * problem.scale(state_lo)
+                       ).all(axis=1)
+    state = np.where(same[:, None], state_hi, state_lo)
+    system = problem.system(rows, state)
+    in_data = same & (reason_hi == NO_DATA_NONE)
+    unstable = np.zeros(rows.size, dtype=bool)
+    if in_data.any():
+        unstable[in_data] = ~problem.stable(rows[in_data], hi[in_data], state[in_data])
+    _, k_hi = system.at_speed(hi)
+    _, k_lo = system.at_speed(lo)
+    det_hi = np.linalg.det(_scaled(k_hi, system.stiffness0))
+    kind[unstable] = np.where(det_hi[unstable] <= 0, stability.DIVERGENCE, stability.FLUTTER)
+    left = same & (reason_hi != NO_DATA_NONE)
+    reason[left] = reason_hi[left]
+    with np.errstate(all="ignore"):
+        sv = np.linalg.svd(_scaled(k_lo, system.stiffness0), compute_uv=False)
+    # at a fold Newton fails at or just before the turning point, so the re-solve at hi
+    # may still converge (and be stable): what marks the fold is the singular K(V)
+    fold = ~unstable & ~left & (sv[:, -1] <= FOLD_TOL)
+    kind[fold] = stability.DIVERGENCE
+    reason[kind != stability.NO_DATA] = NO_DATA_NONE
+    return StaticOnsets(rows, hi, kind, reason, state, system)
+
+
+def _scaled(k, k0):
+    """K S-scaled by the structural stiffness, S = diag(K0)^-1/2, so that translations and
+    rotations are compared in one unit (det and singular values are then meaningful)."""
+    d = np.sqrt(np.abs(np.diagonal(np.asarray(k0), axis1=-2, axis2=-1)))
+    s = 1.0 / np.where(d > 0, d, 1.0)
+    return k * s[..., :, None] * s[..., None, :]
+
+
+def deflected_state(model: Model, x, y, q):
+    """Position [D] and twist [rad] of sections at rest positions (x, y) displaced by q.
+
+    ``q`` (N, n) holds the structure's DOFs (u, v [m], θ [rad]) in its order.
+    """
+    dofs = model.structure.dofs
+    d = model.wake_diameter
+    xq = x + (q[:, dofs.index("x")] / d if "x" in dofs else 0.0)
+    yq = y + (q[:, dofs.index("y")] / d if "y" in dofs else 0.0)
+    twist = q[:, dofs.index("t")] if "t" in dofs else np.zeros(np.shape(x))
+    return xq, yq, twist
+
+
+def _section_scale(model: Model):
+    dofs = model.structure.dofs
+    is_angle = np.array([d == "t" for d in dofs])
+
+    def scale(q):
+        return np.where(is_angle, np.maximum(1.0, np.abs(q)),
+                        np.maximum(model.wake_diameter, np.abs(q)))
+    return scale
+
+
+def _finite_flow(flow):
+    shape = np.shape(flow["phi_x"])
+    finite = np.ones(shape, dtype=bool)
+    for v in flow.values():
+        finite &= np.isfinite(v)
+    finite &= np.hypot(flow["phi_x"], flow["phi_y"]) > 0
+    return finite, {k: np.where(finite, v, 1.0 if k == "phi_x" else 0.0)
+                    for k, v in flow.items()}
+
+
+def section_problem(model: Model, x, y) -> StaticProblem:
+    """The :class:`StaticProblem` of sections at rest positions x, y [D] (flat arrays).
+
+    The equilibrium K q = ½ρb V0² C(x + q/D, θ0 + θ) includes the static twist θ in the
+    angle of attack; its Jacobian is K(V0) of the linearised system. Trial iterates may
+    leave a coefficient table (the table is extrapolated for them); only the converged
+    equilibrium is screened.
+    """
     s = model.structure
     idx = np.asarray(s.index)
-    kq = 0.5 * model.density * model.chord * speed**2
-    converged = np.zeros(x.size, dtype=bool)
-    for _ in range(iterations):
-        xq, yq = _displaced(model, x, y, q)
-        flow = model.field.evaluate(xq, yq)
-        lin = linearise_model(model, flow, xq, yq)
-        mean = lin.mean[:, idx]
-        a = lin.A[:, idx[:, None], idx[None, :]]
-        resid = q @ s.stiffness_matrix.T - kq[:, None] * mean
-        jac = s.stiffness_matrix[None] - kq[:, None, None] * a
-        q, good, converged = newton_step(q, resid, jac, np.ones(x.size, dtype=bool),
-                                         model.wake_diameter, tol)
-        if converged.all() or not good.any():
-            break
-    return q, converged
+    k_struct = s.stiffness_matrix
 
+    def solve(rows, speeds, state0):
+        kq = 0.5 * model.density * model.chord * np.asarray(speeds, dtype=float) ** 2
 
-def newton_step(state, resid, jac, ok, length: float, tol: float):
-    """One batched Newton step state − jac⁻¹ resid where it can be taken.
+        def evaluate(sub, q):
+            xq, yq, tw = deflected_state(model, x[rows[sub]], y[rows[sub]], q)
+            finite, flow = _finite_flow(model.field.evaluate(xq, yq))
+            lin = linearise_model(model, flow, xq, yq, twist=tw, extrapolate=True)
+            mean = lin.mean[:, idx]
+            a = lin.A[:, idx[:, None], idx[None, :]]
+            with np.errstate(all="ignore"):
+                resid = q @ k_struct.T - kq[sub, None] * mean
+                jac = k_struct[None] - kq[sub, None, None] * a
+            finite &= np.isfinite(resid).all(axis=1) & np.isfinite(jac).all(axis=(1, 2))
+            return resid, jac, finite
 
-    Rows with ``ok`` false, a non-finite residual or Jacobian, or a singular Jacobian get
-    NaN (no equilibrium found from there). Returns the new state, the rows stepped, and
-    the rows whose step was at most ``tol`` × ``length`` (converged).
-    """
-    n = jac.shape[-1]
-    with np.errstate(all="ignore"):
-        good = ok & np.isfinite(jac).all(axis=(1, 2)) & np.isfinite(resid).all(axis=1)
-        step = np.zeros_like(state)
-        good &= np.abs(np.linalg.det(np.where(good[:, None, None], jac, np.eye(n)))) > 0
-        if good.any():
-            step[good] = -np.linalg.solve(jac[good], resid[good][..., None])[..., 0]
-    new = np.where(good[:, None], state + step, np.nan)
-    converged = good & (np.abs(step).max(axis=1) / length <= tol)
-    return new, good, converged
+        q, conv = newton_solve(evaluate, state0, _section_scale(model))
+        reason = np.full(rows.size, NO_DATA_NO_EQUILIBRIUM, dtype=np.int8)
+        if conv.any():
+            xq, yq, tw = deflected_state(model, x[rows[conv]], y[rows[conv]], q[conv])
+            reason[conv], _ = screen_flow(model, model.field.evaluate(xq, yq), twist=tw)
+        return q, conv, reason
 
+    def system(rows, q):
+        q = np.where(np.isfinite(q), q, 0.0)
+        xq, yq, tw = deflected_state(model, x[rows], y[rows], q)
+        _, safe = screen_flow(model, model.field.evaluate(xq, yq), twist=tw)
+        lin = linearise_model(model, safe, xq, yq, twist=tw)
+        return stability.assemble(s, lin, model.density, model.chord)
 
-def _displaced(model, x, y, q):
-    dofs = model.structure.dofs
-    xq = x + (q[:, dofs.index("x")] / model.wake_diameter if "x" in dofs else 0.0)
-    yq = y + (q[:, dofs.index("y")] / model.wake_diameter if "y" in dofs else 0.0)
-    return xq, yq
+    def stable(rows, speeds, q):
+        a = _char_at(system(rows, q), speeds, model.omega_ref)
+        last, others = stability.hurwitz_conditions(a)
+        good = np.isfinite(a).all(axis=(0, 1)) & (last[0] > 0)
+        for c in others:
+            good &= c[0] > 0
+        return good
 
-
-def _stable_at(model, x, y, q, speed):
-    """Routh–Hurwitz stability of the linearisation about q at each speed (arrays)."""
-    xq, yq = _displaced(model, x, y, q)
-    flow = model.field.evaluate(xq, yq)
-    lin = linearise_model(model, flow, xq, yq)
-    system = stability.assemble(model.structure, lin, model.density, model.chord)
-    a = _char_at(system, speed, model.omega_ref)
-    last, others = stability.hurwitz_conditions(a)
-    ok = np.isfinite(a).all(axis=(0, 1))
-    stable = ok & (last[0] > 0)
-    for c in others:
-        stable &= c[0] > 0
-    divergent = ok & (a[0, 0] <= 0)
-    return stable, divergent, ok, a
+    return StaticProblem(solve=solve, stable=stable, system=system,
+                         scale=_section_scale(model))
 
 
 def _char_at(system, speed, omega_ref):
@@ -497,50 +680,53 @@ def _char_at(system, speed, omega_ref):
     return a[:, :1, :]
 
 
+def equilibrium_at(model: Model, x, y, speed, state0=None):
+    """Static equilibria q [m, m, rad] of sections at one speed each (no continuation).
+
+    Returns q (N, n), the converged mask and the no-data reason at each equilibrium.
+    """
+    x = np.atleast_1d(np.asarray(x, dtype=float))
+    y = np.atleast_1d(np.asarray(y, dtype=float))
+    speed = np.broadcast_to(np.asarray(speed, dtype=float), x.shape)
+    q0 = np.zeros((x.size, model.structure.n)) if state0 is None else np.atleast_2d(state0)
+    return section_problem(model, x, y).solve(np.arange(x.size), speed, q0)
+
+
 def evaluate_positions_static(model: Model, x: np.ndarray, y: np.ndarray):
     """Critical speeds when each speed is linearised about its static equilibrium.
 
-    A scan over ``STATIC_SPEED_STEPS`` speeds follows the equilibrium by Newton's method
-    (continuation from the previous speed, vectorised over positions); the first speed
-    that is unstable — or where no equilibrium is found (the mean load exceeds what the
-    springs and the wake's restoring force can hold: divergence) — is refined by
-    bisection to 1e-9 relative. Returns the :class:`ChunkResult` and the deflected
-    position at onset (x, y) [D].
+    The equilibrium, twist included, is continued in V0 and its loss classified by
+    :func:`static_continuation`. Returns the :class:`ChunkResult` and the deflected
+    position at onset (x, y) [D] and twist [rad].
     """
     x = np.asarray(x, dtype=float).ravel()
     y = np.asarray(y, dtype=float).ravel()
     base = evaluate_positions(model, x, y)        # no-data reasons at the rest position
     n = x.size
     ok = base.instability != stability.NO_DATA
-
-    def holds(rows, speeds, q0):
-        q, conv = _equilibrium(model, x[rows], y[rows], speeds, q0)
-        stable, _, _, _ = _stable_at(model, x[rows], y[rows],
-                                     np.where(conv[:, None], q, 0.0), speeds)
-        return q, conv & stable
-
-    idx, hi, q_lo = static_onsets(ok, np.zeros((n, model.structure.n)), model.speed_max,
-                                  holds)
+    onsets = static_continuation(section_problem(model, x, y), ok, model.structure.n,
+                                 model.speed_max)
+    idx = onsets.rows
     vc = np.full(n, np.nan)
     kind = np.where(ok, stability.STABLE, stability.NO_DATA).astype(np.int8)
+    reason = base.no_data_reason.copy()
     freq = np.full(n, np.nan)
-    x_def, y_def = np.full(n, np.nan), np.full(n, np.nan)
+    x_def, y_def, twist = np.full(n, np.nan), np.full(n, np.nan), np.full(n, np.nan)
     if idx.size:
-        v_on = hi
-        qh, conv = _equilibrium(model, x[idx], y[idx], v_on, q_lo)
-        _, divergent, _, a = _stable_at(model, x[idx], y[idx],
-                                        np.where(conv[:, None], qh, q_lo), v_on)
-        is_div = ~conv | divergent
-        vc[idx] = v_on
-        kind[idx] = np.where(is_div, stability.DIVERGENCE, stability.FLUTTER)
-        w_hat = stability.onset_frequency(a, np.ones(idx.size),
-                                          np.where(is_div, stability.DIVERGENCE,
-                                                   stability.FLUTTER))
-        freq[idx] = np.where(is_div, 0.0, w_hat * model.omega_ref / (2 * np.pi))
-        xd, yd = _displaced(model, x[idx], y[idx], q_lo)
-        x_def[idx], y_def[idx] = xd, yd
-    res = ChunkResult(vc, kind, freq, base.no_data_reason)
-    return res, x_def, y_def
+        has = onsets.kind != stability.NO_DATA
+        vc[idx] = np.where(has, onsets.speed, np.nan)
+        kind[idx] = onsets.kind
+        reason[idx] = onsets.reason
+        a = _char_at(onsets.system, onsets.speed, model.omega_ref)
+        w_hat = stability.onset_frequency(a, np.ones(idx.size), onsets.kind)
+        freq[idx] = np.where(onsets.kind == stability.FLUTTER,
+                             w_hat * model.omega_ref / (2 * np.pi),
+                             np.where(has, 0.0, np.nan))
+        xd, yd, tw = deflected_state(model, x[idx], y[idx], onsets.state)
+        x_def[idx] = np.where(has, xd, np.nan)
+        y_def[idx] = np.where(has, yd, np.nan)
+        twist[idx] = np.where(has, tw, np.nan)
+    return ChunkResult(vc, kind, freq, reason), x_def, y_def, twist
 
 
 def static_onsets(ok, state0, speed_max: float, holds):
@@ -553,9 +739,9 @@ def static_onsets(ok, state0, speed_max: float, holds):
 
     Returns
     -------
-    rows, speed, state
-        The rows that fail up to speed_max, the first failing speed (the bracket's upper
-        end), and the last good equilibrium state.
+    rows, lo, hi, state
+        The rows that fail up to speed_max, the final bracket [lo, hi] of speeds (hi the
+        first failing one), and the last good equilibrium state (at lo).
     """
     state = state0.copy()
     v_lo = np.zeros(ok.size)
@@ -579,7 +765,7 @@ def static_onsets(ok, state0, speed_max: float, holds):
         lo = np.where(good, mid, lo)
         state_lo = np.where(good[:, None], new, state_lo)
         hi = np.where(good, hi, mid)
-    return rows, hi, state_lo
+    return rows, lo, hi, state_lo
 
 
 RESULT_VARS = ("critical_speed", "instability", "onset_frequency", "no_data_reason")
@@ -591,6 +777,12 @@ def result_vars(case: Case) -> tuple:
     """Names of the computed map variables of a case (before ``reduced_velocity``)."""
     return (*RESULT_VARS, *(STATIC_VARS if case["map"]["static_equilibrium"] else ()),
             *(SPAN_VARS if case["span"] else ()))
+
+
+def label_kinds(model: Model, res: ChunkResult) -> ChunkResult:
+    """The result with oscillatory onsets of one-translation-DOF systems named galloping."""
+    kind = stability.name_oscillatory(res.instability, model.structure.dofs)
+    return ChunkResult(res.critical_speed, kind, res.onset_frequency, res.no_data_reason)
 
 
 def map_results(model: Model, x: np.ndarray, y: np.ndarray) -> dict:
@@ -608,11 +800,12 @@ def map_results(model: Model, x: np.ndarray, y: np.ndarray) -> dict:
             res, mode, _ = evaluate_span_positions(model, x, y)
             out = {"mode": mode}
     elif static:
-        res, xd, yd = evaluate_positions_static(model, x, y)
+        res, xd, yd, _ = evaluate_positions_static(model, x, y)
         out = {"deflected_x": xd, "deflected_y": yd}
     else:
         res = evaluate_positions(model, x, y)
         out = {}
+    res = label_kinds(model, res)
     for k in RESULT_VARS:
         out[k] = getattr(res, k)
     return out

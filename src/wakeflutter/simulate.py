@@ -108,8 +108,10 @@ def simulate(case, x: float, y: float, speed: float, duration: float, *,
     q_eq = static_equilibrium_point(model, x, y, speed)
     xe = x + (q_eq[s.dofs.index("x")] / model.wake_diameter if "x" in s.dofs else 0.0)
     ye = y + (q_eq[s.dofs.index("y")] / model.wake_diameter if "y" in s.dofs else 0.0)
-    # the least stable mode of the linearisation about the equilibrium
-    _, lin, system = linear_system(model, np.array([xe]), np.array([ye]))
+    twist = q_eq[s.dofs.index("t")] if "t" in s.dofs else 0.0
+    # the least stable mode of the linearisation about the equilibrium, twist included
+    _, lin, system = linear_system(model, np.array([xe]), np.array([ye]),
+                                   np.array([twist]))
     lam, mode = _least_stable_mode(system, speed)
     z0 = np.concatenate([q_eq, np.zeros(n)]) + amplitude * model.chord * mode
     minv = np.linalg.inv(s.mass_matrix)
@@ -157,8 +159,8 @@ def _least_stable_mode(system, speed):
 
 def _growth_attrs(ds, lam, f_ref: float, diameter: float) -> dict:
     """Linear and measured growth rates and the final amplitude of a flutter simulation."""
-    growth = measured_growth_rate(ds, f_ref, small=0.02 * diameter)
-    disp = np.sqrt(sum(ds[nm].values ** 2 for nm in ("u", "v") if nm in ds))
+    growth = measured_growth_rate(ds, f_ref, small=0.02 * diameter, diameter=diameter)
+    disp = displacement_magnitude(ds, diameter)
     tail = disp[int(0.8 * disp.size):]
     return {"linear_growth_rate": float(lam.real),
             "linear_frequency": float(abs(lam.imag) / (2 * math.pi)),
@@ -167,15 +169,25 @@ def _growth_attrs(ds, lam, f_ref: float, diameter: float) -> dict:
             "final_amplitude_units": "m", "diameter": float(diameter)}
 
 
-def measured_growth_rate(ds: xr.Dataset, frequency: float, small: float) -> float:
+def displacement_magnitude(ds: xr.Dataset, diameter: float) -> np.ndarray:
+    """|(u, v)| [m] of a simulation; for a rotation-only section the arc b|θ| [m]."""
+    parts = [ds[nm].values for nm in ("u", "v") if nm in ds]
+    if not parts:
+        parts = [diameter * ds["theta"].values]
+    return np.sqrt(sum(p**2 for p in parts))
+
+
+def measured_growth_rate(ds: xr.Dataset, frequency: float, small: float,
+                         diameter: float = 1.0) -> float:
     """Exponential growth rate [s-1] of the small-amplitude response, from its envelope.
 
     The envelope is the maximum displacement over each period. A straight line is fitted
     to its logarithm after 20 periods (when the other modes have died out) and while the
-    envelope stays below ``small`` [m] (2 % of the diameter: the linear regime).
+    envelope stays below ``small`` [m] (2 % of the diameter: the linear regime). A
+    rotation-only section is measured by the arc ``diameter`` × θ [m].
     """
     t = ds["time"].values
-    disp = np.sqrt(sum(ds[n].values ** 2 for n in ("u", "v") if n in ds))
+    disp = displacement_magnitude(ds, diameter)
     period = 1.0 / frequency
     edges = np.arange(t[0], t[-1], period)
     idx = np.searchsorted(t, edges)

@@ -175,7 +175,7 @@ def strip_positions(span: SpanModel, x, y):
     return x[:, None] + span.offset_x[None, :], y[:, None] + span.offset_y[None, :]
 
 
-def span_system(model, x, y, displacement=None):
+def span_system(model, x, y, displacement=None, trial: bool = False):
     """Modal system matrices at spacer-end positions (x, y) [D].
 
     Parameters
@@ -186,6 +186,9 @@ def span_system(model, x, y, displacement=None):
     displacement : ndarray, shape (N, d N), optional
         Modal static displacements [m]: the strips are linearised about the deflected
         shape instead of the rest profile.
+    trial : bool
+        A Newton trial iterate: a coefficient table is extrapolated instead of screened
+        (only a converged shape is checked against the table).
 
     Returns
     -------
@@ -197,7 +200,7 @@ def span_system(model, x, y, displacement=None):
         The strips' linearisation, shape (N, P, ...).
     """
     from .analysis import linearise_model
-    from .maps import NO_DATA_NONE, NO_DATA_OUTSIDE, screen_flow
+    from .maps import NO_DATA_NONE, NO_DATA_OUTSIDE, NO_DATA_TABLE, screen_flow
 
     span = model.span
     xs, ys = strip_positions(span, x, y)
@@ -208,11 +211,14 @@ def span_system(model, x, y, displacement=None):
     n, p = xs.shape
     flow = model.field.evaluate(xs.ravel(), ys.ravel())
     reason_strip, safe = screen_flow(model, flow)
+    if trial:
+        reason_strip = np.where(reason_strip == NO_DATA_TABLE, NO_DATA_NONE, reason_strip)
+        safe = {k: np.where(reason_strip == NO_DATA_NONE, flow[k], v) for k, v in safe.items()}
     reason_strip = reason_strip.reshape(n, p)
     bad = reason_strip != NO_DATA_NONE
     first = np.argmax(bad, axis=1)
     reason = np.where(bad.any(axis=1), reason_strip[np.arange(n), first], NO_DATA_NONE)
-    lin = linearise_model(model, safe, xs.ravel(), ys.ravel())
+    lin = linearise_model(model, safe, xs.ravel(), ys.ravel(), extrapolate=trial)
     idx = np.asarray(model.structure.index)
     q = 0.5 * model.density * model.chord
 
@@ -337,90 +343,104 @@ def uncoupled_modes(system, n_planes: int) -> np.ndarray:
 
 # --- static equilibrium along the span: the mean drag blows the middle further -----------
 
-def span_static_shape(model, x, y, speed, a0, iterations=30, tol=1e-12):
+def span_static_shape(model, x, y, speed, a0):
     """Vectorised Newton for K̃ a = ½ρb V0² ∫ Φᵀ C(x(z) + u(z)/D) dz.
 
-    Returns the modal displacements a [m] (N, d N), a converged mask, and the system
-    linearised about them.
+    Returns the modal displacements a [m] (N, d N), a converged mask (converged with every
+    strip in the data), and the system linearised about them.
     """
+    problem = span_problem(model, np.asarray(x, dtype=float), np.asarray(y, dtype=float))
+    rows = np.arange(np.size(x))
+    a, conv, reason = problem.solve(rows, np.asarray(speed, dtype=float), a0)
+    return a, conv & (reason == 0), problem.system(rows, a)
+
+
+def span_problem(model, x, y):
+    """The :class:`~wakeflutter.maps.StaticProblem` of spans at spacer-end positions."""
+    from .maps import NO_DATA_NO_EQUILIBRIUM, NO_DATA_NONE, StaticProblem, newton_solve
+
     span = model.span
     idx = np.asarray(model.structure.index)
-    kq = 0.5 * model.density * model.chord * speed**2
-    from .maps import newton_step
+    q = 0.5 * model.density * model.chord
 
-    a = a0.copy()
-    converged = np.zeros(x.size, dtype=bool)
-    for _ in range(iterations):
-        system, reason, lin = span_system(model, x, y, displacement=a)
-        n, p = x.size, span.z.size
-        mean = lin.mean[:, idx].reshape(n, p, idx.size)
-        force = core_span.modal_vector(np.where(np.isfinite(mean), mean, 0.0),
-                                       span.basis, span.weights)
-        resid = a @ span.stiffness_matrix.T - kq[:, None] * force
-        jac = span.stiffness_matrix[None] + kq[:, None, None] * system.stiffness_per_speed2 \
-            / (0.5 * model.density * model.chord)
-        a, good, converged = newton_step(a, resid, jac, reason == 0, model.wake_diameter, tol)
-        if converged.all() or not good.any():
-            break
-    system, reason, _ = span_system(model, x, y, displacement=np.where(
-        np.isfinite(a), a, 0.0))
-    return a, converged & (reason == 0), system
+    def scale(a):
+        return np.maximum(model.wake_diameter, np.abs(a))
 
+    def solve(rows, speeds, a0):
+        kq = q * np.asarray(speeds, dtype=float) ** 2
 
-def _unstable_about(system, speed):
-    c, k = system.at_speed(speed)
-    return stability.growth_is_positive(np.linalg.inv(system.mass), c, k)
+        def evaluate(sub, a):
+            system, reason, lin = span_system(model, x[rows[sub]], y[rows[sub]],
+                                              displacement=a, trial=True)
+            m, p = sub.size, span.z.size
+            mean = lin.mean[:, idx].reshape(m, p, idx.size)
+            force = core_span.modal_vector(np.where(np.isfinite(mean), mean, 0.0),
+                                           span.basis, span.weights)
+            resid = a @ span.stiffness_matrix.T - kq[sub, None] * force
+            jac = span.stiffness_matrix[None] + kq[sub, None, None] \
+                * system.stiffness_per_speed2 / q
+            finite = (reason == NO_DATA_NONE) & np.isfinite(resid).all(axis=1) \
+                & np.isfinite(jac).all(axis=(1, 2))
+            return resid, jac, finite
+
+        a, conv = newton_solve(evaluate, a0, scale)
+        reason = np.full(rows.size, NO_DATA_NO_EQUILIBRIUM, dtype=np.int8)
+        if conv.any():
+            _, reason[conv], _ = span_system(model, x[rows[conv]], y[rows[conv]],
+                                             displacement=a[conv])
+        return a, conv, reason
+
+    def system(rows, a):
+        return span_system(model, x[rows], y[rows],
+                           displacement=np.where(np.isfinite(a), a, 0.0))[0]
+
+    def stable(rows, speeds, a):
+        c, k = system(rows, a).at_speed(speeds)
+        return ~stability.growth_is_positive(np.linalg.inv(span.mass_matrix), c, k)
+
+    return StaticProblem(solve=solve, stable=stable, system=system, scale=scale)
 
 
 def evaluate_span_static(model, x, y):
     """Critical speeds of spans linearised about their static shape at each speed.
 
-    As :func:`wakeflutter.maps.evaluate_positions_static`, with the modal equilibrium: a
-    scan over ``STATIC_SPEED_STEPS`` speeds with Newton continuation, then bisection. A
-    speed without equilibrium is a divergence. Returns the ChunkResult, the unstable mode,
-    and the midspan position at onset (x, y) [D].
+    As :func:`wakeflutter.maps.evaluate_positions_static`, with the modal equilibrium
+    continued and classified by :func:`wakeflutter.maps.static_continuation`. Returns the
+    ChunkResult, the unstable mode, and the midspan position at onset (x, y) [D].
     """
-    from .maps import ChunkResult, static_onsets
+    from .maps import ChunkResult, static_continuation
 
     x = np.asarray(x, dtype=float).ravel()
     y = np.asarray(y, dtype=float).ravel()
     base, _, _ = evaluate_span_positions(model, x, y)       # no-data reasons at rest
     n = x.size
     ok = base.instability != stability.NO_DATA
-
-    def holds(rows, speeds, a0):
-        a, conv, system = span_static_shape(model, x[rows], y[rows], speeds, a0)
-        good = conv.copy()
-        if good.any():
-            good[good] = ~_unstable_about(system.subset(np.flatnonzero(good)), speeds[good])
-        return a, good
-
-    idx, hi, a_lo = static_onsets(ok, np.zeros((n, model.span.mass_matrix.shape[0])),
-                                  model.speed_max, holds)
+    onsets = static_continuation(span_problem(model, x, y), ok,
+                                 model.span.mass_matrix.shape[0], model.speed_max)
+    idx = onsets.rows
     vc = np.full(n, np.nan)
     kind = np.where(ok, stability.STABLE, stability.NO_DATA).astype(np.int8)
+    reason = base.no_data_reason.copy()
     freq = np.full(n, np.nan)
     mode = np.zeros(n, dtype=np.int8)
     x_mid, y_mid = np.full(n, np.nan), np.full(n, np.nan)
     if idx.size:
-        _, conv, system = span_static_shape(model, x[idx], y[idx], hi, a_lo)
-        # the growing mode at V = hi: a one-speed "scan" with speed_max = hi
-        c, k = system.at_speed(hi)
-        fixed = stability.SystemMatrices(system.mass, c, np.zeros_like(c), k,
-                                         np.zeros_like(k))
-        onset = stability.scan_critical_speed(fixed, 1.0, steps=1, bisections=0)
-        diverged = ~conv | (onset.instability == stability.DIVERGENCE) | \
-            (onset.instability == stability.STABLE)
-        vc[idx] = hi
-        kind[idx] = np.where(diverged, stability.DIVERGENCE, stability.FLUTTER)
-        freq[idx] = np.where(diverged, 0.0, onset.frequency)
-        vec = np.where(np.isfinite(onset.vector), onset.vector, 0.0)
-        has_vec = np.isfinite(onset.vector).all(axis=1)
-        m = core_span.dominant_mode(vec, model.span.modal_masses, model.span.n_planes)
-        mode[idx] = np.where(has_vec, m, 1)
-        xm, ym = midspan_position(model, x[idx], y[idx], a_lo)
-        x_mid[idx], y_mid[idx] = xm, ym
-    res = ChunkResult(vc, kind, freq, base.no_data_reason)
+        has = onsets.kind != stability.NO_DATA
+        vc[idx] = np.where(has, onsets.speed, np.nan)
+        kind[idx] = onsets.kind
+        reason[idx] = onsets.reason
+        lam, vec, _ = stability.growing_mode(onsets.system, onsets.speed)
+        flutter = onsets.kind == stability.FLUTTER
+        freq[idx] = np.where(flutter, np.abs(lam.imag) / (2 * np.pi),
+                             np.where(has, 0.0, np.nan))
+        good = np.isfinite(vec).all(axis=1)
+        m = core_span.dominant_mode(np.where(good[:, None], vec, 0.0),
+                                    model.span.modal_masses, model.span.n_planes)
+        mode[idx] = np.where(has, np.where(good, m, 1), 0)
+        xm, ym = midspan_position(model, x[idx], y[idx], onsets.state)
+        x_mid[idx] = np.where(has, xm, np.nan)
+        y_mid[idx] = np.where(has, ym, np.nan)
+    res = ChunkResult(vc, kind, freq, reason)
     return res, mode, x_mid, y_mid
 
 
@@ -449,11 +469,14 @@ def analyze_span_point(model, x: float, y: float):
     xa, ya = np.atleast_1d(float(x)), np.atleast_1d(float(y))
     span = model.span
     static = model.case["map"]["static_equilibrium"]
+    from .maps import label_kinds
+
     if static:
         res, mode, xm, ym = evaluate_span_static(model, xa, ya)
         vector = None
     else:
         res, mode, vector = evaluate_span_positions(model, xa, ya)
+    res = label_kinds(model, res)
     kind = int(res.instability[0])
     vc = float(res.critical_speed[0])
     xs, ys = strip_positions(span, xa, ya)
@@ -470,7 +493,7 @@ def analyze_span_point(model, x: float, y: float):
             "boundary": span.modes.boundary}
     if kind == stability.NO_DATA:
         out.reason = NO_DATA_MEANINGS.split()[int(res.no_data_reason[0])]
-    elif kind in (stability.FLUTTER, stability.DIVERGENCE):
+    elif kind in stability.UNSTABLE_KINDS:
         out.critical_speed = vc
         out.frequency = float(res.onset_frequency[0])
         out.reduced_velocity = vc / (model.structure.reference_frequency * model.chord)

@@ -34,9 +34,25 @@ from .polynomials import (
     sparse_to_dense,
 )
 
-STABLE, FLUTTER, DIVERGENCE, NO_DATA = 0, 1, 2, 3
+STABLE, FLUTTER, DIVERGENCE, NO_DATA, GALLOPING = 0, 1, 2, 3, 4
 INSTABILITY_NAMES = {STABLE: "stable", FLUTTER: "flutter", DIVERGENCE: "divergence",
-                     NO_DATA: "no-data"}
+                     NO_DATA: "no-data", GALLOPING: "galloping"}
+UNSTABLE_KINDS = (FLUTTER, DIVERGENCE, GALLOPING)
+TRANSLATIONS = ("x", "y")
+
+
+def name_oscillatory(kind: np.ndarray, dofs: str) -> np.ndarray:
+    """Oscillatory onsets of a one-translation-DOF system are galloping (Den Hartog).
+
+    The engines find an oscillatory onset (``FLUTTER``); where the system has exactly one
+    degree of freedom and it is a translation (``dofs`` "x" or "y", for a span: one plane),
+    that is single-degree-of-freedom galloping, labelled ``GALLOPING``. Rotation alone
+    ("t") stays flutter (torsional flutter), as do all coupled systems.
+    """
+    kind = np.asarray(kind)
+    if dofs in TRANSLATIONS:
+        return np.where(kind == FLUTTER, GALLOPING, kind).astype(kind.dtype)
+    return kind
 
 
 @dataclass(frozen=True)
