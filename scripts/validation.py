@@ -247,8 +247,200 @@ def figure_buffeting(members=32, duration=300.0, fractions=(0.3, 0.55, 0.8), see
     return curve, mc, spectral, span
 
 
+# --- the numbers docs/validation.md quotes ---------------------------------------------
+# Each number quoted in docs/validation.md is followed by an HTML comment naming its key,
+# e.g. ``8.64<!--n:time_domain.vc-->``; tests/test_validation.py recomputes every key it
+# finds and checks the quoted digits, so a change of physics cannot leave the text behind.
+# ``python scripts/validation.py`` also writes them to docs/validation_numbers.json.
+
+_FIGURES: dict = {}
+
+
+def figure(name: str):
+    """The result of ``figure_<name>()``, computed once per process."""
+    if name not in _FIGURES:
+        if name == "routes":
+            import tempfile
+
+            with tempfile.TemporaryDirectory() as t:
+                _FIGURES[name] = figure_routes(Path(t))
+        else:
+            _FIGURES[name] = globals()[f"figure_{name}"]()
+    return _FIGURES[name]
+
+
+def _summary(ds):
+    from wakeflutter.maps import summarize
+
+    return summarize(ds)
+
+
+def _unstable(ds):
+    return np.isin(ds.instability.values, stability.UNSTABLE_KINDS)
+
+
+def _low(name, field):
+    return lambda: _summary(figure(name))["lowest_critical_speed"][field]
+
+
+def _count(name, kind):
+    return lambda: _summary(figure(name))["counts"][kind]
+
+
+def _pct_unstable(name):
+    return lambda: 100 * _summary(figure(name))["fraction_unstable"]
+
+
+def _tilt(quantity, angle, ratio):
+    def get():
+        _, frac, vmin = figure("tilt_and_ratio")
+        arr = 100 * frac if quantity == "pct" else vmin
+        return float(arr.sel(axis_angle=angle, frequency_ratio=ratio))
+    return get
+
+
+def _damping(zeta):
+    return lambda: float(figure("damping")[1].sel(damping_ratio=zeta))
+
+
+def _side_min(name, sign):
+    def get():
+        ds = figure(name)
+        vc = ds.critical_speed.where(ds.instability == stability.FLUTTER)
+        return float(vc.where(sign * ds.y > 0).min())
+    return get
+
+
+def _time_domain(which, factor=None):
+    def get():
+        vc, sims = figure("time_domain")
+        if which == "vc":
+            return vc
+        row = next(r for r in sims if r[0] == factor)
+        return row[1] if which == "linear" else row[2]
+    return get
+
+
+def _subspan_vs_section(what):
+    def get():
+        span, section = figure("subspan_map")
+        a, b = span.critical_speed.values, section.critical_speed.values
+        both = np.isfinite(a) & np.isfinite(b)
+        ratio = a[both] / b[both]
+        return {"both": both.sum(), "ratio_min": ratio.min(), "ratio_max": ratio.max(),
+                "ratio_median": np.median(ratio),
+                "only_span": (np.isfinite(a) & ~np.isfinite(b)).sum(),
+                "only_section": (~np.isfinite(a) & np.isfinite(b)).sum()}[what]
+    return get
+
+
+def _slanted(what):
+    def get():
+        maps_ = figure("slanted_span")
+        five, three = maps_[5], maps_[3]
+        unstable = _unstable(five)
+        higher = five["mode"].values >= 2
+        a, b = three.critical_speed.values, five.critical_speed.values
+        both = np.isfinite(a) & np.isfinite(b)
+        rel = np.abs(a[both] / b[both] - 1)
+        vc_hi = five.critical_speed.values[higher]
+        return {"pct": 100 * unstable.mean(), "unstable": unstable.sum(),
+                "higher": higher.sum(), "mode2": (five["mode"].values == 2).sum(),
+                "mode3": (five["mode"].values == 3).sum(),
+                "lowest_higher": vc_hi.min(), "median_pct": 100 * np.median(rel),
+                "p95_pct": 100 * np.quantile(rel, 0.95), "max_pct": 100 * rel.max(),
+                "only_three": (np.isfinite(a) & ~np.isfinite(b)).sum()}[what]
+    return get
+
+
+def _sag(what):
+    def get():
+        ds = figure("sagged_subspan")
+        f = ds.attrs["span_natural_frequencies"]
+        low = _summary(ds)["lowest_critical_speed"]
+        return {"ratio1": f[3] / f[0], "f1v": f[3], "f1h": f[0], "pct": 100 *
+                _summary(ds)["fraction_unstable"], "vmin": low["speed"],
+                "fmin": low["frequency"]}[what]
+    return get
+
+
+def _convergence(kind, n):
+    def get():
+        by_modes, by_points = figure("span_convergence")
+        return (by_modes if kind == "modes" else by_points)[n]
+    return get
+
+
+def _cfd(what):
+    def get():
+        _, prof, mprof, fit = figure("cfd_vs_gaussian")
+        if what == "cd":
+            return fit[0]
+        if what == "origin":
+            return fit[1]
+        src, xs = what.split("@")
+        p = (prof if src == "cfd" else mprof)[float(xs)]
+        return p[len(p) // 2]
+    return get
+
+
+NUMBERS = {
+    "default.positions": lambda: _summary(figure("default_map"))["positions"],
+    "default.pct": _pct_unstable("default_map"),
+    "default.flutter": _count("default_map", "flutter"),
+    "default.divergence": _count("default_map", "divergence"),
+    "default.vmin": _low("default_map", "speed"),
+    "default.fmin": _low("default_map", "frequency"),
+    "default.xmin": _low("default_map", "x"),
+    "default.ymin": _low("default_map", "y"),
+    "default.vmin_pos": _side_min("default_map", +1),
+    "gauss.pct": _pct_unstable("gaussian_map"),
+    "gauss.flutter": _count("gaussian_map", "flutter"),
+    "gauss.divergence": _count("gaussian_map", "divergence"),
+    "gauss.vmin": _low("gaussian_map", "speed"),
+    "gauss.fmin": _low("gaussian_map", "frequency"),
+    "gauss.xmin": _low("gaussian_map", "x"),
+    "gauss.ymin": _low("gaussian_map", "y"),
+    **{f"tilt.{q}.{g:g}.{r:g}": _tilt(q, g, r) for q in ("pct", "vmin")
+       for g in (0.0, 10.0, 20.0) for r in (1.05, 1.1, 1.2, 1.3)},
+    **{f"damping.{z:g}": _damping(z) for z in (0.0025, 0.005, 0.01, 0.02, 0.04)},
+    "cfd.cd": _cfd("cd"), "cfd.origin": _cfd("origin"),
+    **{f"cfd.{src}@{xs:g}": _cfd(f"{src}@{xs}") for src in ("cfd", "model")
+       for xs in (5.0, 10.0, 20.0)},
+    "time_domain.vc": _time_domain("vc"),
+    "time_domain.max_rel": lambda: max(abs(r[2] / r[1] - 1) for r in figure("time_domain")[1]),
+    **{f"time_domain.{w}.{f:g}": _time_domain(w, f) for w in ("linear", "measured")
+       for f in (0.95, 1.05)},
+    "subspan.positions": lambda: _summary(figure("subspan_map")[0])["positions"],
+    "subspan.pct": lambda: 100 * _summary(figure("subspan_map")[0])["fraction_unstable"],
+    "subspan.flutter": lambda: _summary(figure("subspan_map")[0])["counts"]["flutter"],
+    "subspan.divergence": lambda: _summary(figure("subspan_map")[0])["counts"]["divergence"],
+    **{f"subspan.{k}": (lambda k=k: _summary(figure("subspan_map")[0])
+                        ["lowest_critical_speed"][k])
+       for k in ("speed", "frequency", "mode", "x", "y")},
+    "section.pct": lambda: 100 * _summary(figure("subspan_map")[1])["fraction_unstable"],
+    "section.flutter": lambda: _summary(figure("subspan_map")[1])["counts"]["flutter"],
+    "section.divergence": lambda: _summary(figure("subspan_map")[1])["counts"]["divergence"],
+    "section.vmin": lambda: _summary(figure("subspan_map")[1])["lowest_critical_speed"]
+    ["speed"],
+    **{f"span_vs_section.{k}": _subspan_vs_section(k) for k in
+       ("both", "ratio_min", "ratio_max", "ratio_median", "only_span", "only_section")},
+    **{f"convergence.modes.{m}": _convergence("modes", m) for m in (1, 3, 5, 7, 9)},
+    **{f"convergence.points.{p}": _convergence("points", p) for p in (6, 8, 12, 24, 48)},
+    **{f"sag.{k}": _sag(k) for k in ("ratio1", "f1v", "f1h", "pct", "vmin", "fmin")},
+    **{f"slanted.{k}": _slanted(k) for k in
+       ("pct", "unstable", "higher", "mode2", "mode3", "lowest_higher", "median_pct",
+        "p95_pct", "max_pct", "only_three")},
+}
+
+
+def number(key: str) -> float:
+    """The value behind a key quoted in docs/validation.md."""
+    return float(NUMBERS[key]())
+
+
+
 def main():
-    import tempfile
 
     import matplotlib
 
@@ -263,7 +455,7 @@ def main():
     out = args.out
     out.mkdir(parents=True, exist_ok=True)
 
-    rows = figure_flow_b()
+    rows = figure("flow_b")
     fig, ax = plt.subplots(figsize=(5, 4.5), constrained_layout=True)
     ax.loglog(rows[:, 0], rows[:, 1], "o", ms=4)
     lim = [rows.min() * 0.8, rows.max() * 1.2]
@@ -275,7 +467,7 @@ def main():
     fig.savefig(out / "flow_b.png", dpi=130)
     plt.close(fig)
 
-    ps = figure_parkinson_smith()
+    ps = figure("parkinson_smith")
     fig, ax = plt.subplots(figsize=(5, 4), constrained_layout=True)
     ax.plot(ps[:, 0], ps[:, 1], "k-", label="4 m ζ ω / (ρ b A1)")
     ax.plot(ps[:, 0], ps[:, 2], "o", ms=4, label="wakeflutter")
@@ -286,11 +478,11 @@ def main():
     fig.savefig(out / "parkinson_smith.png", dpi=130)
     plt.close(fig)
 
-    plot_map(figure_default_map(), out / "default_map.png", contours=[10, 20, 30, 40])
-    plot_map(figure_gaussian_map(), out / "gaussian_map.png", contours=[10, 20, 30, 40],
+    plot_map(figure("default_map"), out / "default_map.png", contours=[10, 20, 30, 40])
+    plot_map(figure("gaussian_map"), out / "gaussian_map.png", contours=[10, 20, 30, 40],
              title="Gaussian wake (CD = 1), Drake conductor, tilt 10°, f2/f1 = 1.1")
 
-    ds, frac, vmin = figure_tilt_and_ratio()
+    ds, frac, vmin = figure("tilt_and_ratio")
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4), constrained_layout=True)
     for g in frac.axis_angle.values:
         a1.plot(frac.frequency_ratio, 100 * frac.sel(axis_angle=g), "o-", label=f"{g:g}°")
@@ -304,7 +496,7 @@ def main():
     fig.savefig(out / "tilt_ratio.png", dpi=130)
     plt.close(fig)
 
-    _, vd = figure_damping()
+    _, vd = figure("damping")
     fig, ax = plt.subplots(figsize=(5, 4), constrained_layout=True)
     ax.plot(vd.damping_ratio, vd, "o-")
     ax.set_xlabel("damping ratio ζ (both axes)")
@@ -313,8 +505,7 @@ def main():
     fig.savefig(out / "damping.png", dpi=130)
     plt.close(fig)
 
-    with tempfile.TemporaryDirectory() as t:
-        v, f = figure_routes(Path(t))
+    v, f = figure("routes")
     fig, axes = plt.subplots(1, 2, figsize=(11, 4), constrained_layout=True, sharey=True)
     for ax, d, name in zip(axes, (v, f), ("velocity-field route", "force-field route"),
                            strict=True):
@@ -328,7 +519,7 @@ def main():
     fig.savefig(out / "routes.png", dpi=130)
     plt.close(fig)
 
-    y, prof, mprof, fit = figure_cfd_vs_gaussian()
+    y, prof, mprof, fit = figure("cfd_vs_gaussian")
     fig, ax = plt.subplots(figsize=(6, 4), constrained_layout=True)
     for k, xs in enumerate(prof):
         ax.plot(y, prof[xs], color=f"C{k}", label=f"OpenFOAM x = {xs:g} D")
@@ -340,10 +531,10 @@ def main():
     fig.savefig(out / "cfd_vs_gaussian.png", dpi=130)
     plt.close(fig)
 
-    _, sims = figure_time_domain()
+    _, sims = figure("time_domain")
     plot_simulation(sims[1][3], out / "time_domain.png")
 
-    by_modes, by_points = figure_span_convergence()
+    by_modes, by_points = figure("span_convergence")
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4), constrained_layout=True)
     ref_m = list(by_modes.values())[-1]
     ms = list(by_modes)
@@ -362,7 +553,7 @@ def main():
     fig.savefig(out / "span_convergence.png", dpi=130)
     plt.close(fig)
 
-    span_map, section_map = figure_subspan_map()
+    span_map, section_map = figure("subspan_map")
     plot_map(span_map, out / "subspan_map.png", contours=[10, 20, 30, 40],
              title="60 m subspan (3 modes per plane, midspan 0.3 D low), by spacer-end "
                    "position")
@@ -379,15 +570,15 @@ def main():
     fig.savefig(out / "subspan_vs_section.png", dpi=130)
     plt.close(fig)
 
-    slanted = figure_slanted_span()
+    slanted = figure("slanted_span")
     plot_map(slanted[5], out / "slanted_span_map.png", contours=[10, 20, 30, 40],
              title="subspan across the wake (dy −3 … +3 D), 5 modes per plane")
 
-    plot_map(figure_sagged_subspan(), out / "sagged_subspan_map.png",
+    plot_map(figure("sagged_subspan"), out / "sagged_subspan_map.png",
              contours=[10, 20, 30, 40],
              title="the same subspan, vertical modes from its sag (EA = 3.5e7 N, λ² = 1.46)")
 
-    curve, mc, _, span_resp = figure_buffeting()
+    curve, mc, _, span_resp = figure("buffeting")
     from wakeflutter.plot.response import plot_response
 
     plot_response(span_resp, out / "subspan_response.png")
@@ -411,7 +602,11 @@ def main():
     ax.legend(fontsize=8)
     fig.savefig(out / "buffeting_mc.png", dpi=130)
     plt.close(fig)
-    print(f"figures written to {out}")
+    import json
+
+    values = {k: number(k) for k in NUMBERS}
+    (ROOT / "docs" / "validation_numbers.json").write_text(json.dumps(values, indent=1) + "\n")
+    print(f"figures written to {out}; numbers to docs/validation_numbers.json")
 
 
 if __name__ == "__main__":
