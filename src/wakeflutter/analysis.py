@@ -98,13 +98,37 @@ def build_field(case: Case) -> tuple[Field, float]:
     """
     f = case["field"]
     conductor_d = case.conductor["diameter"]
+    if "wakes" in f:
+        from .core.fields import Translated, superpose_wakes
+
+        parts = [Translated(_one_field(case, e), *e["offset"]) for e in f["wakes"]]
+        given = [e["diameter"] for e in f["wakes"] if "diameter" in e]
+        return superpose_wakes(*parts), float(f.get("diameter", given[0] if given
+                                                     else conductor_d))
+    return _one_field(case, f), float(f.get("diameter", conductor_d)) if "file" in f \
+        else conductor_d
+
+
+def _one_field(case: Case, f: dict) -> Field:
+    """One analytic or file field of a ``[field]`` table or ``[[field.wakes]]`` entry."""
     if "model" in f:
-        return field_from_config(f), conductor_d
+        return field_from_config(f)
     from .io.fields import open_field
 
-    options = {k: v for k, v in f.items() if k != "file"}
-    interp = open_field(case.resolve(f["file"]), **options)
-    return interp, float(f.get("diameter", conductor_d))
+    options = {k: v for k, v in f.items() if k not in ("file", "offset")}
+    return open_field(case.resolve(f["file"]), **options)
+
+
+def wake_bodies(case: Case) -> list[tuple[float, float]]:
+    """Positions [D] of the wake-making bodies of a case's field (for the near-wake flag).
+
+    A Gaussian wake or a field file has its body at the origin; each ``[[field.wakes]]``
+    entry of those kinds at its offset; uniform, shear and sink flows have none.
+    """
+    f = case["field"]
+    entries = f["wakes"] if "wakes" in f else [{**f, "offset": [0.0, 0.0]}]
+    return [tuple(e["offset"]) for e in entries
+            if "file" in e or e.get("model") == "gaussian-wake"]
 
 
 def build_forces(case: Case):
@@ -211,6 +235,7 @@ class PointResult:
     reason: str | None = None
     deflected: tuple | None = None
     deflected_twist: float | None = None
+    quasi_steady: dict | None = None
     mode: int | None = None
     span: dict | None = None
 
@@ -234,6 +259,7 @@ class PointResult:
                if self.deflected_twist is not None else {}),
             "mode": self.mode,
             **({"span": self.span} if self.span is not None else {}),
+            "quasi_steady": self.quasi_steady,
             "version": __version__,
         }
 
@@ -264,7 +290,7 @@ def analyze_point(case, x: float, y: float) -> PointResult:
     if model.span is not None:
         from .spans import analyze_span_point
 
-        return analyze_span_point(model, x, y)
+        return _with_quasi_steady(model, analyze_span_point(model, x, y))
     xa, ya = np.atleast_1d(float(x)), np.atleast_1d(float(y))
     # the map's own computation, so that `point` and `map` agree at every position
     deflected, twist = None, 0.0
@@ -306,6 +332,23 @@ def analyze_point(case, x: float, y: float) -> PointResult:
     elif kind == stability.STABLE:
         one = system.select(0)
         result.eigenvalues = list(stability.eigenvalues(one, np.array([model.speed_max]))[0])
+    return _with_quasi_steady(model, result)
+
+
+def _with_quasi_steady(model: Model, result: PointResult) -> PointResult:
+    """Attach the quasi-steady range check (``point --json`` key ``quasi_steady``)."""
+    from .maps import QS_LOW_REDUCED_VELOCITY, QS_NEAR_WAKE, quasi_steady_flags
+
+    rv = np.nan if result.reduced_velocity is None else result.reduced_velocity
+    flags = int(quasi_steady_flags(model.case, result.x, result.y, rv))
+    reasons = []
+    if flags & QS_LOW_REDUCED_VELOCITY:
+        reasons.append("reduced velocity below the quasi-steady minimum "
+                       f"{model.case['map']['quasi_steady_min_reduced_velocity']:g}")
+    if flags & QS_NEAR_WAKE:
+        reasons.append("closer than "
+                       f"{model.case['map']['near_wake_distance']:g} D to a wake-making body")
+    result.quasi_steady = {"valid": flags == 0, "flags": flags, "reasons": reasons}
     return result
 
 

@@ -181,6 +181,7 @@ SCHEMA: dict[str, dict[str, Key] | Key] = {
         "u_variable": Key(_string()),
         "v_variable": Key(_string()),
         "smoothing": Key(_number(0.0)),
+        "wakes": Key(lambda w, v: _wakes(w, v), doc="[[field.wakes]]: several wakes, summed"),
     },
     "map": {
         "speed_max": Key(_positive(), default=100.0, doc="m s-1"),
@@ -191,6 +192,11 @@ SCHEMA: dict[str, dict[str, Key] | Key] = {
         "force_field": Key(_string(), doc="gridded drag/lift coefficients (force-field route)"),
         "force_frame": Key(_string(("free-stream", "local-flow")), default="free-stream"),
         "contours": Key(_number_list(None, _positive())),
+        "quasi_steady_min_reduced_velocity": Key(
+            _number(0.0), default=20.0,
+            doc="onsets below this V/(f1 D) are flagged outside quasi-steady theory"),
+        "near_wake_distance": Key(_number(0.0), default=3.0,
+                                  doc="D: positions closer to a wake-making body are flagged"),
     },
     "span": {
         "length": Key(_positive(), required=True, doc="m"),
@@ -558,26 +564,65 @@ def _check_turbulence(where, t):
             t[key] = t["length_scale"]
 
 
-def _check_field(where, f):
+WAKE_ENTRY_KEYS = ("offset",)
+
+
+def _wakes(where, value):
+    """``[[field.wakes]]``: a list of field tables, each with an ``offset`` [D]."""
+    if not isinstance(value, list) or not value or \
+            not all(isinstance(e, Mapping) for e in value):
+        raise CaseError(f"{where}: expected one or more [[field.wakes]] tables, each with "
+                        "model = \"...\" or file = \"...\" and offset = [x, y] [D]")
+    spec = SCHEMA["field"]
+    out = []
+    for i, entry in enumerate(value):
+        at = f"{where}[{i}]"
+        checked = {}
+        for key, v in entry.items():
+            if key == "offset":
+                checked[key] = _origin(f"{at} offset", v)
+            elif key == "wakes" or key not in spec:
+                raise CaseError(f"{at}: unknown key '{key}'"
+                                f"{_suggest(key, [*WAKE_ENTRY_KEYS, *spec])}")
+            else:
+                checked[key] = spec[key].check(f"{at} {key}", v)
+        checked.setdefault("offset", [0.0, 0.0])
+        _check_field(at, {k: v for k, v in checked.items() if k != "offset"}, entry=True)
+        out.append(checked)
+    diameters = {e["diameter"] for e in out if "diameter" in e}
+    if len(diameters) > 1:
+        raise CaseError(f"{where}: the wakes give different diameter values "
+                        f"{sorted(diameters)}; the map has one length unit D")
+    return out
+
+
+def _check_field(where, f, entry=False):
+    label = where if entry else f"{where}: [field]"
+    if "wakes" in f:
+        extra = [k for k in f if k not in ("wakes", "diameter")]
+        if extra:
+            raise CaseError(f"{label} with wakes takes only 'diameter' beside them; move "
+                            f"{', '.join(extra)} into the [[field.wakes]] entries")
+        return
     if ("model" in f) == ("file" in f):
-        raise CaseError(f"{where}: [field] give exactly one of model = \"uniform|shear|sink|"
-                        "gaussian-wake\" or file = \"field.nc\"")
+        raise CaseError(f"{label} give exactly one of model = \"uniform|shear|sink|"
+                        "gaussian-wake\", file = \"field.nc\" or [[field.wakes]] tables")
     if "model" in f:
         allowed = FIELD_MODEL_KEYS[f["model"]]
         for key in f:
             if key != "model" and key not in allowed:
-                raise CaseError(f"{where}: [field] key '{key}' does not apply to model "
+                raise CaseError(f"{label} key '{key}' does not apply to model "
                                 f"'{f['model']}' (its keys: {', '.join(allowed)})")
         required = {"shear": ("distance",), "sink": ("strength", "distance")}.get(f["model"], ())
         for key in required:
             if key not in f:
-                raise CaseError(f"{where}: [field] model '{f['model']}' needs '{key}' [D]")
+                raise CaseError(f"{label} model '{f['model']}' needs '{key}' [D]")
         if f["model"] == "shear" and f["distance"] == 0:
-            raise CaseError(f"{where}: [field] distance must be non-zero for the shear model")
+            raise CaseError(f"{label} distance must be non-zero for the shear model")
     else:
         for key in f:
             if key != "file" and key not in FIELD_FILE_KEYS:
-                raise CaseError(f"{where}: [field] key '{key}' does not apply to a field file "
+                raise CaseError(f"{label} key '{key}' does not apply to a field file "
                                 f"(its keys: {', '.join(FIELD_FILE_KEYS)})")
 
 

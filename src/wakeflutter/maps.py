@@ -316,6 +316,26 @@ def map_dataset(case: Case, model: Model, xs, ys, arrays: dict) -> xr.Dataset:
             "conductor_diameter": model.chord,
         },
     )
+    ds["quasi_steady_flags"] = (dims, quasi_steady_flags(
+        case, *np.meshgrid(np.asarray(xs, float), np.asarray(ys, float)),
+        vc / (f1 * model.chord)), {
+        "long_name": "where the onset lies outside the quasi-steady theory's range",
+        "flag_masks": np.array([QS_LOW_REDUCED_VELOCITY, QS_NEAR_WAKE], dtype=np.int8),
+        "flag_meanings": "reduced_velocity_below_quasi_steady_minimum near_wake",
+        "comment": "bit 1: the onset's V/(f1 D) is below [map] "
+                   "quasi_steady_min_reduced_velocity; bit 2: the position is closer than "
+                   "[map] near_wake_distance to a wake-making body (docs/theory.md §15). "
+                   "Flagged values are not design values",
+        "quasi_steady_min_reduced_velocity":
+            float(case["map"]["quasi_steady_min_reduced_velocity"]),
+        "near_wake_distance": float(case["map"]["near_wake_distance"]),
+        "near_wake_distance_units": "1"})
+    from .analysis import wake_bodies
+
+    bodies = wake_bodies(case)
+    if bodies:
+        ds.attrs["wake_body_x"] = np.array([b[0] for b in bodies], dtype=float)
+        ds.attrs["wake_body_y"] = np.array([b[1] for b in bodies], dtype=float)
     where = "midspan position" if case["span"] else "position"
     for name, axis in (("deflected_x", "x"), ("deflected_y", "y")):
         if name in arrays:
@@ -343,6 +363,30 @@ def map_dataset(case: Case, model: Model, xs, ys, arrays: dict) -> xr.Dataset:
     if case["map"].get("contours"):
         ds.attrs["contours"] = np.asarray(case["map"]["contours"], dtype=float)
     return ds
+
+
+QS_LOW_REDUCED_VELOCITY, QS_NEAR_WAKE = 1, 2   # bits of quasi_steady_flags
+
+
+def quasi_steady_flags(case: Case, x, y, reduced_velocity) -> np.ndarray:
+    """Bit flags marking results outside the quasi-steady theory's range (int8).
+
+    ``QS_LOW_REDUCED_VELOCITY`` where an onset's V/(f1 D) is below ``[map]
+    quasi_steady_min_reduced_velocity``; ``QS_NEAR_WAKE`` where the position (x, y) [D] is
+    closer than ``[map] near_wake_distance`` to a wake-making body (docs/theory.md §15).
+    """
+    from .analysis import wake_bodies
+
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    rv = np.asarray(reduced_velocity, dtype=float)
+    flags = np.zeros(np.broadcast_shapes(x.shape, y.shape, rv.shape), dtype=np.int8)
+    with np.errstate(invalid="ignore"):
+        low = np.isfinite(rv) & (rv < case["map"]["quasi_steady_min_reduced_velocity"])
+    flags[low] |= QS_LOW_REDUCED_VELOCITY
+    d = case["map"]["near_wake_distance"]
+    for bx, by in wake_bodies(case):
+        flags[np.hypot(x - bx, y - by) < d] |= QS_NEAR_WAKE
+    return flags
 
 
 def _history():
@@ -385,6 +429,10 @@ def summarize(ds: xr.Dataset) -> dict:
         }
         if "mode" in ds:
             out["lowest_critical_speed"]["mode"] = int(ds["mode"].values[idx])
+        if "quasi_steady_flags" in ds:
+            flags = ds["quasi_steady_flags"].values
+            out["lowest_critical_speed"]["quasi_steady_flags"] = int(flags[idx])
+            out["unstable_outside_quasi_steady_range"] = int(((flags != 0) & has).sum())
     return out
 
 
@@ -404,13 +452,31 @@ def format_summary(summary: dict) -> str:
     low = summary["lowest_critical_speed"]
     if low:
         extra = "".join(f", {k} = {v:g}" for k, v in low.items() if k not in
-                        ("speed", "x", "y", "instability", "frequency", "reduced_velocity"))
+                        ("speed", "x", "y", "instability", "frequency", "reduced_velocity",
+                         "quasi_steady_flags"))
         lines.append(f"lowest critical  {low['speed']:.4g} m/s at x = {low['x']:.4g} D, "
                      f"y = {low['y']:.4g} D{extra} ({low['instability']}, "
                      f"{low['frequency']:.4g} Hz, V/(f1 D) = {low['reduced_velocity']:.4g})")
+        if low.get("quasi_steady_flags"):
+            lines.append("warning          the lowest onset is outside the quasi-steady range ("
+                         + ", ".join(_qs_reasons(low["quasi_steady_flags"]))
+                         + "): not a design value")
     else:
         lines.append("lowest critical  none: stable everywhere up to speed_max")
+    if summary.get("unstable_outside_quasi_steady_range"):
+        lines.append(f"quasi-steady     {summary['unstable_outside_quasi_steady_range']} "
+                     "unstable positions flagged outside the theory's range "
+                     "(quasi_steady_flags)")
     return "\n".join(lines)
+
+
+def _qs_reasons(flags: int) -> list[str]:
+    out = []
+    if flags & QS_LOW_REDUCED_VELOCITY:
+        out.append("reduced velocity below the quasi-steady minimum")
+    if flags & QS_NEAR_WAKE:
+        out.append("in the near wake")
+    return out
 
 
 def write_map(ds: xr.Dataset, path) -> None:

@@ -86,6 +86,9 @@ def cmd_point(args) -> int:
                 "plane " + str(k + 1) + ": " + ", ".join(f"{v:.3f}" for v in row)
                 for k, row in enumerate(shares)))
     print(f"reduced vel.    {_fmt(res.reduced_velocity)}  (V / (f1 D))")
+    if res.quasi_steady and not res.quasi_steady["valid"]:
+        print("warning         outside the quasi-steady range: "
+              + "; ".join(res.quasi_steady["reasons"]) + " (not a design value)")
     if res.eigenvalues:
         label = "at onset" if res.critical_speed is not None else "at speed_max"
         print(f"eigenvalues {label} [1/s]:")
