@@ -190,7 +190,8 @@ def open_force_data(path):
     def evaluate(x, y, gradient=False):
         f = interp.evaluate(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
         if gradient:
-            return np.array([[f["dphi_x_dx"], f["dphi_x_dy"]], [f["dphi_y_dx"], f["dphi_y_dy"]]])
+            return (np.array([f["phi_x"], f["phi_y"]]),
+                    np.array([[f["dphi_x_dx"], f["dphi_x_dy"]], [f["dphi_y_dx"], f["dphi_y_dy"]]]))
         return f["phi_x"], f["phi_y"]
 
     return evaluate
@@ -354,18 +355,22 @@ class Model:
         v = np.array([speed])
         scale = np.array([self.diameter if d in "xy" else 1.0 for d in self.dofs])
         for _ in range(max_iter):
-            f = self.forces(q[None], np.zeros((1, q.size)), v)[0]
             if self.route == "force-field":
-                # at rest F = ½ρb V0² F̂(x0 + u/D, y0 + v/D) exactly: Newton's Jacobian from
-                # the data's own gradient (the solution does not depend on it)
+                # at rest (8.1) is F = ½ρb V0² F̂(x0 + u/D, y0 + v/D) exactly (|W| = V0|φ|,
+                # β = β0): one data evaluation gives the load and Newton's Jacobian
                 full = self._full(q)
-                grad = self.force_evaluate(self.x0 + full[0] / self.diameter,
-                                           self.y0 + full[1] / self.diameter, gradient=True)
+                val, grad = self.force_evaluate(self.x0 + full[0] / self.diameter,
+                                                self.y0 + full[1] / self.diameter,
+                                                gradient=True)
+                kv2 = 0.5 * self.density * self.diameter * speed**2
+                ffull = np.zeros(3)
+                ffull[:2] = kv2 * val
                 jfull = np.zeros((3, 3))
-                jfull[:2, :2] = 0.5 * self.density * self.diameter * speed**2 * grad \
-                    / self.diameter
+                jfull[:2, :2] = kv2 * grad / self.diameter
+                f = ffull[self.index]
                 jq = jfull[np.ix_(self.index, self.index)][None]
             else:
+                f = self.forces(q[None], np.zeros((1, q.size)), v)[0]
                 jq, _ = self.jacobians(q[None], v, rates=False)
             g = k @ q - f
             try:
