@@ -16,6 +16,7 @@ sensitivity).
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 
 import numpy as np
@@ -213,3 +214,54 @@ def test_draws_cover_the_required_combinations(references):
     kinds = [references(i)[1].kind for i in range(len(SPECS))]
     assert sum(k != "stable" for k in kinds) >= 0.6 * len(SPECS), kinds
     assert {"flutter", "divergence", "galloping"} <= set(kinds), kinds
+
+
+# --- the reference itself against closed forms (no package code involved) -------------------
+
+
+def test_reference_flow_b_divergence_is_eq36():
+    """Paper Eq. 36 with Q, a in D: V² = m ωx² a³ D / (2 C0 Q²), C0 = ½ρbCD (b = D)."""
+    m, f, q, a, b, cd = 2.0, 1.0, 2.0, 5.0, 0.03, 1.1
+    model = rm.Model(0.0, 0.0, rm.SinkFlow(q, a), rm.PolynomialSection(cd=(cd,)), dofs="xy",
+                     diameter=b, mass=m, frequencies=(f, 1.2 * f), speed_max=100.0)
+    c0 = 0.5 * 1.225 * b * cd
+    expected = math.sqrt(m * (2 * math.pi * f) ** 2 * a**3 * b / (2 * c0 * q * q))
+    on = rm.onset(model)
+    assert on.kind == "divergence"
+    assert on.critical_speed == pytest.approx(expected, rel=1e-9)
+
+
+def test_reference_den_hartog_galloping():
+    """One across-wind DOF in uniform flow, CL = c1 α, constant CD: the damping
+    2mζω − ½ρbV0 (c1 − CD) vanishes at V0 = 4mωζ / (ρb (c1 − CD)), at the structural
+    frequency (no aerodynamic stiffness)."""
+    m, f, zeta, b, cd, c1 = 1.5, 1.3, 0.004, 0.025, 1.1, 3.0
+    model = rm.Model(0.0, 0.0, rm.UniformFlow(), rm.PolynomialSection(cd=(cd,), cl=(0.0, c1)),
+                     dofs="y", diameter=b, mass=m, frequencies=(f,), damping_ratios=(zeta,),
+                     speed_max=50.0)
+    on = rm.onset(model)
+    assert on.kind == "galloping"
+    assert on.critical_speed == pytest.approx(
+        4 * m * 2 * math.pi * f * zeta / (1.225 * b * (c1 - cd)), rel=1e-9)
+    assert on.frequency == pytest.approx(f, rel=1e-9)
+
+
+def test_reference_central_differences_match_the_complex_step():
+    """The force-field route's central differences (step 1e-5 of D and of V0 D) against the
+    complex step on the same velocity-route forces: 1e-8 of the matrix scale (truncation
+    h² f‴/6 ~ 1e-10, rounding ε f / h ~ 1e-11, with margin for the field's curvature)."""
+    model = draw(0)
+    speeds = np.array([10.0, 30.0])
+    qs = np.array([[0.3, -0.2], [1.0, 0.5]]) * model.diameter
+    exact = model.jacobians(qs, speeds)
+    n = len(model.dofs)
+    sq, sr = model.scales(qs, speeds)
+    zero = np.zeros_like(qs)
+    for which, (scale, jac) in enumerate(((sq, exact[0]), (sr, exact[1]))):
+        for j in range(n):
+            h = rm.H_CENTRAL * scale[..., j:j + 1] * np.eye(n)[j]
+            args = ((qs + h, zero), (qs - h, zero)) if which == 0 else ((qs, h), (qs, -h))
+            fd = (model.forces(*args[0], speeds) - model.forces(*args[1], speeds)) \
+                / (2 * rm.H_CENTRAL * scale[..., j:j + 1])
+            np.testing.assert_allclose(fd, jac[..., j], rtol=0,
+                                       atol=1e-8 * np.abs(jac).max())
