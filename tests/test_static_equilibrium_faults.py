@@ -177,27 +177,54 @@ def test_trial_step_outside_a_narrow_table_does_not_abort(tmp_path):
     assert res.critical_speed == pytest.approx(torsion_fold_speed(), rel=1e-6)
 
 
-def _lift_model():
+def _lift_model(half_range=10.0):
     """Strong mean lift near a sink (Flow B): the lift blows the conductor across the flow,
-    which turns β; the equilibrium stays inside a ±10 deg table up to the onset."""
+    which turns β, so the equilibrium's angle of attack grows with V0."""
     return rm.Model(x0=0.0, y0=0.0, field=rm.SinkFlow(2.0, 8.0), dofs="xy", diameter=0.03,
                     mass=2.0, frequencies=(1.0, 1.1), damping_ratios=(0.01, 0.01),
                     axis_angle=0.0,
                     section=rm.PolynomialSection(cd=(1.2, 0.0, 0.5), cl=(0.8, 0.5),
-                                                 half_range=10.0, step=0.5),
+                                                 half_range=half_range, step=0.5),
                     speed_max=200.0, static_equilibrium=True)
 
 
-def test_strong_mean_lift_with_a_narrow_table(tmp_path):
-    model = _lift_model()
+def _branch_alpha(model, ref, speeds):
+    """|α| [deg] of the reference's own equilibrium, followed densely from its last scan
+    state up to (and including) ``speeds``."""
+    q = ref.branch[1][-1]
+    out = []
+    for v in speeds:
+        q = model.newton(v, q)
+        out.append(abs(float(model.alpha_range(q[None], np.array([v]))[0])))
+    return np.array(out)
+
+
+def test_strong_mean_lift_with_a_wide_table_folds_inside_it(tmp_path):
+    # ±15°: the branch stays inside the table up to its fold (|α| ≈ 10.5° there), so trial
+    # iterates beyond the table's end must not abort the map and the fold is a divergence
+    model = _lift_model(15.0)
     ref = rm.onset(model)
-    speeds, states = ref.branch
-    alpha = np.degrees(model.angle_of_attack(model._full(states), speeds))
-    assert ref.critical_speed is not None
-    assert np.abs(alpha).max() < 10.0         # the equilibrium itself stays in the table
+    assert ref.kind == "divergence" and ref.critical_speed is not None
+    dense = np.linspace(ref.branch[0][-1], ref.critical_speed * (1 - 1e-9), 50)
+    assert _branch_alpha(model, ref, dense).max() < 15.0
     res = wakeflutter.analyze_point(rm.case_mapping(model, tmp_path), x=0.0, y=0.0)
     assert res.instability == ref.kind
     assert res.critical_speed == pytest.approx(ref.critical_speed, rel=1e-6)
+
+
+def test_strong_mean_lift_leaving_a_narrow_table_is_no_data(tmp_path):
+    # ±10°: the reference's scan samples stop at 43.0 m/s (|α| = 9.69°) and its fold is at
+    # 43.10 m/s, but followed densely the equilibrium crosses 10° first (about 43.06 m/s):
+    # the converged equilibrium leaves the table before any onset, which is no-data
+    # reason 3 (issue #11: only a converged equilibrium outside the table is reason 3)
+    model = _lift_model(10.0)
+    ref = rm.onset(model)
+    dense = np.linspace(ref.branch[0][-1], ref.critical_speed * (1 - 1e-9), 200)
+    alpha = _branch_alpha(model, ref, dense)
+    assert alpha.max() > 10.0 > alpha[0]
+    res = wakeflutter.analyze_point(rm.case_mapping(model, tmp_path), x=0.0, y=0.0)
+    assert res.instability == "no-data"
+    assert res.reason == "angle_outside_coefficient_table"
 
 
 # --- fault 4: relative Newton tolerance (Flow A, huge deflections) ------------------------------
