@@ -77,3 +77,24 @@ def test_polyline_profile_quadrature_converges_as_points_squared():
     errs = [abs(vc(p) - ref) for p in (12, 24, 48)]
     assert 3.4 < errs[0] / errs[1] < 4.6
     assert 3.4 < errs[1] / errs[2] < 4.6
+
+
+def test_simulate_a_rotation_only_section(tmp_path):
+    # degrees_of_freedom = "t" has no u, v: the envelope is the arc b θ (was an IndexError).
+    # With R = 0 the moment does not depend on θ̇, so the growth is the structure's −ζ ω
+    alpha = np.radians(np.arange(-30.0, 30.01, 1.0))
+    rows = "\n".join(f"{np.degrees(a):.6f},1.2,0.0,{0.02 + 0.3 * a + 0.5 * a * a:.12f}"
+                     for a in alpha)
+    (tmp_path / "cm.csv").write_text("alpha [deg],cd,cl,cm\n" + rows + "\n")
+    case = {"conductor": {"diameter": 0.03, "mass": 2.0, "degrees_of_freedom": "t",
+                          "frequencies": [1.0], "inertia": 5e-4, "torsion_frequency": 2.0,
+                          "torsion_damping_ratio": 0.01,
+                          "coefficients": str(tmp_path / "cm.csv")},
+            "field": {"model": "uniform"}, "map": {"speed_max": 40.0}}
+    from wakeflutter.simulate import simulate
+
+    ds = simulate(case, 5.0, 0.0, 12.0, 60.0)
+    growth = -0.01 * 2 * math.pi * 2.0
+    assert ds.attrs["linear_growth_rate"] == pytest.approx(growth, rel=1e-9)
+    # the envelope fit over ~100 periods of a clean exponential: 1e-3 is generous
+    assert ds.attrs["measured_growth_rate"] == pytest.approx(growth, rel=1e-3)
