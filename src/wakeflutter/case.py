@@ -9,6 +9,7 @@ would be right; unknown keys get the nearest valid key suggested.
 from __future__ import annotations
 
 import copy
+import datetime
 import difflib
 import math
 import tomllib
@@ -17,7 +18,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from . import limits
 from .errors import CaseError, DataError
+from .limits import check_size
 
 # --- schema -------------------------------------------------------------------------
 
@@ -32,13 +35,27 @@ class Key:
     doc: str = ""
 
 
-def _number(lo=None, hi=None, lo_open=False, hi_open=False):
+# no number of a case may exceed this magnitude: products of a few of them (stiffness
+# m (2 pi f)^2, dynamic pressure ...) then stay far inside float64 (about 1.8e308)
+MAX_MAGNITUDE = 1e15
+
+
+def _number(lo=None, hi=None, lo_open=False, hi_open=False, what=""):
     def check(where, value):
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise CaseError(f"{where}: expected a number, got {type(value).__name__} {value!r}")
-        v = float(value)
+        try:
+            v = float(value)
+        except OverflowError:
+            v = math.inf
         if not math.isfinite(v):
             raise CaseError(f"{where}: expected a finite number, got {value!r}")
+        if abs(v) > MAX_MAGNITUDE and hi is None:
+            raise CaseError(f"{where}: {value:.4g} is beyond any physical value "
+                            f"(|value| <= {MAX_MAGNITUDE:g})")
+        if hi is not None and what and v > hi:
+            raise CaseError(f"{where}: {value:.4g} is outside the physical range of {what} "
+                            f"(<= {hi:g})")
         if lo is not None and (v < lo or (lo_open and v == lo)):
             raise CaseError(f"{where}: must be {'>' if lo_open else '>='} {lo:g}, got {value!r}")
         if hi is not None and (v > hi or (hi_open and v == hi)):
@@ -48,8 +65,8 @@ def _number(lo=None, hi=None, lo_open=False, hi_open=False):
     return check
 
 
-def _positive():
-    return _number(0.0, lo_open=True)
+def _positive(hi=None, what=""):
+    return _number(0.0, hi=hi, lo_open=True, what=what)
 
 
 def _integer(lo=1):
@@ -58,6 +75,9 @@ def _integer(lo=1):
             raise CaseError(f"{where}: expected a whole number, got {value!r}")
         if value < lo:
             raise CaseError(f"{where}: must be >= {lo}, got {value}")
+        if value > MAX_MAGNITUDE:
+            raise CaseError(f"{where}: {value:.4g} is beyond any sensible count "
+                            f"(<= {MAX_MAGNITUDE:g})")
         return int(value)
 
     return check
@@ -120,6 +140,8 @@ def _grid_axis(where, value):
         start = _number()(f"{where}.start", value["start"])
         stop = _number()(f"{where}.stop", value["stop"])
         num = _integer(1)(f"{where}.num", value["num"])
+        check_size(f"{where}.num", num, limits.MAX_MAP_POSITIONS, "positions",
+                   "a map is limited in size; split it into several runs", error=CaseError)
         if stop < start:
             raise CaseError(f"{where}: stop ({stop:g}) must not be below start ({start:g})")
         return {"start": start, "stop": stop, "num": num}
@@ -136,12 +158,16 @@ _damping = _number(0.0, 1.0, hi_open=True)
 SCHEMA: dict[str, dict[str, Key] | Key] = {
     "title": Key(_string(), default=""),
     "fluid": {
-        "density": Key(_positive(), default=1.225, doc="kg m-3"),
+        "density": Key(_positive(1e5, "a fluid density [kg m-3]"), default=1.225,
+                       doc="kg m-3"),
     },
     "conductor": {
-        "diameter": Key(_positive(), required=True, doc="m"),
-        "mass": Key(_positive(), required=True, doc="kg m-1"),
-        "frequencies": Key(_number_list((1, 2), _positive()), doc="Hz"),
+        "diameter": Key(_positive(100.0, "a conductor diameter [m]"), required=True,
+                        doc="m"),
+        "mass": Key(_positive(1e6, "a mass per length [kg m-1]"), required=True,
+                    doc="kg m-1"),
+        "frequencies": Key(_number_list((1, 2), _positive(1e4, "a natural frequency [Hz]")),
+                           doc="Hz"),
         "damping_ratios": Key(_number_list((1, 2), _damping), default=[0.0, 0.0]),
         "axis_angle": Key(_number(), default=0.0, doc="deg"),
         "section": Key(_string(("circular", "square")), default="circular"),
@@ -183,7 +209,8 @@ SCHEMA: dict[str, dict[str, Key] | Key] = {
         "smoothing": Key(_number(0.0)),
     },
     "map": {
-        "speed_max": Key(_positive(), default=100.0, doc="m s-1"),
+        "speed_max": Key(_positive(1e4, "a wind speed [m s-1]"), default=100.0,
+                         doc="m s-1"),
         "x": Key(_grid_axis),
         "y": Key(_grid_axis),
         "route": Key(_string(("velocity-field", "force-field")), default="velocity-field"),
@@ -319,6 +346,24 @@ class Case:
         return validate(data, source=self.source, base_dir=self.base_dir, text=self.text)
 
 
+# keys whose value names an input file, resolved relative to the case file
+FILE_KEYS = (("field", "file"), ("conductor", "coefficients"), ("map", "force_field"),
+             ("span", "modes_file"), ("turbulence", "table"))
+
+
+def case_files(case: Case) -> dict[str, Path]:
+    """Every input file a case names (sweep values included), by ``[table] key``."""
+    files = {}
+    for table, key in FILE_KEYS:
+        value = case.data.get(table, {}).get(key)
+        if isinstance(value, str):
+            files[f"[{table}] {key}"] = case.resolve(value)
+        for i, v in enumerate((case.data.get("sweep") or {}).get(f"{table}.{key}", [])):
+            if isinstance(v, str):
+                files[f"[sweep] {table}.{key}[{i}]"] = case.resolve(v)
+    return files
+
+
 def load_case(path_or_mapping) -> Case:
     """Read and validate a case.
 
@@ -362,6 +407,9 @@ def load_case(path_or_mapping) -> Case:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise CaseError(f"{path}: TOML syntax error: {exc}") from None
+    except RecursionError:
+        raise CaseError(f"{path}: TOML nested too deep (arrays or tables inside each other "
+                        "beyond what a case file needs)") from None
     return validate(data, source=str(path), base_dir=path.resolve().parent, text=text)
 
 
@@ -409,6 +457,7 @@ def validate(data: dict, source: str = "<mapping>", base_dir: Path | None = None
                         "\"forces.nc\" (gridded drag_coefficient, lift_coefficient)")
     if "sweep" in data:
         out["sweep"] = _check_sweep(where0, data["sweep"], out)
+    _check_sizes(where0, out)
     return Case(data=out, source=source, base_dir=base_dir or Path.cwd(), text=text)
 
 
@@ -588,6 +637,28 @@ SWEEP_DERIVED = {
 }
 
 
+def _axis_size(spec) -> int:
+    if isinstance(spec, Mapping):
+        return int(spec["num"])
+    return len(spec) if isinstance(spec, list) else 1
+
+
+def _check_sizes(where, out):
+    """Refuse, before any allocation, maps and spectra beyond the documented limits."""
+    combos = math.prod(len(v) for v in (out.get("sweep") or {}).values())
+    check_size(f"{where}: [sweep]", combos, limits.MAX_SWEEP_COMBINATIONS, "combinations",
+               "split the sweep into several cases", error=CaseError)
+    m = out["map"]
+    positions = _axis_size(m.get("x")) * _axis_size(m.get("y")) * combos
+    check_size(f"{where}: [map] x, y" + (" and [sweep]" if combos > 1 else ""), positions,
+               limits.MAX_MAP_POSITIONS, "positions",
+               "split the map into several runs (smaller regions or coarser num)",
+               error=CaseError)
+    n_freq = (out.get("response") or {}).get("frequencies", 0)
+    check_size(f"{where}: [response] frequencies", n_freq, limits.MAX_RESPONSE_FREQUENCIES,
+               "frequencies", "a few thousand resolve every resonance peak", error=CaseError)
+
+
 def _check_sweep(where, sweep, out):
     if not isinstance(sweep, Mapping) or not sweep:
         raise CaseError(f"{where}: [sweep] must be a table of 'table.key = [values]'")
@@ -611,6 +682,12 @@ def _check_sweep(where, sweep, out):
                             f"{_suggest(dotted, valid)}")
         if not isinstance(values, list) or not values:
             raise CaseError(f"{where}: [sweep] {dotted}: expected a non-empty list of values")
+        for i, v in enumerate(values):
+            # a sweep value becomes a coordinate of the map: numbers and true/false only
+            if isinstance(v, str | list | Mapping | datetime.date | datetime.time):
+                raise CaseError(f"{where}: [sweep] {dotted}[{i}]: expected a number or "
+                                f"true/false, got {type(v).__name__} {v!r}; sweeps take "
+                                "numeric keys (run one case per text or list value)")
         checked[dotted] = [SCHEMA[table][key].check(f"{where}: [sweep] {dotted}[{i}]", v)
                            for i, v in enumerate(values)]
     return checked

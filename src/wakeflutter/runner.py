@@ -10,6 +10,13 @@ can spoil at most the slab being written) and ``.OUT.part.json`` (the chunks com
 replaced atomically after each slab is synced). ``resume=True`` continues from them. When
 every chunk is done the file is converted to compressed netCDF-4 and renamed to ``OUT``:
 an interrupted run leaves the previous ``OUT`` (or none), never a partial one.
+
+The whole run holds an advisory lock on ``.OUT.lock`` (a second run into the same output
+refuses at once). The part files are created as private temporary files and renamed into
+place (a symbolic link planted at their names is replaced, never followed), and a resume
+opens them only if they are regular files of this user. The fingerprint a resume must match
+covers the case, the grid, the chunking, the package version and the *contents* (SHA-256)
+of every file the case names.
 """
 
 from __future__ import annotations
@@ -18,16 +25,25 @@ import contextlib
 import hashlib
 import json
 import os
+import stat
 import sys
 from pathlib import Path
 
 import numpy as np
 import xarray as xr
 
+from ._version import __version__
 from .analysis import build_model
-from .case import load_case
+from .case import case_files, load_case
 from .core import stability
-from .errors import UsageError
+from .errors import DataError, UsageError
+from .io.atomic import (
+    check_destination,
+    is_discard,
+    output_lock,
+    private_temp,
+    when_published,
+)
 from .maps import (
     DEFAULT_CHUNK,
     map_dataset,
@@ -52,17 +68,66 @@ def compute_chunk(model, xs, ys, j0, j1) -> dict:
                                                            gy.ravel()).items()}
 
 
-def case_fingerprint(case, xs, ys, chunk_size) -> str:
+def file_digest(path) -> str:
+    """SHA-256 of a file's contents (of every file below it, for a folder)."""
+    p = Path(path)
     h = hashlib.sha256()
-    h.update(json.dumps(case.data, sort_keys=True, default=str).encode())
-    h.update(np.asarray(xs, dtype=float).tobytes())
-    h.update(np.asarray(ys, dtype=float).tobytes())
-    h.update(str(chunk_size).encode())
+    try:
+        files = sorted(q for q in p.rglob("*") if q.is_file()) if p.is_dir() else [p]
+        for q in files:
+            if p.is_dir():
+                h.update(str(q.relative_to(p)).encode("utf-8", "surrogateescape") + b"\0")
+            with open(q, "rb") as fh:
+                while block := fh.read(1 << 20):
+                    h.update(block)
+    except OSError as exc:
+        return f"unreadable: {exc.strerror}"
     return h.hexdigest()
 
 
+def fingerprint_parts(case, xs, ys, chunk_size) -> dict[str, str]:
+    """What a resumed run must share with the interrupted one, item by item."""
+    def digest(*items):
+        h = hashlib.sha256()
+        for it in items:
+            h.update(it)
+        return h.hexdigest()
+
+    parts = {"case": digest(json.dumps(case.data, sort_keys=True, default=str).encode()),
+             "grid": digest(np.asarray(xs, dtype=float).tobytes(),
+                            np.asarray(ys, dtype=float).tobytes()),
+             "chunk size": str(chunk_size),
+             "package version": __version__}
+    for label, path in case_files(case).items():
+        parts[f"{label} {path.name} (contents)"] = file_digest(path)
+    return parts
+
+
+def case_fingerprint(case, xs, ys, chunk_size) -> str:
+    """One digest of :func:`fingerprint_parts`."""
+    parts = fingerprint_parts(case, xs, ys, chunk_size)
+    return hashlib.sha256(json.dumps(parts, sort_keys=True).encode()).hexdigest()
+
+
+_PART_SUFFIX = ".part.json"   # the longest companion name: ".OUT.part.json"
+
+
+def check_scheduler_address(address: str) -> str:
+    """``tcp://host:port`` (or ``host:port``, or another Dask protocol), else a UsageError."""
+    import re
+
+    m = re.fullmatch(r"(?:(tcp|tls|inproc|ucx|ws|wss)://)?(\[[0-9a-fA-F:]+\]|[\w.-]+)"
+                     r"(?::(\d{1,5}))?", address.strip())
+    if not m or (m.group(3) is not None and not 0 < int(m.group(3)) < 65536):
+        raise UsageError(f"--scheduler {address!r}: not a scheduler address; expected "
+                         "tcp://HOST:PORT, e.g. tcp://127.0.0.1:8786")
+    if m.group(1) is None:
+        return f"tcp://{address.strip()}"
+    return address.strip()
+
+
 @contextlib.contextmanager
-def dask_client(workers=None, scheduler=None):
+def dask_client(workers=None, scheduler=None, timeout: float = 5.0):
     """A dask.distributed client: on an existing scheduler, a local cluster, or None."""
     if not workers and not scheduler:
         yield None
@@ -73,7 +138,13 @@ def dask_client(workers=None, scheduler=None):
         raise UsageError("--workers/--scheduler need dask.distributed: "
                          "pip install 'wakeflutter[distributed]'") from None
     if scheduler:
-        client = Client(scheduler)
+        address = check_scheduler_address(scheduler)
+        try:
+            client = Client(address, timeout=f"{float(timeout)}s")
+        except (OSError, TimeoutError) as exc:
+            raise DataError(f"--scheduler {scheduler}: no Dask scheduler answered within "
+                            f"{float(timeout):g} s ({type(exc).__name__}); check the address "
+                            "or raise --scheduler-timeout") from None
         try:
             yield client
         finally:
@@ -100,14 +171,16 @@ def dask_client(workers=None, scheduler=None):
 
 def run_map(case, output, *, x=None, y=None, chunk_size: int = DEFAULT_CHUNK,
             workers: int | None = None, scheduler: str | None = None, resume: bool = False,
-            progress: bool | None = None, stop_after: int | None = None) -> xr.Dataset:
+            progress: bool | None = None, stop_after: int | None = None,
+            scheduler_timeout: float = 5.0) -> xr.Dataset:
     """Compute a map chunk by chunk into ``output`` (netCDF), resumably.
 
     Parameters
     ----------
     case : path, mapping or Case
     output : path
-        Final netCDF file; replaced only when the run completes.
+        Final netCDF file; replaced only when the run completes. ``/dev/null`` computes
+        the map without writing a file (nor part files).
     workers : int, optional
         Run on a local Dask cluster of this many worker processes.
     scheduler : str, optional
@@ -118,80 +191,137 @@ def run_map(case, output, *, x=None, y=None, chunk_size: int = DEFAULT_CHUNK,
         Progress bar on stderr (None: when stderr is a terminal and the map is long).
     stop_after : int, optional
         Stop (without finishing) after this many chunks — for tests of resuming.
+    scheduler_timeout : float
+        Seconds to wait for ``scheduler`` to answer [s].
 
     Returns
     -------
     xarray.Dataset
         The finished map, loaded.
+
+    Raises
+    ------
+    DataError
+        Another run holds the output; a damaged part file; no scheduler answered.
+    UsageError
+        An impossible output path; a resume of a different case, grid, version or input.
     """
+    if workers and scheduler:
+        raise UsageError("give either workers or a scheduler, not both")
     case = load_case(case)
-    if case.data.get("sweep"):
-        ds = stability_map(case, x, y, progress=progress, workers=workers,
-                           scheduler=scheduler)
-        write_map(ds, output)
+    output = check_destination(output, "output", extra_name=len(_PART_SUFFIX) + 1)
+    if case.data.get("sweep") or is_discard(output):
+        with output_lock(output):
+            ds = stability_map(case, x, y, progress=progress, workers=workers,
+                               scheduler=scheduler)
+            write_map(ds, output)
         return ds
-    output = Path(output)
     part = output.with_name(f".{output.name}.part")
-    state_path = output.with_name(f".{output.name}.part.json")
-    model = build_model(case)
-    xs, ys = map_positions(case, x, y)
-    plan = chunk_plan(ys.size, xs.size, chunk_size)
-    fingerprint = case_fingerprint(case, xs, ys, chunk_size)
-    static = bool(case["map"]["static_equilibrium"])
-    done: set[int] = set()
-    if resume and part.exists() and state_path.exists():
-        state = json.loads(state_path.read_text())
-        if state.get("fingerprint") != fingerprint:
-            raise UsageError(f"{output}: --resume found a partial run of a different case "
-                             f"or grid ({part}); rerun without --resume to start over")
-        done = set(state["done"])
-    else:
-        _create_part(part, case, model, xs, ys, static)
-        _write_state(state_path, fingerprint, done)
-    todo = [i for i in range(len(plan)) if i not in done]
-    if stop_after is not None:
-        todo = todo[:stop_after]
-    bar = _bar(progress, xs.size * ys.size, len(plan), done, plan, xs.size)
-    import netCDF4
-
-    with netCDF4.Dataset(part, "r+") as nc:
-        nc.set_auto_mask(False)
-
-        def store(i, res):
-            j0, j1 = plan[i]
-            for k, v in res.items():
-                nc.variables[k][j0:j1, :] = v
-            nc.sync()
-            done.add(i)
-            _write_state(state_path, fingerprint, done)
-            if bar is not None:
-                bar.update((j1 - j0) * xs.size)
-
-        with dask_client(workers, scheduler) as client:
-            if client is None:
-                for i in todo:
-                    store(i, compute_chunk(model, xs, ys, *plan[i]))
+    state_path = output.with_name(f".{output.name}{_PART_SUFFIX}")
+    with output_lock(output):
+        model = build_model(case)
+        xs, ys = map_positions(case, x, y)
+        plan = chunk_plan(ys.size, xs.size, chunk_size)
+        parts = fingerprint_parts(case, xs, ys, chunk_size)
+        fingerprint = hashlib.sha256(json.dumps(parts, sort_keys=True).encode()).hexdigest()
+        static = bool(case["map"]["static_equilibrium"])
+        # connect before any part file exists: a scheduler that does not answer leaves none
+        with dask_client(workers, scheduler, scheduler_timeout) as client:
+            done: set[int] = set()
+            if resume and part.exists() and state_path.exists():
+                done = _resume_state(output, part, state_path, parts, fingerprint, len(plan))
             else:
-                from dask.distributed import as_completed
+                _create_part(part, case, model, xs, ys, static)
+                _write_state(state_path, fingerprint, done, parts)
+            todo = [i for i in range(len(plan)) if i not in done]
+            if stop_after is not None:
+                todo = todo[:stop_after]
+            bar = _bar(progress, xs.size * ys.size, len(plan), done, plan, xs.size)
+            import netCDF4
 
-                m = client.scatter(model, broadcast=True)
-                futures = {client.submit(compute_chunk, m, xs, ys, *plan[i], pure=False): i
-                           for i in todo}
-                for fut in as_completed(futures):
-                    store(futures[fut], fut.result())
-    if bar is not None:
-        bar.close()
-    if len(done) < len(plan):
-        return None
-    with netCDF4.Dataset(part) as nc:
-        nc.set_auto_mask(False)
-        arrays = {k: np.array(nc.variables[k][:]) for k in result_vars(case)}
-    ds = map_dataset(case, model, xs, ys, arrays)
-    write_map(ds, output)
-    for p in (part, state_path):
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(p)
+            try:
+                nc = netCDF4.Dataset(part, "r+")
+            except (OSError, RuntimeError) as exc:
+                raise DataError(f"{part}: damaged part file ({exc}); rerun without --resume "
+                                "to start over") from None
+            with nc:
+                nc.set_auto_mask(False)
+                _check_part_shape(nc, part, case, ys.size, xs.size)
+
+                def store(i, res):
+                    j0, j1 = plan[i]
+                    for k, v in res.items():
+                        nc.variables[k][j0:j1, :] = v
+                    nc.sync()
+                    done.add(i)
+                    _write_state(state_path, fingerprint, done, parts)
+                    if bar is not None:
+                        bar.update((j1 - j0) * xs.size)
+
+                if client is None:
+                    for i in todo:
+                        store(i, compute_chunk(model, xs, ys, *plan[i]))
+                else:
+                    from dask.distributed import as_completed
+
+                    m = client.scatter(model, broadcast=True)
+                    futures = {client.submit(compute_chunk, m, xs, ys, *plan[i], pure=False): i
+                               for i in todo}
+                    for fut in as_completed(futures):
+                        store(futures[fut], fut.result())
+        if bar is not None:
+            bar.close()
+        if len(done) < len(plan):
+            return None
+        with netCDF4.Dataset(part) as nc:
+            nc.set_auto_mask(False)
+            arrays = {k: np.array(nc.variables[k][:]) for k in result_vars(case)}
+        ds = map_dataset(case, model, xs, ys, arrays)
+        write_map(ds, output)
+
+        def remove_parts():
+            for p in (part, state_path):
+                with contextlib.suppress(FileNotFoundError):
+                    os.unlink(p)
+
+        # inside a CLI run the map is published with the plot: keep the parts till then
+        when_published(remove_parts)
     return ds
+
+
+def _resume_state(output, part: Path, state_path: Path, parts: dict, fingerprint: str,
+                  n_chunks: int) -> set[int]:
+    """The chunks done by an interrupted run, after checking it is the same run."""
+    for p in (part, state_path):
+        st = os.lstat(p)
+        if not stat.S_ISREG(st.st_mode) or st.st_uid != os.geteuid():
+            raise DataError(f"{p}: not a regular file of this user (a link or someone "
+                            "else's file); remove it and rerun without --resume")
+    try:
+        state = json.loads(state_path.read_text())
+        done = {int(i) for i in state["done"]}
+        old_fp = str(state["fingerprint"])
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise DataError(f"{state_path}: damaged part state ({type(exc).__name__}); rerun "
+                        "without --resume to start over") from None
+    if old_fp != fingerprint:
+        old = state.get("parts") if isinstance(state.get("parts"), dict) else {}
+        changed = sorted(k for k in set(old) | set(parts) if old.get(k) != parts.get(k))
+        what = ", ".join(changed) if old else "the case, its files or the package version"
+        raise UsageError(f"{output}: --resume found a partial run of a different case, grid "
+                         f"or input ({what} changed since {part} was started); rerun without "
+                         "--resume to start over")
+    if any(i < 0 or i >= n_chunks for i in done):
+        raise DataError(f"{state_path}: damaged part state (chunk numbers outside the plan); "
+                        "rerun without --resume to start over")
+    return done
+
+
+def _check_part_shape(nc, part: Path, case, ny: int, nx: int) -> None:
+    for k in result_vars(case):
+        if k not in nc.variables or nc.variables[k].shape != (ny, nx):
+            raise DataError(f"{part}: damaged part file (variable {k} missing or of the wrong "
+                            "shape); rerun without --resume to start over")
 
 
 def _create_part(part: Path, case, model, xs, ys, static: bool) -> None:
@@ -210,15 +340,27 @@ def _create_part(part: Path, case, model, xs, ys, static: bool) -> None:
     # reduced_velocity follows from critical_speed at the end; keep it out of the slabs
     ds = ds.drop_vars("reduced_velocity")
     enc = {k: {"_FillValue": None} for k in ds.variables}
-    tmp = part.with_suffix(".tmp")
-    ds.to_netcdf(tmp, format="NETCDF3_64BIT", engine="netcdf4", encoding=enc)
-    os.replace(tmp, part)
+    tmp = private_temp(part.parent, part.name)
+    try:
+        ds.to_netcdf(tmp, format="NETCDF3_64BIT", engine="netcdf4", encoding=enc)
+        os.replace(tmp, part)     # replaces a link planted at the name, never follows it
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
 
 
-def _write_state(path: Path, fingerprint: str, done) -> None:
-    tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps({"fingerprint": fingerprint, "done": sorted(done)}))
-    os.replace(tmp, path)
+def _write_state(path: Path, fingerprint: str, done, parts: dict | None = None) -> None:
+    tmp = private_temp(path.parent, path.name)
+    try:
+        with open(tmp, "w") as fh:
+            json.dump({"fingerprint": fingerprint, "parts": parts or {},
+                       "done": sorted(done)}, fh)
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
 
 
 def _bar(progress, total, n_chunks, done, plan, nx):

@@ -120,6 +120,7 @@ def simulate(case, x: float, y: float, speed: float, duration: float, *,
         return np.concatenate([dq, minv @ (f - s.damping_matrix @ dq - s.stiffness_matrix @ q)])
 
     f_ref = max(s.reference_frequency, abs(lam.imag) / (2 * math.pi), 1e-3)
+    _check_samples(duration * samples_per_period * f_ref, duration)
     t_eval = np.arange(0.0, duration, 1.0 / (samples_per_period * f_ref))
     sol = solve_ivp(rhs, (0.0, duration), z0, method="DOP853", t_eval=t_eval, rtol=rtol,
                     atol=1e-14 * model.chord)
@@ -404,6 +405,15 @@ def _integrate(model, strips, speed, h, steps, a, da, turb_u, turb_v, first):
     return record
 
 
+def _check_samples(n: float, duration: float) -> None:
+    from .errors import UsageError
+    from .limits import MAX_TIME_SAMPLES, check_size
+
+    check_size(f"simulate --duration {duration:g} s", n, MAX_TIME_SAMPLES, "samples",
+               "simulate a shorter time (the growth rate needs a few dozen periods)",
+               error=UsageError)
+
+
 def _simulate_span(model, x, y, speed, duration, amplitude, steps_per_period=40):
     """Flutter check of a span: the nonlinear strip forces from a small perturbation."""
     strips = _strip_model(model, x, y)
@@ -418,6 +428,7 @@ def _simulate_span(model, x, y, speed, duration, amplitude, steps_per_period=40)
     # amplitude as a fraction of D at the largest modal coordinate (shapes peak at ~1)
     a0 = (amplitude * model.chord * mode[:n])[None]
     da0 = (amplitude * model.chord * mode[n:])[None]
+    _check_samples(duration / h, duration)
     steps = int(math.ceil(duration / h))
     record = _integrate(model, strips, speed, h, steps, a0, da0, None, None, 0)
     names = {"x": ("u", "displacement along x at the response point"),

@@ -9,6 +9,8 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import UsageError
+from ..io.atomic import run_outputs
+from .main import case_inputs, finite_float
 
 
 def add_commands(sub) -> None:
@@ -21,10 +23,13 @@ def add_commands(sub) -> None:
     mp.add_argument("--no-plot", action="store_true", help="do not draw a plot")
     mp.add_argument("--json", action="store_true", help="print the summary as JSON")
     mp.add_argument("--no-progress", action="store_true", help="no progress bar")
-    mp.add_argument("--workers", type=int, metavar="N",
-                    help="compute on a local Dask cluster of N worker processes")
-    mp.add_argument("--scheduler", metavar="ADDRESS",
-                    help="compute on an existing Dask cluster (tcp://host:8786)")
+    where = mp.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, metavar="N",
+                       help="compute on a local Dask cluster of N worker processes")
+    where.add_argument("--scheduler", metavar="ADDRESS",
+                       help="compute on an existing Dask cluster (tcp://host:8786)")
+    mp.add_argument("--scheduler-timeout", type=finite_float, default=5.0, metavar="S",
+                    help="seconds to wait for --scheduler to answer (default 5)")
     mp.add_argument("--resume", action="store_true",
                     help="continue an interrupted run of the same case into the same output")
     mp.add_argument("--chunk-size", type=int, default=None, metavar="N",
@@ -34,11 +39,11 @@ def add_commands(sub) -> None:
 
     sm = sub.add_parser("simulate", help="time-domain check of the linear theory")
     sm.add_argument("case")
-    sm.add_argument("--x", type=float, required=True, help="rest position x [D]")
-    sm.add_argument("--y", type=float, required=True, help="rest position y [D]")
-    sm.add_argument("--speed", type=float, required=True, help="V0 [m/s]")
-    sm.add_argument("--duration", type=float, required=True, help="[s]")
-    sm.add_argument("--amplitude", type=float, default=1e-3,
+    sm.add_argument("--x", type=finite_float, required=True, help="rest position x [D]")
+    sm.add_argument("--y", type=finite_float, required=True, help="rest position y [D]")
+    sm.add_argument("--speed", type=finite_float, required=True, help="V0 [m/s]")
+    sm.add_argument("--duration", type=finite_float, required=True, help="[s]")
+    sm.add_argument("--amplitude", type=finite_float, default=1e-3,
                     help="initial perturbation along the least stable mode [D]")
     sm.add_argument("-o", "--output", help="netCDF output")
     sm.add_argument("--plot", metavar="PNG", help="orbit and histories")
@@ -47,9 +52,9 @@ def add_commands(sub) -> None:
 
     rp = sub.add_parser("response", help="buffeting response to turbulence against V0")
     rp.add_argument("case", help="TOML case file with [turbulence]")
-    rp.add_argument("--x", type=float, required=True, help="position x [D]")
-    rp.add_argument("--y", type=float, required=True, help="position y [D]")
-    rp.add_argument("--speeds", type=float, nargs="+", metavar="V",
+    rp.add_argument("--x", type=finite_float, required=True, help="position x [D]")
+    rp.add_argument("--y", type=finite_float, required=True, help="position y [D]")
+    rp.add_argument("--speeds", type=finite_float, nargs="+", metavar="V",
                     help="speeds V0 [m/s] (default [response] speeds, else up to V_cr)")
     rp.add_argument("-o", "--output", default="response.nc",
                     help="netCDF output (default response.nc)")
@@ -60,7 +65,7 @@ def add_commands(sub) -> None:
     rp.set_defaults(func=cmd_response)
 
     fp = sub.add_parser("field", help="import, inspect and plot flow fields")
-    from .main import _Parser
+    from .main import _Parser  # noqa: I001 - after the parsers it extends
 
     fsub = fp.add_subparsers(dest="field_command", metavar="ACTION", parser_class=_Parser)
     imp = fsub.add_parser("import", help="read a field into the canonical netCDF form")
@@ -86,8 +91,8 @@ def _field_without_action(args) -> int:
 
 
 def _field_options(p) -> None:
-    p.add_argument("--diameter", type=float, help="D [m] of the wake-making body")
-    p.add_argument("--origin", type=float, nargs=2, metavar=("X", "Y"),
+    p.add_argument("--diameter", type=finite_float, help="D [m] of the wake-making body")
+    p.add_argument("--origin", type=finite_float, nargs=2, metavar=("X", "Y"),
                    help="body centre in source coordinates")
     p.add_argument("--length-unit", choices=("m", "mm", "D"), help="unit of the coordinates")
     p.add_argument("--reference-speed", help="V0 [m/s], or 'auto'")
@@ -97,8 +102,8 @@ def _field_options(p) -> None:
     p.add_argument("--v-variable")
     p.add_argument("--time-mean", action="store_true", help="average over time (netCDF)")
     p.add_argument("--grid", choices=("auto", "regular", "scattered"), default="auto")
-    p.add_argument("--spacing", type=float, help="regridding spacing [D]")
-    p.add_argument("--region", type=float, nargs=4, metavar=("X0", "X1", "Y0", "Y1"))
+    p.add_argument("--spacing", type=finite_float, help="regridding spacing [D]")
+    p.add_argument("--region", type=finite_float, nargs=4, metavar=("X0", "X1", "Y0", "Y1"))
     p.add_argument("--time", help="OpenFOAM time folder (default the latest)")
     p.add_argument("--field-name", default="UMean", help="OpenFOAM vector field")
     p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS)
@@ -116,8 +121,8 @@ def _options(args) -> dict:
             opts["reference_speed"] = "auto"
         else:
             try:
-                opts["reference_speed"] = float(args.reference_speed)
-            except ValueError:
+                opts["reference_speed"] = finite_float(args.reference_speed)
+            except argparse.ArgumentTypeError:
                 raise UsageError(f"--reference-speed: expected a number or 'auto', got "
                                  f"{args.reference_speed!r}") from None
     opts["grid"] = args.grid
@@ -135,8 +140,9 @@ def _read(args):
 def cmd_field_import(args) -> int:
     from ..io.fields import write_field
 
-    ds = _read(args)
-    write_field(ds, args.output)
+    with run_outputs({"-o": args.output}, [args.source], lock=("-o",)):
+        ds = _read(args)
+        write_field(ds, args.output)
     print(f"wrote {args.output}: {ds.sizes['y']} x {ds.sizes['x']} grid, "
           f"x {float(ds.x[0]):g}..{float(ds.x[-1]):g} D, "
           f"y {float(ds.y[0]):g}..{float(ds.y[-1]):g} D")
@@ -154,7 +160,8 @@ def cmd_field_info(args) -> int:
 def cmd_field_plot(args) -> int:
     from ..plot.maps import plot_field
 
-    plot_field(_read(args), args.output)
+    with run_outputs({"-o": args.output}, [args.source]):
+        plot_field(_read(args), args.output)
     print(f"wrote {args.output}")
     return 0
 
@@ -174,28 +181,37 @@ def cmd_map(args) -> int:
         raise UsageError(f"--workers must be >= 1, got {args.workers}")
     if args.chunk_size is not None and args.chunk_size < 1:
         raise UsageError(f"--chunk-size must be >= 1, got {args.chunk_size}")
+    if args.scheduler_timeout <= 0:
+        raise UsageError(f"--scheduler-timeout must be > 0, got {args.scheduler_timeout:g}")
+    if args.scheduler is not None:
+        from ..runner import check_scheduler_address
+
+        check_scheduler_address(args.scheduler)
     case = args.case or default_case_path()
-    ds = run_map(case, args.output, workers=args.workers, scheduler=args.scheduler,
-                 resume=args.resume, progress=False if args.no_progress else None,
-                 chunk_size=args.chunk_size or DEFAULT_CHUNK)
     png = None
     if not args.no_plot and (args.plot or not args.case):
-        from ..plot.maps import plot_map
-
         png = args.plot or "map.png"
-        contours = ds.attrs.get("contours")
-        plot_map(ds, png, contours=list(contours) if contours is not None else None)
-    summary = summarize(ds)
-    if args.json:
-        summary["output"] = str(Path(args.output).resolve())
-        summary["plot"] = str(Path(png).resolve()) if png else None
-        print(json.dumps(summary))
-    else:
-        print(f"case             {case}")
-        print(format_summary(summary))
-        print(f"map              {Path(args.output).resolve()}")
+    # every destination checked before computing; map and plot published together
+    with run_outputs({"-o": args.output, "--plot": png}, case_inputs(case), lock=("-o",)):
+        ds = run_map(case, args.output, workers=args.workers, scheduler=args.scheduler,
+                     resume=args.resume, progress=False if args.no_progress else None,
+                     chunk_size=args.chunk_size or DEFAULT_CHUNK,
+                     scheduler_timeout=args.scheduler_timeout)
         if png:
-            print(f"plot             {Path(png).resolve()}")
+            from ..plot.maps import plot_map
+
+            contours = ds.attrs.get("contours")
+            plot_map(ds, png, contours=list(contours) if contours is not None else None)
+        summary = summarize(ds)
+        if args.json:
+            summary["output"] = str(Path(args.output).resolve())
+            summary["plot"] = str(Path(png).resolve()) if png else None
+            text = json.dumps(summary)
+        else:
+            text = "\n".join([f"case             {case}", format_summary(summary),
+                              f"map              {Path(args.output).resolve()}"]
+                             + ([f"plot             {Path(png).resolve()}"] if png else []))
+    print(text)
     return 0
 
 
@@ -205,15 +221,16 @@ def cmd_simulate(args) -> int:
 
     if args.duration <= 0 or args.speed <= 0:
         raise UsageError("simulate: --speed and --duration must be > 0")
-    ds = simulate(args.case, args.x, args.y, args.speed, args.duration,
-                  amplitude=args.amplitude)
-    if args.output:
-        with atomic_path(args.output) as tmp:
-            ds.to_netcdf(tmp, format="NETCDF4", engine="netcdf4")
-    if args.plot:
-        from ..plot.maps import plot_simulation
+    with run_outputs({"-o": args.output, "--plot": args.plot}, case_inputs(args.case)):
+        ds = simulate(args.case, args.x, args.y, args.speed, args.duration,
+                      amplitude=args.amplitude)
+        if args.output:
+            with atomic_path(args.output) as tmp:
+                ds.to_netcdf(tmp, format="NETCDF4", engine="netcdf4")
+        if args.plot:
+            from ..plot.maps import plot_simulation
 
-        plot_simulation(ds, args.plot)
+            plot_simulation(ds, args.plot)
     a = ds.attrs
     print(f"linear growth rate    {a['linear_growth_rate']:+.6g} 1/s "
           f"({a['linear_frequency']:.5g} Hz)")
@@ -229,12 +246,13 @@ def cmd_simulate(args) -> int:
 def cmd_response(args) -> int:
     from ..response import buffeting_response, write_response
 
-    ds = buffeting_response(args.case, args.x, args.y, speeds=args.speeds)
-    write_response(ds, args.output)
-    if args.plot:
-        from ..plot.response import plot_response
+    with run_outputs({"-o": args.output, "--plot": args.plot}, case_inputs(args.case)):
+        ds = buffeting_response(args.case, args.x, args.y, speeds=args.speeds)
+        write_response(ds, args.output)
+        if args.plot:
+            from ..plot.response import plot_response
 
-        plot_response(ds, args.plot)
+            plot_response(ds, args.plot)
     vc = ds.attrs["critical_speed"]
     comps = [str(c) for c in ds["component"].values]
     if args.json:

@@ -1,7 +1,9 @@
 """Command-line interface: ``wakeflutter SUBCOMMAND ...``.
 
-Exit codes: 0 done, 1 data or computation error, 2 usage error. Errors print one line on
-stderr; ``--debug`` shows the traceback instead.
+Exit codes: 0 done, 1 data or computation error, 2 usage error, 130 interrupted. Errors
+print one line on stderr; ``--debug`` shows the traceback instead. Every command runs as
+one transaction over its outputs (:func:`wakeflutter.io.atomic.run_outputs`): destinations
+are checked before computing and published together at the end.
 """
 
 from __future__ import annotations
@@ -9,7 +11,9 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
+import warnings
 
 from .._version import __version__
 from ..errors import UsageError, WakeflutterError
@@ -18,6 +22,26 @@ from ..errors import UsageError, WakeflutterError
 class _Parser(argparse.ArgumentParser):
     def error(self, message):  # usage errors: one line, exit 2
         raise UsageError(f"{self.prog}: {message}")
+
+
+def finite_float(text: str) -> float:
+    """An argparse type: a finite number (nan, inf and overflowing values are usage errors)."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return v
+
+
+def case_inputs(case) -> list:
+    """The case file and every file it names: what no output of the run may replace."""
+    from ..case import case_files, load_case
+
+    if case is None:
+        return []
+    return [case, *case_files(load_case(case)).values()]
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -30,8 +54,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     pt = sub.add_parser("point", help="stability of one rest position")
     pt.add_argument("case", help="TOML case file")
-    pt.add_argument("--x", type=float, required=True, help="rest position x [D]")
-    pt.add_argument("--y", type=float, required=True, help="rest position y [D]")
+    pt.add_argument("--x", type=finite_float, required=True, help="rest position x [D]")
+    pt.add_argument("--y", type=finite_float, required=True, help="rest position y [D]")
     pt.add_argument("--json", action="store_true", help="print one JSON object")
     pt.add_argument("--plot", metavar="PNG", help="write the root locus to this PNG")
     pt.add_argument("--debug", action="store_true", default=argparse.SUPPRESS)
@@ -49,13 +73,15 @@ def _fmt(v, unit="", fmt="{:.6g}"):
 
 def cmd_point(args) -> int:
     from ..analysis import analyze_point, root_locus
+    from ..io.atomic import run_outputs
 
-    res = analyze_point(args.case, args.x, args.y)
-    if args.plot:
-        from ..plot.locus import plot_root_locus
+    with run_outputs({"--plot": args.plot}, case_inputs(args.case)):
+        res = analyze_point(args.case, args.x, args.y)
+        if args.plot:
+            from ..plot.locus import plot_root_locus
 
-        locus = root_locus(args.case, args.x, args.y)
-        plot_root_locus(locus, args.plot, critical_speed=res.critical_speed)
+            locus = root_locus(args.case, args.x, args.y)
+            plot_root_locus(locus, args.plot, critical_speed=res.critical_speed)
     if args.json:
         print(json.dumps(res.to_dict(), allow_nan=False,
                          default=lambda o: None if isinstance(o, float) and not math.isfinite(o)
@@ -101,21 +127,69 @@ def cmd_point(args) -> int:
     return 0
 
 
+def _check_argv(argv) -> None:
+    for i, a in enumerate(argv):
+        if "\0" in a:
+            raise UsageError(f"argument {i + 1} contains a NUL byte")
+        try:
+            a.encode("utf-8")
+        except UnicodeEncodeError:
+            raise UsageError(f"argument {i + 1} {a.encode('utf-8', 'surrogateescape')!r} is "
+                             "not valid UTF-8 (file names must be UTF-8)") from None
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None):
+    """Warnings of the package as one line each; library warnings (numpy's floating-point
+    RuntimeWarnings, deprecations) never reach the user as raw text."""
+    if not issubclass(category, UserWarning):
+        return
+    text = " ".join(str(message).split())
+    print(f"wakeflutter: warning: {text}", file=sys.stderr)
+
+
+def _run(args) -> int:
+    import numpy as np
+
+    with warnings.catch_warnings(), np.errstate(all="ignore"):
+        warnings.showwarning = _show_warning
+        warnings.simplefilter("default")
+        code = int(args.func(args) or 0)
+        sys.stdout.flush()
+    return code
+
+
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     debug = "--debug" in argv
     try:
+        _check_argv(argv)
         parser = build_parser()
         args = parser.parse_args(argv)
         if not getattr(args, "command", None):
             parser.print_help(sys.stderr)
             return 2
-        return int(args.func(args) or 0)
+        return _run(args)
+    except BrokenPipeError:
+        # the reader of stdout went away (``--json | head``): outputs are already
+        # published; leave quietly (no second error while flushing at exit)
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), sys.stdout.fileno())
+        return 1
     except WakeflutterError as exc:
         if debug:
             raise
         print(f"wakeflutter: error: {exc}", file=sys.stderr)
         return exc.exit_code
+    except MemoryError:
+        if debug:
+            raise
+        print("wakeflutter: error: out of memory; make the request smaller", file=sys.stderr)
+        return 1
+    except OSError as exc:
+        if debug:
+            raise
+        print(f"wakeflutter: error: {_os_error(exc)}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         if debug:
             raise
@@ -127,3 +201,19 @@ def main(argv=None) -> int:
         print(f"wakeflutter: internal error: {type(exc).__name__}: {exc} "
               "(rerun with --debug for the traceback)", file=sys.stderr)
         return 1
+
+
+def _os_error(exc: OSError) -> str:
+    """One line for an operating-system error on a file: the file, the cause, the fix."""
+    import errno
+
+    name = exc.filename if exc.filename is not None else ""
+    hint = {errno.EISDIR: "; expected a file, found a folder",
+            errno.ENOTDIR: "; a component of the path is a file, not a folder",
+            errno.EACCES: "; check its permissions",
+            errno.ENOENT: "",
+            errno.ENOSPC: "; free some space",
+            errno.EFBIG: "; the file-size limit (ulimit -f) or the file system's",
+            errno.ENAMETOOLONG: "; use a shorter name"}.get(exc.errno, "")
+    cause = exc.strerror or type(exc).__name__
+    return f"{name}: {cause.lower()}{hint}" if name else f"{cause.lower()}{hint}"

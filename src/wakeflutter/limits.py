@@ -1,0 +1,40 @@
+"""Size limits: every large allocation is estimated from the request and refused before it
+is made, with the estimate and the limit in the message (docs/reliability.md).
+
+The limits are far above any study in the documentation (the largest documented map has
+about 10⁶ positions) and well below what would exhaust a workstation's memory.
+"""
+
+from __future__ import annotations
+
+from .errors import UsageError
+
+# positions of one map, all [sweep] combinations together: the finished map is assembled
+# in memory (about 60 bytes per position with static equilibrium)
+MAX_MAP_POSITIONS = 20_000_000
+# combinations of a [sweep] (each is a map of its own in memory while stacking)
+MAX_SWEEP_COMBINATIONS = 10_000
+# [response] frequencies: the response spectra hold speeds x frequencies x components
+MAX_RESPONSE_FREQUENCIES = 200_000
+# samples of a time-domain simulation (one float per degree of freedom and sample)
+MAX_TIME_SAMPLES = 10_000_000
+
+_BYTES_PER = {"positions": 60, "combinations": 60, "frequencies": 8 * 3 * 60,
+              "samples": 8 * 6}
+
+
+def _human(nbytes: float) -> str:
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB", "PiB"):
+        if nbytes < 1024 or unit == "PiB":
+            return f"{nbytes:.3g} {unit}"
+        nbytes /= 1024
+    return f"{nbytes:.3g} PiB"
+
+
+def check_size(where: str, count: float, limit: int, unit: str, hint: str,
+               error=UsageError) -> None:
+    """Refuse ``count`` items beyond ``limit``, naming the estimate in items and memory."""
+    if count > limit:
+        est = _human(count * _BYTES_PER.get(unit, 8))
+        raise error(f"{where}: {count:.4g} {unit} (about {est} of memory) exceeds the limit "
+                    f"of {limit:,} {unit}; {hint}")
