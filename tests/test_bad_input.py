@@ -37,6 +37,40 @@ def _replace(old, new):
     return lambda d: (d / "case.toml").write_text(GOOD_CASE.replace(old, new))
 
 
+def _case_file(d):
+    (d / "case.toml").write_text(GOOD_CASE)
+
+
+def _case_on_field(d):
+    _good_nc(d / "f.nc")
+    (d / "case.toml").write_text(GOOD_CASE.replace('[field]\nmodel = "gaussian-wake"',
+                                                   '[field]\nfile = "f.nc"'))
+
+
+def _case_with_previous(d):
+    """A good case and the previous run's outputs, which a refused run must keep."""
+    _case_file(d)
+    (d / "m.nc").write_bytes(b"previous map")
+    (d / "m.png").write_bytes(b"previous plot")
+
+
+def _socket(path):
+    import socket
+
+    s = socket.socket(socket.AF_UNIX)
+    s.bind(str(path))
+    s.close()
+
+
+def _damaged_part(d):
+    """A resumable run whose part file was then overwritten with junk."""
+    from wakeflutter.runner import run_map
+
+    _case_file(d)
+    run_map(d / "case.toml", d / "m.nc", chunk_size=3, stop_after=1)
+    (d / ".m.nc.part").write_bytes(b"CDF\x02" + b"\x00" * 40)
+
+
 SPAN = "[span]\nlength = 60.0\ntension = 2e4\n"
 
 
@@ -239,12 +273,177 @@ ROWS = [
      ["map", "{d}/case.toml", "--workers", "0", "-o", "{d}/m.nc"], 2, ["--workers"]),
     ("bad --reference-speed", lambda d: _grid_csv(d / "g.csv"),
      ["field", "info", "{d}/g.csv", "--reference-speed", "fast"], 2, ["reference-speed"]),
+    # --- issue #12 class 3: outputs never destroy inputs ---------------------------------
+    ("-o is the case file", _case_file,
+     ["map", "{d}/case.toml", "-o", "{d}/case.toml"], 2, ["input of this run", "case.toml"]),
+    ("-o is the case's field file", _case_on_field,
+     ["map", "{d}/case.toml", "-o", "{d}/f.nc"], 2, ["input of this run", "f.nc"]),
+    ("-o is a symlink to the field file", lambda d: (_case_on_field(d),
+                                                     (d / "l.nc").symlink_to(d / "f.nc")),
+     ["map", "{d}/case.toml", "-o", "{d}/l.nc"], 2, ["input of this run"]),
+    ("-o is a hard link to the field file", lambda d: (_case_on_field(d),
+                                                       os.link(d / "f.nc", d / "h.nc")),
+     ["map", "{d}/case.toml", "-o", "{d}/h.nc"], 2, ["input of this run"]),
+    ("-o is the coefficient table", lambda d: (
+        (d / "t.csv").write_text("alpha,cd,cl\n-10,1,0\n0,1,0\n5,1,0\n10,1,0\n"),
+        (d / "case.toml").write_text(GOOD_CASE.replace("drag_coefficient = 1.0",
+                                                       'coefficients = "t.csv"'))),
+     ["map", "{d}/case.toml", "-o", "{d}/t.csv"], 2, ["input of this run", "t.csv"]),
+    ("--plot equal to -o", _case_file,
+     ["map", "{d}/case.toml", "-o", "{d}/m.nc", "--plot", "{d}/m.nc"], 2, ["same file"]),
+    ("--plot is the case file", _case_file,
+     ["point", "{d}/case.toml", "--x", "5", "--y", "0", "--plot", "{d}/case.toml"], 2,
+     ["input of this run"]),
+    ("field import onto its source", lambda d: _good_nc(d / "g.nc"),
+     ["field", "import", "{d}/g.nc", "-o", "{d}/g.nc", "--length-unit", "D"], 2,
+     ["input of this run", "g.nc"]),
+    ("field plot onto its source", lambda d: _grid_csv(d / "x.csv"),
+     ["field", "plot", "{d}/x.csv", "-o", "{d}/x.csv", "--length-unit", "D",
+      "--reference-speed", "1"], 2, ["input of this run", "x.csv"]),
+    ("simulate -o onto the case", _case_file,
+     ["simulate", "{d}/case.toml", "--x", "5", "--y", "0", "--speed", "10", "--duration",
+      "1", "-o", "{d}/case.toml"], 2, ["input of this run"]),
+    # --- class 4: outputs onto non-regular files ------------------------------------------
+    ("-o a character device", _case_file, ["map", "{d}/case.toml", "-o", "/dev/zero"], 2,
+     ["character device", "regular"]),
+    ("-o a FIFO", lambda d: (_case_file(d), os.mkfifo(d / "fifo")),
+     ["map", "{d}/case.toml", "-o", "{d}/fifo"], 2, ["FIFO"]),
+    ("-o a socket", lambda d: (_case_file(d), _socket(d / "sock")),
+     ["map", "{d}/case.toml", "-o", "{d}/sock"], 2, ["socket"]),
+    ("-o a directory", lambda d: (_case_file(d), (d / "out.nc").mkdir()),
+     ["map", "{d}/case.toml", "-o", "{d}/out.nc"], 2, ["is a directory"]),
+    ("--plot a directory", lambda d: (_case_file(d), (d / "p").mkdir()),
+     ["map", "{d}/case.toml", "-o", "{d}/m.nc", "--plot", "{d}/p"], 2, ["is a directory"]),
+    ("field import -o a character device", lambda d: _good_nc(d / "g.nc"),
+     ["field", "import", "{d}/g.nc", "-o", "/dev/full", "--length-unit", "D"], 2,
+     ["character device"]),
+    # --- class 6: every destination checked before computing -------------------------------
+    ("-o folder missing", _case_with_previous,
+     ["map", "{d}/case.toml", "-o", "{d}/nodir/m.nc"], 2, ["nodir", "does not exist"]),
+    ("-o under a file", _case_with_previous,
+     ["map", "{d}/case.toml", "-o", "{d}/case.toml/m.nc"], 2, ["case.toml", "not a folder"]),
+    ("empty -o", _case_with_previous, ["map", "{d}/case.toml", "-o", ""], 2,
+     ["empty file name"]),
+    ("-o name too long", _case_with_previous,
+     ["map", "{d}/case.toml", "-o", "{d}/" + "n" * 300 + ".nc"], 2, ["too long"]),
+    ("-o name too long for its part files", _case_with_previous,
+     ["map", "{d}/case.toml", "-o", "{d}/" + "n" * 250 + ".nc"], 2, ["too long", "at most"]),
+    ("--plot folder missing keeps the map", _case_with_previous,
+     ["map", "{d}/case.toml", "-o", "{d}/m.nc", "--plot", "{d}/nodir/m.png"], 2,
+     ["nodir", "does not exist"]),
+    ("-o a folder name", _case_with_previous, ["map", "{d}/case.toml", "-o", "{d}/"], 2,
+     ["folder"]),
+    ("simulate --plot folder missing", _case_with_previous,
+     ["simulate", "{d}/case.toml", "--x", "5", "--y", "0", "--speed", "10", "--duration",
+      "1", "-o", "{d}/m.nc", "--plot", "{d}/nodir/s.png"], 2, ["does not exist"]),
+    ("response -o under a file", _append("[turbulence]\nintensity_u = 0.1\n"
+                                         "intensity_v = 0.1\nlength_scale = 40.0\n"),
+     ["response", "{d}/case.toml", "--x", "5", "--y", "0", "-o", "{d}/case.toml/r.nc"], 2,
+     ["not a folder"]),
+    ("non-UTF-8 byte in -o", _case_file, ["map", "{d}/case.toml", "-o", "{d}/\udcff.nc"], 2,
+     ["not valid UTF-8"]),
+    ("non-UTF-8 byte in the case path", _case_file,
+     ["point", "{d}/\udcfe.toml", "--x", "5", "--y", "0"], 2, ["not valid UTF-8"]),
+    # --- class 9: scheduler, exclusive options, sizes ---------------------------------------
+    ("--workers with --scheduler", _case_file,
+     ["map", "{d}/case.toml", "-o", "{d}/m.nc", "--workers", "2", "--scheduler",
+      "tcp://127.0.0.1:8786"], 2, ["--scheduler", "not allowed with", "--workers"]),
+    ("malformed scheduler address", _case_file,
+     ["map", "{d}/case.toml", "-o", "{d}/m.nc", "--scheduler", "tcp://a b:x"], 2,
+     ["not a scheduler address", "tcp://HOST:PORT"]),
+    ("scheduler port out of range", _case_file,
+     ["map", "{d}/case.toml", "-o", "{d}/m.nc", "--scheduler", "tcp://127.0.0.1:99999"], 2,
+     ["not a scheduler address"]),
+    ("bad --scheduler-timeout", _case_file,
+     ["map", "{d}/case.toml", "-o", "{d}/m.nc", "--scheduler-timeout", "0", "--scheduler",
+      "tcp://127.0.0.1:1"], 2, ["--scheduler-timeout", "> 0"]),
+    ("[map] num = 10**9", _replace("num = 3 }\ny", "num = 1000000000 }\ny"),
+     ["map", "{d}/case.toml", "-o", "{d}/m.nc"], 2, ["1e+09 positions", "limit", "GiB"]),
+    ("[map] 10**5 x 10**5 positions", _replace(
+        "num = 3 }\ny = { start = -1, stop = 1, num = 3 }",
+        "num = 100000 }\ny = { start = -1, stop = 1, num = 100000 }"),
+     ["map", "{d}/case.toml", "-o", "{d}/m.nc"], 2, ["1e+10 positions", "limit"]),
+    ("[response] frequencies = 10**9", _append(
+        "[turbulence]\nintensity_u = 0.1\nintensity_v = 0.1\nlength_scale = 40.0\n"
+        "[response]\nfrequencies = 1000000000\n"),
+     ["response", "{d}/case.toml", "--x", "5", "--y", "0", "-o", "{d}/r.nc"], 2,
+     ["[response] frequencies", "limit"]),
+    ("simulate --duration 1e10", _case_file,
+     ["simulate", "{d}/case.toml", "--x", "5", "--y", "0", "--speed", "10", "--duration",
+      "1e10"], 2, ["--duration", "samples", "limit"]),
+    ("[sweep] of 10**6 combinations", _append(
+        "[sweep]\n\"conductor.axis_angle\" = [" + ", ".join(str(i) for i in range(100))
+        + "]\n\"conductor.mass\" = [" + ", ".join(str(1 + i) for i in range(100))
+        + "]\n\"fluid.density\" = [" + ", ".join(str(1 + i / 100) for i in range(100))
+        + "]\n"),
+     ["map", "{d}/case.toml", "-o", "{d}/m.nc"], 2, ["[sweep]", "combinations", "limit"]),
+    # --- class 10: named errors ------------------------------------------------------------
+    ("non-finite --x", _case_file, ["point", "{d}/case.toml", "--x", "nan", "--y", "0"], 2,
+     ["--x", "finite"]),
+    ("infinite --y", _case_file, ["point", "{d}/case.toml", "--x", "5", "--y", "inf"], 2,
+     ["--y", "finite"]),
+    ("overflowing --speed", _case_file,
+     ["simulate", "{d}/case.toml", "--x", "5", "--y", "0", "--speed", "1e999",
+      "--duration", "1"], 2, ["--speed", "finite"]),
+    ("non-finite --duration", _case_file,
+     ["simulate", "{d}/case.toml", "--x", "5", "--y", "0", "--speed", "10",
+      "--duration=-inf"], 2, ["--duration", "finite"]),
+    ("non-finite --speeds", _append("[turbulence]\nintensity_u = 0.1\nintensity_v = 0.1\n"
+                                    "length_scale = 40.0\n"),
+     ["response", "{d}/case.toml", "--x", "5", "--y", "0", "--speeds", "5", "nan"], 2,
+     ["--speeds", "finite"]),
+    ("mass = 1e308", _replace("mass = 1.628", "mass = 1e308"),
+     ["point", "{d}/case.toml", "--x", "5", "--y", "0"], 2, ["mass", "physical range"]),
+    ("integer too large", _replace("mass = 1.628", "mass = 1" + "0" * 400),
+     ["point", "{d}/case.toml", "--x", "5", "--y", "0"], 2, ["mass", "finite"]),
+    ("infinite map coordinate", _replace("x = { start = 5, stop = 10, num = 3 }",
+                                         "x = [5.0, inf]"),
+     ["map", "{d}/case.toml", "-o", "{d}/m.nc"], 2, ["x[1]", "finite"]),
+    ("huge map coordinate", _replace("x = { start = 5, stop = 10, num = 3 }",
+                                     "x = [5.0, 1e300]"),
+     ["map", "{d}/case.toml", "-o", "{d}/m.nc"], 2, ["x[1]", "physical"]),
+    ("diameter of a planet", _replace("diameter = 0.0281", "diameter = 1e7"),
+     ["point", "{d}/case.toml", "--x", "5", "--y", "0"], 2, ["diameter", "physical range"]),
+    ("TOML nested too deep", lambda d: (d / "case.toml").write_text(
+        "x = " + "[" * 100000 + "]" * 100000 + "\n"),
+     ["point", "{d}/case.toml", "--x", "5", "--y", "0"], 2, ["nested too deep"]),
+    ("string values in [sweep]", _append("[sweep]\n\"conductor.section\" = "
+                                         "[\"circular\", \"square\"]\n"),
+     ["map", "{d}/case.toml", "-o", "{d}/m.nc"], 2, ["section[0]", "expected a number"]),
+    ("list values in [sweep]", _append("[sweep]\n\"conductor.frequencies\" = "
+                                       "[[1.0, 1.1], [1.0, 1.2]]\n"),
+     ["map", "{d}/case.toml", "-o", "{d}/m.nc"], 2, ["frequencies[0]", "expected a number"]),
+    ("modes file is a directory", lambda d: (
+        (d / "m.csv").mkdir(), (d / "case.toml").write_text(
+            GOOD_CASE + "[span]\nlength = 1.0\nmodes_file = \"m.csv\"\n"
+            "mode_frequencies = [1.0]\n")),
+     ["point", "{d}/case.toml", "--x", "5", "--y", "0"], 1, ["m.csv", "directory"]),
+    ("turbulence table is a directory", lambda d: (
+        (d / "s.csv").mkdir(), (d / "case.toml").write_text(
+            GOOD_CASE + "[turbulence]\nspectrum = \"table\"\ntable = \"s.csv\"\n"
+            "table_speed = 10.0\n")),
+     ["response", "{d}/case.toml", "--x", "5", "--y", "0", "-o", "{d}/r.nc"], 1,
+     ["s.csv", "directory"]),
+    ("damaged .part.json on --resume", lambda d: (
+        _case_file(d), _good_nc(d / ".m.nc.part"),
+        (d / ".m.nc.part.json").write_text('{"fingerprint": "abc", "do')),
+     ["map", "{d}/case.toml", "-o", "{d}/m.nc", "--resume"], 1,
+     [".m.nc.part.json", "damaged", "without --resume"]),
+    ("damaged .part on --resume", _damaged_part,
+     ["map", "{d}/case.toml", "-o", "{d}/m.nc", "--resume", "--chunk-size", "3"], 1,
+     [".m.nc.part", "damaged", "without --resume"]),
+    ("--resume of a part made before content fingerprints", lambda d: (
+        _case_file(d), _good_nc(d / ".m.nc.part"),
+        (d / ".m.nc.part.json").write_text('{"fingerprint": "abc", "done": [0]}')),
+     ["map", "{d}/case.toml", "-o", "{d}/m.nc", "--resume"], 2,
+     ["different case", "without --resume"]),
 ]
 
 
 @pytest.mark.parametrize("name, setup, argv, code, words", ROWS, ids=[r[0] for r in ROWS])
 def test_bad_input(tmp_path, capsys, name, setup, argv, code, words):
     setup(tmp_path)
+    before = _snapshot(tmp_path)
     args = [a.replace("{d}", str(tmp_path)) for a in argv]
     assert main(args) == code
     err = capsys.readouterr().err.strip()
@@ -255,6 +454,21 @@ def test_bad_input(tmp_path, capsys, name, setup, argv, code, words):
     assert "Traceback" not in err
     for w in words:
         assert w.lower() in err.lower(), (w, err)
+    # a refused or failed run publishes nothing and replaces nothing: every file as before,
+    # no new file (the resumable part files of an interrupted run aside)
+    assert _snapshot(tmp_path) == before
+    assert os.stat("/dev/null").st_mode & 0o170000 == 0o020000   # still a device
+
+
+def _snapshot(folder):
+    out = {}
+    for p in sorted(Path(folder).rglob("*")):
+        st = p.lstat()
+        if p.is_symlink() or not p.is_file():
+            out[str(p)] = (st.st_mode, os.readlink(p) if p.is_symlink() else None)
+        else:
+            out[str(p)] = (st.st_mode, hashlib.sha256(p.read_bytes()).hexdigest())
+    return out
 
 
 def test_edge_positions_are_no_data_with_reasons(tmp_path, capsys):

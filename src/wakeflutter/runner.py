@@ -38,8 +38,10 @@ from .case import case_files, load_case
 from .core import stability
 from .errors import DataError, UsageError
 from .io.atomic import (
+    COMPANION_SUFFIX,
     check_destination,
     is_discard,
+    named_write_errors,
     output_lock,
     private_temp,
     when_published,
@@ -109,7 +111,7 @@ def case_fingerprint(case, xs, ys, chunk_size) -> str:
     return hashlib.sha256(json.dumps(parts, sort_keys=True).encode()).hexdigest()
 
 
-_PART_SUFFIX = ".part.json"   # the longest companion name: ".OUT.part.json"
+_PART_SUFFIX = COMPANION_SUFFIX   # the longest companion name: ".OUT.part.json"
 
 
 def check_scheduler_address(address: str) -> str:
@@ -231,8 +233,9 @@ def run_map(case, output, *, x=None, y=None, chunk_size: int = DEFAULT_CHUNK,
             if resume and part.exists() and state_path.exists():
                 done = _resume_state(output, part, state_path, parts, fingerprint, len(plan))
             else:
-                _create_part(part, case, model, xs, ys, static)
-                _write_state(state_path, fingerprint, done, parts)
+                with named_write_errors(part):
+                    _create_part(part, case, model, xs, ys, static)
+                    _write_state(state_path, fingerprint, done, parts)
             todo = [i for i in range(len(plan)) if i not in done]
             if stop_after is not None:
                 todo = todo[:stop_after]
@@ -250,11 +253,12 @@ def run_map(case, output, *, x=None, y=None, chunk_size: int = DEFAULT_CHUNK,
 
                 def store(i, res):
                     j0, j1 = plan[i]
-                    for k, v in res.items():
-                        nc.variables[k][j0:j1, :] = v
-                    nc.sync()
-                    done.add(i)
-                    _write_state(state_path, fingerprint, done, parts)
+                    with named_write_errors(part):
+                        for k, v in res.items():
+                            nc.variables[k][j0:j1, :] = v
+                        nc.sync()
+                        done.add(i)
+                        _write_state(state_path, fingerprint, done, parts)
                     if bar is not None:
                         bar.update((j1 - j0) * xs.size)
 

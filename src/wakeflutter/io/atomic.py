@@ -47,6 +47,10 @@ _WRITE_ERRNOS = {
 }
 
 
+# the longest companion file name of an output: ``.OUT.part.json`` (a map's resume state)
+COMPANION_SUFFIX = ".part.json"
+
+
 def _name_max(folder: Path) -> int:
     try:
         return os.pathconf(folder, "PC_NAME_MAX")
@@ -195,7 +199,9 @@ def run_outputs(outputs, inputs=(), lock=()):
     for label, path in outputs.items():
         if path is None:
             continue
-        target = check_destination(path, label)
+        # a locked output has companions: .OUT.lock, and for a map .OUT.part.json
+        target = check_destination(path, label,
+                                   extra_name=len(COMPANION_SUFFIX) + 1 if label in lock else 0)
         if is_discard(target):
             continue
         real = os.path.realpath(target)
@@ -271,6 +277,9 @@ def write_error(target, exc: BaseException) -> DataError | None:
     """A named error for a file-system failure while writing ``target``, or None."""
     code = getattr(exc, "errno", None)
     if code is None and isinstance(exc, RuntimeError):
+        # netCDF4 reports the OS error by its text ("File too large")
+        code = next((c for c in _WRITE_ERRNOS if os.strerror(c) in str(exc)), None)
+    if code is None and isinstance(exc, RuntimeError):
         # the netCDF library reports a failed write as "NetCDF: HDF error" etc.; the
         # OS cause, if any, is the last failed call's errno
         code = _probe_space(target)
@@ -279,6 +288,13 @@ def write_error(target, exc: BaseException) -> DataError | None:
                          f"([Errno {code}] {errno.errorcode.get(code, '')}); nothing was replaced")
     if isinstance(exc, OSError):
         return DataError(f"{target}: cannot write: {exc.strerror or exc}; nothing was replaced")
+    if isinstance(exc, RuntimeError) and str(exc).startswith("NetCDF:"):
+        import resource
+
+        soft, _ = resource.getrlimit(resource.RLIMIT_FSIZE)
+        why = (f"the file-size limit (ulimit -f, {soft} bytes) is probably reached"
+               if soft != resource.RLIM_INFINITY else "the disk may be full or failing")
+        return DataError(f"{target}: cannot write ({exc}): {why}; nothing was replaced")
     return None
 
 
@@ -289,6 +305,18 @@ def _probe_space(target) -> int | None:
     except OSError:
         return None
     return errno.ENOSPC if s.f_bavail * s.f_frsize < 1 << 20 else None
+
+
+@contextlib.contextmanager
+def named_write_errors(target):
+    """Turn a file-system failure while writing ``target`` into a named DataError."""
+    try:
+        yield
+    except (OSError, RuntimeError) as exc:
+        named = write_error(target, exc)
+        if named is None:
+            raise
+        raise named from exc
 
 
 @contextlib.contextmanager
