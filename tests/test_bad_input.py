@@ -4,6 +4,11 @@ and words the single-line message must contain. Run through the real CLI entry p
 
 import hashlib
 import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -12,6 +17,7 @@ import pytest
 import xarray as xr
 
 from wakeflutter.cli.main import main
+from wakeflutter.errors import UsageError
 
 from .helpers import CASE_TOML
 
@@ -52,6 +58,17 @@ def _case_with_previous(d):
     _case_file(d)
     (d / "m.nc").write_bytes(b"previous map")
     (d / "m.png").write_bytes(b"previous plot")
+
+
+def _device(path, minor):
+    """A private node of a memory device (1, minor): 3 null, 5 zero, 7 full. The tests never
+    aim at the system's /dev (a regression would replace it, as root)."""
+    import stat
+
+    try:
+        os.mknod(path, stat.S_IFCHR | 0o666, os.makedev(1, minor))
+    except (PermissionError, OSError) as exc:
+        pytest.skip(f"cannot create a device node here ({exc.strerror})")
 
 
 def _socket(path):
@@ -304,8 +321,8 @@ ROWS = [
      ["simulate", "{d}/case.toml", "--x", "5", "--y", "0", "--speed", "10", "--duration",
       "1", "-o", "{d}/case.toml"], 2, ["input of this run"]),
     # --- class 4: outputs onto non-regular files ------------------------------------------
-    ("-o a character device", _case_file, ["map", "{d}/case.toml", "-o", "/dev/zero"], 2,
-     ["character device", "regular"]),
+    ("-o a character device", lambda d: (_case_file(d), _device(d / "zero", 5)),
+     ["map", "{d}/case.toml", "-o", "{d}/zero"], 2, ["character device", "regular"]),
     ("-o a FIFO", lambda d: (_case_file(d), os.mkfifo(d / "fifo")),
      ["map", "{d}/case.toml", "-o", "{d}/fifo"], 2, ["FIFO"]),
     ("-o a socket", lambda d: (_case_file(d), _socket(d / "sock")),
@@ -314,8 +331,9 @@ ROWS = [
      ["map", "{d}/case.toml", "-o", "{d}/out.nc"], 2, ["is a directory"]),
     ("--plot a directory", lambda d: (_case_file(d), (d / "p").mkdir()),
      ["map", "{d}/case.toml", "-o", "{d}/m.nc", "--plot", "{d}/p"], 2, ["is a directory"]),
-    ("field import -o a character device", lambda d: _good_nc(d / "g.nc"),
-     ["field", "import", "{d}/g.nc", "-o", "/dev/full", "--length-unit", "D"], 2,
+    ("field import -o a character device", lambda d: (_good_nc(d / "g.nc"),
+                                                      _device(d / "full", 7)),
+     ["field", "import", "{d}/g.nc", "-o", "{d}/full", "--length-unit", "D"], 2,
      ["character device"]),
     # --- class 6: every destination checked before computing -------------------------------
     ("-o folder missing", _case_with_previous,
@@ -457,7 +475,6 @@ def test_bad_input(tmp_path, capsys, name, setup, argv, code, words):
     # a refused or failed run publishes nothing and replaces nothing: every file as before,
     # no new file (the resumable part files of an interrupted run aside)
     assert _snapshot(tmp_path) == before
-    assert os.stat("/dev/null").st_mode & 0o170000 == 0o020000   # still a device
 
 
 def _snapshot(folder):
@@ -551,3 +568,414 @@ def test_no_pickle_eval_exec_in_readers():
 def test_debug_shows_the_traceback(tmp_path):
     with pytest.raises(Exception):  # noqa: B017 - any package error propagates with --debug
         main(["--debug", "point", str(tmp_path / "none.toml"), "--x", "0", "--y", "0"])
+
+
+# --- issue #12: faults that need real processes, privileges or a full disk -----------------
+
+
+SRC = str(Path(__file__).parents[1] / "src")
+
+
+def _cli(*args, **kw):
+    env = {**os.environ, "PYTHONPATH": SRC + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    return subprocess.run([sys.executable, "-m", "wakeflutter", *map(str, args)], env=env,
+                          capture_output=True, text=True, timeout=300, **kw)
+
+
+SLOW_CASE = GOOD_CASE.replace("speed_max = 60.0", "speed_max = 60.0\nstatic_equilibrium = true"
+                              ).replace("num = 3 }\ny = { start = -1, stop = 1, num = 3 }",
+                                        "num = 40 }\ny = { start = -2, stop = 2, num = 30 }")
+
+
+def test_second_run_into_the_same_output_refuses_naming_the_holder(tmp_path):
+    """Two real processes, one output: the second refuses at once (exit 1, one line with the
+    first one's pid); the first finishes a complete map (before the lock, the second
+    replaced the first's part file and a half-empty map was published with exit 0)."""
+    (tmp_path / "case.toml").write_text(SLOW_CASE)
+    out = tmp_path / "m.nc"
+    env = {**os.environ, "PYTHONPATH": SRC}
+    first = subprocess.Popen([sys.executable, "-m", "wakeflutter", "map",
+                              str(tmp_path / "case.toml"), "-o", str(out), "--no-progress",
+                              "--chunk-size", "60"], env=env, stdout=subprocess.DEVNULL,
+                             stderr=subprocess.PIPE, text=True)
+    lock = tmp_path / ".m.nc.lock"
+    deadline = time.monotonic() + 60
+    while not (lock.exists() and lock.stat().st_size) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert lock.exists(), first.stderr.read() if first.poll() is not None else "no lock"
+    t0 = time.monotonic()
+    second = _cli("map", tmp_path / "case.toml", "-o", out, "--no-progress")
+    assert time.monotonic() - t0 < 30          # refuses at once, does not compute
+    assert first.poll() is None, "the first run ended before the second was tried"
+    assert second.returncode == 1
+    lines = second.stderr.strip().splitlines()
+    assert len(lines) == 1 and "another run" in lines[0], second.stderr
+    assert f"pid {first.pid}" in lines[0] and "started" in lines[0]
+    assert first.wait(timeout=300) == 0, first.stderr.read()
+    ds = xr.open_dataset(out)
+    assert (ds.instability.values != 3).all()     # every position computed: no 'not done'
+    ds.close()
+    assert not lock.exists() and not list(tmp_path.glob(".m.nc.part*"))
+
+
+def _resume_case(d):
+    _good_nc(d / "f.nc")
+    (d / "t.csv").write_text("alpha,cd,cl\n-90,1,0\n-10,1,0\n0,1,0\n10,1,0\n90,1,0\n")
+    (d / "s.csv").write_text("frequency,psd_u,psd_v\n0.1,1,1\n0.2,1,1\n0.4,1,1\n")
+    (d / "case.toml").write_text(GOOD_CASE.replace(
+        '[field]\nmodel = "gaussian-wake"', '[field]\nfile = "f.nc"').replace(
+        "drag_coefficient = 1.0", 'coefficients = "t.csv"\nextrapolate = true')
+        + '[turbulence]\nspectrum = "table"\ntable = "s.csv"\ntable_speed = 10.0\n')
+
+
+def _same_size_edit(path, old: bytes, new: bytes):
+    st = path.stat()
+    data = path.read_bytes()
+    assert len(old) == len(new) and old in data
+    path.write_bytes(data.replace(old, new, 1))
+    os.utime(path, ns=(st.st_atime_ns, st.st_mtime_ns))   # size and mtime unchanged
+
+
+def _edit_field(d):
+    ds = xr.open_dataset(d / "f.nc").load()
+    ds.close()
+    ds["phi_x"][:] = 0.9
+    st = (d / "f.nc").stat()
+    ds.to_netcdf(d / "f.nc")
+    os.utime(d / "f.nc", ns=(st.st_atime_ns, st.st_mtime_ns))
+
+
+@pytest.mark.parametrize("change, what", [
+    (_edit_field, "[field] file"),
+    (lambda d: _same_size_edit(d / "t.csv", b"0,1,0\n10", b"0,2,0\n10"),
+     "[conductor] coefficients"),
+    (lambda d: _same_size_edit(d / "s.csv", b"0.2,1,1", b"0.2,3,1"), "[turbulence] table"),
+    (None, "package version"),
+])
+def test_resume_refuses_when_an_input_changed(tmp_path, monkeypatch, change, what):
+    """The resume fingerprint covers the contents of every file the case names and the
+    package version, not the case text only: a resume after a change refuses and says
+    what changed (it used to mix the old and new inputs in one map, exit 0)."""
+    from wakeflutter import runner
+
+    _resume_case(tmp_path)
+    out = tmp_path / "m.nc"
+    assert runner.run_map(tmp_path / "case.toml", out, chunk_size=3, stop_after=1) is None
+    if change is None:
+        monkeypatch.setattr(runner, "__version__", "99.0")
+    else:
+        change(tmp_path)
+    with pytest.raises(UsageError, match="different case") as info:
+        runner.run_map(tmp_path / "case.toml", out, chunk_size=3, resume=True)
+    assert what in str(info.value)
+    assert not out.exists()
+
+
+def test_resume_with_unchanged_inputs_still_works(tmp_path):
+    from wakeflutter import runner
+
+    _resume_case(tmp_path)
+    out = tmp_path / "m.nc"
+    runner.run_map(tmp_path / "case.toml", out, chunk_size=3, stop_after=1)
+    ds = runner.run_map(tmp_path / "case.toml", out, chunk_size=3, resume=True)
+    ref = runner.run_map(tmp_path / "case.toml", tmp_path / "ref.nc", chunk_size=3)
+    for v in ref.data_vars:
+        np.testing.assert_array_equal(ds[v].values, ref[v].values)
+
+
+@pytest.mark.parametrize("names", [
+    (".m.nc.part", ".m.nc.part.json"),          # the part files themselves
+    (".m.nc.tmp", ".m.nc.part.tmp"),            # the old predictable temporary names
+])
+def test_planted_symlinks_are_never_followed(tmp_path, names):
+    """A link planted at a predictable name beside the output must not make the run write
+    through it (it used to truncate and overwrite the link's target)."""
+    _case_file(tmp_path)
+    victims = []
+    for i, name in enumerate(names):
+        victim = tmp_path / f"victim{i}.txt"
+        victim.write_text("precious")
+        (tmp_path / name).symlink_to(victim)
+        victims.append(victim)
+    assert main(["map", str(tmp_path / "case.toml"), "-o", str(tmp_path / "m.nc")]) == 0
+    for v in victims:
+        assert v.read_text() == "precious"
+    assert xr.open_dataset(tmp_path / "m.nc").sizes == {"y": 3, "x": 3}
+
+
+def test_planted_symlink_at_the_lock_is_refused(tmp_path, capsys):
+    _case_file(tmp_path)
+    (tmp_path / "victim").write_text("precious")
+    (tmp_path / ".m.nc.lock").symlink_to(tmp_path / "victim")
+    assert main(["map", str(tmp_path / "case.toml"), "-o", str(tmp_path / "m.nc")]) == 1
+    assert "symbolic link" in capsys.readouterr().err
+    assert (tmp_path / "victim").read_text() == "precious"
+    assert not (tmp_path / "m.nc").exists()
+
+
+def test_resume_refuses_part_files_that_are_links(tmp_path):
+    from wakeflutter.errors import DataError
+    from wakeflutter.runner import run_map
+
+    _case_file(tmp_path)
+    run_map(tmp_path / "case.toml", tmp_path / "m.nc", chunk_size=3, stop_after=1)
+    part = tmp_path / ".m.nc.part"
+    part.rename(tmp_path / "elsewhere.nc")
+    part.symlink_to(tmp_path / "elsewhere.nc")
+    before = (tmp_path / "elsewhere.nc").read_bytes()
+    with pytest.raises(DataError, match="not a regular file"):
+        run_map(tmp_path / "case.toml", tmp_path / "m.nc", chunk_size=3, resume=True)
+    assert (tmp_path / "elsewhere.nc").read_bytes() == before
+
+
+@pytest.mark.parametrize("argv", [
+    ["map", "{d}/case.toml", "-o", "{d}/null", "--no-plot"],
+    ["map", "{d}/case.toml", "-o", "{d}/null", "--plot", "{d}/null", "--json"],
+    ["simulate", "{d}/case.toml", "--x", "5", "--y", "0", "--speed", "10", "--duration", "1",
+     "-o", "{d}/null"],
+])
+def test_null_device_discards_and_stays_a_device(tmp_path, capsys, argv):
+    """-o /dev/null computes and discards: exit 0, nothing written anywhere, the device is
+    neither replaced nor written to (it used to be replaced by a regular file, as root).
+    Tested on a private node of the null device, never on the system's."""
+    _case_file(tmp_path)
+    _device(tmp_path / "null", 3)
+    before = os.stat(tmp_path / "null")
+    assert main([a.replace("{d}", str(tmp_path)) for a in argv]) == 0
+    after = os.stat(tmp_path / "null")
+    assert (after.st_ino, after.st_rdev, after.st_mode) == (
+        before.st_ino, before.st_rdev, before.st_mode)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["case.toml", "null"]
+
+
+@pytest.mark.parametrize("where", ["plot", "summary"])
+def test_failure_after_the_map_keeps_the_previous_outputs(tmp_path, monkeypatch, where):
+    """Map and plot are published together at the end: a plot or summary that fails after
+    the map was computed leaves the previous map and plot (it used to replace the map)."""
+    import wakeflutter.maps
+    import wakeflutter.plot.maps
+
+    def boom(*a, **k):
+        raise ValueError("simulated failure")
+
+    target = {"plot": (wakeflutter.plot.maps, "plot_map"),
+              "summary": (wakeflutter.maps, "summarize")}[where]
+    monkeypatch.setattr(*target, boom)
+    _case_with_previous(tmp_path)
+    before = _snapshot(tmp_path)
+    assert main(["map", str(tmp_path / "case.toml"), "-o", str(tmp_path / "m.nc"),
+                 "--plot", str(tmp_path / "m.png")]) == 1
+    after = {k: v for k, v in _snapshot(tmp_path).items() if ".part" not in k}
+    assert after == before
+
+
+def test_interrupt_exits_130_and_publishes_nothing(tmp_path, monkeypatch, capsys):
+    import wakeflutter.plot.maps
+
+    def interrupt(*a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(wakeflutter.plot.maps, "plot_map", interrupt)
+    _case_with_previous(tmp_path)
+    assert main(["map", str(tmp_path / "case.toml"), "-o", str(tmp_path / "m.nc"),
+                 "--plot", str(tmp_path / "m.png")]) == 130
+    assert (tmp_path / "m.nc").read_bytes() == b"previous map"
+    assert capsys.readouterr().err.strip() == "wakeflutter: interrupted"
+
+
+def test_numpy_warnings_never_reach_the_user(tmp_path, monkeypatch, capsys):
+    """A floating-point warning inside a command is not printed as raw numpy text (with
+    source paths); the package's own warnings come as one line each."""
+    import warnings
+
+    import wakeflutter.analysis
+
+    real = wakeflutter.analysis.analyze_point
+
+    def noisy(*a, **k):
+        np.log(np.zeros(3))                     # divide-by-zero RuntimeWarning
+        np.float64(1e308) * 10                  # overflow RuntimeWarning
+        warnings.warn("Mean of empty slice", RuntimeWarning, stacklevel=1)
+        warnings.warn("field has 3 odd\nvalues", UserWarning, stacklevel=1)
+        return real(*a, **k)
+
+    monkeypatch.setattr(wakeflutter.analysis, "analyze_point", noisy)
+    _case_file(tmp_path)
+    assert main(["point", str(tmp_path / "case.toml"), "--x", "5", "--y", "0"]) == 0
+    err = capsys.readouterr().err
+    assert err == "wakeflutter: warning: field has 3 odd values\n"
+
+
+def test_scheduler_that_does_not_answer_fails_fast_leaving_nothing(tmp_path):
+    pytest.importorskip("dask.distributed")
+    import socket
+
+    with socket.socket() as s:              # a port nobody listens on
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    _case_file(tmp_path)
+    t0 = time.monotonic()
+    r = _cli("map", tmp_path / "case.toml", "-o", tmp_path / "m.nc", "--scheduler",
+             f"tcp://127.0.0.1:{port}", "--scheduler-timeout", "1")
+    elapsed = time.monotonic() - t0
+    assert r.returncode == 1, r.stderr
+    assert "no Dask scheduler answered within 1 s" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+    assert elapsed < 20       # interpreter and dask start-up plus the 1 s timeout
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["case.toml"]
+
+
+def test_broken_stdout_pipe_exits_quietly(tmp_path):
+    """``map --json | head -c 1``: no traceback, no 'internal error', no message at all."""
+    _case_file(tmp_path)
+    env = {**os.environ, "PYTHONPATH": SRC}
+    proc = subprocess.Popen([sys.executable, "-m", "wakeflutter", "map",
+                             str(tmp_path / "case.toml"), "-o", str(tmp_path / "m.nc"),
+                             "--json"], env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE)
+    proc.stdout.close()                     # the reader is gone before anything is printed
+    err = proc.stderr.read().decode()
+    assert proc.wait(timeout=120) in (0, 1)
+    assert err == "", err
+    assert (tmp_path / "m.nc").exists()     # the map itself was published
+
+
+# --- permission cases: run without the capabilities that let root read anything ---------
+
+SETPRIV = shutil.which("setpriv")
+
+
+def _unprivileged(*args):
+    """The CLI with CAP_DAC_OVERRIDE and CAP_DAC_READ_SEARCH dropped (so root obeys file
+    modes, as CI runs as root), or as-is when not root."""
+    env = {**os.environ, "PYTHONPATH": SRC}
+    cmd = [sys.executable, "-m", "wakeflutter", *map(str, args)]
+    if os.geteuid() == 0:
+        if SETPRIV is None:
+            pytest.skip("running as root without setpriv: mode-000 files stay readable")
+        cmd = [SETPRIV, "--inh-caps", "-all", "--bounding-set",
+               "-dac_override,-dac_read_search", *cmd]
+    return subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
+
+
+def _modes_case(d):
+    (d / "m.csv").write_text("z,mode_1\n0,0\n0.25,0.7071\n0.5,1\n0.75,0.7071\n1,0\n")
+    (d / "case.toml").write_text(GOOD_CASE + "[span]\nlength = 1.0\nmodes_file = "
+                                 "\"m.csv\"\nmode_frequencies = [1.0]\n")
+
+
+def _turb_case(d):
+    (d / "s.csv").write_text("frequency,psd_u,psd_v\n0.1,1,1\n0.2,1,1\n0.4,1,1\n")
+    (d / "case.toml").write_text(GOOD_CASE + "[turbulence]\nspectrum = \"table\"\n"
+                                 "table = \"s.csv\"\ntable_speed = 10.0\n")
+
+
+@pytest.mark.parametrize("name, setup, locked, argv, code, words", [
+    ("read-only output folder", _case_file, "out",
+     ["map", "{d}/case.toml", "-o", "{d}/out/m.nc"], 2, ["cannot create files", "denied"]),
+    ("read-only folder of --plot", _case_file, "out",
+     ["map", "{d}/case.toml", "-o", "{d}/m.nc", "--plot", "{d}/out/m.png"], 2,
+     ["cannot create files"]),
+    ("unreadable case file", _case_file, "case.toml",
+     ["point", "{d}/case.toml", "--x", "5", "--y", "0"], 1, ["case.toml", "cannot read"]),
+    ("unreadable field file", _case_on_field, "f.nc",
+     ["point", "{d}/case.toml", "--x", "5", "--y", "0"], 1, ["f.nc"]),
+    ("unreadable modes file", _modes_case, "m.csv",
+     ["point", "{d}/case.toml", "--x", "5", "--y", "0"], 1, ["m.csv", "permission"]),
+    ("unreadable turbulence table", _turb_case, "s.csv",
+     ["response", "{d}/case.toml", "--x", "5", "--y", "0", "-o", "{d}/r.nc"], 1,
+     ["s.csv", "permission"]),
+])
+def test_permission_faults(tmp_path, name, setup, locked, argv, code, words):
+    setup(tmp_path)
+    (tmp_path / "out").mkdir()
+    before = _snapshot(tmp_path)
+    (tmp_path / locked).chmod(0o555 if locked == "out" else 0o000)
+    try:
+        r = _unprivileged(*[a.replace("{d}", str(tmp_path)) for a in argv])
+    finally:
+        (tmp_path / locked).chmod(0o755 if locked == "out" else 0o644)
+    assert r.returncode == code, r.stderr
+    err = r.stderr.strip()
+    assert len(err.splitlines()) == 1 and "Traceback" not in err, err
+    assert "internal error" not in err
+    for w in words:
+        assert w.lower() in err.lower(), (w, err)
+    assert _snapshot(tmp_path) == before
+
+
+# --- a full disk and a file-size limit ------------------------------------------------------
+
+def _can_mount_tmpfs() -> str | None:
+    if not shutil.which("unshare"):
+        return "no unshare"
+    r = subprocess.run(["unshare", "-m", "sh", "-c", "mount -t tmpfs -o size=16k tmpfs /mnt"],
+                       capture_output=True, text=True)
+    return None if r.returncode == 0 else f"cannot mount a tmpfs here ({r.stderr.strip()})"
+
+
+def test_disk_full_is_named_and_replaces_nothing(tmp_path):
+    """A 16 KiB tmpfs in a private mount namespace: the map does not fit."""
+    why = _can_mount_tmpfs()
+    if why:
+        pytest.skip(why)
+    _case_file(tmp_path)
+    full = tmp_path / "full"
+    full.mkdir()
+    script = (f"mount -t tmpfs -o size=16k tmpfs {full} && "
+              f"printf 'previous' > {full}/m.nc && "
+              f"PYTHONPATH={SRC} {sys.executable} -m wakeflutter map {tmp_path}/case.toml "
+              f"-o {full}/m.nc --plot {full}/m.png; echo \"rc=$?\"; cat {full}/m.nc; echo; "
+              f"ls -a {full}")
+    r = subprocess.run(["unshare", "-m", "sh", "-c", script], capture_output=True, text=True,
+                       timeout=300)
+    err = r.stderr.strip()
+    assert "rc=1" in r.stdout, (r.stdout, err)
+    assert len(err.splitlines()) == 1 and "internal error" not in err, err
+    assert "disk full" in err and "nothing was replaced" in err
+    out = r.stdout.split("rc=1", 1)[1]
+    assert "previous" in out and "m.png" not in out
+
+
+def test_file_size_limit_is_named(tmp_path):
+    """RLIMIT_FSIZE of 1000 bytes (EFBIG; Python ignores SIGXFSZ): a named error, exit 1."""
+    import resource
+
+    _case_file(tmp_path)
+    env = {**os.environ, "PYTHONPATH": SRC}
+    for size in (1000, 3000):        # the part file, then the final netCDF-4 write
+        def limit(size=size):
+            resource.setrlimit(resource.RLIMIT_FSIZE, (size, size))
+
+        r = subprocess.run([sys.executable, "-m", "wakeflutter", "map",
+                            str(tmp_path / "case.toml"), "-o", str(tmp_path / "m.nc")],
+                           env=env, capture_output=True, text=True, preexec_fn=limit,
+                           timeout=300)
+        err = r.stderr.strip()
+        assert r.returncode == 1, err
+        assert len(err.splitlines()) == 1 and "internal error" not in err, err
+        assert "file-size limit" in err
+        assert not (tmp_path / "m.nc").exists()
+        for p in tmp_path.glob(".m.nc.part*"):
+            p.unlink()
+
+
+def test_sigterm_of_a_holder_frees_the_lock(tmp_path):
+    """The lock is the kernel's (flock): a killed run never leaves a stale lock."""
+    (tmp_path / "case.toml").write_text(SLOW_CASE)
+    env = {**os.environ, "PYTHONPATH": SRC}
+    out = tmp_path / "m.nc"
+    first = subprocess.Popen([sys.executable, "-m", "wakeflutter", "map",
+                              str(tmp_path / "case.toml"), "-o", str(out), "--no-progress"],
+                             env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    lock = tmp_path / ".m.nc.lock"
+    deadline = time.monotonic() + 60
+    while not (lock.exists() and lock.stat().st_size) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    os.kill(first.pid, signal.SIGKILL)
+    first.wait()
+    assert lock.exists()                     # the file stays, the lock does not
+    (tmp_path / "case.toml").write_text(GOOD_CASE)
+    r = _cli("map", tmp_path / "case.toml", "-o", out)
+    assert r.returncode == 0, r.stderr
+    assert not lock.exists()

@@ -63,7 +63,8 @@ def _is_devnull(st: os.stat_result) -> bool:
         null = os.stat(os.devnull)
     except OSError:
         return False
-    return stat.S_ISCHR(st.st_mode) and (st.st_rdev, st.st_ino) == (null.st_rdev, null.st_ino)
+    # any node of the null device (its device numbers), not only the one in /dev
+    return stat.S_ISCHR(st.st_mode) and st.st_rdev == null.st_rdev
 
 
 def is_discard(path) -> bool:
