@@ -386,6 +386,17 @@ ROWS = [
         "[response]\nfrequencies = 1000000000\n"),
      ["response", "{d}/case.toml", "--x", "5", "--y", "0", "-o", "{d}/r.nc"], 2,
      ["[response] frequencies", "limit"]),
+    ("[response] 10**6 speeds", _append(
+        "[turbulence]\nintensity_u = 0.1\nintensity_v = 0.1\nlength_scale = 40.0\n"
+        "[response]\nspeeds = { start = 1, stop = 50, num = 1000000 }\n"),
+     ["response", "{d}/case.toml", "--x", "5", "--y", "0", "-o", "{d}/r.nc"], 2,
+     ["speeds x frequencies", "limit"]),
+    ("[sweep] times the grid too large", lambda d: (d / "case.toml").write_text(
+        GOOD_CASE.replace("num = 3 }\ny = { start = -1, stop = 1, num = 3 }",
+                          "num = 300 }\ny = { start = -1, stop = 1, num = 300 }")
+        + "[sweep]\n\"conductor.axis_angle\" = [" + ", ".join(str(i) for i in range(300))
+        + "]\n"),
+     ["map", "{d}/case.toml", "-o", "{d}/m.nc"], 2, ["and [sweep]", "2.7e+07 positions"]),
     ("simulate --duration 1e10", _case_file,
      ["simulate", "{d}/case.toml", "--x", "5", "--y", "0", "--speed", "10", "--duration",
       "1e10"], 2, ["--duration", "samples", "limit"]),
@@ -870,6 +881,11 @@ def _turb_case(d):
                                  "table = \"s.csv\"\ntable_speed = 10.0\n")
 
 
+def _foam_case(d):
+    shutil.copytree(Path(__file__).parents[1] / "data" / "openfoam_cylinder_re100" / "case",
+                    d / "foam")
+
+
 @pytest.mark.parametrize("name, setup, locked, argv, code, words", [
     ("read-only output folder", _case_file, "out",
      ["map", "{d}/case.toml", "-o", "{d}/out/m.nc"], 2, ["cannot create files", "denied"]),
@@ -885,16 +901,23 @@ def _turb_case(d):
     ("unreadable turbulence table", _turb_case, "s.csv",
      ["response", "{d}/case.toml", "--x", "5", "--y", "0", "-o", "{d}/r.nc"], 1,
      ["s.csv", "permission"]),
+    ("unreadable OpenFOAM folder", _foam_case, "foam",
+     ["field", "info", "{d}/foam", "--diameter", "1", "--reference-speed", "1"], 1,
+     ["foam", "permission"]),
+    ("unreadable OpenFOAM time folder", _foam_case, "foam/340",
+     ["field", "info", "{d}/foam", "--diameter", "1", "--reference-speed", "1"], 1,
+     ["340", "permission"]),
 ])
 def test_permission_faults(tmp_path, name, setup, locked, argv, code, words):
     setup(tmp_path)
     (tmp_path / "out").mkdir()
     before = _snapshot(tmp_path)
+    folder = (tmp_path / locked).is_dir()
     (tmp_path / locked).chmod(0o555 if locked == "out" else 0o000)
     try:
         r = _unprivileged(*[a.replace("{d}", str(tmp_path)) for a in argv])
     finally:
-        (tmp_path / locked).chmod(0o755 if locked == "out" else 0o644)
+        (tmp_path / locked).chmod(0o755 if folder else 0o644)
     assert r.returncode == code, r.stderr
     err = r.stderr.strip()
     assert len(err.splitlines()) == 1 and "Traceback" not in err, err

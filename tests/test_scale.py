@@ -151,3 +151,44 @@ def test_no_progress_bar_when_not_a_terminal(tmp_path):
                        capture_output=True, text=True, cwd=tmp_path, check=True)
     assert "pos/s" not in r.stderr and "%|" not in r.stderr
     assert Path(tmp_path / "m.nc").exists()
+
+
+@pytest.mark.parametrize("sweep, grid, chunk", [
+    ({"conductor.axis_angle": [0.0, 15.0], "conductor.frequency_ratio": [1.05, 1.2]}, {},
+     500),
+    ({"map.static_equilibrium": [True, False]}, {"x": [10.0, 15.0], "y": [-1.5, -1.0]}, 2),
+])
+def test_sweep_streams_to_part_files_and_resumes(tmp_path, sweep, grid, chunk):
+    """A [sweep] is streamed chunk by chunk (combination, rows) like a single map: stopped
+    after a few chunks it leaves only the part files, and resumed it equals the in-memory
+    sweep of maps.stability_map bit for bit (before, a sweep was held in memory whole and
+    could not be resumed)."""
+    case = {**CASE, "sweep": sweep}
+    out = tmp_path / "s.nc"
+    assert run_map(case, out, chunk_size=chunk, stop_after=3, **grid) is None
+    assert not out.exists()
+    state = json.loads((tmp_path / ".s.nc.part.json").read_text())
+    assert len(state["done"]) == 3
+    ds = run_map(case, out, chunk_size=chunk, resume=True, **grid)
+    ref = stability_map(case, **grid)
+    _equal(ds, ref)
+    _equal(xr.open_dataset(out), ref)
+    assert not list(tmp_path.glob(".s.nc.part*"))
+
+
+def test_sweep_resume_refuses_a_changed_sweep(tmp_path):
+    from wakeflutter.errors import UsageError
+
+    out = tmp_path / "s.nc"
+    run_map({**CASE, "sweep": {"conductor.axis_angle": [0.0, 15.0]}}, out, chunk_size=500,
+            stop_after=1)
+    with pytest.raises(UsageError, match="different case"):
+        run_map({**CASE, "sweep": {"conductor.axis_angle": [0.0, 20.0]}}, out,
+                chunk_size=500, resume=True)
+
+
+def test_runner_sweep_on_cluster_equals_serial(cluster, tmp_path):
+    case = {**CASE, "sweep": {"conductor.axis_angle": [0.0, 15.0]}}
+    a = run_map(case, tmp_path / "a.nc", chunk_size=700)
+    b = run_map(case, tmp_path / "b.nc", chunk_size=700, scheduler=cluster.scheduler_address)
+    _equal(a, b)

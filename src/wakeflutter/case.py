@@ -654,9 +654,14 @@ def _check_sizes(where, out):
                limits.MAX_MAP_POSITIONS, "positions",
                "split the map into several runs (smaller regions or coarser num)",
                error=CaseError)
-    n_freq = (out.get("response") or {}).get("frequencies", 0)
+    resp = out.get("response") or {}
+    n_freq = resp.get("frequencies", 0)
     check_size(f"{where}: [response] frequencies", n_freq, limits.MAX_RESPONSE_FREQUENCIES,
                "frequencies", "a few thousand resolve every resonance peak", error=CaseError)
+    n_speed = _axis_size(resp["speeds"]) if "speeds" in resp else 1
+    check_size(f"{where}: [response] speeds x frequencies", n_speed * max(n_freq, 1),
+               limits.MAX_RESPONSE_FREQUENCIES * 100, "spectral points",
+               "fewer speeds or frequencies", error=CaseError)
 
 
 def _check_sweep(where, sweep, out):

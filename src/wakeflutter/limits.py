@@ -20,7 +20,7 @@ MAX_RESPONSE_FREQUENCIES = 200_000
 MAX_TIME_SAMPLES = 10_000_000
 
 _BYTES_PER = {"positions": 60, "combinations": 60, "frequencies": 8 * 3 * 60,
-              "samples": 8 * 6}
+              "spectral points": 8 * 3 * 4, "samples": 8 * 6}
 
 
 def _human(nbytes: float) -> str:

@@ -112,7 +112,8 @@ def map_positions(case, x=None, y=None):
 
 def stability_map(case, x=None, y=None, *, chunk_size: int = DEFAULT_CHUNK,
                   progress: bool | None = False, workers: int | None = None,
-                  scheduler: str | None = None) -> xr.Dataset:
+                  scheduler: str | None = None,
+                  scheduler_timeout: float = 5.0) -> xr.Dataset:
     """Map of the critical speed over rest positions (x, y) of the leeward conductor.
 
     Parameters
@@ -129,6 +130,8 @@ def stability_map(case, x=None, y=None, *, chunk_size: int = DEFAULT_CHUNK,
         Compute on a local Dask cluster of this many worker processes.
     scheduler : str, optional
         Compute on an existing Dask cluster (scheduler address).
+    scheduler_timeout : float
+        Seconds to wait for ``scheduler`` to answer [s].
 
     Returns
     -------
@@ -145,7 +148,7 @@ def stability_map(case, x=None, y=None, *, chunk_size: int = DEFAULT_CHUNK,
     if workers or scheduler:
         from .runner import dask_client
 
-        with dask_client(workers, scheduler):
+        with dask_client(workers, scheduler, scheduler_timeout):
             return _dask_map(case, xs, ys, chunk_size)
     sweep = case.data.get("sweep") or {}
     if not sweep:

@@ -1,5 +1,8 @@
 """Running maps at scale: streamed to disk, resumable, serial or on a Dask cluster.
 
+A ``[sweep]`` runs the same way, its chunks being (combination, rows) and its part file
+having a leading combination dimension.
+
 A map is cut into chunks of whole rows (fixed by the case and ``chunk_size``, so a resumed
 run computes exactly the same chunks). Every result at a position depends on that position
 only — the core normalises, isolates and refines each row of its batch independently — so
@@ -23,6 +26,7 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
+import itertools
 import json
 import os
 import stat
@@ -48,6 +52,7 @@ from .io.atomic import (
 )
 from .maps import (
     DEFAULT_CHUNK,
+    _stack_sweep,
     map_dataset,
     map_positions,
     map_results,
@@ -212,17 +217,20 @@ def run_map(case, output, *, x=None, y=None, chunk_size: int = DEFAULT_CHUNK,
         raise UsageError("give either workers or a scheduler, not both")
     case = load_case(case)
     output = check_destination(output, "output", extra_name=len(_PART_SUFFIX) + 1)
-    if case.data.get("sweep") or is_discard(output):
+    if is_discard(output):
         with output_lock(output):
             ds = stability_map(case, x, y, progress=progress, workers=workers,
-                               scheduler=scheduler)
+                               scheduler=scheduler, scheduler_timeout=scheduler_timeout)
             write_map(ds, output)
         return ds
     part = output.with_name(f".{output.name}.part")
     state_path = output.with_name(f".{output.name}{_PART_SUFFIX}")
     with output_lock(output):
-        model = build_model(case)
         xs, ys = map_positions(case, x, y)
+        if case.data.get("sweep"):
+            return _run_sweep(case, output, part, state_path, xs, ys, chunk_size, workers,
+                              scheduler, scheduler_timeout, resume, progress, stop_after)
+        model = build_model(case)
         plan = chunk_plan(ys.size, xs.size, chunk_size)
         parts = fingerprint_parts(case, xs, ys, chunk_size)
         fingerprint = hashlib.sha256(json.dumps(parts, sort_keys=True).encode()).hexdigest()
@@ -291,6 +299,146 @@ def run_map(case, output, *, x=None, y=None, chunk_size: int = DEFAULT_CHUNK,
         # inside a CLI run the map is published with the plot: keep the parts till then
         when_published(remove_parts)
     return ds
+
+
+def _combinations(case) -> tuple[list[str], list[tuple]]:
+    sweep = case.data["sweep"]
+    names = list(sweep)
+    return names, list(itertools.product(*(sweep[k] for k in names)))
+
+
+def _run_sweep(case, output, part, state_path, xs, ys, chunk_size, workers, scheduler,
+               scheduler_timeout, resume, progress, stop_after):
+    """A ``[sweep]`` streamed like a single map: chunks of (combination, rows) into a part
+    file with a leading combination dimension, with progress and ``--resume``. The
+    finished map is the same, bit for bit, as :func:`maps.stability_map`'s."""
+    import netCDF4
+
+    names, combos = _combinations(case)
+
+    def sub_case(c):
+        return case.with_updates(dict(zip(names, combos[c], strict=True)))
+
+    rows = chunk_plan(ys.size, xs.size, chunk_size)
+    plan = [(c, j0, j1) for c in range(len(combos)) for j0, j1 in rows]
+    parts = fingerprint_parts(case, xs, ys, chunk_size)
+    fingerprint = hashlib.sha256(json.dumps(parts, sort_keys=True).encode()).hexdigest()
+    shape = (len(combos), ys.size, xs.size)
+    with dask_client(workers, scheduler, scheduler_timeout) as client:
+        done: set[int] = set()
+        if resume and part.exists() and state_path.exists():
+            done = _resume_state(output, part, state_path, parts, fingerprint, len(plan))
+        else:
+            with named_write_errors(part):
+                _create_sweep_part(part, case, shape)
+                _write_state(state_path, fingerprint, done, parts)
+        todo = [i for i in range(len(plan)) if i not in done]
+        if stop_after is not None:
+            todo = todo[:stop_after]
+        bar = _bar(progress, len(combos) * xs.size * ys.size, len(plan), done,
+                   [(j0, j1) for _, j0, j1 in plan], xs.size)
+        try:
+            nc = netCDF4.Dataset(part, "r+")
+        except (OSError, RuntimeError) as exc:
+            raise DataError(f"{part}: damaged part file ({exc}); rerun without --resume "
+                            "to start over") from None
+        with nc:
+            nc.set_auto_mask(False)
+            for k in _sweep_vars(case):
+                if k not in nc.variables or nc.variables[k].shape != shape:
+                    raise DataError(f"{part}: damaged part file (variable {k} missing or of "
+                                    "the wrong shape); rerun without --resume to start over")
+
+            def store(i, res):
+                c, j0, j1 = plan[i]
+                with named_write_errors(part):
+                    for k, v in res.items():
+                        nc.variables[k][c, j0:j1, :] = v
+                    nc.sync()
+                    done.add(i)
+                    _write_state(state_path, fingerprint, done, parts)
+                if bar is not None:
+                    bar.update((j1 - j0) * xs.size)
+
+            if client is None:
+                cached: dict[int, object] = {}
+                for i in todo:
+                    c, j0, j1 = plan[i]
+                    if c not in cached:
+                        cached.clear()          # one combination's model at a time
+                        cached[c] = build_model(sub_case(c))
+                    store(i, compute_chunk(cached[c], xs, ys, j0, j1))
+            else:
+                from dask.distributed import as_completed
+
+                scattered = {}
+                futures = {}
+                for i in todo:
+                    c, j0, j1 = plan[i]
+                    if c not in scattered:
+                        scattered[c] = client.scatter(build_model(sub_case(c)),
+                                                      broadcast=True)
+                    futures[client.submit(compute_chunk, scattered[c], xs, ys, j0, j1,
+                                          pure=False)] = i
+                for fut in as_completed(futures):
+                    store(futures[fut], fut.result())
+    if bar is not None:
+        bar.close()
+    if len(done) < len(plan):
+        return None
+    maps_ = []
+    with netCDF4.Dataset(part) as nc:
+        nc.set_auto_mask(False)
+        for c in range(len(combos)):
+            sub = sub_case(c)
+            arrays = {k: np.array(nc.variables[k][c]) for k in result_vars(sub)}
+            maps_.append(map_dataset(sub, build_model(sub), xs, ys, arrays))
+    ds = _stack_sweep(maps_, case.data["sweep"], names)
+    write_map(ds, output)
+
+    def remove_parts():
+        for p in (part, state_path):
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(p)
+
+    when_published(remove_parts)
+    return ds
+
+
+def _sweep_vars(case) -> dict[str, type]:
+    """Every variable some combination of the sweep computes, with its dtype."""
+    names, combos = _combinations(case)
+    static = {bool(case["map"]["static_equilibrium"])}
+    if "map.static_equilibrium" in names:
+        static = set(case.data["sweep"]["map.static_equilibrium"])
+    out = {"critical_speed": np.float64, "instability": np.int8,
+           "onset_frequency": np.float64, "no_data_reason": np.int8}
+    if True in static:
+        out.update(deflected_x=np.float64, deflected_y=np.float64)
+    if case["span"]:
+        out["mode"] = np.int8
+    return out
+
+
+def _create_sweep_part(part: Path, case, shape) -> None:
+    """A classic-netCDF part (combination, y, x), every value 'not done'."""
+    import netCDF4
+
+    fill = {"instability": stability.NO_DATA, "no_data_reason": 0, "mode": 0}
+    tmp = private_temp(part.parent, part.name)
+    try:
+        with netCDF4.Dataset(tmp, "w", format="NETCDF3_64BIT_OFFSET") as nc:
+            for dim, n in zip(("combination", "y", "x"), shape, strict=True):
+                nc.createDimension(dim, n)
+            for k, dtype in _sweep_vars(case).items():
+                var = nc.createVariable(k, dtype, ("combination", "y", "x"), fill_value=False)
+                for c in range(shape[0]):            # one combination at a time: bounded
+                    var[c] = np.full(shape[1:], fill.get(k, np.nan), dtype=dtype)
+        os.replace(tmp, part)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
 
 
 def _resume_state(output, part: Path, state_path: Path, parts: dict, fingerprint: str,
