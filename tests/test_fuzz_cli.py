@@ -86,7 +86,9 @@ def test_random_command_lines(command, source, options):
         if any(a.endswith("/fifo") for a in argv[:len(command) + 1]):
             return
         out, err = io.StringIO(), io.StringIO()
-        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        # in the scratch folder: `map` without a case writes map.nc and map.png here
+        with contextlib.chdir(tmp), contextlib.redirect_stdout(out), \
+                contextlib.redirect_stderr(err):
             code = main(argv)
         text = err.getvalue()
         assert code in (0, 1, 2), (argv, code, text)
