@@ -662,6 +662,7 @@ def _edit_field(d):
      "[conductor] coefficients"),
     (lambda d: _same_size_edit(d / "s.csv", b"0.2,1,1", b"0.2,3,1"), "[turbulence] table"),
     (None, "package version"),
+    ("modes", "[span] modes_file"),
 ])
 def test_resume_refuses_when_an_input_changed(tmp_path, monkeypatch, change, what):
     """The resume fingerprint covers the contents of every file the case names and the
@@ -669,7 +670,11 @@ def test_resume_refuses_when_an_input_changed(tmp_path, monkeypatch, change, wha
     what changed (it used to mix the old and new inputs in one map, exit 0)."""
     from wakeflutter import runner
 
-    _resume_case(tmp_path)
+    if change == "modes":
+        _modes_case(tmp_path)
+        change = lambda d: _same_size_edit(d / "m.csv", b"0.5,1\n", b"0.5,2\n")  # noqa: E731
+    else:
+        _resume_case(tmp_path)
     out = tmp_path / "m.nc"
     assert runner.run_map(tmp_path / "case.toml", out, chunk_size=3, stop_after=1) is None
     if change is None:
