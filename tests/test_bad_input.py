@@ -340,6 +340,8 @@ ROWS = [
      ["map", "{d}/case.toml", "-o", "{d}/nodir/m.nc"], 2, ["nodir", "does not exist"]),
     ("-o under a file", _case_with_previous,
      ["map", "{d}/case.toml", "-o", "{d}/case.toml/m.nc"], 2, ["case.toml", "not a folder"]),
+    ("empty case path", _case_with_previous, ["map", "", "-o", "{d}/m.nc"], 2,
+     ["empty case path"]),
     ("empty -o", _case_with_previous, ["map", "{d}/case.toml", "-o", ""], 2,
      ["empty file name"]),
     ("-o name too long", _case_with_previous,

@@ -187,6 +187,10 @@ def cmd_map(args) -> int:
         from ..runner import check_scheduler_address
 
         check_scheduler_address(args.scheduler)
+    if args.case is not None and not args.case.strip():
+        # an empty CASE is a script's unset variable, not a request for the built-in case
+        raise UsageError("wakeflutter map: empty case path; give a case file, or no "
+                         "argument for the built-in case")
     case = args.case or default_case_path()
     png = None
     if not args.no_plot and (args.plot or not args.case):
