@@ -990,7 +990,7 @@ def test_file_size_limit_is_named(tmp_path):
             p.unlink()
 
 
-def test_sigterm_of_a_holder_frees_the_lock(tmp_path):
+def test_killed_holder_leaves_no_stale_lock(tmp_path):
     """The lock is the kernel's (flock): a killed run never leaves a stale lock."""
     (tmp_path / "case.toml").write_text(SLOW_CASE)
     env = {**os.environ, "PYTHONPATH": SRC}
