@@ -100,14 +100,22 @@ def _field_options(p) -> None:
     p.add_argument("--spacing", type=float, help="regridding spacing [D]")
     p.add_argument("--region", type=float, nargs=4, metavar=("X0", "X1", "Y0", "Y1"))
     p.add_argument("--time", help="OpenFOAM time folder (default the latest)")
-    p.add_argument("--field-name", default="UMean", help="OpenFOAM vector field")
+    p.add_argument("--field-name", help="OpenFOAM vector field (default UMean) or VTK array")
+    p.add_argument("--z-plane", type=float, help="z of the plane to take from 3-D data "
+                   "(source units; the nearest level)")
+    p.add_argument("--flow-direction", type=float, metavar="DEG",
+                   help="free-stream direction in the file's frame [deg, from +x towards +y]")
+    p.add_argument("--fill-value", type=float, help="velocity value meaning 'no data'")
+    p.add_argument("--no-fill", action="store_true",
+                   help="keep small gaps missing (default: fill holes of <= 4 nodes)")
     p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS)
 
 
 def _options(args) -> dict:
     opts = {}
     for key in ("diameter", "origin", "length_unit", "x_variable", "y_variable",
-                "u_variable", "v_variable", "spacing", "region", "time"):
+                "u_variable", "v_variable", "spacing", "region", "time", "field_name",
+                "z_plane", "flow_direction", "fill_value"):
         v = getattr(args, key, None)
         if v is not None:
             opts[key] = v
@@ -122,7 +130,7 @@ def _options(args) -> dict:
                                  f"{args.reference_speed!r}") from None
     opts["grid"] = args.grid
     opts["time_mean"] = args.time_mean
-    opts["field_name"] = args.field_name
+    opts["fill"] = not args.no_fill
     return opts
 
 

@@ -54,21 +54,15 @@ def read_coefficients(path, *, frame=None, angle_unit=None, extrapolate=False,
     """
     path = Path(path)
     where = str(path)
-    from .fields import _numeric, _parse_unit, _read_table
+    from .names import split_unit
+    from .tables import read_table
 
-    if not path.exists():
-        raise CoefficientError(f"{path}: no such coefficient table")
-    if path.is_dir():
-        raise CoefficientError(f"{path}: is a directory; expected a CSV coefficient table")
-    try:
-        table = _read_table(path)
-    except Exception as exc:
-        if isinstance(exc, CoefficientError):
-            raise
-        raise CoefficientError(str(exc)) from None
+    known = {n.replace("_", "") for n in (*ANGLE_NAMES, *CD_NAMES, *CL_NAMES, *CM_NAMES,
+                                           *CX_NAMES, *CY_NAMES)}
+    table = read_table(path, "coefficient table", known=known, error=CoefficientError)
     columns = {}
     for col in table.columns:
-        name, unit = _parse_unit(str(col))
+        name, unit = split_unit(str(col))
         columns[name.lower()] = (col, unit)
 
     def find(names):
@@ -86,7 +80,7 @@ def read_coefficients(path, *, frame=None, angle_unit=None, extrapolate=False,
         factor = 1.0
     else:
         raise CoefficientError(f"{where}: unknown angle unit '{unit}' (deg or rad)")
-    alpha = _numeric(table[columns[an][0]], where, columns[an][0]) * factor
+    alpha = table.numeric(columns[an][0]) * factor
     wind = find(CD_NAMES), find(CL_NAMES)
     body = find(CX_NAMES), find(CY_NAMES)
     if frame is None:
@@ -97,10 +91,10 @@ def read_coefficients(path, *, frame=None, angle_unit=None, extrapolate=False,
     if first is None or second is None:
         raise CoefficientError(f"{where}: need drag and lift columns (cd, cl; or cx, cy for "
                                f"body axes); columns found: {', '.join(map(str, table.columns))}")
-    c1 = _numeric(table[columns[first][0]], where, columns[first][0])
-    c2 = _numeric(table[columns[second][0]], where, columns[second][0])
+    c1 = table.numeric(columns[first][0])
+    c2 = table.numeric(columns[second][0])
     mn = find(CM_NAMES)
-    cm = (_numeric(table[columns[mn][0]], where, columns[mn][0]) if mn
+    cm = (table.numeric(columns[mn][0]) if mn
           else np.zeros_like(alpha))
     for name, arr in (("angle", alpha), (first, c1), (second, c2), ("cm", cm)):
         bad = ~np.isfinite(arr)

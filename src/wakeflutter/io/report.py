@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import xarray as xr
 
-from .fields import InterpolatedField
+from .interpolate import InterpolatedField
 
 
 def field_report(ds: xr.Dataset, source: str = "") -> dict:
@@ -44,6 +44,12 @@ def field_report(ds: xr.Dataset, source: str = "") -> dict:
         "continuity_residual_rms": float(np.sqrt(np.nanmean(div**2))),
         "continuity_residual_max": float(np.nanmax(np.abs(div))),
         "gradient_rms": float(np.sqrt(np.nanmean(grad**2))),
+        "format": str(ds.attrs.get("source_format", "")),
+        "reader": str(ds.attrs.get("source_reader", "")),
+        "columns": str(ds.attrs.get("source_columns", "")),
+        "masked_samples": int(ds.attrs.get("masked_samples", 0)),
+        "filled_nodes": int(ds.attrs.get("filled_nodes", 0)),
+        "fill_method": str(ds.attrs.get("fill_method", "")),
         "diameter": float(ds.attrs.get("diameter", np.nan)),
         "reference_speed": float(ds.attrs.get("reference_speed", np.nan)),
     }
@@ -53,6 +59,9 @@ def format_report(r: dict) -> str:
     """Readable lines of :func:`field_report`."""
     return "\n".join([
         f"field            {r['source']}",
+        f"format           {r['format'] or 'canonical dataset'}"
+        + (f" ({r['columns']})" if r['columns'] else ""),
+        f"reader           {r['reader'] or '-'}",
         f"grid             {r['grid'][0]} (y) x {r['grid'][1]} (x)"
         f"{'' if r['uniform_spacing'] else ', non-uniform spacing'}",
         f"x range          {r['x_range'][0]:g} .. {r['x_range'][1]:g} D",
@@ -62,7 +71,9 @@ def format_report(r: dict) -> str:
         f"y = {r['phi_x_min']['y']:g} D",
         f"max |phi_y|      {r['phi_y_abs_max']['value']:.4g} at x = {r['phi_y_abs_max']['x']:g},"
         f" y = {r['phi_y_abs_max']['y']:g} D",
-        f"missing          {100 * r['missing_fraction']:.2f} %",
+        f"missing          {100 * r['missing_fraction']:.2f} % ({r['masked_samples']} "
+        f"sample(s) masked invalid in the file; {r['filled_nodes']} node(s) filled: "
+        f"{r['fill_method'] or 'none'})",
         f"continuity       d(phi_x)/dx + d(phi_y)/dy: rms {r['continuity_residual_rms']:.3g}, "
         f"max {r['continuity_residual_max']:.3g} per D (gradient rms "
         f"{r['gradient_rms']:.3g} per D)",

@@ -1,0 +1,154 @@
+"""The VTK family through pyvista (the ``cfd`` extra): legacy ``.vtk``, XML ``.vtr``,
+``.vts``, ``.vtu``, ``.vti``, ``.vtp``, multiblock ``.vtm`` and ParaView's ``.pvd``
+collections (the last time step), with point or cell data; and Tecplot ASCII (``.dat``,
+``.tec``, ``.plt`` text: ``VARIABLES = …``, ``ZONE I=…, J=…``, POINT or BLOCK packing,
+as Fluent, DaVis and PIV tools write) through VTK's Tecplot reader.
+
+Points (or cell centres, for cell data) become point samples: a structured 2-D grid is
+recognised as its grid; a 3-D one needs ``z_plane``. A ``vtkValidPointMask`` or
+``isValid`` array makes the points it marks 0 missing.
+"""
+
+from __future__ import annotations
+
+import re
+import warnings
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+from ...errors import FieldError
+from ..gridding import points_to_field, select_plane
+from ..names import COLUMN_ROLES, normalise
+from ._optional import require_pyvista
+
+NAME = "vtk"
+VTK_EXTENSIONS = (".vtk", ".vtr", ".vts", ".vtu", ".vti", ".vtp", ".vtm", ".vtmb", ".pvd")
+TECPLOT_EXTENSIONS = (".dat", ".tec", ".plt", ".tp")
+_VECTOR_PREFERENCE = ("umean", "meanu", "u", "velocity", "v", "vel", "uavg")
+
+
+def guess_can_open(path: Path, head: bytes) -> bool:
+    """A VTK extension, or a legacy VTK / XML VTKFile header."""
+    if path.suffix.lower() in VTK_EXTENSIONS:
+        return True
+    return head.startswith(b"# vtk DataFile") or b"<VTKFile" in head[:512]
+
+
+def guess_tecplot(path: Path, head: bytes) -> bool:
+    """Tecplot ASCII: a ``TITLE =`` or ``VARIABLES =`` line at the top."""
+    text = head[:4096].decode("latin-1").lstrip("\ufeff\xef\xbb\xbf").lstrip()
+    return bool(re.match(r"(?i)(title\s*=[^\n]*\n\s*)?variables\s*=", text))
+
+
+def _leaves(block):
+    import pyvista as pv
+
+    if isinstance(block, pv.MultiBlock):
+        return [leaf for b in block if b is not None for leaf in _leaves(b)]
+    return [block] if block is not None and block.n_points else []
+
+
+def _pick_array(arrays, explicit, where):
+    """The velocity: named, else a 3- (or 2-) component array by the role table."""
+    names = list(arrays.keys())
+    if explicit:
+        if explicit not in arrays:
+            raise FieldError(f"{where}: no array '{explicit}' (arrays: {', '.join(names)})")
+        return explicit
+    vectors = [n for n in names if np.asarray(arrays[n]).ndim == 2
+               and np.asarray(arrays[n]).shape[1] in (2, 3)]
+    for pref in _VECTOR_PREFERENCE:
+        hit = next((n for n in vectors if normalise(n) == pref), None)
+        if hit:
+            return hit
+    return vectors[0] if len(vectors) == 1 else None
+
+
+def _components(arrays, where):
+    """Scalar arrays holding u and v (Tecplot, or VTK files with split components)."""
+    keys = {normalise(n): n for n in arrays.keys()}
+    u = next((keys[k] for k in COLUMN_ROLES["u"] if k in keys), None)
+    v = next((keys[k] for k in COLUMN_ROLES["v"] if k in keys), None)
+    return u, v
+
+
+def read_vtk_field(path, *, diameter=None, origin=None, length_unit=None,
+                   reference_speed=None, field_name=None, u_variable=None, v_variable=None,
+                   grid="auto", spacing=None, region=None, z_plane=None, check=True,
+                   flow_direction=None, fill=True, fill_value=None, tecplot=False
+                   ) -> xr.Dataset:
+    """Read a VTK-family or Tecplot file (see :func:`~wakeflutter.read_field`).
+
+    ``field_name`` names the velocity array (default: ``UMean``, ``U``, ``velocity`` or
+    the only vector array); ``u_variable``/``v_variable`` name scalar components.
+    """
+    path = Path(path)
+    where = str(path)
+    fmt = "Tecplot ASCII" if tecplot else f"VTK {path.suffix.lower() or 'legacy'}"
+    pv = require_pyvista(f"{fmt} ({path})")
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            if tecplot:
+                data = pv.TecplotReader(str(path)).read()
+            else:
+                data = pv.read(str(path))
+    except Exception as exc:  # VTK raises bare Exceptions or returns nothing
+        raise FieldError(f"{where} ({fmt}): VTK cannot read it ({type(exc).__name__}: "
+                         f"{str(exc)[:160]})") from None
+    blocks = _leaves(data)
+    if not blocks:
+        raise FieldError(f"{where} ({fmt}): no points in the file")
+    pts, us, vs, valids = [], [], [], []
+    chosen = None
+    for b in blocks:
+        for kind, arrays in (("point", b.point_data), ("cell", b.cell_data)):
+            name = _pick_array(arrays, field_name, where) if not u_variable else None
+            comps = (u_variable, v_variable) if u_variable else _components(arrays, where)
+            if name is None and None in comps:
+                continue
+            xyz = np.asarray(b.points if kind == "point" else b.cell_centers().points,
+                             dtype=float)
+            if name is not None:
+                a = np.asarray(arrays[name], dtype=float)
+                u, v = a[:, 0], a[:, 1]
+            else:
+                u = np.asarray(arrays[comps[0]], dtype=float)
+                v = np.asarray(arrays[comps[1]], dtype=float)
+            mask_name = next((n for n in arrays.keys()
+                              if normalise(n) in COLUMN_ROLES["valid"]), None)
+            valid = (np.asarray(arrays[mask_name], dtype=float) if mask_name
+                     else np.ones(u.size))
+            pts.append(xyz)
+            us.append(u)
+            vs.append(v)
+            valids.append(valid)
+            chosen = (kind, name or f"{comps[0]}, {comps[1]}", mask_name)
+            break
+    if chosen is None:
+        names = sorted({n for b in blocks for n in (*b.point_data.keys(), *b.cell_data.keys())})
+        raise FieldError(f"{where} ({fmt}): no velocity array found (arrays: "
+                         f"{', '.join(names) or 'none'}); name it with field_name= "
+                         "(--field-name) or u_variable=, v_variable=")
+    xyz = np.concatenate(pts)
+    keep = select_plane(xyz[:, 2], z_plane, where)
+    valid = np.concatenate(valids)[keep]
+    ds = points_to_field(xyz[keep, 0], xyz[keep, 1], np.concatenate(us)[keep],
+                         np.concatenate(vs)[keep], where=where, diameter=diameter,
+                         origin=origin, length_unit=length_unit, velocity_unit=None,
+                         names=("u", "v"), reference_speed=reference_speed, grid=grid,
+                         spacing=spacing, region=region, check=check, valid=valid,
+                         fill=fill, fill_value=fill_value, flow_direction=flow_direction)
+    ds.attrs["source_format"] = f"{fmt}, {chosen[0]} data"
+    ds.attrs["source_reader"] = (f"VTK {pv.vtk_version_info.major}."
+                                 f"{pv.vtk_version_info.minor} via pyvista {pv.__version__}")
+    ds.attrs["source_columns"] = f"velocity={chosen[1]}" + (
+        f", valid={chosen[2]}" if chosen[2] else "")
+    return ds
+
+
+def read_tecplot_field(path, **options) -> xr.Dataset:
+    """Tecplot ASCII through VTK's reader; options as :func:`read_vtk_field`."""
+    return read_vtk_field(path, tecplot=True, **options)
