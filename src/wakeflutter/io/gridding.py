@@ -24,7 +24,9 @@ LENGTH_UNITS = {"m": 1.0, "metre": 1.0, "meter": 1.0, "meters": 1.0, "metres": 1
                 "mm": 1e-3, "millimetre": 1e-3, "millimeter": 1e-3, "cm": 1e-2, "D": None,
                 "d": None, "diameter": None, "diameters": None, "1": None}
 SPEED_UNITS = {"m s-1": 1.0, "m/s": 1.0, "m s^-1": 1.0, "ms-1": 1.0, "m.s-1": 1.0,
-               "mm/s": 1e-3, "mm s-1": 1e-3, "cm/s": 1e-2, "1": None, "": None, "-": None}
+               "mm/s": 1e-3, "mm s-1": 1e-3, "cm/s": 1e-2, "1": None, "": None, "-": None,
+               # VTK's Tecplot reader turns '/' in a variable name into '_'
+               "m_s": 1.0, "mm_s": 1e-3}
 # wake sanity: outside these φx is not a wake of a body in a free stream
 PHI_X_RANGE = (-1.0, 1.5)
 

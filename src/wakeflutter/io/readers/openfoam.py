@@ -15,7 +15,6 @@ from __future__ import annotations
 import gzip
 import math
 import re
-import warnings
 from pathlib import Path
 
 import numpy as np
@@ -178,9 +177,6 @@ def _read_with_vtk(case: Path, time, field_name, decomposed):
     if not ctrl.is_file():
         raise FieldError(f"{case}: no system/controlDict; VTK's OpenFOAM reader opens a case "
                          "through it (copy the case's system folder)")
-    reader = pv.POpenFOAMReader(str(ctrl)) if decomposed else pv.OpenFOAMReader(str(ctrl))
-    if decomposed:
-        reader.case_type = "decomposed"
     base = next(iter(sorted(case.glob("processor[0-9]*"))), case) if decomposed else case
     folders = time_folders(base)
     with_field = [(t, p) for t, p in folders if _has_field(p, field_name)]
@@ -198,17 +194,25 @@ def _read_with_vtk(case: Path, time, field_name, decomposed):
             raise FieldError(f"{case}: no '{field_name}' in a time folder {time} (times with "
                              f"it: {', '.join(p.name for _, p in with_field) or 'none'})")
         t, chosen = match[0]
-    try:
-        reader.set_active_time_value(t)
-    except ValueError:
-        raise FieldError(f"{case}: VTK's OpenFOAM reader lists times "
-                         f"{list(reader.time_values)}, not {chosen.name}") from None
-    reader.disable_all_patch_arrays()
-    reader.enable_patch_array("internalMesh")
-    reader.cell_to_point_creation = False
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        out = reader.read()
+    from vtkmodules.vtkIOGeometry import vtkOpenFOAMReader
+    from vtkmodules.vtkIOParallel import vtkPOpenFOAMReader
+
+    from ._optional import quiet_vtk
+
+    with quiet_vtk():
+        reader = vtkPOpenFOAMReader() if decomposed else vtkOpenFOAMReader()
+        if decomposed:
+            reader.SetCaseType(0)                 # 0: decomposed, 1: reconstructed
+        reader.SetFileName(str(ctrl))
+        reader.Use64BitFloatsOn()                 # the default reads float32
+        reader.CreateCellToPointOff()
+        reader.UpdateInformation()
+        reader.DisableAllPatchArrays()
+        reader.SetPatchArrayStatus("internalMesh", 1)
+        reader.EnableAllCellArrays()
+        reader.UpdateInformation()
+        reader.UpdateTimeStep(t)
+        out = pv.wrap(reader.GetOutput())
     blocks = _leaves(out)
     if not blocks:
         raise FieldError(f"{case}: VTK read no internal mesh (is constant/polyMesh complete?)")

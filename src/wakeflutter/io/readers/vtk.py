@@ -12,7 +12,6 @@ recognised as its grid; a 3-D one needs ``z_plane``. A ``vtkValidPointMask`` or
 from __future__ import annotations
 
 import re
-import warnings
 from pathlib import Path
 
 import numpy as np
@@ -20,8 +19,8 @@ import xarray as xr
 
 from ...errors import FieldError
 from ..gridding import points_to_field, select_plane
-from ..names import COLUMN_ROLES, normalise
-from ._optional import require_pyvista
+from ..names import COLUMN_ROLES, normalise, split_unit
+from ._optional import quiet_vtk, require_pyvista
 
 NAME = "vtk"
 VTK_EXTENSIONS = (".vtk", ".vtr", ".vts", ".vtu", ".vti", ".vtp", ".vtm", ".vtmb", ".pvd")
@@ -74,6 +73,12 @@ def _components(arrays, where):
     return u, v
 
 
+def _coordinate_arrays(arrays):
+    keys = {normalise(n): n for n in arrays.keys() if np.asarray(arrays[n]).ndim == 1}
+    return (next((keys[k] for k in COLUMN_ROLES["x"] if k in keys), None),
+            next((keys[k] for k in COLUMN_ROLES["y"] if k in keys), None))
+
+
 def read_vtk_field(path, *, diameter=None, origin=None, length_unit=None,
                    reference_speed=None, field_name=None, u_variable=None, v_variable=None,
                    grid="auto", spacing=None, region=None, z_plane=None, check=True,
@@ -89,8 +94,7 @@ def read_vtk_field(path, *, diameter=None, origin=None, length_unit=None,
     fmt = "Tecplot ASCII" if tecplot else f"VTK {path.suffix.lower() or 'legacy'}"
     pv = require_pyvista(f"{fmt} ({path})")
     try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
+        with quiet_vtk():
             if tecplot:
                 data = pv.TecplotReader(str(path)).read()
             else:
@@ -103,6 +107,7 @@ def read_vtk_field(path, *, diameter=None, origin=None, length_unit=None,
         raise FieldError(f"{where} ({fmt}): no points in the file")
     pts, us, vs, valids = [], [], [], []
     chosen = None
+    units = {"length": None, "speed": None}
     for b in blocks:
         for kind, arrays in (("point", b.point_data), ("cell", b.cell_data)):
             name = _pick_array(arrays, field_name, where) if not u_variable else None
@@ -111,6 +116,15 @@ def read_vtk_field(path, *, diameter=None, origin=None, length_unit=None,
                 continue
             xyz = np.asarray(b.points if kind == "point" else b.cell_centers().points,
                              dtype=float)
+            cx, cy = _coordinate_arrays(arrays)
+            if cx is not None and cy is not None and np.ptp(xyz[:, 0]) == 0:
+                # Tecplot variables VTK did not take as coordinates ("x [mm]", …)
+                xyz = np.column_stack([np.asarray(arrays[cx], dtype=float),
+                                       np.asarray(arrays[cy], dtype=float),
+                                       np.zeros(b.n_points if kind == "point" else b.n_cells)])
+                units["length"] = split_unit(cx)[1]
+            if comps[0] is not None:
+                units["speed"] = split_unit(comps[0])[1]
             if name is not None:
                 a = np.asarray(arrays[name], dtype=float)
                 u, v = a[:, 0], a[:, 1]
@@ -137,7 +151,8 @@ def read_vtk_field(path, *, diameter=None, origin=None, length_unit=None,
     valid = np.concatenate(valids)[keep]
     ds = points_to_field(xyz[keep, 0], xyz[keep, 1], np.concatenate(us)[keep],
                          np.concatenate(vs)[keep], where=where, diameter=diameter,
-                         origin=origin, length_unit=length_unit, velocity_unit=None,
+                         origin=origin, length_unit=length_unit or units["length"],
+                         velocity_unit=units["speed"],
                          names=("u", "v"), reference_speed=reference_speed, grid=grid,
                          spacing=spacing, region=region, check=check, valid=valid,
                          fill=fill, fill_value=fill_value, flow_direction=flow_direction)

@@ -1,0 +1,410 @@
+"""Export one canonical field into every format wakeflutter reads: the reader samples.
+
+Each writer takes the canonical dataset (φ on a (y, x) grid in D) and a folder, writes the
+field the way the named tool exports it, and returns the path and the ``read_field``
+options that undo the export (units, origin, reference speed). The tests import every
+sample and compare it with the dataset it came from; ``python
+scripts/make_reader_samples.py [--source data/cylinder_wake_re100.nc] [--out DIR]``
+writes them all for a look.
+
+The files are written by this script following each format's documentation — OpenFOAM
+is not installed here, so the OpenFOAM cases (ASCII, binary, gzip, decomposed, with and
+without ``C``) are written by hand after the OpenFOAM user guide's file format (a
+structured one-layer hex mesh whose cell centres are the grid nodes); the VTK family by
+pyvista/VTK itself; the text exports after the header lines those tools write.
+"""
+
+from __future__ import annotations
+
+import argparse
+import gzip
+from pathlib import Path
+
+import numpy as np
+
+D_MM = 30.0            # the PIV/mm exports: a 30 mm body
+V0 = 12.0              # the dimensional exports: free stream 12 m/s
+ORIGIN_MM = (100.0, -50.0)
+
+
+def _grid(ds):
+    x, y = ds["x"].values, ds["y"].values
+    gx, gy = np.meshgrid(x, y)
+    return x, y, gx, gy, ds["phi_x"].values, ds["phi_y"].values
+
+
+# --- text exports ---------------------------------------------------------------------------
+
+
+def paraview_csv(ds, folder: Path, masked_columns: int = 3):
+    """ParaView "Save Data" CSV of point data, with ``vtkValidPointMask``: the first
+    ``masked_columns`` x columns invalid and their velocities 0, as ParaView writes them."""
+    x, y, gx, gy, px, py = _grid(ds)
+    mask = np.ones(px.shape, dtype=int)
+    mask[:, :masked_columns] = 0
+    u, v = np.where(mask == 1, px, 0.0) * V0, np.where(mask == 1, py, 0.0) * V0
+    p = folder / "paraview.csv"
+    cols = {"UMean:0": u, "UMean:1": v, "UMean:2": 0 * u, "vtkValidPointMask": mask,
+            "Points:0": gx, "Points:1": gy, "Points:2": 0 * gx}
+    with open(p, "w") as fh:
+        fh.write(",".join(f'"{c}"' for c in cols) + "\n")
+        np.savetxt(fh, np.column_stack([np.ravel(a) for a in cols.values()]), delimiter=",",
+                   fmt="%.17g")
+    return p, {"diameter": 1.0, "reference_speed": V0}
+
+
+def piv_semicolon_csv(ds, folder: Path):
+    """A European PIV CSV: BOM, ``#`` notes, ``;`` separators, decimal commas, mm and m/s
+    in the headers, the body centre at (100, -50) mm."""
+    x, y, gx, gy, px, py = _grid(ds)
+    xs, ys = gx * D_MM + ORIGIN_MM[0], gy * D_MM + ORIGIN_MM[1]
+    p = folder / "piv_semicolon.csv"
+    rows = np.column_stack([xs.ravel(), ys.ravel(), px.ravel() * V0, py.ravel() * V0])
+    lines = ["# PIV campaign, cylinder 30 mm, 12 m/s, averaged over 2000 pairs",
+             "# camera 1, calibration 2024-03-01: notes, not the header",
+             "x [mm];y [mm];u [m/s];v [m/s]"]
+    lines += [";".join(f"{v:.17g}".replace(".", ",") for v in r) for r in rows]
+    p.write_bytes(b"\xef\xbb\xbf" + ("\n".join(lines) + "\n").encode())
+    return p, {"diameter": D_MM / 1000, "origin": ORIGIN_MM, "reference_speed": V0}
+
+
+def fluent_ascii(ds, folder: Path):
+    """Fluent "File > Export > Solution Data > ASCII": node numbers, SI units, commas."""
+    x, y, gx, gy, px, py = _grid(ds)
+    p = folder / "fluent.txt"
+    n = gx.size
+    with open(p, "w") as fh:
+        fh.write("nodenumber, x-coordinate, y-coordinate, x-velocity, y-velocity\n")
+        for k, r in enumerate(np.column_stack([gx.ravel(), gy.ravel(), px.ravel() * V0,
+                                               py.ravel() * V0])):
+            fh.write(f"{k + 1:10d}," + ",".join(f"{v: .15E}" for v in r) + "\n")
+    assert n
+    return p, {"diameter": 1.0, "reference_speed": V0}
+
+
+def pivlab_txt(ds, folder: Path, invalid_fraction: float = 0.01, seed: int = 3):
+    """PIVlab "ASCII chart output": two preamble lines, a header with units, a vector-type
+    column (1 valid, 0 masked); ``invalid_fraction`` of the interior vectors masked (their
+    velocities NaN, as PIVlab writes them). Returns the mask too (True = valid)."""
+    x, y, gx, gy, px, py = _grid(ds)
+    rng = np.random.default_rng(seed)
+    typ = np.ones(px.shape, dtype=int)
+    interior = np.zeros(px.shape, dtype=bool)
+    interior[2:-2, 2:-2] = True
+    pick = rng.choice(np.flatnonzero(interior), int(invalid_fraction * px.size), replace=False)
+    typ.ravel()[pick] = 0
+    u = np.where(typ == 1, px * V0, np.nan)
+    v = np.where(typ == 1, py * V0, np.nan)
+    p = folder / "pivlab.txt"
+    with open(p, "w") as fh:
+        fh.write("PIVlab by W.Th. & E.J.S., ASCII chart output - 14-Dec-2026\n")
+        fh.write("FRAME: 1, filenames: A001.tif & B001.tif, conversion factor xy (px -> m): "
+                 "1, conversion factor uv (px/frame -> m/s): 1\n")
+        fh.write("x [m],y [m],u [m/s],v [m/s],Vector type [-]\n")
+        np.savetxt(fh, np.column_stack([gx.ravel(), gy.ravel(), u.ravel(), v.ravel(),
+                                        typ.ravel()]), delimiter=",", fmt="%.17g")
+    return p, {"diameter": 1.0, "reference_speed": V0}, typ == 1
+
+
+def tecplot(ds, folder: Path, packing: str = "POINT", name: str = "davis"):
+    """Tecplot ASCII as DaVis exports a vector field: mm, m/s, ``isValid``; ``POINT`` or
+    ``BLOCK`` packing (BLOCK: each variable's values in turn)."""
+    x, y, gx, gy, px, py = _grid(ds)
+    xs, ys = gx * D_MM + ORIGIN_MM[0], gy * D_MM + ORIGIN_MM[1]
+    cols = [xs, ys, px * V0, py * V0, np.ones_like(px)]
+    p = folder / f"{name}_{packing.lower()}.dat"
+    with open(p, "w") as fh:
+        fh.write('TITLE = "B00001"\n')
+        fh.write('VARIABLES = "x [mm]", "y [mm]", "Vx [m/s]", "Vy [m/s]", "isValid"\n')
+        fh.write(f'ZONE T="Frame 0", I={x.size}, J={y.size}, F={packing}\n')
+        if packing == "POINT":
+            np.savetxt(fh, np.column_stack([c.ravel() for c in cols]), fmt="%.17g")
+        else:
+            for c in cols:
+                np.savetxt(fh, c.ravel()[None, :], fmt="%.17g")
+    return p, {"diameter": D_MM / 1000, "origin": ORIGIN_MM, "reference_speed": V0,
+               "length_unit": "mm"}
+
+
+# --- VTK family (written by VTK itself) ---------------------------------------------------
+
+
+def vtk_files(ds, folder: Path):
+    """The same grid as .vtk (legacy rectilinear), .vtr, .vts, .vtu (cell data on a mesh
+    whose cell centres are the nodes), .vtm and .pvd; velocities in m/s, lengths in m."""
+    import pyvista as pv
+
+    x, y, gx, gy, px, py = _grid(ds)
+    vel = np.column_stack([px.ravel(), py.ravel(), 0 * px.ravel()]) * V0
+    rect = pv.RectilinearGrid(x, y, np.array([0.0]))
+    rect.point_data["UMean"] = vel
+    out = {}
+    out["vtk"] = folder / "rect.vtk"
+    rect.save(out["vtk"], binary=False)
+    out["vtr"] = folder / "rect.vtr"
+    rect.save(out["vtr"])
+    sg = pv.StructuredGrid(gx, gy, 0 * gx)
+    # a structured grid numbers its points in Fortran order of the (ny, nx) arrays
+    sg.point_data["U"] = np.column_stack([px.ravel(order="F"), py.ravel(order="F"),
+                                          0 * px.ravel()]) * V0
+    out["vts"] = folder / "grid.vts"
+    sg.save(out["vts"])
+    # cells whose centres are the nodes: vertices at the midpoints
+    xv = np.concatenate([[x[0] - (x[1] - x[0]) / 2], (x[:-1] + x[1:]) / 2,
+                         [x[-1] + (x[-1] - x[-2]) / 2]])
+    yv = np.concatenate([[y[0] - (y[1] - y[0]) / 2], (y[:-1] + y[1:]) / 2,
+                         [y[-1] + (y[-1] - y[-2]) / 2]])
+    cells = pv.RectilinearGrid(xv, yv, np.array([0.0])).cast_to_unstructured_grid()
+    cells.cell_data["UMean"] = vel
+    out["vtu"] = folder / "cells.vtu"
+    cells.save(out["vtu"])
+    mb = pv.MultiBlock({"wake": rect})
+    out["vtm"] = folder / "blocks.vtm"
+    mb.save(out["vtm"])
+    out["pvd"] = folder / "series.pvd"
+    rect.save(folder / "series_0.vtr")
+    out["pvd"].write_text('<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1">\n'
+                          '<Collection>\n<DataSet timestep="0" file="series_0.vtr"/>\n'
+                          '</Collection>\n</VTKFile>\n')
+    return out, {"diameter": 1.0, "reference_speed": V0}
+
+
+# --- OpenFOAM (written after the documented file format) ----------------------------------
+
+_HEADER = """FoamFile
+{{
+    version     2.0;
+    format      {fmt};
+    arch        "LSB;label=32;scalar=64";
+    class       {cls};
+    location    "{loc}";
+    object      {obj};
+}}
+"""
+
+
+def _foam(path: Path, fmt, cls, loc, obj, body: bytes, compress=False):
+    data = _HEADER.format(fmt=fmt, cls=cls, loc=loc, obj=obj).encode() + body
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if compress:
+        (path.parent / (path.name + ".gz")).write_bytes(gzip.compress(data))
+    else:
+        path.write_bytes(data)
+
+
+def _list(values: np.ndarray, fmt: str, kind: str) -> bytes:
+    """A List<vector> / labelList body in ASCII or binary."""
+    n = len(values)
+    if fmt == "binary":
+        raw = (np.ascontiguousarray(values, dtype="<f8") if kind == "vector"
+               else np.ascontiguousarray(values, dtype="<i4")).tobytes()
+        return f"{n}\n(".encode() + raw + b")\n"
+    if kind == "vector":
+        rows = "\n".join(f"({a:.17g} {b:.17g} {c:.17g})" for a, b, c in values)
+    else:
+        rows = "\n".join(str(int(v)) for v in values)
+    return f"{n}\n(\n{rows}\n)\n".encode()
+
+
+def _mesh(xv, yv, zv):
+    """Points, faces (internal first, by owner then neighbour; then the patches), owner,
+    neighbour and patch sizes of a structured one-layer hex mesh."""
+    nx, ny = xv.size - 1, yv.size - 1
+    px, py, pz = np.meshgrid(xv, yv, zv, indexing="xy")
+    # point index p(i, j, k) = k (nx+1)(ny+1) + j (nx+1) + i
+    pts = np.column_stack([px.transpose(2, 0, 1).ravel(), py.transpose(2, 0, 1).ravel(),
+                           pz.transpose(2, 0, 1).ravel()])
+
+    def p(i, j, k):
+        return k * (nx + 1) * (ny + 1) + j * (nx + 1) + i
+
+    ii, jj = np.meshgrid(np.arange(nx), np.arange(ny))
+    ii, jj = ii.ravel(), jj.ravel()
+    cell = jj * nx + ii
+    faces, owner, neigh = [], [], []
+    # internal +x faces (cell -> cell + 1) and +y faces (cell -> cell + nx)
+    sx = ii < nx - 1
+    fx = np.column_stack([p(ii + 1, jj, 0), p(ii + 1, jj + 1, 0), p(ii + 1, jj + 1, 1),
+                          p(ii + 1, jj, 1)])[sx]
+    sy = jj < ny - 1
+    fy = np.column_stack([p(ii, jj + 1, 0), p(ii, jj + 1, 1), p(ii + 1, jj + 1, 1),
+                          p(ii + 1, jj + 1, 0)])[sy]
+    own = np.concatenate([cell[sx], cell[sy]])
+    nb = np.concatenate([cell[sx] + 1, cell[sy] + nx])
+    f_int = np.concatenate([fx, fy])
+    order = np.lexsort((nb, own))
+    faces.append(f_int[order])
+    owner.append(own[order])
+    neigh = nb[order]
+    j1, i1 = np.arange(ny), np.arange(nx)
+    patches = {
+        "left": (np.column_stack([p(0, j1, 0), p(0, j1, 1), p(0, j1 + 1, 1), p(0, j1 + 1, 0)]),
+                 j1 * nx),
+        "right": (np.column_stack([p(nx, j1, 0), p(nx, j1 + 1, 0), p(nx, j1 + 1, 1),
+                                   p(nx, j1, 1)]), j1 * nx + nx - 1),
+        "bottom": (np.column_stack([p(i1, 0, 0), p(i1 + 1, 0, 0), p(i1 + 1, 0, 1),
+                                    p(i1, 0, 1)]), i1),
+        "top": (np.column_stack([p(i1, ny, 0), p(i1, ny, 1), p(i1 + 1, ny, 1),
+                                 p(i1 + 1, ny, 0)]), (ny - 1) * nx + i1),
+        "frontAndBack": (np.concatenate([
+            np.column_stack([p(ii, jj, 0), p(ii, jj + 1, 0), p(ii + 1, jj + 1, 0),
+                             p(ii + 1, jj, 0)]),
+            np.column_stack([p(ii, jj, 1), p(ii + 1, jj, 1), p(ii + 1, jj + 1, 1),
+                             p(ii, jj + 1, 1)])]), np.concatenate([cell, cell])),
+    }
+    sizes = {}
+    for name, (f, o) in patches.items():
+        faces.append(f)
+        owner.append(o)
+        sizes[name] = len(f)
+    return pts, np.concatenate(faces), np.concatenate(owner), neigh, sizes
+
+
+def _write_mesh(case: Path, xv, yv, zv, fmt, compress, patch_types):
+    pts, faces, owner, neigh, sizes = _mesh(xv, yv, zv)
+    loc = "constant/polyMesh"
+    mesh = case / "constant" / "polyMesh"
+    _foam(mesh / "points", fmt, "vectorField", loc, "points", _list(pts, fmt, "vector"),
+          compress)
+    if fmt == "binary":
+        offsets = np.arange(len(faces) + 1) * 4
+        body = _list(offsets, fmt, "label") + _list(faces.ravel(), fmt, "label")
+        _foam(mesh / "faces", fmt, "faceCompactList", loc, "faces", body, compress)
+    else:
+        rows = "\n".join("4(" + " ".join(map(str, f)) + ")" for f in faces)
+        _foam(mesh / "faces", fmt, "faceList", loc, "faces",
+              f"{len(faces)}\n(\n{rows}\n)\n".encode(), compress)
+    note = f"nPoints:{len(pts)} nCells:{owner.max() + 1} nFaces:{len(faces)} " \
+           f"nInternalFaces:{len(neigh)}"
+    for name, arr in (("owner", owner), ("neighbour", neigh)):
+        hdr = _HEADER.format(fmt=fmt, cls="labelList", loc=loc, obj=name).replace(
+            "    object", f'    note        "{note}";\n    object')
+        data = hdr.encode() + _list(arr, fmt, "label")
+        (mesh / (name + (".gz" if compress else ""))).write_bytes(
+            gzip.compress(data) if compress else data)
+    start = len(neigh)
+    entries = []
+    for name, n in sizes.items():
+        kind = patch_types.get(name, "patch")
+        extra = "inGroups 1(empty); " if kind == "empty" else ""
+        if kind.startswith("processor"):
+            my, nb = kind.split(":")[1:]
+            kind = "processor"
+            extra = f"inGroups 1(processor); myProcNo {my}; neighbProcNo {nb}; "
+        entries.append(f"{name} {{ type {kind}; {extra}nFaces {n}; startFace {start}; }}")
+        start += n
+    body = f"{len(entries)}\n(\n" + "\n".join(entries) + "\n)\n"
+    _foam(mesh / "boundary", "ascii", "polyBoundaryMesh", loc, "boundary", body.encode())
+    return sizes
+
+
+def _write_vector(path: Path, values, fmt, compress, sizes, patch_types, obj, dims):
+    bf = []
+    for name in sizes:
+        kind = patch_types.get(name, "patch")
+        if kind == "empty":
+            bf.append(f"    {name} {{ type empty; }}")
+        elif kind.startswith("processor"):
+            bf.append(f"    {name} {{ type processor; value uniform (0 0 0); }}")
+        else:
+            bf.append(f"    {name} {{ type calculated; value uniform (0 0 0); }}")
+    body = (f"dimensions {dims};\n\ninternalField nonuniform List<vector> ".encode()
+            + _list(values, fmt, "vector") + b";\n\nboundaryField\n{\n"
+            + "\n".join(bf).encode() + b"\n}\n")
+    _foam(path, fmt, "volVectorField", path.parent.name, obj, body, compress)
+
+
+def _control_dict(case: Path):
+    (case / "system").mkdir(parents=True, exist_ok=True)
+    (case / "system" / "controlDict").write_text(
+        _HEADER.format(fmt="ascii", cls="dictionary", loc="system", obj="controlDict")
+        + "application pimpleFoam;\nstartFrom latestTime;\nstartTime 0;\nstopAt endTime;\n"
+          "endTime 340;\ndeltaT 0.01;\nwriteControl timeStep;\nwriteInterval 100;\n"
+          "writeFormat ascii;\nwritePrecision 17;\nwriteCompression off;\ntimeFormat general;\n"
+          "timePrecision 6;\nrunTimeModifiable true;\n")
+
+
+def _vertices(c):
+    return np.concatenate([[c[0] - (c[1] - c[0]) / 2], (c[:-1] + c[1:]) / 2,
+                           [c[-1] + (c[-1] - c[-2]) / 2]])
+
+
+def openfoam_case(ds, folder: Path, *, fmt="ascii", compress=False, decomposed=False,
+                  with_c=True, time="340", layers=1, name=None):
+    """A one-layer (``layers`` > 1: a 3-D slab) hex-mesh case whose cell centres are the
+    grid nodes, with UMean [m/s] (and C [m] if ``with_c``) in time folder ``time`` and an
+    earlier time folder ``100`` holding a different, wrong UMean (so that "the latest time"
+    is tested). Lengths in m (D = 1 m), velocities in m/s at V0."""
+    x, y, gx, gy, px, py = _grid(ds)
+    case = folder / (name or f"of_{fmt}{'_gz' if compress else ''}"
+                     f"{'_decomposed' if decomposed else ''}{'' if with_c else '_noC'}")
+    _control_dict(case)
+    zc = np.arange(layers) * 0.1
+    zv = np.concatenate([zc - 0.05, [zc[-1] + 0.05]])
+    xv, yv = _vertices(x), _vertices(y)
+    nx = x.size
+    splits = [(0, nx // 2), (nx // 2, nx)] if decomposed else [(0, nx)]
+    for rank, (a, b) in enumerate(splits):
+        root = case / f"processor{rank}" if decomposed else case
+        types = {"frontAndBack": "empty"}
+        if decomposed:
+            if rank == 0:
+                types["right"] = "processor:0:1"
+            else:
+                types["left"] = "processor:1:0"
+        if layers > 1:
+            types = {k: v for k, v in types.items() if k != "frontAndBack"}
+        # a slab of several layers: stack the one-layer mesh in z via the general writer
+        sizes = _write_mesh_layers(root, xv[a:b + 1], yv, zv, fmt, compress, types)
+        gxs, gys = np.meshgrid(x[a:b], y)
+        n2 = gxs.size
+        vel2 = np.column_stack([px[:, a:b].ravel(), py[:, a:b].ravel(), np.zeros(n2)]) * V0
+        vel = np.concatenate([vel2 * (1.0 if k == 0 else 0.5) for k in range(layers)])
+        cen = np.concatenate([np.column_stack([gxs.ravel(), gys.ravel(), np.full(n2, z)])
+                              for z in zc])
+        for t, scale in (("100", 0.5), (time, 1.0)):
+            _write_vector(root / t / "UMean", vel * scale, fmt, compress, sizes, types,
+                          "UMean", "[0 1 -1 0 0 0 0]")
+            if with_c:
+                _write_vector(root / t / "C", cen, fmt, compress, sizes, types, "C",
+                              "[0 1 0 0 0 0 0]")
+    return case, {"diameter": 1.0, "reference_speed": V0}
+
+
+def _write_mesh_layers(case, xv, yv, zv, fmt, compress, types):
+    if zv.size == 2:
+        return _write_mesh(case, xv, yv, zv, fmt, compress, types)
+    raise NotImplementedError("3-D slabs: use layers=1 (a z-plane test uses VTK files)")
+
+
+WRITERS = {"paraview_csv": paraview_csv, "piv_semicolon_csv": piv_semicolon_csv,
+           "fluent_ascii": fluent_ascii, "pivlab_txt": pivlab_txt, "tecplot": tecplot,
+           "vtk_files": vtk_files, "openfoam_case": openfoam_case}
+
+
+def main(argv=None) -> int:
+    import xarray as xr
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--source", type=Path, default=Path("data/cylinder_wake_re100.nc"))
+    ap.add_argument("--out", type=Path, default=Path("reader-samples"))
+    args = ap.parse_args(argv)
+    ds = xr.load_dataset(args.source)
+    args.out.mkdir(parents=True, exist_ok=True)
+    paraview_csv(ds, args.out)
+    piv_semicolon_csv(ds, args.out)
+    fluent_ascii(ds, args.out)
+    pivlab_txt(ds, args.out)
+    tecplot(ds, args.out, "POINT")
+    tecplot(ds, args.out, "BLOCK")
+    vtk_files(ds, args.out)
+    for fmt, gz, dec, c in (("ascii", False, False, True), ("binary", False, False, True),
+                            ("ascii", True, False, True), ("ascii", False, True, True),
+                            ("binary", False, False, False)):
+        openfoam_case(ds, args.out, fmt=fmt, compress=gz, decomposed=dec, with_c=c)
+    print(f"wrote the reader samples into {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
