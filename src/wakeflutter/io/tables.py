@@ -28,6 +28,7 @@ _NUMBER = re.compile(r"^[-+]?(\d+([.,]\d*)?|[.,]\d+)([eE][-+]?\d+)?$|^[-+]?(nan|
 _COMMA_DECIMAL = re.compile(r"^[-+]?\d*,\d+([eE][-+]?\d+)?$")
 _SEPARATORS = {",": ",", ";": ";", "\t": "\t", " ": r"\s+"}
 _SNIFF_ROWS = 200
+_COMMENT_OR_BLANK = re.compile(r"^[ \t]*(#[^\n]*)?\r?(\n|\Z)", re.M)
 
 
 @dataclass
@@ -37,19 +38,21 @@ class Table:
     source: str
     columns: list
     cells: object                      # pandas DataFrame of str
-    lines: np.ndarray                  # file line number (1-based) of each data row
+    lines: object                      # rows[k]: file line number (1-based) of data row k
     decimal: str = "."
     meta: dict = field(default_factory=dict)
     error: type = DataError
 
     def __len__(self) -> int:
-        return int(self.lines.size)
+        return len(self.cells)
 
     def numeric(self, column) -> np.ndarray:
         """A column as floats (empty and ``nan`` cells NaN); any other non-number is an
         error naming the file line, the column and the cell."""
         import pandas as pd
 
+        if self.cells[column].dtype.kind == "f":
+            return self.cells[column].to_numpy(dtype=float)
         col = self.cells[column].fillna("").astype(str).str.strip().str.strip('"')
         if self.decimal == ",":
             col = col.str.replace(",", ".", regex=False)
@@ -85,6 +88,22 @@ def _split_header(line: str, sep: str) -> list[str]:
 def _known_header(fields, known) -> bool:
     keys = {normalise(f) for f in fields}
     return bool(keys & known)
+
+
+class _Rows:
+    """(file line, text) of the data rows, found again only when a message needs them."""
+
+    def __init__(self, lines, first):
+        self.lines, self.first = lines, first
+
+    def __iter__(self):
+        for i in range(self.first, len(self.lines)):
+            t = self.lines[i].strip()
+            if t and not t.startswith("#"):
+                yield i + 1, t
+
+    def __getitem__(self, k):
+        return next(line for j, (line, _) in enumerate(self) if j == k)
 
 
 def read_table(path, what: str = "text table", *, known=(), error=DataError,
@@ -143,47 +162,57 @@ def read_table(path, what: str = "text table", *, known=(), error=DataError,
         raise error(f"{path}: no header line naming the columns before the first data row "
                     f"(line {first_data + 1}); expected e.g. 'x,y,u,v'")
     header = lines[header_at].strip().lstrip("#").strip() if commented else lines[header_at]
-    rows = [(i + 1, s) for i, s in enumerate(lines[first_data:], start=first_data)
-            if s.strip() and not s.lstrip().startswith("#")]
-    sample = [s for _, s in rows[:_SNIFF_ROWS]]
+    # the data block without blank and comment lines (C-speed), its rows' file lines lazily
+    body = _COMMENT_OR_BLANK.sub("", "\n".join(lines[first_data:]))
+    n_rows = body.count("\n") + (0 if body.endswith("\n") else 1)
+    head_rows = body.split("\n", _SNIFF_ROWS)[:_SNIFF_ROWS]
+    sample = [t.strip() for t in head_rows if t.strip()]
+    rows = _Rows(lines, first_data)
     order = [";", "\t", ",", " "] if ";" in header or "\t" in header else [",", ";", "\t", " "]
     sep = None
     for cand in order:
         n = len(_split_header(header, cand))
-        if n >= 2 and all(len(_split(s, cand)) == n for s in sample):
+        if n >= 2 and all(len(_split(t, cand)) == n for t in sample):
             sep = cand
             break
     if sep is None:
         # name the first row that disagrees, with the separator the header uses
         cand = next((c for c in order if len(_split_header(header, c)) >= 2), ",")
         n = len(_split_header(header, cand))
-        k, (line, s) = next((k, r) for k, r in enumerate(rows) if len(_split(r[1], cand)) != n)
-        raise error(f"{path}: data row {k + 1} (line {line}) has {len(_split(s, cand))} "
+        k, (line, t) = next((k, r) for k, r in enumerate(rows) if len(_split(r[1], cand)) != n)
+        raise error(f"{path}: data row {k + 1} (line {line}) has {len(_split(t, cand))} "
                     f"fields, the header (line {header_at + 1}) {n} (separator {cand!r}): "
                     "every row must have one field per column (decimal commas with a comma "
                     "separator, or a trailing separator?)")
     names = [t.strip().strip('"').strip("'") for t in _split_header(header, sep)]
-    counts = np.fromiter((len(_split(s, sep)) for _, s in rows), dtype=int, count=len(rows))
-    bad = np.flatnonzero(counts != len(names))
-    if bad.size:
-        line = rows[bad[0]][0]
-        raise error(f"{path}: data row {bad[0] + 1} (line {line}) has {counts[bad[0]]} "
-                    f"fields, the header (line {header_at + 1}) {len(names)}: every row must "
-                    f"have one field per column ({bad.size} such row(s))")
-    trailing = names[-1] == "" and all(_split(s, sep)[-1] == "" for s in sample)
+    # every row one field per column: the separators add up (C-speed) and, when they do
+    # not, the rows are counted one by one to name the first wrong one
+    if sep == " " or body.count(sep) != n_rows * (len(names) - 1):
+        for k, (line, t) in enumerate(rows):
+            if len(_split(t, sep)) != len(names):
+                n_bad = sum(len(_split(r, sep)) != len(names) for _, r in rows)
+                raise error(f"{path}: data row {k + 1} (line {line}) has "
+                            f"{len(_split(t, sep))} fields, the header (line {header_at + 1}) "
+                            f"{len(names)}: every row must have one field per column "
+                            f"({n_bad} such row(s))")
+    trailing = names[-1] == "" and all(_split(t, sep)[-1] == "" for t in sample)
     if any(n == "" for n in names[: len(names) - trailing]):
         raise error(f"{path}: an empty column name in the header (line {header_at + 1})")
     if len(set(names)) != len(names):
         raise error(f"{path}: duplicated column names in the header: {', '.join(names)}")
     decimal = "."
     if sep != ",":
-        tokens = [t for s in sample for t in _split(s, sep)]
+        tokens = [t for r in sample for t in _split(r, sep)]
         if any(_COMMA_DECIMAL.match(t) for t in tokens):
             decimal = ","
-    body = "\n".join(s.strip() for _, s in rows)
-    cells = pd.read_csv(io.StringIO(body), sep=_SEPARATORS[sep], header=None, names=names,
-                        index_col=False, dtype=str, keep_default_na=False,
-                        skipinitialspace=True, engine="c" if sep != " " else "python")
+    common = {"sep": _SEPARATORS[sep], "header": None, "names": names, "index_col": False,
+              "skipinitialspace": True, "engine": "c"}
+    try:     # numbers straight to floats; anything else: strings, named cell by cell
+        cells = pd.read_csv(io.StringIO(body), dtype=float, decimal=decimal,
+                            na_values=["", "nan", "NaN", "NAN"], keep_default_na=False,
+                            **common)
+    except (ValueError, TypeError):
+        cells = pd.read_csv(io.StringIO(body), dtype=str, keep_default_na=False, **common)
     columns = names[: len(names) - 1] if trailing else names
     preamble = [lines[i].strip() for i in range(header_at)
                 if lines[i].strip() and not lines[i].lstrip().startswith("#")]
@@ -192,8 +221,9 @@ def read_table(path, what: str = "text table", *, known=(), error=DataError,
     meta = {"separator": sep if sep != " " else "whitespace", "decimal": decimal,
             "bom": bom, "header_line": header_at + 1, "commented_header": commented,
             "preamble": preamble, "notes": notes}
-    return Table(str(path), columns, cells[columns], np.array([ln for ln, _ in rows]),
-                 decimal, meta, error)
+    if len(cells) != n_rows:       # pandas and the count above must agree on the rows
+        raise error(f"{path}: {len(cells)} data rows parsed, {n_rows} lines found")
+    return Table(str(path), columns, cells[columns], rows, decimal, meta, error)
 
 
 def read_csv(path: Path, what: str):
