@@ -400,7 +400,7 @@ def main(argv=None) -> int:
     vtk_files(ds, args.out)
     for fmt, gz, dec, c in (("ascii", False, False, True), ("binary", False, False, True),
                             ("ascii", True, False, True), ("ascii", False, True, True),
-                            ("binary", False, False, False)):
+                            ("binary", False, False, False), ("binary", True, True, False)):
         openfoam_case(ds, args.out, fmt=fmt, compress=gz, decomposed=dec, with_c=c)
     print(f"wrote the reader samples into {args.out}")
     return 0
