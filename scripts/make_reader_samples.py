@@ -106,12 +106,16 @@ def pivlab_txt(ds, folder: Path, invalid_fraction: float = 0.01, seed: int = 3):
     return p, {"diameter": 1.0, "reference_speed": V0}, typ == 1
 
 
-def tecplot(ds, folder: Path, packing: str = "POINT", name: str = "davis"):
+def tecplot(ds, folder: Path, packing: str = "POINT", name: str = "davis",
+            invalid_rows: int = 0):
     """Tecplot ASCII as DaVis exports a vector field: mm, m/s, ``isValid``; ``POINT`` or
-    ``BLOCK`` packing (BLOCK: each variable's values in turn)."""
+    ``BLOCK`` packing (BLOCK: each variable's values in turn). The first ``invalid_rows``
+    y rows are marked ``isValid = 0`` with velocities 0, as DaVis writes them."""
     x, y, gx, gy, px, py = _grid(ds)
     xs, ys = gx * D_MM + ORIGIN_MM[0], gy * D_MM + ORIGIN_MM[1]
-    cols = [xs, ys, px * V0, py * V0, np.ones_like(px)]
+    valid = np.ones_like(px)
+    valid[:invalid_rows] = 0
+    cols = [xs, ys, px * V0 * valid, py * V0 * valid, valid]
     p = folder / f"{name}_{packing.lower()}.dat"
     with open(p, "w") as fh:
         fh.write('TITLE = "B00001"\n')

@@ -132,6 +132,14 @@ def test_paraview_masked_points_are_missing_not_zero(tmp_path):
     assert ds.attrs["masked_samples"] == 3 * REF.sizes["y"]
 
 
+def test_davis_isvalid_is_honoured_through_tecplot(tmp_path):
+    """DaVis' isValid = 0 rows (velocities written as 0) are missing, not zero flow."""
+    path, opts = samples.tecplot(REF, tmp_path, "POINT", invalid_rows=2)
+    ds = wf.read_field(path, **opts)
+    assert np.isnan(ds.phi_x.values[:2]).all() and not np.isnan(ds.phi_x.values[2:]).any()
+    assert ds.attrs["masked_samples"] == 2 * REF.sizes["x"]
+
+
 def test_meshless_openfoam_case_of_a_regular_mesh_loses_no_edge(tmp_path):
     """Regression: the cell centres of a regular mesh (the C-field route, no polyMesh)
     lost their last row and column to the regrid (1.7 % missing)."""

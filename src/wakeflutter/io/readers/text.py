@@ -55,11 +55,11 @@ def read_text_field(path, *, diameter=None, origin=None, length_unit=None,
                     reference_speed=None, x_variable=None, y_variable=None, u_variable=None,
                     v_variable=None, valid_variable=None, grid="auto", spacing=None,
                     region=None, z_plane=None, check=True, flow_direction=None, fill=True,
-                    fill_value=None, data: bytes | None = None) -> xr.Dataset:
+                    fill_value=None) -> xr.Dataset:
     """Read point data, one point per row (see :func:`~wakeflutter.read_field`)."""
     path = Path(path)
     where = str(path)
-    table = read_table(path, "field table (one point per row)", error=FieldError, data=data)
+    table = read_table(path, "field table (one point per row)", error=FieldError)
 
     def pick(explicit, role, what):
         if explicit:
