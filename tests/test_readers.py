@@ -319,3 +319,29 @@ def test_text_dialects_give_the_same_field(tmp_path_factory, sep, comma, bom, no
     np.testing.assert_allclose(ds.y, _GY[:, 0], atol=1e-12)
     np.testing.assert_allclose(ds.phi_x, _PX, atol=1e-12)
     np.testing.assert_allclose(ds.phi_y, _PY, atol=1e-12)
+
+
+def test_time_mean_keeps_rms_and_covariance(tmp_path):
+    """A netCDF time series (m/s): --time-mean gives the mean φ and keeps the rms and the
+    covariance of the fluctuations, against numpy's own mean/std/cov of the same series
+    (population statistics, ddof = 0), divided by V0 (V0² for the covariance)."""
+    rng = np.random.default_rng(11)
+    x, y = np.linspace(2, 8, 13), np.linspace(-2, 2, 9)
+    u = 10.0 + rng.normal(0, 0.8, (60, y.size, x.size))
+    v = 0.3 * (u - 10.0) + rng.normal(0, 0.5, u.shape)
+    xr.Dataset({"u": (("time", "y", "x"), u, {"units": "m s-1"}),
+                "v": (("time", "y", "x"), v, {"units": "m s-1"})},
+               coords={"x": ("x", x, {"units": "m"}), "y": ("y", y, {"units": "m"})}
+               ).to_netcdf(tmp_path / "ts.nc")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ds = wf.read_field(tmp_path / "ts.nc", diameter=1.0, reference_speed=10.0,
+                           time_mean=True)
+    np.testing.assert_allclose(ds.phi_x, u.mean(axis=0) / 10.0, rtol=1e-12)
+    np.testing.assert_allclose(ds.phi_x_rms, u.std(axis=0) / 10.0, rtol=1e-10)
+    np.testing.assert_allclose(ds.phi_y_rms, v.std(axis=0) / 10.0, rtol=1e-10)
+    cov = ((u - u.mean(0)) * (v - v.mean(0))).mean(0)
+    np.testing.assert_allclose(ds.phi_xy_covariance, cov / 100.0, rtol=1e-10)
+    wf.write_field(ds, tmp_path / "out.nc")
+    with xr.open_dataset(tmp_path / "out.nc") as back:
+        assert "phi_x_rms" in back and back.attrs["time_mean_of"] == "60 samples along 'time'"

@@ -242,8 +242,13 @@ def _check_values(xd, yd, px, py, where, x_src, y_src):
 
 def normalise_grid(x, y, u, v, *, where, diameter, origin, length_unit, velocity_unit,
                    names, reference_speed, attrs_speed=None, origin_attr=None, check=True,
-                   flow_direction=None, fill=True, fill_value=None) -> xr.Dataset:
-    """Gridded samples (1-D x, y in source units; u, v on (y, x)) to the canonical field."""
+                   flow_direction=None, fill=True, fill_value=None,
+                   fluctuations=None) -> xr.Dataset:
+    """Gridded samples (1-D x, y in source units; u, v on (y, x)) to the canonical field.
+
+    ``fluctuations`` (``u_rms``, ``v_rms``, ``uv_cov`` on (y, x), from a time mean) become
+    ``phi_x_rms``, ``phi_y_rms`` and ``phi_xy_covariance`` in φ units.
+    """
     x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
     u, v = np.array(u, dtype=float), np.array(v, dtype=float)
     for name, c in (("x", x), ("y", y)):
@@ -253,6 +258,10 @@ def normalise_grid(x, y, u, v, *, where, diameter, origin, length_unit, velocity
             raise FieldError(f"{where}: {int(bad.sum())} non-finite {name} coordinate(s), "
                              f"first at index {i} ({c[i]}); coordinates must be finite")
     if _rotation(flow_direction, where) != (1.0, 0.0):
+        if fluctuations is not None:
+            raise FieldError(f"{where}: time_mean keeps the rms and covariance, which are "
+                             "not turned by flow_direction here; turn the data first or "
+                             "average without flow_direction")
         gx, gy = np.meshgrid(x, y)
         return points_to_field(gx.ravel(), gy.ravel(), u.ravel(), v.ravel(), where=where,
                                diameter=diameter, origin=origin, length_unit=length_unit,
@@ -278,7 +287,25 @@ def normalise_grid(x, y, u, v, *, where, diameter, origin, length_unit, velocity
     _check_values(xd[None, :], yd[:, None], px, py, where, x[None, :], y[:, None])
     ds = canonical_field(xd, yd, px, py, diameter=diameter, reference_speed=rs,
                          origin=origin, source=where)
+    if fluctuations is not None:
+        _add_fluctuations(ds, fluctuations, vel, xd, yd)
     return finish_field(ds, where, check=check, fill=fill, masked=masked)
+
+
+def _add_fluctuations(ds, f, vel, xd, yd):
+    """The time series' rms and covariance as φ-unit variables on the canonical grid."""
+    flip_x = xd.size >= 2 and xd[0] > xd[-1]
+    flip_y = yd.size >= 2 and yd[0] > yd[-1]
+    for name, key, scale, long in (
+            ("phi_x_rms", "u_rms", vel, "rms of the streamwise velocity over V0"),
+            ("phi_y_rms", "v_rms", vel, "rms of the cross-stream velocity over V0"),
+            ("phi_xy_covariance", "uv_cov", vel * vel,
+             "covariance of the two velocity fluctuations over V0 squared")):
+        a = np.asarray(f[key], dtype=float) * scale
+        a = a[:, ::-1] if flip_x else a
+        a = a[::-1] if flip_y else a
+        ds[name] = (("y", "x"), a, {"units": "1", "long_name": long})
+    ds.attrs["time_mean_of"] = f"{f['samples']} samples along '{f['dimension']}'"
 
 
 def _apply_fill_value(u, v, fill_value) -> int:

@@ -80,6 +80,7 @@ def read_netcdf_field(path, *, diameter=None, origin=None, length_unit=None,
                                  f"expected ({ydim}, {xdim}) (in either order, plus length-1 "
                                  "or time dimensions)")
         try:
+            fluct = _fluctuations(ua, va, xdim, ydim) if time_mean else None
             ua, va = (_reduce_dims(a, xdim, ydim, time_mean, where) for a in (ua, va))
             u = ua.transpose(ydim, xdim).values.astype(float)
             v = va.transpose(ydim, xdim).values.astype(float)
@@ -101,7 +102,8 @@ def read_netcdf_field(path, *, diameter=None, origin=None, length_unit=None,
                          reference_speed=reference_speed,
                          attrs_speed=_attr_float(attrs.get("reference_speed")),
                          origin_attr=attrs.get("origin"), check=check,
-                         flow_direction=flow_direction, fill=fill, fill_value=fill_value)
+                         flow_direction=flow_direction, fill=fill, fill_value=fill_value,
+                         fluctuations=fluct)
     # keep the file's own description and provenance, and add this step to its history
     for key in ("title", "source", "institution", "references", "comment"):
         if attrs.get(key):
@@ -139,6 +141,25 @@ def _attr_float(v):
     except (TypeError, ValueError):
         return None
     return f if math.isfinite(f) else None
+
+
+def _fluctuations(ua, va, xdim, ydim):
+    """Over the one dimension of length > 1 besides (y, x) — the time series — the rms of
+    u and v about their means and their covariance (population, ddof = 0), on (y, x);
+    None when there is no such dimension."""
+    extra = [d for d in ua.dims if d not in (xdim, ydim) and ua.sizes[d] > 1]
+    if len(extra) != 1 or extra[0] not in va.dims:
+        return None
+    t = extra[0]
+    with np.errstate(invalid="ignore"):
+        u = ua.transpose(t, ydim, xdim, ...).values.astype(float).reshape(
+            ua.sizes[t], ua.sizes[ydim], ua.sizes[xdim])
+        v = va.transpose(t, ydim, xdim, ...).values.astype(float).reshape(u.shape)
+        du, dv = u - np.nanmean(u, axis=0), v - np.nanmean(v, axis=0)
+        return {"u_rms": np.sqrt(np.nanmean(du**2, axis=0)),
+                "v_rms": np.sqrt(np.nanmean(dv**2, axis=0)),
+                "uv_cov": np.nanmean(du * dv, axis=0), "samples": int(ua.sizes[t]),
+                "dimension": str(t)}
 
 
 def _reduce_dims(a, xdim, ydim, time_mean, where):
