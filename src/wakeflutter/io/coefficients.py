@@ -19,6 +19,9 @@ import numpy as np
 
 from ..core.sections import Tabulated, wind_to_body
 from ..errors import CoefficientError
+from .atomic import atomic_path
+from .names import split_unit
+from .tables import read_table
 
 ANGLE_NAMES = ("alpha", "angle", "aoa", "angle_of_attack", "a", "theta", "beta")
 CD_NAMES = ("cd", "c_d", "drag", "drag_coefficient")
@@ -54,9 +57,6 @@ def read_coefficients(path, *, frame=None, angle_unit=None, extrapolate=False,
     """
     path = Path(path)
     where = str(path)
-    from .names import split_unit
-    from .tables import read_table
-
     known = {n.replace("_", "") for n in (*ANGLE_NAMES, *CD_NAMES, *CL_NAMES, *CM_NAMES,
                                            *CX_NAMES, *CY_NAMES)}
     table = read_table(path, "coefficient table", known=known, error=CoefficientError)
@@ -167,8 +167,6 @@ def _average_duplicates(alpha, arrays):
 
 def write_coefficients(path, alpha_deg, cd, cl, cm=None, frame="wind") -> None:
     """Write a coefficient table (degrees) in the format :func:`read_coefficients` reads."""
-    from .atomic import atomic_path
-
     alpha_deg = np.asarray(alpha_deg, dtype=float)
     a = np.radians(alpha_deg)
     cols = [alpha_deg]

@@ -496,6 +496,12 @@ def _cluster(values, tol):
     return np.add.reduceat(order, starts) / (ends - starts)
 
 
+def _off_nodes(values, nodes) -> float:
+    """Largest distance of a value from its nearest node (nodes sorted), O(n log m)."""
+    i = np.clip(np.searchsorted(nodes, values), 1, nodes.size - 1)
+    return float(np.minimum(np.abs(values - nodes[i - 1]), np.abs(values - nodes[i])).max())
+
+
 def _detect_grid(x, y, where):
     """(xs, ys, ix, iy) when the points lie on a tensor grid; None when scattered.
 
@@ -515,8 +521,7 @@ def _detect_grid(x, y, where):
     typical = span / max(math.sqrt(n), 1.0)
     xs2, ys2 = _cluster(x, 0.05 * typical), _cluster(y, 0.05 * typical)
     if xs2.size * ys2.size == n and xs2.size >= 4 and ys2.size >= 4:
-        dev = max(np.max(np.abs(x[:, None] - xs2[None, :]).min(axis=1)),
-                  np.max(np.abs(y[:, None] - ys2[None, :]).min(axis=1)))
+        dev = max(_off_nodes(x, xs2), _off_nodes(y, ys2))
         raise FieldError(f"{where}: the points are almost a regular {xs2.size} x {ys2.size} "
                          f"grid but off it by up to {dev:.3g} D; fix the "
                          "coordinates, or read them as scattered points (grid = 'scattered') "

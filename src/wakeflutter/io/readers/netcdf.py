@@ -9,6 +9,7 @@ import numpy as np
 import xarray as xr
 
 from ...errors import FieldError
+from ..cdfheader import check_classic_header
 from ..gridding import normalise_grid
 from ..names import U_NAMES, U_STANDARD, V_NAMES, V_STANDARD, X_NAMES, Y_NAMES
 
@@ -40,8 +41,6 @@ def read_netcdf_field(path, *, diameter=None, origin=None, length_unit=None,
     """Read a gridded field from netCDF (see :func:`read_field` for the options)."""
     path = Path(path)
     where = str(path)
-    from ..cdfheader import check_classic_header
-
     with open(path, "rb") as fh:
         head = fh.read(1 << 20)
     if head[:3] == b"CDF":

@@ -21,6 +21,7 @@ import numpy as np
 
 from ...errors import FieldError
 from ..gridding import points_to_field, select_plane
+from ._optional import quiet_vtk, require_pyvista
 
 _INTERNAL = re.compile(r"internalField\s+(uniform|nonuniform)\s*", re.S)
 
@@ -170,8 +171,6 @@ def _field_file(folder: Path, name: str) -> Path:
 
 
 def _read_with_vtk(case: Path, time, field_name, decomposed):
-    from ._optional import require_pyvista
-
     pv = require_pyvista("an OpenFOAM case with a mesh")
     ctrl = case / "system" / "controlDict"
     if not ctrl.is_file():
@@ -196,8 +195,6 @@ def _read_with_vtk(case: Path, time, field_name, decomposed):
         t, chosen = match[0]
     from vtkmodules.vtkIOGeometry import vtkOpenFOAMReader
     from vtkmodules.vtkIOParallel import vtkPOpenFOAMReader
-
-    from ._optional import quiet_vtk
 
     with quiet_vtk():
         reader = vtkPOpenFOAMReader() if decomposed else vtkOpenFOAMReader()
