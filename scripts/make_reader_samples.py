@@ -334,8 +334,8 @@ def _vertices(c):
 
 
 def openfoam_case(ds, folder: Path, *, fmt="ascii", compress=False, decomposed=False,
-                  with_c=True, time="340", layers=1, name=None):
-    """A one-layer (``layers`` > 1: a 3-D slab) hex-mesh case whose cell centres are the
+                  with_c=True, time="340", name=None):
+    """A one-layer hex-mesh case whose cell centres are the
     grid nodes, with UMean [m/s] (and C [m] if ``with_c``) in time folder ``time`` and an
     earlier time folder ``100`` holding a different, wrong UMean (so that "the latest time"
     is tested). Lengths in m (D = 1 m), velocities in m/s at V0."""
@@ -343,8 +343,7 @@ def openfoam_case(ds, folder: Path, *, fmt="ascii", compress=False, decomposed=F
     case = folder / (name or f"of_{fmt}{'_gz' if compress else ''}"
                      f"{'_decomposed' if decomposed else ''}{'' if with_c else '_noC'}")
     _control_dict(case)
-    zc = np.arange(layers) * 0.1
-    zv = np.concatenate([zc - 0.05, [zc[-1] + 0.05]])
+    zv = np.array([-0.05, 0.05])
     xv, yv = _vertices(x), _vertices(y)
     nx = x.size
     splits = [(0, nx // 2), (nx // 2, nx)] if decomposed else [(0, nx)]
@@ -356,16 +355,12 @@ def openfoam_case(ds, folder: Path, *, fmt="ascii", compress=False, decomposed=F
                 types["right"] = "processor:0:1"
             else:
                 types["left"] = "processor:1:0"
-        if layers > 1:
-            types = {k: v for k, v in types.items() if k != "frontAndBack"}
-        # a slab of several layers: stack the one-layer mesh in z via the general writer
-        sizes = _write_mesh_layers(root, xv[a:b + 1], yv, zv, fmt, compress, types)
+        sizes = _write_mesh(root, xv[a:b + 1], yv, zv, fmt, compress, types)
         gxs, gys = np.meshgrid(x[a:b], y)
         n2 = gxs.size
         vel2 = np.column_stack([px[:, a:b].ravel(), py[:, a:b].ravel(), np.zeros(n2)]) * V0
-        vel = np.concatenate([vel2 * (1.0 if k == 0 else 0.5) for k in range(layers)])
-        cen = np.concatenate([np.column_stack([gxs.ravel(), gys.ravel(), np.full(n2, z)])
-                              for z in zc])
+        vel = vel2
+        cen = np.column_stack([gxs.ravel(), gys.ravel(), np.zeros(n2)])
         for t, scale in (("100", 0.5), (time, 1.0)):
             _write_vector(root / t / "UMean", vel * scale, fmt, compress, sizes, types,
                           "UMean", "[0 1 -1 0 0 0 0]")
@@ -373,12 +368,6 @@ def openfoam_case(ds, folder: Path, *, fmt="ascii", compress=False, decomposed=F
                 _write_vector(root / t / "C", cen, fmt, compress, sizes, types, "C",
                               "[0 1 0 0 0 0 0]")
     return case, {"diameter": 1.0, "reference_speed": V0}
-
-
-def _write_mesh_layers(case, xv, yv, zv, fmt, compress, types):
-    if zv.size == 2:
-        return _write_mesh(case, xv, yv, zv, fmt, compress, types)
-    raise NotImplementedError("3-D slabs: use layers=1 (a z-plane test uses VTK files)")
 
 
 WRITERS = {"paraview_csv": paraview_csv, "piv_semicolon_csv": piv_semicolon_csv,

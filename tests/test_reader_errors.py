@@ -111,6 +111,10 @@ ROWS = [
      lambda d: _openfoam(d), ["field", "info", "{d}/of", "--diameter", "1",
                               "--reference-speed", "12", "--time", "7"], 1,
      ["time folder 7", "340"]),
+    ("mesh-less OpenFOAM case in binary",
+     lambda d: _openfoam_meshless_binary(d), ["field", "info", "{d}/ofb", "--diameter", "1",
+                                              "--reference-speed", "12"], 1,
+     ["format binary", "constant/polyMesh", "cfd"]),
     ("3-D points without a z plane",
      lambda d: _csv(d / "z.csv", z=lambda gx, gy: np.where(gx > 6, 1.0, 0.0).ravel()),
      ["field", "info", "{d}/z.csv", *FIELD], 1, ["2 z levels", "--z-plane"]),
@@ -128,6 +132,21 @@ def _openfoam(d):
                      "phi_y": (("y", "x"), np.zeros(gx.shape))},
                     coords={"x": gx[0], "y": gy[:, 0]})
     samples.openfoam_case(ds, d, name="of")
+
+
+def _openfoam_meshless_binary(d):
+    """A binary case whose mesh was not copied: only C and UMean in the time folders."""
+    import shutil
+
+    sys.path.insert(0, str(ROOT / "scripts"))
+    import make_reader_samples as samples
+
+    gx, gy = _grid()
+    ds = xr.Dataset({"phi_x": (("y", "x"), np.ones(gx.shape)),
+                     "phi_y": (("y", "x"), np.zeros(gx.shape))},
+                    coords={"x": gx[0], "y": gy[:, 0]})
+    samples.openfoam_case(ds, d, fmt="binary", name="ofb")
+    shutil.rmtree(d / "ofb" / "constant")
 
 
 def _vtk_no_velocity(d):
