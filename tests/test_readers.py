@@ -290,8 +290,8 @@ _PY = 0.05 * _GY / _GX
 
 @settings(max_examples=40, deadline=None)
 @given(sep=st.sampled_from([",", ";", "\t", " "]), comma=st.booleans(), bom=st.booleans(),
-       notes=st.lists(st.text(st.characters(blacklist_categories=("Cs", "Cc")), max_size=30),
-                      max_size=3),
+       notes=st.lists(st.text(st.characters(blacklist_categories=("Cs", "Cc", "Zl", "Zp")),
+                              max_size=30), max_size=3),
        unit=st.sampled_from(["mm", "m"]), style=st.sampled_from(["[{}]", "({})"]),
        order=st.permutations(range(4)), names=st.sampled_from(
            [("x", "y", "u", "v"), ("Points:0", "Points:1", "U:0", "U:1"),

@@ -55,7 +55,11 @@ def choose(path: Path) -> Reader:
     """The reader for ``path`` (a file or a folder), by extension and content."""
     kind = input_kind(path, "field file or OpenFOAM case folder", FieldError)
     if kind == "dir":
-        if openfoam.guess_can_open(path):
+        try:
+            is_case = openfoam.guess_can_open(path)
+        except OSError as exc:
+            raise FieldError(f"{path}: cannot read the folder ({exc.strerror or exc})") from None
+        if is_case:
             return READERS[0]
         raise FieldError(f"{path}: a folder, but not an OpenFOAM case (no numeric time "
                          "folders, constant/polyMesh or processor* folders)")
