@@ -390,7 +390,7 @@ def points_to_field(x, y, u, v, *, where, diameter=None, origin=None, length_uni
     px, py = u * vel, v * vel
     _check_values(xd, yd, px, py, where, x, y)
     detected = None
-    if grid == "regular" or (grid == "auto" and spacing is None):
+    if grid != "scattered":        # a grid is kept as it is; spacing is for regridding
         detected = _detect_grid(xd, yd, where)
     if detected is None and grid == "regular":
         raise FieldError(f"{where}: the points do not form a regular grid")
