@@ -115,6 +115,15 @@ ROWS = [
      lambda d: _openfoam_meshless_binary(d), ["field", "info", "{d}/ofb", "--diameter", "1",
                                               "--reference-speed", "12"], 1,
      ["format binary", "constant/polyMesh", "cfd"]),
+    ("Tecplot zone without a velocity",
+     lambda d: (d / "p.dat").write_text('TITLE = "t"\nVARIABLES = "x", "y", "p"\n'
+                                        'ZONE I=4, J=4, F=POINT\n' + "".join(
+                                            f"{i % 4} {i // 4} 1\n" for i in range(16))),
+     ["field", "info", "{d}/p.dat", *FIELD], 1, ["Tecplot ASCII", "no velocity array", "p"]),
+    ("truncated Tecplot zone",
+     lambda d: (d / "t.dat").write_text('VARIABLES = "x", "y", "u", "v"\n'
+                                        'ZONE I=40, J=40, F=POINT\n1 2 3 4\n'),
+     ["field", "info", "{d}/t.dat", *FIELD], 1, ["Tecplot ASCII"]),
     ("3-D points without a z plane",
      lambda d: _csv(d / "z.csv", z=lambda gx, gy: np.where(gx > 6, 1.0, 0.0).ravel()),
      ["field", "info", "{d}/z.csv", *FIELD], 1, ["2 z levels", "--z-plane"]),
