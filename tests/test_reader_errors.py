@@ -123,7 +123,7 @@ ROWS = [
     ("truncated Tecplot zone",
      lambda d: (d / "t.dat").write_text('VARIABLES = "x", "y", "u", "v"\n'
                                         'ZONE I=40, J=40, F=POINT\n1 2 3 4\n'),
-     ["field", "info", "{d}/t.dat", *FIELD], 1, ["Tecplot ASCII"]),
+     ["field", "info", "{d}/t.dat", *FIELD], 1, ["Tecplot ASCII", "truncated"]),
     ("3-D points without a z plane",
      lambda d: _csv(d / "z.csv", z=lambda gx, gy: np.where(gx > 6, 1.0, 0.0).ravel()),
      ["field", "info", "{d}/z.csv", *FIELD], 1, ["2 z levels", "--z-plane"]),

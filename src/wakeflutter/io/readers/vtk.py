@@ -143,6 +143,10 @@ def read_vtk_field(path, *, diameter=None, origin=None, length_unit=None,
             break
     if chosen is None:
         names = sorted({n for b in blocks for n in (*b.point_data.keys(), *b.cell_data.keys())})
+        if not names:
+            raise FieldError(f"{where} ({fmt}): VTK found points but no data arrays: a "
+                             "truncated file (fewer values than the zone or grid declares) "
+                             "or a dialect VTK's reader does not take; re-export it")
         raise FieldError(f"{where} ({fmt}): no velocity array found (arrays: "
                          f"{', '.join(names) or 'none'}); name it with field_name= "
                          "(--field-name) or u_variable=, v_variable=")
