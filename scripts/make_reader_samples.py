@@ -68,6 +68,24 @@ def piv_semicolon_csv(ds, folder: Path):
     return p, {"diameter": D_MM / 1000, "origin": ORIGIN_MM, "reference_speed": V0}
 
 
+def example_piv_csv(ds, path: Path, d_mm: float = 28.1, step: int = 2, digits: int = 12):
+    """The example field in physical units (``data/piv_wake_mm.csv``): the wake scaled
+    to a ``d_mm`` body centred at (100, -50) mm, every ``step``-th node, ``digits``
+    significant digits, written as the European PIV CSV of :func:`piv_semicolon_csv`."""
+    sub = ds.isel(x=slice(None, None, step), y=slice(None, None, step))
+    x, y, gx, gy, px, py = _grid(sub)
+    xs, ys = gx * d_mm + ORIGIN_MM[0], gy * d_mm + ORIGIN_MM[1]
+    rows = np.column_stack([xs.ravel(), ys.ravel(), px.ravel() * V0, py.ravel() * V0])
+    lines = [f"# mean wake of a {d_mm:g} mm cylinder (Re = 100 OpenFOAM run, "
+             "data/cylinder_wake_re100.nc), exported as a PIV CSV",
+             f"# free stream {V0:g} m/s; body centre at x = {ORIGIN_MM[0]:g} mm, "
+             f"y = {ORIGIN_MM[1]:g} mm; written by scripts/make_reader_samples.py",
+             "x [mm];y [mm];u [m/s];v [m/s]"]
+    lines += [";".join(f"{v:.{digits}g}".replace(".", ",") for v in r) for r in rows]
+    path.write_text("\n".join(lines) + "\n")
+    return path, sub
+
+
 def fluent_ascii(ds, folder: Path):
     """Fluent "File > Export > Solution Data > ASCII": node numbers, SI units, commas."""
     x, y, gx, gy, px, py = _grid(ds)
@@ -381,8 +399,14 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--source", type=Path, default=Path("data/cylinder_wake_re100.nc"))
     ap.add_argument("--out", type=Path, default=Path("reader-samples"))
+    ap.add_argument("--example", type=Path, help="write only the example field "
+                    "(data/piv_wake_mm.csv) to this path")
     args = ap.parse_args(argv)
     ds = xr.load_dataset(args.source)
+    if args.example:
+        example_piv_csv(ds, args.example)
+        print(f"wrote {args.example}")
+        return 0
     args.out.mkdir(parents=True, exist_ok=True)
     paraview_csv(ds, args.out)
     piv_semicolon_csv(ds, args.out)

@@ -345,3 +345,25 @@ def test_time_mean_keeps_rms_and_covariance(tmp_path):
     wf.write_field(ds, tmp_path / "out.nc")
     with xr.open_dataset(tmp_path / "out.nc") as back:
         assert "phi_x_rms" in back and back.attrs["time_mean_of"] == "60 samples along 'time'"
+
+
+def test_physical_units_example_maps_like_its_netcdf(tmp_path):
+    """examples/piv_field.toml (a PIV-style CSV in mm and m/s, origin moved) maps like the
+    same nodes of data/cylinder_wake_re100.nc given in D: the CSV was written from every
+    second node of it with 12 significant digits, so φ agrees to ~1e-12 and the critical
+    speeds to 1e-6 relative (asserted)."""
+    import tomllib
+
+    example = ROOT / "examples" / "piv_field.toml"
+    sub = REF.isel(x=slice(None, None, 2), y=slice(None, None, 2))
+    wf.write_field(sub, tmp_path / "sub.nc")
+    case = tomllib.loads(example.read_text())
+    case["field"] = {"file": str(tmp_path / "sub.nc"), "diameter": 0.0281}
+    ref = stability_map(case)
+    got = wf.stability_map(str(example))
+    assert np.isfinite(ref.critical_speed).sum() >= 50
+    np.testing.assert_allclose(got.critical_speed, ref.critical_speed, rtol=1e-6)
+    np.testing.assert_array_equal(got.no_data_reason, ref.no_data_reason)
+    # the example file is what the script writes
+    path, _ = samples.example_piv_csv(REF, tmp_path / "again.csv")
+    assert path.read_bytes() == (ROOT / "data" / "piv_wake_mm.csv").read_bytes()
