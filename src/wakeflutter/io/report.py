@@ -72,8 +72,8 @@ def format_report(r: dict) -> str:
         f"max |phi_y|      {r['phi_y_abs_max']['value']:.4g} at x = {r['phi_y_abs_max']['x']:g},"
         f" y = {r['phi_y_abs_max']['y']:g} D",
         f"missing          {100 * r['missing_fraction']:.2f} % ({r['masked_samples']} "
-        f"sample(s) masked invalid in the file; {r['filled_nodes']} node(s) filled: "
-        f"{r['fill_method'] or 'none'})",
+        f"sample(s) marked invalid in the file; {r['filled_nodes']} small-gap node(s) "
+        f"filled{' (fill off)' if r['fill_method'].startswith('none') else ''})",
         f"continuity       d(phi_x)/dx + d(phi_y)/dy: rms {r['continuity_residual_rms']:.3g}, "
         f"max {r['continuity_residual_max']:.3g} per D (gradient rms "
         f"{r['gradient_rms']:.3g} per D)",
