@@ -178,24 +178,26 @@ def cmd_map(args) -> int:
     ds = run_map(case, args.output, workers=args.workers, scheduler=args.scheduler,
                  resume=args.resume, progress=False if args.no_progress else None,
                  chunk_size=args.chunk_size or DEFAULT_CHUNK)
-    png = None
+    png, pngs = None, []
     if not args.no_plot and (args.plot or not args.case):
         from ..plot.maps import plot_map
 
         png = args.plot or "map.png"
         contours = ds.attrs.get("contours")
-        plot_map(ds, png, contours=list(contours) if contours is not None else None)
+        pngs = plot_map(ds, png, contours=list(contours) if contours is not None else None)
+        png = pngs[0]
     summary = summarize(ds)
     if args.json:
         summary["output"] = str(Path(args.output).resolve())
         summary["plot"] = str(Path(png).resolve()) if png else None
+        summary["plots"] = [str(Path(p).resolve()) for p in pngs]
         print(json.dumps(summary))
     else:
         print(f"case             {case}")
         print(format_summary(summary))
         print(f"map              {Path(args.output).resolve()}")
-        if png:
-            print(f"plot             {Path(png).resolve()}")
+        for p in pngs:
+            print(f"plot             {Path(p).resolve()}")
     return 0
 
 

@@ -2,9 +2,19 @@
 
 from __future__ import annotations
 
+import itertools
+from pathlib import Path
+
 import numpy as np
 
 from ..io.atomic import atomic_path
+
+# the kinds every map has; any other flag meaning is an instability drawn as an outline
+STABLE_NAME, NO_DATA_NAME = "stable", "no-data"
+DEFAULT_FLAGS = {"stable": 0, "flutter": 1, "divergence": 2, "no-data": 3}
+OUTLINE_COLOURS = ("r", "tab:orange", "tab:purple", "tab:brown", "tab:pink", "tab:olive")
+MODE_HATCHES = ("////", "\\\\\\\\", "xxx", "+++", "ooo", "---")
+NODATA_GREY = "0.75"
 
 
 def _pyplot():
@@ -23,68 +33,341 @@ def _draw_body(ax, diameter_d=1.0, label="windward conductor"):
                         zorder=5, label=label))
 
 
-def plot_map(ds, path, contours=None, title=None) -> None:
-    """Filled contours of critical speed over x/D, y/D.
+def flag_codes(da) -> dict:
+    """``{meaning: value}`` of a flag variable, from its ``flag_values``/``flag_meanings``
+    (the map's ``instability``: stable, flutter, divergence, no-data and any later kind)."""
+    names = str(da.attrs.get("flag_meanings", "")).split()
+    values = np.atleast_1d(da.attrs.get("flag_values", []))
+    if not names or len(names) != len(values):
+        return dict(DEFAULT_FLAGS)
+    return {n: int(v) for n, v in zip(names, values, strict=True)}
 
-    Stable positions are white with a light hatch, no-data positions grey; the windward
-    conductor is drawn to scale at the origin; ``contours`` [m s-1] adds labelled lines.
-    A span map (with ``mode``) is labelled by the spacer-end position and outlines where a
-    higher spanwise mode goes unstable first.
-    """
-    plt = _pyplot()
+
+def outline_kinds(codes: dict) -> dict:
+    """Instability kinds drawn as outlines (all but stable, no-data and flutter, whose
+    region the colour fill shows), each with its colour: ``{meaning: (value, colour)}``."""
+    others = [n for n in codes if n not in (STABLE_NAME, NO_DATA_NAME, "flutter")]
+    return {n: (codes[n], OUTLINE_COLOURS[i % len(OUTLINE_COLOURS)])
+            for i, n in enumerate(others)}
+
+
+def nice_levels(lo: float, hi: float, nbins: int = 14) -> np.ndarray:
+    """Round colour levels covering [lo, hi] [m s-1] (matplotlib's MaxNLocator)."""
+    from matplotlib.ticker import MaxNLocator
+
+    if not (np.isfinite(lo) and np.isfinite(hi)):
+        return np.array([0.0, 1.0])
+    if hi <= lo:
+        hi = lo + max(abs(lo) * 0.01, 1e-3)
+    levels = MaxNLocator(nbins=nbins, steps=[1, 2, 2.5, 5, 10]).tick_values(lo, hi)
+    levels = levels[(levels >= levels[levels <= lo].max()) & (levels <= levels[levels >= hi].min())]
+    return levels
+
+
+def declutter(fig, texts, spacing: float = 0.15) -> list:
+    """Hide the texts (contour labels) whose boxes overlap an earlier kept one, or that
+    repeat an earlier kept label of the same axes closer than ``spacing`` of its width;
+    returns the kept texts."""
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    kept, boxes = [], []
+    for t in texts:
+        box = t.get_window_extent(renderer).expanded(1.1, 1.2)
+        width = t.axes.get_window_extent(renderer).width if t.axes else 0.0
+        centre = np.array([box.x0 + box.x1, box.y0 + box.y1]) / 2
+        repeat = any(k.axes is t.axes and k.get_text() == t.get_text()
+                     and np.hypot(*(centre - np.array([b.x0 + b.x1, b.y0 + b.y1]) / 2))
+                     < spacing * width for k, b in zip(kept, boxes, strict=True))
+        if repeat or any(box.overlaps(b) for b in boxes):
+            t.set_visible(False)
+            continue
+        kept.append(t)
+        boxes.append(box)
+    return kept
+
+
+def lowest_point(ds2d, codes=None):
+    """The lowest critical speed of a 2-D map and where: (speed [m s-1], x [D], y [D]),
+    or None when no position is unstable."""
+    codes = codes or flag_codes(ds2d["instability"])
+    kind = ds2d["instability"].values
+    unstable = ~np.isin(kind, [codes.get(STABLE_NAME, 0), codes.get(NO_DATA_NAME, 3)])
+    vc = np.where(unstable & np.isfinite(ds2d["critical_speed"].values),
+                  ds2d["critical_speed"].values, np.inf)
+    if not np.isfinite(vc).any():
+        return None
+    iy, ix = np.unravel_index(int(np.argmin(vc)), vc.shape)
+    return float(vc[iy, ix]), float(ds2d["x"].values[ix]), float(ds2d["y"].values[iy])
+
+
+def draw_map(ax, ds2d, levels, contours=None, show_minimum=True, label_size=7,
+             compact=False):
+    """Draw one (y, x) map on ``ax``: filled critical speed on ``levels``, stable hatched,
+    no data grey, the other instability kinds outlined, span modes hatched, the lowest
+    critical speed marked. Returns the filled contour set (or None) and the contour-label
+    texts (to declutter once the figure is laid out)."""
     from matplotlib.colors import ListedColormap
-    from matplotlib.patches import Patch
 
-    x, y = ds["x"].values, ds["y"].values
-    vc = ds["critical_speed"].values
-    kind = ds["instability"].values
-    fig, ax = plt.subplots(figsize=(9, 5.2), constrained_layout=True)
+    x, y = ds2d["x"].values, ds2d["y"].values
+    vc = ds2d["critical_speed"].values
+    kind = ds2d["instability"].values
+    codes = flag_codes(ds2d["instability"])
     finite = np.isfinite(vc)
-    extent_x = (min(x.min(), -1.0), x.max())
+    cf, texts = None, []
     if finite.any():
-        lo, hi = np.nanmin(vc), np.nanmax(vc)
-        levels = np.linspace(lo, hi, 16) if hi > lo else np.array([lo, lo + 1])
         cf = ax.contourf(x, y, np.where(finite, vc, np.nan), levels=levels, cmap="viridis_r",
                          extend="neither")
-        cb = fig.colorbar(cf, ax=ax, pad=0.01)
-        cb.set_label("critical speed V_cr [m/s]")
-        if contours:
-            cs = ax.contour(x, y, np.where(finite, vc, np.nan), levels=sorted(contours),
-                            colors="k", linewidths=0.8)
-            ax.clabel(cs, fmt="%g m/s", fontsize=8)
-    stable = (kind == 0).astype(float)
+        lines = sorted(contours) if contours else list(levels[1:-1:2])
+        if lines:
+            cs = ax.contour(x, y, np.where(finite, vc, np.nan), levels=lines, colors="k",
+                            linewidths=0.6)
+            texts = list(ax.clabel(cs, fmt="%g", fontsize=label_size, inline=True,
+                                   inline_spacing=2))
+    stable = kind == codes.get(STABLE_NAME, 0)
     if stable.any():
-        ax.contourf(x, y, stable, levels=[0.5, 1.5], colors="none", hatches=["..."])
-    nodata = kind == 3
+        ax.contourf(x, y, stable.astype(float), levels=[0.5, 1.5], colors="none",
+                    hatches=["..."])
+    nodata = kind == codes.get(NO_DATA_NAME, 3)
     if nodata.any():
-        ax.pcolormesh(x, y, np.where(nodata, 1.0, np.nan), cmap=ListedColormap(["0.75"]),
-                      shading="nearest")
-    div = kind == 2
-    if div.any():
-        ax.contour(x, y, div.astype(float), levels=[0.5], colors="r", linewidths=1.0)
-    higher = "mode" in ds and bool((ds["mode"].values >= 2).any())
-    if higher:
-        ax.contour(x, y, (ds["mode"].values >= 2).astype(float), levels=[0.5],
-                   colors="m", linewidths=1.2, linestyles="--")
+        ax.pcolormesh(x, y, np.where(nodata, 1.0, np.nan),
+                      cmap=ListedColormap([NODATA_GREY]), shading="nearest")
+    for _name, (code, colour) in outline_kinds(codes).items():
+        region = kind == code
+        if region.any() and region.shape[0] > 1 and region.shape[1] > 1:
+            ax.contour(x, y, region.astype(float), levels=[0.5], colors=colour,
+                       linewidths=1.1)
+    if "mode" in ds2d:
+        mode = ds2d["mode"].values
+        for m in np.unique(mode[mode >= 2]):
+            region = (mode == m).astype(float)
+            hatch = MODE_HATCHES[(int(m) - 2) % len(MODE_HATCHES)]
+            ax.contourf(x, y, region, levels=[0.5, 1.5], colors="none", hatches=[hatch])
+            ax.contour(x, y, region, levels=[0.5], colors="m", linewidths=1.0,
+                       linestyles="--")
     _draw_body(ax)
-    ax.set_xlim(*extent_x)
+    if show_minimum:
+        low = lowest_point(ds2d, codes)
+        if low is not None:
+            v, xm, ym = low
+            ax.plot(xm, ym, marker="*", ms=12, mfc="w", mec="k", zorder=7)
+            text = f"min {v:.3g} m/s" if compact else \
+                f"lowest {v:.3g} m/s\nat x = {xm:.3g}, y = {ym:.3g}"
+            # in the lower-left corner (beside the windward body, outside most maps'
+            # unstable band) with an arrow to the point
+            ax.annotate(text, (xm, ym), xycoords="data", textcoords="axes fraction",
+                        xytext=(0.01, 0.03), ha="left", va="bottom",
+                        fontsize=label_size + 1,
+                        bbox={"boxstyle": "round,pad=0.2", "fc": "w", "alpha": 0.9},
+                        arrowprops={"arrowstyle": "->", "lw": 0.8}, zorder=8)
+    ax.set_xlim(min(x.min(), -1.0), x.max())
     ax.set_ylim(y.min(), y.max())
     ax.set_aspect("equal")
+    return cf, texts
+
+
+def legend_handles(ds, codes=None) -> list:
+    """Legend patches for what :func:`draw_map` draws (kinds from the flag attributes)."""
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    codes = codes or flag_codes(ds["instability"])
+    kind = ds["instability"].values
+    handles = [Patch(facecolor="white", edgecolor="k", hatch="...", label="stable up to "
+                     f"{ds.attrs.get('speed_max', float('nan')):g} m/s"),
+               Patch(facecolor=NODATA_GREY, label="no data")]
+    for name, (code, colour) in outline_kinds(codes).items():
+        if (kind == code).any():
+            handles.append(Patch(facecolor="none", edgecolor=colour,
+                                 label=f"{name} region"))
+    if "mode" in ds:
+        mode = ds["mode"].values
+        if not (mode >= 2).any():
+            handles.append(Patch(facecolor="white", edgecolor="none",
+                                 label="spanwise mode 1 wherever unstable"))
+        for m in np.unique(mode[mode >= 2]):
+            hatch = MODE_HATCHES[(int(m) - 2) % len(MODE_HATCHES)]
+            handles.append(Patch(facecolor="white", edgecolor="m", hatch=hatch,
+                                 linestyle="--", label=f"spanwise mode {int(m)} unstable"))
+    handles.append(Line2D([], [], marker="*", ls="none", ms=10, mfc="w", mec="k",
+                          label="lowest critical speed"))
+    handles.append(Patch(facecolor="0.2", label="windward conductor"))
+    return handles
+
+
+def sweep_dims(ds) -> list:
+    """The swept dimensions of a map (all but y, x), outermost first."""
+    return [d for d in ds["critical_speed"].dims if d not in ("y", "x")]
+
+
+def plot_map(ds, path, contours=None, title=None) -> list:
+    """Filled contours of critical speed over x/D, y/D; returns the PNGs written.
+
+    Levels are round numbers; the colour bar is the height of the map; stable positions
+    are hatched, no-data positions grey, kinds other than flutter outlined (from the
+    ``instability`` flag attributes); ``contours`` [m s-1] are labelled lines (labels
+    that would overlap are dropped); the lowest critical speed is marked. A span map
+    (with ``mode``) is labelled by the spacer-end position and hatches each higher
+    spanwise mode. A sweep map goes to :func:`plot_sweep` (small multiples and design
+    curves).
+    """
+    if sweep_dims(ds):
+        return plot_sweep(ds, path, contours=contours, title=title)
+    plt = _pyplot()
+    x, y = ds["x"].values, ds["y"].values
+    aspect = (y.max() - y.min()) / max(x.max() - min(x.min(), -1.0), 1e-9)
+    fig, ax = plt.subplots(figsize=(9, min(max(7.6 * aspect + 1.4, 3.2), 9.0)),
+                           constrained_layout=True)
+    vc = ds["critical_speed"].values
+    finite = np.isfinite(vc)
+    levels = nice_levels(np.nanmin(vc), np.nanmax(vc)) if finite.any() else None
+    cf, texts = draw_map(ax, ds, levels, contours=contours, label_size=8)
+    if cf is not None:
+        cax = ax.inset_axes([1.02, 0.0, 0.025, 1.0])
+        cb = fig.colorbar(cf, cax=cax, ticks=levels)
+        cb.set_label("critical speed V_cr [m/s]")
     where = "spacer-end " if "mode" in ds else ""
     ax.set_xlabel(f"{where}x / D (downstream of the windward conductor)")
     ax.set_ylabel(f"{where}y / D")
-    handles = [Patch(facecolor="white", edgecolor="k", hatch="...", label="stable up to "
-                     f"{ds.attrs.get('speed_max', float('nan')):g} m/s"),
-               Patch(facecolor="0.75", label="no data"),
-               Patch(facecolor="none", edgecolor="r", label="divergence region"),
-               Patch(facecolor="0.2", label="windward conductor")]
-    if higher:
-        handles.insert(3, Patch(facecolor="none", edgecolor="m", linestyle="--",
-                                label="unstable in mode 2 or higher"))
-    ax.legend(handles=handles, loc="upper left", fontsize=8, framealpha=0.9)
+    ax.legend(handles=legend_handles(ds), loc="upper left", fontsize=7, framealpha=0.9)
     ax.set_title(title or ds.attrs.get("title", "stability map"))
+    declutter(fig, texts)
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=150, format="png")
+    plt.close(fig)
+    return [str(path)]
+
+
+def _value_label(ds, dim, value) -> str:
+    return f"{ds[dim].attrs.get('long_name', dim).rpartition('.')[2]} = {value:g}"
+
+
+def _suffixed(path, ds, rest: dict, extra: str = "") -> Path:
+    p = Path(path)
+    tag = "".join(f"_{d}={v:g}" for d, v in rest.items())
+    return p.with_name(f"{p.stem}{extra}{tag}{p.suffix or '.png'}")
+
+
+def plot_sweep(ds, path, contours=None, title=None) -> list:
+    """Figures of a sweep map; returns the PNGs written.
+
+    ``path``: small multiples of the map over the first two swept parameters (columns,
+    rows) with one colour scale; ``<stem>_design.png``: the design curves, the lowest
+    critical speed over the mapped positions (and where it occurs) against each of those
+    parameters, one line per value of the other. Beyond two swept parameters, one pair of
+    figures per combination of the rest, named ``<stem>_<dim>=<value>.png``.
+    """
+    dims = sweep_dims(ds)
+    shown, rest = dims[:2], dims[2:]
+    vc_all = ds["critical_speed"].values
+    levels = nice_levels(np.nanmin(vc_all), np.nanmax(vc_all)) \
+        if np.isfinite(vc_all).any() else None
+    written = []
+    for values in itertools.product(*(ds[d].values for d in rest)):
+        sel = dict(zip(rest, values, strict=True))
+        sub = ds.sel(sel) if sel else ds
+        where = ", ".join(_value_label(ds, d, v) for d, v in sel.items())
+        png = _suffixed(path, ds, sel)
+        _small_multiples(sub, shown, levels, png, contours, title, where)
+        design = _suffixed(path, ds, sel, "_design")
+        _design_curves(sub, shown, design, title, where)
+        written += [str(png), str(design)]
+    return written
+
+
+def _small_multiples(ds, shown, levels, path, contours, title, where) -> None:
+    plt = _pyplot()
+    cols = ds[shown[0]].values
+    rows = ds[shown[1]].values if len(shown) > 1 else [None]
+    x, y = ds["x"].values, ds["y"].values
+    aspect = (y.max() - y.min()) / (x.max() - min(x.min(), -1.0))
+    w = 3.6
+    fig, axes = plt.subplots(len(rows), len(cols), figsize=(w * len(cols) + 0.8,
+                             w * aspect * len(rows) + 1.9), sharex=True, sharey=True,
+                             squeeze=False, constrained_layout=True)
+    cf, texts = None, []
+    for i, r in enumerate(rows):
+        for j, c in enumerate(cols):
+            ax = axes[i, j]
+            sel = {shown[0]: c} | ({shown[1]: r} if r is not None else {})
+            panel = ds.sel(sel)
+            got, t = draw_map(ax, panel, levels, contours=contours, label_size=6,
+                              compact=True)
+            cf = cf or got
+            texts += t
+            ax.set_title(", ".join(_value_label(ds, d, v) for d, v in sel.items()),
+                         fontsize=8)
+            if i == len(rows) - 1:
+                ax.set_xlabel("x / D")
+            if j == 0:
+                ax.set_ylabel("y / D")
+    if cf is not None:
+        cb = fig.colorbar(cf, ax=axes, orientation="horizontal", fraction=0.05,
+                          aspect=60, ticks=levels)
+        cb.set_label("critical speed V_cr [m/s] (one scale for every panel)")
+    fig.legend(handles=legend_handles(ds), loc="outside lower center", fontsize=7,
+               ncols=6)
+    head = title or ds.attrs.get("title", "stability map")
+    fig.suptitle(head + (f"\n{where}" if where else ""), fontsize=10)
+    declutter(fig, texts)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=130, format="png")
+    plt.close(fig)
+
+
+def design_table(ds, dims) -> tuple:
+    """Lowest critical speed over the (y, x) positions for every sweep combination of
+    ``dims`` [m s-1], and where it is (x, y) [D]: three arrays on ``dims`` (NaN where no
+    position is unstable)."""
+    codes = flag_codes(ds["instability"])
+    kind = ds["instability"].transpose(*dims, "y", "x").values
+    vc = ds["critical_speed"].transpose(*dims, "y", "x").values
+    unstable = ~np.isin(kind, [codes.get(STABLE_NAME, 0), codes.get(NO_DATA_NAME, 3)])
+    flat = np.where(unstable & np.isfinite(vc), vc, np.inf).reshape(*vc.shape[:-2], -1)
+    idx = np.argmin(flat, axis=-1)
+    vmin = np.take_along_axis(flat, idx[..., None], axis=-1)[..., 0]
+    iy, ix = np.unravel_index(idx, vc.shape[-2:])
+    none = ~np.isfinite(vmin)
+    xs = np.where(none, np.nan, ds["x"].values[ix])
+    ys = np.where(none, np.nan, ds["y"].values[iy])
+    return np.where(none, np.nan, vmin), xs, ys
+
+
+def _design_curves(ds, shown, path, title, where) -> None:
+    plt = _pyplot()
+    vmin, xs, ys = design_table(ds, shown)
+    fig, axes = plt.subplots(3, len(shown), figsize=(5.2 * len(shown), 7.6), squeeze=False,
+                             sharex="col", constrained_layout=True,
+                             gridspec_kw={"height_ratios": [2.2, 1, 1]})
+    for j, d in enumerate(shown):
+        other = [o for o in shown if o != d]
+        # arrays on (d, other) whatever the order of ``shown``
+        order = [shown.index(d)] + [shown.index(o) for o in other]
+        arrs = [np.transpose(a, order) for a in (vmin, xs, ys)]
+        xv = ds[d].values
+        lines = ds[other[0]].values if other else [None]
+        for k, val in enumerate(lines):
+            label = _value_label(ds, other[0], val) if other else None
+            # markers shrink line by line: coinciding points stay visible
+            style = {"marker": "osD^v<>"[k % 7], "ms": max(8.0 - 1.5 * k, 3.0),
+                     "color": f"C{k}", "label": label}
+            for row, arr in enumerate(arrs):
+                col = arr[:, k] if other else arr
+                axes[row, j].plot(xv, col, **style)
+        axes[0, j].set_ylabel("lowest critical speed [m/s]")
+        axes[1, j].set_ylabel("at x / D")
+        axes[2, j].set_ylabel("at y / D")
+        axes[2, j].set_xlabel(ds[d].attrs.get("long_name", d))
+        for row in range(3):
+            axes[row, j].grid(True, alpha=0.3)
+        if other:
+            axes[0, j].legend(fontsize=8)
+        axes[0, j].set_title(f"against {ds[d].attrs.get('long_name', d)}", fontsize=9)
+    head = title or ds.attrs.get("title", "stability map")
+    fig.suptitle(f"{head}: design curves" + (f"\n{where}" if where else "") +
+                 "\n(lowest over the mapped positions; no point: stable everywhere)",
+                 fontsize=9)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=130, format="png")
     plt.close(fig)
 
 

@@ -1,0 +1,172 @@
+"""Figures and products: sweep plots, map figures, root-locus branches."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import xarray as xr
+
+EX = Path(__file__).parents[1] / "examples"
+
+
+def assert_real_png(path, min_bytes=20000):
+    """A PNG that exists, is not tiny and is not one colour."""
+    import matplotlib.image as mpimg
+
+    path = Path(path)
+    assert path.exists(), path
+    assert path.stat().st_size > min_bytes, (path, path.stat().st_size)
+    img = mpimg.imread(path)
+    # at least a few distinct colours beyond white/black: a drawn figure
+    colours = np.unique(img[..., :3].reshape(-1, 3).round(2), axis=0)
+    assert len(colours) > 20, (path, len(colours))
+
+
+def synthetic_map(kinds=("stable", "flutter", "divergence", "no-data", "galloping")):
+    """A small (y, x) map with every kind present, hand-made (no solver)."""
+    x = np.linspace(2.0, 12.0, 21)
+    y = np.linspace(-2.0, 2.0, 17)
+    gx, gy = np.meshgrid(x, y)
+    vc = 5.0 + gx + 3.0 * gy**2
+    kind = np.full(gx.shape, 1, dtype=np.int8)
+    kind[gy > 1.2] = 0
+    kind[(gy < -1.2)] = 2
+    kind[(gx > 10.5)] = 3
+    kind[(gx < 4) & (np.abs(gy) < 0.5)] = 4
+    vc = np.where(np.isin(kind, (1, 2, 4)), vc, np.nan)
+    codes = np.arange(len(kinds), dtype=np.int8)
+    return xr.Dataset(
+        {"critical_speed": (("y", "x"), vc, {"units": "m s-1"}),
+         "instability": (("y", "x"), kind, {"flag_values": codes,
+                                            "flag_meanings": " ".join(kinds)}),
+         "onset_frequency": (("y", "x"), np.ones_like(vc)),
+         "reduced_velocity": (("y", "x"), vc),
+         "no_data_reason": (("y", "x"), (kind == 3).astype(np.int8),
+                            {"flag_values": np.array([0, 1], np.int8),
+                             "flag_meanings": "none outside"})},
+        coords={"x": x, "y": y}, attrs={"speed_max": 50.0, "title": "synthetic"})
+
+
+def test_nice_levels_are_round_and_cover():
+    from wakeflutter.plot.maps import nice_levels
+
+    lev = nice_levels(5.95, 58.3)
+    assert lev[0] <= 5.95 and lev[-1] >= 58.3
+    steps = np.diff(lev)
+    assert np.allclose(steps, steps[0])
+    # a 1-2-2.5-5 × 10^k step, and levels on multiples of it
+    mant = steps[0] / 10 ** np.floor(np.log10(steps[0]))
+    assert any(np.isclose(mant, m) for m in (1, 2, 2.5, 5))
+    assert np.allclose(lev / steps[0], np.round(lev / steps[0]))
+
+
+def test_map_with_any_flag_list(tmp_path):
+    """Kinds come from the flag attributes: a fifth kind (galloping) is outlined and named
+    in the legend; the lowest point is the hand-computed one."""
+    from wakeflutter.plot.maps import legend_handles, lowest_point, plot_map
+
+    ds = synthetic_map()
+    labels = [h.get_label() for h in legend_handles(ds)]
+    assert "galloping region" in labels and "divergence region" in labels
+    vc = ds["critical_speed"].values
+    iy, ix = np.unravel_index(np.nanargmin(vc), vc.shape)
+    assert lowest_point(ds) == (vc[iy, ix], ds.x.values[ix], ds.y.values[iy])
+    out = plot_map(ds, tmp_path / "m.png", contours=[8.0, 10.0, 12.0])
+    assert out == [str(tmp_path / "m.png")]
+    assert_real_png(out[0])
+
+
+def test_contour_labels_do_not_overlap(tmp_path):
+    from wakeflutter.plot.maps import _pyplot, declutter, draw_map, nice_levels
+
+    plt = _pyplot()
+    ds = synthetic_map()
+    fig, ax = plt.subplots(figsize=(4, 2))
+    _, texts = draw_map(ax, ds, nice_levels(5, 40), contours=list(np.arange(6, 40, 0.5)))
+    assert len(texts) > 5
+    kept = declutter(fig, texts)
+    r = fig.canvas.get_renderer()
+    boxes = [t.get_window_extent(r) for t in texts if t.get_visible()]
+    assert len(boxes) == len(kept) >= 1
+    for i, a in enumerate(boxes):
+        for b in boxes[i + 1:]:
+            assert not a.overlaps(b)
+    plt.close(fig)
+
+
+def test_colour_bar_is_the_height_of_the_map(tmp_path):
+    from wakeflutter.plot import maps
+
+    ds = synthetic_map()
+    captured = {}
+    orig = maps.atomic_path
+
+    def spy(path):
+        import matplotlib.pyplot as plt
+
+        fig = plt.gcf()
+        fig.canvas.draw()
+        main_ax, cax = fig.axes[0], fig.axes[-1]
+        captured["main"] = main_ax.get_position().height
+        captured["cbar"] = cax.get_position().height
+        return orig(path)
+
+    maps.atomic_path = spy
+    try:
+        maps.plot_map(ds, tmp_path / "m.png")
+    finally:
+        maps.atomic_path = orig
+    assert captured["cbar"] == pytest.approx(captured["main"], rel=0.01)
+
+
+def test_track_branches_follows_crossing_branches():
+    """Two branches that cross, shuffled per speed, come back in order."""
+    from wakeflutter.plot.locus import track_branches
+
+    v = np.linspace(0, 1, 101)
+    a = -0.1 + 1j * (1.0 + v)          # rising frequency
+    b = -0.2 + 1j * (2.0 - v)          # falling: they cross at v = 0.5
+    true = np.stack([a, b, np.conj(a), np.conj(b)], axis=1)
+    rng = np.random.default_rng(1)
+    shuffled = np.array([row[rng.permutation(4)] for row in true])
+    shuffled[0] = true[0]
+    got = track_branches(shuffled)
+    assert np.allclose(got, true)
+
+
+def test_sweep_example_plots(tmp_path, monkeypatch):
+    """examples/sweep.toml (3 swept parameters) with --plot: small multiples and design
+    curves, one pair per damping ratio; the design curve's numbers are the map's
+    per-combination minima computed here directly."""
+    from wakeflutter.cli.main import main
+    from wakeflutter.plot.maps import design_table
+
+    monkeypatch.chdir(tmp_path)
+    assert main(["map", str(EX / "sweep.toml"), "-o", "s.nc", "--plot", "s.png"]) == 0
+    for z in ("0.005", "0.02"):
+        assert_real_png(tmp_path / f"s_damping_ratio={z}.png")
+        assert_real_png(tmp_path / f"s_design_damping_ratio={z}.png")
+    with xr.open_dataset(tmp_path / "s.nc") as ds:
+        dims = ["axis_angle", "frequency_ratio", "damping_ratio"]
+        vmin, xs, ys = design_table(ds, dims)
+        vc = ds["critical_speed"].values
+        for idx in np.ndindex(*vc.shape[:3]):
+            panel = vc[idx]
+            if np.isfinite(panel).any():
+                assert vmin[idx] == np.nanmin(panel)
+                iy, ix = np.unravel_index(np.nanargmin(panel), panel.shape)
+                assert (xs[idx], ys[idx]) == (ds.x.values[ix], ds.y.values[iy])
+            else:
+                assert np.isnan(vmin[idx])
+
+
+def test_two_dim_sweep_plot_names(tmp_path):
+    from wakeflutter.plot.maps import plot_map
+
+    ds = xr.concat([synthetic_map(), synthetic_map()], dim="a").assign_coords(a=[1.0, 2.0])
+    out = plot_map(ds, tmp_path / "p.png")
+    assert out == [str(tmp_path / "p.png"), str(tmp_path / "p_design.png")]
+    for p in out:
+        assert_real_png(p, 15000)
