@@ -20,6 +20,7 @@ from .case import Case, load_case
 from .core import stability
 from .core.sections import Tabulated
 from .errors import CaseError
+from .io.cf import REFERENCES, institution
 
 # reasons why a position has no result
 NO_DATA_NONE, NO_DATA_OUTSIDE, NO_DATA_REVERSED, NO_DATA_TABLE = 0, 1, 2, 3
@@ -170,10 +171,25 @@ def _stack_sweep(maps: list, sweep: dict, names: list) -> xr.Dataset:
     index = np.arange(len(maps)).reshape(shape)
     out = stacked.isel(_combo=xr.DataArray(index, dims=dims))
     for d, k in zip(dims, names, strict=True):
-        out = out.assign_coords({d: (d, np.asarray(sweep[k]), {"long_name": k})})
+        out = out.assign_coords({d: (d, np.asarray(sweep[k]), {
+            "long_name": k, "units": _sweep_units(k)})})
     out = out.drop_vars("_combo", errors="ignore")
     out.attrs["sweep"] = ", ".join(names)
     return out.transpose(*dims, "y", "x")
+
+
+# units of the sweepable keys that have one (others are counts or names: "1")
+_SWEEP_UNITS = {"diameter": "m", "mass": "kg m-1", "axis_angle": "degree",
+                "orientation": "degree", "inertia": "kg m", "torsion_frequency": "Hz",
+                "rotation_radius": "m", "density": "kg m-3", "speed_max": "m s-1",
+                "length": "m", "tension": "N", "bending_stiffness": "N m2",
+                "axial_stiffness": "N", "angle": "degree", "length_scale": "m",
+                "table_speed": "m s-1", "frequency_max": "Hz"}
+
+
+def _sweep_units(key: str) -> str:
+    """UDUNITS string of a swept case key ("1" for ratios, counts and positions in D)."""
+    return _SWEEP_UNITS.get(key.rpartition(".")[2], "1")
 
 
 def _dask_map(case, xs, ys, chunk_size):
@@ -287,19 +303,18 @@ def map_dataset(case: Case, model: Model, xs, ys, arrays: dict) -> xr.Dataset:
         coords={
             "x": ("x", np.asarray(xs, dtype=float),
                   {"units": "1", "long_name": "rest position downstream of the windward "
-                   "conductor, over its diameter", "axis": "X"}),
+                   "conductor, over its diameter"}),
             "y": ("y", np.asarray(ys, dtype=float),
                   {"units": "1", "long_name": "rest position across the stream, over the "
-                   "windward diameter", "axis": "Y"}),
+                   "windward diameter"}),
         },
         attrs={
             "Conventions": "CF-1.10",
             "title": case["title"] or "wakeflutter stability map",
-            "institution": "",
+            "institution": institution(),
             "source": f"wakeflutter {__version__}",
             "history": _history(),
-            "references": "quasi-static theory of bodies in non-uniform cross-flow; "
-                          "Simpson (1971), Price (1975)",
+            "references": REFERENCES,
             "case_toml": case.text,
             "case_file": case.source,
             "wakeflutter_version": __version__,
@@ -408,14 +423,10 @@ def format_summary(summary: dict) -> str:
 
 def write_map(ds: xr.Dataset, path) -> None:
     """Write a map to netCDF-4 with compression, atomically."""
-    from .io.atomic import atomic_path
+    from .io.cf import write_cf
 
-    enc = {v: {"zlib": True, "complevel": 4} for v in ds.data_vars}
-    for v in ("critical_speed", "onset_frequency", "reduced_velocity"):
-        if v in ds:
-            enc[v]["_FillValue"] = np.nan
-    with atomic_path(path) as tmp:
-        ds.to_netcdf(tmp, format="NETCDF4", engine="netcdf4", encoding=enc)
+    write_cf(ds, path, nan_fill=("critical_speed", "onset_frequency", "reduced_velocity",
+                                 "deflected_x", "deflected_y"))
 
 
 

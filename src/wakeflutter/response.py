@@ -218,10 +218,10 @@ def _dataset(case, model, x, y, speeds, f_base, comps, rms, psd, zeta_min, stabl
     ds = xr.Dataset(
         {
             "displacement_rms": (("speed", "component"), rms, {
-                "units": "m (rad for theta)", "long_name": "RMS buffeting displacement",
+                "units": "m", "long_name": "RMS buffeting displacement",
                 "comment": "NaN where the linear system is unstable (unbounded)"}),
             "displacement_psd": (("speed", "frequency", "component"), psd, {
-                "units": "m2 Hz-1 (rad2 Hz-1 for theta)",
+                "units": "m2 Hz-1",
                 "long_name": "one-sided power spectral density of the displacement",
                 "comment": "on the base frequency grid; the RMS is integrated on nodes "
                            "that resolve every resonance peak"}),
@@ -234,10 +234,13 @@ def _dataset(case, model, x, y, speeds, f_base, comps, rms, psd, zeta_min, stabl
         },
         coords={
             "speed": ("speed", speeds, {"units": "m s-1", "long_name": "free-stream speed"}),
-            "frequency": ("frequency", f_base, {"units": "Hz"}),
+            "frequency": ("frequency", f_base, {"units": "Hz",
+                                                "long_name": "frequency of the spectra"}),
             "component": ("component", np.array(comps), {
-                "long_name": "displacement component: u along x, v along y",
-                "units_of_each": " ".join(units[c] for c in comps)}),
+                "long_name": "displacement component: u along x, v along y, theta rotation",
+                "units_of_each": " ".join(units[c] for c in comps),
+                "comment": "in a file, the theta component is held by rotation_rms and "
+                           "rotation_psd [rad, rad2 Hz-1]"}),
         },
         attrs={
             "Conventions": "CF-1.10",
@@ -264,10 +267,35 @@ def _dataset(case, model, x, y, speeds, f_base, comps, rms, psd, zeta_min, stabl
     return ds
 
 
-def write_response(ds: xr.Dataset, path) -> None:
-    """Write a response dataset to netCDF-4, atomically."""
-    from .io.atomic import atomic_path
+def file_form(ds: xr.Dataset) -> xr.Dataset:
+    """The response as written: one unit per variable (CF). A torsional section's
+    ``theta`` component moves from ``displacement_*`` [m] to ``rotation_rms`` [rad] and
+    ``rotation_psd`` [rad2 Hz-1]; ``component`` is a character-array label."""
+    from .io.cf import cf_globals, label_coordinate
 
-    enc = {v: {"zlib": True, "complevel": 4} for v in ds.data_vars}
-    with atomic_path(path) as tmp:
-        ds.to_netcdf(tmp, format="NETCDF4", engine="netcdf4", encoding=enc)
+    out = ds.copy()
+    comps = [str(c) for c in ds["component"].values]
+    if "theta" in comps:
+        theta = ds.sel(component="theta")
+        out = ds.sel(component=[c for c in comps if c != "theta"])
+        out["rotation_rms"] = theta["displacement_rms"].drop_vars("component")
+        out["rotation_rms"].attrs = {"units": "rad", "long_name": "RMS buffeting rotation",
+                                     "comment": "NaN where the linear system is unstable"}
+        out["rotation_psd"] = theta["displacement_psd"].drop_vars("component")
+        out["rotation_psd"].attrs = {
+            "units": "rad2 Hz-1",
+            "long_name": "one-sided power spectral density of the rotation"}
+        if "displacement_rms_along_span" in ds:
+            out["displacement_rms_along_span"] = out["displacement_rms_along_span"]
+        out["component"].attrs["units_of_each"] = " ".join(
+            "m" for c in comps if c != "theta")
+    out["component"].attrs.pop("comment", None)
+    label_coordinate(out, "component", "displacement component: u along x, v along y")
+    return cf_globals(out, title="wakeflutter buffeting response")
+
+
+def write_response(ds: xr.Dataset, path) -> None:
+    """Write a response dataset to netCDF-4, atomically (in :func:`file_form`)."""
+    from .io.cf import write_cf
+
+    write_cf(file_form(ds), path)

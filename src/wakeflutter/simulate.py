@@ -23,6 +23,9 @@ from .analysis import build_model, linear_system, position_system
 from .core import aero, stability
 from .errors import ComputationError
 
+# elapsed time, not a calendar time: no standard_name "time" (that needs "s since <date>")
+TIME_ATTRS = {"units": "s", "long_name": "time since the start of the simulation"}
+
 
 def _forces(model, x0, y0, q, dq, speed):
     full_q = np.zeros(3)
@@ -132,7 +135,7 @@ def simulate(case, x: float, y: float, speed: float, duration: float, *,
     for j, d in enumerate(s.dofs):
         name, unit, long = names[d]
         data[name] = ("time", sol.y[j] - q_eq[j], {"units": unit, "long_name": long})
-    ds = xr.Dataset(data, coords={"time": ("time", sol.t, {"units": "s"})})
+    ds = xr.Dataset(data, coords={"time": ("time", sol.t, TIME_ATTRS)})
     ds.attrs.update({
         "title": f"time-domain simulation at x = {x:g} D, y = {y:g} D, V0 = {speed:g} m/s",
         "source": f"wakeflutter {__version__}",
@@ -294,7 +297,7 @@ def simulate_buffeting(case, x: float, y: float, speed: float, duration: float, 
     names = {"x": "u", "y": "v", "t": "theta"}
     time = h * np.arange(first + 1, steps + 1)
     ds = xr.Dataset(coords={"member": np.arange(members),
-                            "time": ("time", time, {"units": "s"})})
+                            "time": ("time", time, TIME_ATTRS)})
     for j, d in enumerate(dofs):
         rec = record[:, :, j].T
         var = rec.var(axis=1)
@@ -422,7 +425,7 @@ def _simulate_span(model, x, y, speed, duration, amplitude, steps_per_period=40)
     record = _integrate(model, strips, speed, h, steps, a0, da0, None, None, 0)
     names = {"x": ("u", "displacement along x at the response point"),
              "y": ("v", "displacement along y at the response point")}
-    ds = xr.Dataset(coords={"time": ("time", h * np.arange(1, steps + 1), {"units": "s"})})
+    ds = xr.Dataset(coords={"time": ("time", h * np.arange(1, steps + 1), TIME_ATTRS)})
     for j, d in enumerate(strips["dofs"]):
         name, long = names[d]
         ds[name] = ("time", record[:, 0, j], {"units": "m", "long_name": long})
@@ -435,3 +438,10 @@ def _simulate_span(model, x, y, speed, duration, amplitude, steps_per_period=40)
         "time_step": h,
         "response_z": float(model.case["response"].get("z", 0.5) * model.span.modes.length)})
     return ds
+
+
+def write_simulation(ds: xr.Dataset, path) -> None:
+    """Write a simulation to CF netCDF-4, atomically."""
+    from .io.cf import cf_globals, write_cf
+
+    write_cf(cf_globals(ds.copy(), title="wakeflutter time-domain simulation"), path)

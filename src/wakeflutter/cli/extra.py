@@ -202,16 +202,14 @@ def cmd_map(args) -> int:
 
 
 def cmd_simulate(args) -> int:
-    from ..io.atomic import atomic_path
-    from ..simulate import simulate
+    from ..simulate import simulate, write_simulation
 
     if args.duration <= 0 or args.speed <= 0:
         raise UsageError("simulate: --speed and --duration must be > 0")
     ds = simulate(args.case, args.x, args.y, args.speed, args.duration,
                   amplitude=args.amplitude)
     if args.output:
-        with atomic_path(args.output) as tmp:
-            ds.to_netcdf(tmp, format="NETCDF4", engine="netcdf4")
+        write_simulation(ds, args.output)
     if args.plot:
         from ..plot.maps import plot_simulation
 

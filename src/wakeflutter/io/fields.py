@@ -75,11 +75,9 @@ def canonical_field(x, y, phi_x, phi_y, *, diameter, reference_speed, origin=(0.
     ds = xr.Dataset(
         {
             "phi_x": (("y", "x"), phi_x, {"units": "1", "long_name":
-                                          "mean streamwise velocity over free-stream speed",
-                                          "standard_name": "x_wind"}),
+                                          "mean streamwise velocity over free-stream speed"}),
             "phi_y": (("y", "x"), phi_y, {"units": "1", "long_name":
-                                          "mean cross-stream velocity over free-stream speed",
-                                          "standard_name": "y_wind"}),
+                                          "mean cross-stream velocity over free-stream speed"}),
         },
         coords={
             "x": ("x", x, {"units": "1", "long_name": "streamwise position over diameter D",
@@ -101,7 +99,6 @@ def canonical_field(x, y, phi_x, phi_y, *, diameter, reference_speed, origin=(0.
             "wakeflutter_version": __version__,
         },
     )
-    ds["phi_x"].attrs["standard_name"] = "x_wind"
     return ds
 
 

@@ -1,0 +1,73 @@
+"""CF-1.10 housekeeping shared by every netCDF output: global attributes, coordinate
+encodings (no ``_FillValue`` on coordinates), label coordinates as character arrays."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import xarray as xr
+
+from .._version import __version__
+from .atomic import atomic_path
+
+INSTITUTION_ENV = "WAKEFLUTTER_INSTITUTION"
+REFERENCES = ("Simpson (1971) Proc. IEE 118(8), wake-induced flutter of circular conductors; "
+              "Price (1975) J. Sound Vib. 39(2); Price & Piperni (1988); the wakeflutter "
+              "documentation (docs/theory.md)")
+
+
+def institution() -> str:
+    """Who produced the file: the ``WAKEFLUTTER_INSTITUTION`` environment variable, else a
+    non-empty placeholder that says how to set it (CF wants a non-empty string)."""
+    return os.environ.get(INSTITUTION_ENV, "").strip() or \
+        f"not given (set the {INSTITUTION_ENV} environment variable)"
+
+
+def cf_globals(ds: xr.Dataset, *, title: str, references: str | None = None) -> xr.Dataset:
+    """Add the CF global attributes a file lacks (keeps those already set, except an empty
+    ``institution``): Conventions, title, institution, source, history, references."""
+    from ..maps import _history
+
+    a = ds.attrs
+    a.setdefault("Conventions", "CF-1.10")
+    a.setdefault("title", title)
+    if not str(a.get("institution", "")).strip():
+        a["institution"] = institution()
+    a.setdefault("source", f"wakeflutter {__version__}")
+    a.setdefault("history", _history())
+    a.setdefault("references", references or REFERENCES)
+    return ds
+
+
+def label_coordinate(ds: xr.Dataset, name: str, meaning: str) -> xr.Dataset:
+    """Mark a string label coordinate for writing as a CF character array (``S1`` with a
+    string-length dimension): checkers and netCDF-3 era readers handle these; xarray reads
+    them back as strings."""
+    ds[name].attrs.setdefault("long_name", meaning)
+    ds[name].encoding["dtype"] = "S1"
+    ds[name].encoding["char_dim_name"] = f"{name}_strlen"
+    return ds
+
+
+def netcdf_encoding(ds: xr.Dataset, *, nan_fill=(), compress: bool = True) -> dict:
+    """Encoding for ``to_netcdf``: compressed data variables (``nan_fill`` ones with a NaN
+    ``_FillValue``), and no ``_FillValue`` on any coordinate (CF 2.5.1)."""
+    enc = {}
+    for v in ds.data_vars:
+        enc[v] = {"zlib": True, "complevel": 4} if compress else {}
+        if v in nan_fill:
+            enc[v]["_FillValue"] = np.nan
+    for c in ds.coords:
+        enc[c] = {"_FillValue": None}
+        for key in ("dtype", "char_dim_name"):
+            if key in ds[c].encoding:
+                enc[c][key] = ds[c].encoding[key]
+    return enc
+
+
+def write_cf(ds: xr.Dataset, path, *, nan_fill=()) -> None:
+    """Write ``ds`` to netCDF-4 atomically with :func:`netcdf_encoding`."""
+    enc = netcdf_encoding(ds, nan_fill=nan_fill)
+    with atomic_path(path) as tmp:
+        ds.to_netcdf(tmp, format="NETCDF4", engine="netcdf4", encoding=enc)
