@@ -37,9 +37,11 @@ def build_parser() -> argparse.ArgumentParser:
     pt.add_argument("--debug", action="store_true", default=argparse.SUPPRESS)
     pt.set_defaults(func=cmd_point)
 
-    from . import extra
+    from . import compare, extra, report
 
     extra.add_commands(sub)
+    compare.add_command(sub)
+    report.add_command(sub)
     return p
 
 

@@ -212,6 +212,21 @@ def plot_map(ds, path, contours=None, title=None) -> list:
     """
     if sweep_dims(ds):
         return plot_sweep(ds, path, contours=contours, title=title)
+    fig = map_figure(ds, contours=contours, title=title)
+    save_png(fig, path, dpi=150)
+    return [str(path)]
+
+
+def save_png(fig, path, dpi=150) -> None:
+    """Write a figure to a PNG atomically and close it."""
+    plt = _pyplot()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=dpi, format="png")
+    plt.close(fig)
+
+
+def map_figure(ds, contours=None, title=None):
+    """The figure of one (y, x) map (see :func:`plot_map`)."""
     plt = _pyplot()
     x, y = ds["x"].values, ds["y"].values
     aspect = (y.max() - y.min()) / max(x.max() - min(x.min(), -1.0), 1e-9)
@@ -231,10 +246,7 @@ def plot_map(ds, path, contours=None, title=None) -> list:
     ax.legend(handles=legend_handles(ds), loc="upper left", fontsize=7, framealpha=0.9)
     ax.set_title(title or ds.attrs.get("title", "stability map"))
     declutter(fig, texts)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=150, format="png")
-    plt.close(fig)
-    return [str(path)]
+    return fig
 
 
 def _value_label(ds, dim, value) -> str:
@@ -256,25 +268,31 @@ def plot_sweep(ds, path, contours=None, title=None) -> list:
     parameters, one line per value of the other. Beyond two swept parameters, one pair of
     figures per combination of the rest, named ``<stem>_<dim>=<value>.png``.
     """
+    written = []
+    for sel, kind, fig in sweep_figures(ds, contours=contours, title=title):
+        png = _suffixed(path, ds, sel, "_design" if kind == "design" else "")
+        save_png(fig, png, dpi=130)
+        written.append(str(png))
+    return written
+
+
+def sweep_figures(ds, contours=None, title=None):
+    """Yield ``(selection, "maps" | "design", figure)`` for each combination of the swept
+    parameters beyond the first two (see :func:`plot_sweep`)."""
     dims = sweep_dims(ds)
     shown, rest = dims[:2], dims[2:]
     vc_all = ds["critical_speed"].values
     levels = nice_levels(np.nanmin(vc_all), np.nanmax(vc_all)) \
         if np.isfinite(vc_all).any() else None
-    written = []
     for values in itertools.product(*(ds[d].values for d in rest)):
         sel = dict(zip(rest, values, strict=True))
         sub = ds.sel(sel) if sel else ds
         where = ", ".join(_value_label(ds, d, v) for d, v in sel.items())
-        png = _suffixed(path, ds, sel)
-        _small_multiples(sub, shown, levels, png, contours, title, where)
-        design = _suffixed(path, ds, sel, "_design")
-        _design_curves(sub, shown, design, title, where)
-        written += [str(png), str(design)]
-    return written
+        yield sel, "maps", _small_multiples(sub, shown, levels, contours, title, where)
+        yield sel, "design", _design_curves(sub, shown, title, where)
 
 
-def _small_multiples(ds, shown, levels, path, contours, title, where) -> None:
+def _small_multiples(ds, shown, levels, contours, title, where):
     plt = _pyplot()
     cols = ds[shown[0]].values
     rows = ds[shown[1]].values if len(shown) > 1 else [None]
@@ -309,9 +327,7 @@ def _small_multiples(ds, shown, levels, path, contours, title, where) -> None:
     head = title or ds.attrs.get("title", "stability map")
     fig.suptitle(head + (f"\n{where}" if where else ""), fontsize=10)
     declutter(fig, texts)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=130, format="png")
-    plt.close(fig)
+    return fig
 
 
 def design_table(ds, dims) -> tuple:
@@ -332,7 +348,7 @@ def design_table(ds, dims) -> tuple:
     return np.where(none, np.nan, vmin), xs, ys
 
 
-def _design_curves(ds, shown, path, title, where) -> None:
+def _design_curves(ds, shown, title, where):
     plt = _pyplot()
     vmin, xs, ys = design_table(ds, shown)
     fig, axes = plt.subplots(3, len(shown), figsize=(5.2 * len(shown), 7.6), squeeze=False,
@@ -366,9 +382,7 @@ def _design_curves(ds, shown, path, title, where) -> None:
     fig.suptitle(f"{head}: design curves" + (f"\n{where}" if where else "") +
                  "\n(lowest over the mapped positions; no point: stable everywhere)",
                  fontsize=9)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=130, format="png")
-    plt.close(fig)
+    return fig
 
 
 def plot_field(ds, path, title=None, arrows=24) -> None:

@@ -1,0 +1,92 @@
+"""``wakeflutter compare A.nc B.nc``: map B against map A."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+EXAMPLE = """example:
+  wakeflutter map examples/gaussian.toml -o out/a.nc
+  wakeflutter map damped.toml -o out/b.nc
+  wakeflutter compare out/a.nc out/b.nc -o out/compare.nc --plot out/compare.png"""
+
+
+def add_command(sub) -> None:
+    """Register ``compare``."""
+    import argparse
+
+    p = sub.add_parser("compare", help="compare two stability maps (B against A)",
+                       description="Ratio and difference of the critical speed of map B "
+                       "over map A, the positions whose kind of instability changes and "
+                       "the change of the lowest critical speed. B is used on A's grid "
+                       "(interpolated when its grid differs and covers A's); maps of "
+                       "different sweeps are refused.", epilog=EXAMPLE,
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("map_a", metavar="A.nc", help="the reference map")
+    p.add_argument("map_b", metavar="B.nc", help="the map compared with A")
+    p.add_argument("-o", "--output", metavar="OUT.nc",
+                   help="write the comparison (netCDF) to this file")
+    p.add_argument("--plot", metavar="PNG", help="draw the ratio and difference maps")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                   help=argparse.SUPPRESS)
+    p.set_defaults(func=cmd_compare)
+
+
+def open_map(path):
+    """A map file, loaded into memory, or a one-line error naming it."""
+    import xarray as xr
+
+    from ..errors import DataError
+
+    p = Path(path)
+    if not p.is_file():
+        raise DataError(f"{p}: no such map file")
+    try:
+        with xr.open_dataset(p) as ds:
+            ds = ds.load()
+    except (OSError, ValueError) as exc:
+        raise DataError(f"{p}: not a readable netCDF map ({exc})") from None
+    for v in ("critical_speed", "instability"):
+        if v not in ds:
+            raise DataError(f"{p}: no variable {v!r}: expected a wakeflutter map "
+                            "(from `wakeflutter map`)")
+    return ds
+
+
+def cmd_compare(args) -> int:
+    from ..compare import compare_maps, format_comparison, transitions, write_comparison
+
+    a, b = open_map(args.map_a), open_map(args.map_b)
+    cmp = compare_maps(a, b)
+    if args.output:
+        write_comparison(cmp, args.output)
+    if args.plot:
+        from ..plot.compare import plot_comparison
+
+        plot_comparison(cmp, args.plot)
+    if args.json:
+        at = cmp.attrs
+
+        def num(v):
+            return None if not math.isfinite(v) else float(v)
+
+        print(json.dumps({
+            "note": at["comparison_note"], "lowest_a": num(at["lowest_a"]),
+            "lowest_b": num(at["lowest_b"]), "lowest_change": num(at["lowest_change"]),
+            "lowest_ratio": num(at["lowest_ratio"]),
+            "speed_ratio_median": num(at["speed_ratio_median"]),
+            "positions": at["positions"],
+            "positions_kind_changed": at["positions_kind_changed"],
+            "transitions": transitions(cmp),
+            "output": str(Path(args.output).resolve()) if args.output else None,
+            "plot": str(Path(args.plot).resolve()) if args.plot else None}))
+        return 0
+    print(f"A                {args.map_a}")
+    print(f"B                {args.map_b}")
+    print(format_comparison(cmp))
+    for what, p in (("output", args.output), ("plot", args.plot)):
+        if p:
+            print(f"{what:17s}{Path(p).resolve()}")
+    return 0

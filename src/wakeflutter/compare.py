@@ -1,0 +1,177 @@
+"""Two stability maps side by side: ratio and difference of the critical speed, the
+positions whose kind of instability changes, and the change of the lowest critical speed.
+
+For "a CFD field against the Gaussian model", "before and after a damper", "3 spanwise
+modes against 5": the second map (B) is compared with the first (A) on A's grid.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import xarray as xr
+
+from .errors import DataError
+
+GRID_RTOL = 1e-9        # coordinates equal to this relative tolerance: the same grid
+
+
+def _lowest(ds: xr.Dataset) -> dict | None:
+    from .maps import summarize
+
+    return summarize(ds)["lowest_critical_speed"]
+
+
+def _same_axis(a: np.ndarray, b: np.ndarray) -> bool:
+    scale = max(np.abs(a).max(initial=0.0), np.abs(b).max(initial=0.0), 1.0)
+    return a.shape == b.shape and bool(np.all(np.abs(a - b) <= GRID_RTOL * scale))
+
+
+def align(a: xr.Dataset, b: xr.Dataset, names=("A", "B")) -> tuple[xr.Dataset, str]:
+    """B on A's grid, and a note saying how it got there.
+
+    The swept dimensions (all but y, x) must be the same, with the same values: a
+    comparison of different studies is refused. On the same (y, x) grid B is used as it
+    is; otherwise B must cover A's positions and is interpolated onto them (critical speed
+    linearly where all four neighbours are unstable, else the nearest position's; kinds,
+    no-data reasons and modes from the nearest position).
+    """
+    na, nb = names
+    da, db = a["critical_speed"].dims, b["critical_speed"].dims
+    sa = [d for d in da if d not in ("y", "x")]
+    sb = [d for d in db if d not in ("y", "x")]
+    if sa != sb:
+        raise DataError(f"{nb} is swept over {sb or 'nothing'} but {na} over "
+                        f"{sa or 'nothing'}: expected maps of the same swept parameters")
+    for d in sa:
+        if not _same_axis(np.asarray(a[d].values, float), np.asarray(b[d].values, float)):
+            raise DataError(f"{nb}'s {d} values {list(b[d].values)} differ from {na}'s "
+                            f"{list(a[d].values)}: expected the same sweep values")
+    if _same_axis(a.x.values, b.x.values) and _same_axis(a.y.values, b.y.values):
+        return b.assign_coords(x=a.x, y=a.y), "same grid"
+    for ax in ("x", "y"):
+        lo, hi = float(a[ax].min()), float(a[ax].max())
+        blo, bhi = float(b[ax].min()), float(b[ax].max())
+        tol = GRID_RTOL * max(abs(lo), abs(hi), 1.0)
+        if blo > lo + tol or bhi < hi - tol:
+            raise DataError(f"{nb}'s {ax} range {blo:g}..{bhi:g} D does not cover {na}'s "
+                            f"{lo:g}..{hi:g} D: expected {nb} to span {na}'s grid "
+                            "(for interpolation) or the same grid")
+    target = {"x": a.x.values, "y": a.y.values}
+    out = b.interp(target, method="nearest")
+    # a linear interpolation of the speed is NaN wherever a neighbour is stable (NaN):
+    # there the nearest position's speed, consistent with its kind
+    vc = b["critical_speed"].interp(target, method="linear")
+    out["critical_speed"] = vc.where(np.isfinite(vc), out["critical_speed"])
+    for v in ("instability", "no_data_reason", "mode"):
+        if v in out:
+            out[v] = out[v].astype(np.int8)
+    out = out.assign_coords(x=a.x, y=a.y)
+    note = (f"{nb} interpolated onto {na}'s grid: critical speed linearly (nearest at the "
+            "edges of unstable regions), kinds from the nearest position")
+    return out, note
+
+
+def compare_maps(a: xr.Dataset, b: xr.Dataset, names=("A", "B")) -> xr.Dataset:
+    """The comparison of map B with map A on A's grid.
+
+    Returns
+    -------
+    xarray.Dataset
+        ``speed_ratio`` [1] = V_cr,B / V_cr,A and ``speed_difference`` [m s-1] =
+        V_cr,B − V_cr,A (NaN where either is stable or has no data);
+        ``instability_a``, ``instability_b`` (the kinds, flags as in the maps);
+        ``kind_changed`` (1 where the kind differs); attributes with the lowest critical
+        speed of each (``lowest_a``/``lowest_b`` [m s-1] and where) and its change, the
+        counts, and ``comparison_note`` (same grid or interpolated).
+    """
+    from .io.cf import cf_globals
+
+    b_on_a, note = align(a, b, names)
+    vca = a["critical_speed"]
+    vcb = b_on_a["critical_speed"]
+    ka = a["instability"]
+    kb = b_on_a["instability"].astype(np.int8)
+    flags = {k: ka.attrs[k] for k in ("flag_values", "flag_meanings") if k in ka.attrs}
+    changed = (ka != kb).astype(np.int8)
+    out = xr.Dataset({
+        "speed_ratio": (vcb / vca).assign_attrs(
+            units="1", long_name=f"critical speed of {names[1]} over that of {names[0]}"),
+        "speed_difference": (vcb - vca).assign_attrs(
+            units="m s-1", long_name=f"critical speed of {names[1]} minus that of "
+                                     f"{names[0]}"),
+        "instability_a": ka.assign_attrs(long_name=f"kind of instability in {names[0]}",
+                                         **flags),
+        "instability_b": kb.assign_attrs(long_name=f"kind of instability in {names[1]}",
+                                         **flags),
+        "kind_changed": changed.assign_attrs(
+            long_name="the kind of instability differs", flag_values=np.array([0, 1], np.int8),
+            flag_meanings="same changed"),
+    })
+    for c in out.coords:
+        out[c].attrs = dict(a[c].attrs)
+    low_a = _lowest(a)
+    low_b = _lowest(b_on_a)
+    attrs = {"comparison_note": note, "map_a": a.attrs.get("title", ""),
+             "map_b": b.attrs.get("title", ""),
+             "positions": int(ka.size), "positions_kind_changed": int(changed.sum()),
+             "speed_ratio_median": float(np.nanmedian(out["speed_ratio"].values))
+             if np.isfinite(out["speed_ratio"].values).any() else np.nan}
+    for tag, low in (("a", low_a), ("b", low_b)):
+        attrs[f"lowest_{tag}"] = low["speed"] if low else np.nan
+        attrs[f"lowest_{tag}_units"] = "m s-1"
+        if low:
+            attrs[f"lowest_{tag}_at"] = ", ".join(
+                f"{k} = {v:g}" for k, v in low.items()
+                if k not in ("speed", "instability", "frequency", "reduced_velocity", "mode"))
+    attrs["lowest_change"] = attrs["lowest_b"] - attrs["lowest_a"]
+    attrs["lowest_change_units"] = "m s-1"
+    attrs["lowest_ratio"] = attrs["lowest_b"] / attrs["lowest_a"] \
+        if np.isfinite(attrs["lowest_a"]) else np.nan
+    out.attrs.update(attrs)
+    return cf_globals(out, title=f"comparison of {names[1]} with {names[0]}")
+
+
+def transitions(cmp: xr.Dataset) -> dict:
+    """Counts of kind changes ``"flutter -> stable": n`` among the compared positions."""
+    from .plot.maps import flag_codes
+
+    names = {v: k for k, v in flag_codes(cmp["instability_a"]).items()}
+    ka = cmp["instability_a"].values.ravel()
+    kb = cmp["instability_b"].values.ravel()
+    sel = ka != kb
+    pairs, counts = np.unique(np.stack([ka[sel], kb[sel]]), axis=1, return_counts=True) \
+        if sel.any() else (np.zeros((2, 0), int), [])
+    return {f"{names.get(int(p), p)} -> {names.get(int(q), q)}": int(n)
+            for (p, q), n in zip(pairs.T, counts, strict=True)}
+
+
+def format_comparison(cmp: xr.Dataset) -> str:
+    """Readable lines of a comparison."""
+    a = cmp.attrs
+
+    def low(tag):
+        v = a[f"lowest_{tag}"]
+        return "none (stable everywhere)" if not np.isfinite(v) else \
+            f"{v:.4g} m/s at {a.get(f'lowest_{tag}_at', '')}"
+
+    lines = [f"grid             {a['comparison_note']}",
+             f"lowest A         {low('a')}",
+             f"lowest B         {low('b')}"]
+    if np.isfinite(a["lowest_change"]):
+        lines.append(f"lowest change    {a['lowest_change']:+.4g} m/s "
+                     f"(B / A = {a['lowest_ratio']:.4g})")
+    r = cmp["speed_ratio"].values
+    if np.isfinite(r).any():
+        lines.append(f"speed ratio B/A  median {np.nanmedian(r):.4g}, range "
+                     f"{np.nanmin(r):.4g} .. {np.nanmax(r):.4g} (where both unstable)")
+    tr = transitions(cmp)
+    lines.append(f"kind changed     {a['positions_kind_changed']} of {a['positions']} positions"
+                 + (": " + ", ".join(f"{k}: {n}" for k, n in tr.items()) if tr else ""))
+    return "\n".join(lines)
+
+
+def write_comparison(cmp: xr.Dataset, path) -> None:
+    """Write a comparison to CF netCDF-4, atomically."""
+    from .io.cf import write_cf
+
+    write_cf(cmp, path, nan_fill=("speed_ratio", "speed_difference"))

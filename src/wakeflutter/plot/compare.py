@@ -1,0 +1,81 @@
+"""Figure of a map comparison: speed ratio and difference, kind changes marked."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..io.atomic import atomic_path
+from .maps import _draw_body, _pyplot, nice_levels, sweep_dims
+
+
+def _panel(cmp):
+    """The (y, x) panel to draw: a sweep comparison at A's lowest critical speed."""
+    dims = [d for d in cmp["speed_ratio"].dims if d not in ("y", "x")]
+    if not dims:
+        return cmp, ""
+    at = str(cmp.attrs.get("lowest_a_at", ""))
+    sel = {}
+    for part in at.split(", "):
+        key, _, val = part.partition(" = ")
+        if key in dims:
+            sel[key] = float(val)
+    for d in dims:
+        sel.setdefault(d, cmp[d].values[0])
+    where = ", ".join(f"{d} = {v:g}" for d, v in sel.items())
+    return cmp.sel(sel), f" (sweep panel {where}: where A is lowest)"
+
+
+def plot_comparison(cmp, path, title=None) -> list:
+    """Two panels on A's grid: V_cr,B / V_cr,A (diverging about 1) and V_cr,B − V_cr,A
+    [m s-1], positions whose kind changed marked with crosses; returns [path]."""
+    plt = _pyplot()
+    from matplotlib.colors import TwoSlopeNorm
+
+    sub, where = _panel(cmp)
+    x, y = sub["x"].values, sub["y"].values
+    aspect = (y.max() - y.min()) / max(x.max() - min(x.min(), -1.0), 1e-9)
+    fig, axes = plt.subplots(2, 1, figsize=(9, 2 * min(max(7.6 * aspect + 1.0, 2.8), 5) + 1),
+                             constrained_layout=True)
+    ratio = sub["speed_ratio"].values
+    diff = sub["speed_difference"].values
+    changed = sub["kind_changed"].values == 1
+    gx, gy = np.meshgrid(x, y)
+    for ax, arr, label, cmap in ((axes[0], ratio, "V_cr,B / V_cr,A [-]", "RdBu"),
+                                 (axes[1], diff, "V_cr,B − V_cr,A [m/s]", "RdBu")):
+        finite = np.isfinite(arr)
+        if finite.any():
+            lo, hi = float(np.nanmin(arr)), float(np.nanmax(arr))
+            centre = 1.0 if ax is axes[0] else 0.0
+            pad = 1e-3 * max(abs(hi - centre), abs(centre - lo), 1e-6)
+            levels = nice_levels(min(lo, centre - pad), max(hi, centre + pad), nbins=12)
+            # white at "no change", each side its own scale
+            norm = TwoSlopeNorm(vcenter=centre, vmin=levels[0], vmax=levels[-1])
+            cf = ax.contourf(x, y, arr, levels=levels, cmap=cmap, norm=norm)
+            cax = ax.inset_axes([1.02, 0.0, 0.025, 1.0])
+            fig.colorbar(cf, cax=cax).set_label(label)
+        if changed.any():
+            ax.plot(gx[changed], gy[changed], "x", color="k", ms=3, mew=0.6,
+                    label=f"kind changed ({int(changed.sum())} positions)")
+            ax.legend(loc="upper left", fontsize=7)
+        _draw_body(ax)
+        ax.set_xlim(min(x.min(), -1.0), x.max())
+        ax.set_ylim(y.min(), y.max())
+        ax.set_aspect("equal")
+        ax.set_ylabel("y / D")
+        ax.set_title(("ratio " if ax is axes[0] else "difference ") + label, fontsize=9)
+    axes[1].set_xlabel("x / D")
+    a = cmp.attrs
+    low = (f"lowest A {a['lowest_a']:.4g} m/s, B {a['lowest_b']:.4g} m/s "
+           f"(change {a['lowest_change']:+.3g} m/s)")
+    import textwrap
+
+    head = title or f"B: {a.get('map_b', '')}\nagainst A: {a.get('map_a', '')}"
+    fig.suptitle(head + where + "\n" + low + "\n" +
+                 textwrap.fill(str(a["comparison_note"]), 110), fontsize=8)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=150, format="png")
+    plt.close(fig)
+    return [str(path)]
+
+
+__all__ = ["plot_comparison", "sweep_dims"]

@@ -1,0 +1,232 @@
+"""A study report: a multi-page PDF made from a map file alone (its ``case_toml`` and
+attributes), for attaching to a design note.
+
+Pages: a summary (lowest critical speed and where, kinds and no-data reasons counted);
+the case as a table; the field and its quality report when the field file is at hand;
+the map (or, for a sweep, its small multiples and design curves); versions and history.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+from ._version import __version__
+from .errors import DataError
+
+PAGE = (8.27, 11.69)     # A4 portrait [in]
+LANDSCAPE = (11.69, 8.27)
+
+
+def _flatten(d: dict, prefix: str = "") -> list:
+    rows = []
+    for k, v in d.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, dict) and not ({"start", "stop", "num"} >= set(v) and v):
+            rows += _flatten(v, key + ".")
+        else:
+            rows.append((key, _short(v)))
+    return rows
+
+
+def _short(v, width: int = 70) -> str:
+    if isinstance(v, dict):
+        text = "{ " + ", ".join(f"{k} = {w}" for k, w in v.items()) + " }"
+    elif isinstance(v, list):
+        text = "[" + ", ".join(f"{w:g}" if isinstance(w, float) else str(w) for w in v) + "]"
+    else:
+        text = str(v)
+    return text if len(text) <= width else text[:width - 1] + "…"
+
+
+def case_rows(ds: xr.Dataset) -> list:
+    """(key, value) rows of the case the map was made from (its ``case_toml``)."""
+    text = ds.attrs.get("case_toml", "")
+    if not text:
+        return [("(no case_toml attribute in the map)", "")]
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        return [("(case_toml is not valid TOML)", str(exc))]
+    return _flatten(data)
+
+
+def find_field_file(ds: xr.Dataset, map_path, field=None):
+    """The field file of the case (``[field] file``) when it can be found: ``field`` if
+    given, else relative to the case file named in the map, to the map, or here. Returns
+    (path or None, the [field] options, a note)."""
+    try:
+        f = tomllib.loads(ds.attrs.get("case_toml", "")).get("field", {})
+    except tomllib.TOMLDecodeError:
+        f = {}
+    options = {k: v for k, v in f.items() if k not in ("file", "smoothing", "model")}
+    if field is not None:
+        return Path(field), options, "given on the command line"
+    if "file" not in f:
+        return None, options, f"analytic field model {f.get('model', '?')!r}: no file"
+    rel = Path(f["file"])
+    bases = []
+    case_file = ds.attrs.get("case_file", "")
+    if case_file and not case_file.startswith("<"):
+        bases.append(Path(case_file).parent)
+    bases += [Path(map_path).parent, Path.cwd()]
+    for base in bases:
+        p = rel if rel.is_absolute() else base / rel
+        if p.exists():
+            return p, options, f"found at {p}"
+    return None, options, f"field file {rel} not found beside the case, the map or here"
+
+
+def _text_page(pdf, title: str, lines: list, fontsize: float = 9.0) -> None:
+    import matplotlib.pyplot as plt
+
+    fig = plt.figure(figsize=PAGE)
+    fig.text(0.07, 0.95, title, fontsize=14, weight="bold", va="top")
+    fig.text(0.07, 0.91, "\n".join(lines), fontsize=fontsize, va="top", family="monospace")
+    pdf.savefig(fig)
+    plt.close(fig)
+
+
+def _table_pages(pdf, title: str, rows: list, per_page: int = 48) -> int:
+    import matplotlib.pyplot as plt
+
+    pages = 0
+    for start in range(0, max(len(rows), 1), per_page):
+        chunk = rows[start:start + per_page] or [("", "")]
+        fig = plt.figure(figsize=PAGE)
+        fig.text(0.07, 0.95, title + (" (continued)" if start else ""), fontsize=14,
+                 weight="bold", va="top")
+        ax = fig.add_axes([0.07, 0.05, 0.86, 0.86])
+        ax.axis("off")
+        table = ax.table(cellText=[list(r) for r in chunk], colLabels=["key", "value"],
+                         colWidths=[0.35, 0.65], loc="upper left", cellLoc="left")
+        table.auto_set_font_size(False)
+        table.set_fontsize(8)
+        table.scale(1, 1.25)
+        pdf.savefig(fig)
+        plt.close(fig)
+        pages += 1
+    return pages
+
+
+def summary_lines(ds: xr.Dataset) -> list:
+    """The summary page's lines: positions, kinds and no-data reasons counted, the lowest
+    critical speed and where."""
+    from .maps import format_summary, summarize
+
+    s = summarize(ds)
+    a = ds.attrs
+    lines = [f"title            {a.get('title', '')}",
+             f"case file        {a.get('case_file', '')}",
+             f"route            {a.get('route', '')}",
+             f"field            {_short(a.get('field', ''), 60)}",
+             f"section          {_short(a.get('section', ''), 60)}",
+             f"speed_max        {a.get('speed_max', np.nan):g} m/s",
+             ""]
+    lines += format_summary(s).splitlines()
+    lines += ["", "kinds of instability (positions):"]
+    lines += [f"  {k:12s} {v}" for k, v in s["counts"].items()]
+    if s["no_data_reasons"]:
+        lines += ["no-data reasons (positions):"]
+        lines += [f"  {k.replace('_', ' '):36s} {v}" for k, v in s["no_data_reasons"].items()]
+    sweep = [d for d in ds["critical_speed"].dims if d not in ("y", "x")]
+    if sweep:
+        lines += ["", "swept: " + ", ".join(f"{d} = {list(map(float, ds[d].values))}"
+                                            for d in sweep)]
+    return lines
+
+
+def write_report(map_path, output, field=None) -> dict:
+    """Write the PDF report of a map file; returns what it wrote (pages, the lowest
+    critical speed [m s-1] put on the summary page and in the PDF keywords)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    matplotlib.rcParams["pdf.fonttype"] = 42          # TrueType: text is searchable
+    import matplotlib.pyplot as plt
+    from matplotlib.backends.backend_pdf import PdfPages
+
+    from .cli.compare import open_map
+    from .io.atomic import atomic_path
+    from .maps import summarize
+    from .plot.maps import map_figure, sweep_dims, sweep_figures
+
+    ds = open_map(map_path)
+    s = summarize(ds)
+    low = s["lowest_critical_speed"]
+    low_text = f"{low['speed']:.6g} m/s" if low else "none up to speed_max"
+    meta = {"Title": f"wakeflutter report: {ds.attrs.get('title', '')}",
+            "Author": str(ds.attrs.get("institution", "")),
+            "Subject": f"stability map {Path(map_path).name}",
+            "Keywords": f"lowest_critical_speed={low['speed']!r}" if low else
+                        "lowest_critical_speed=none",
+            "Creator": f"wakeflutter {__version__}"}
+    pages = 0
+    with atomic_path(output) as tmp, PdfPages(tmp, metadata=meta) as pdf:
+        _text_page(pdf, "Stability map: summary", summary_lines(ds)
+                   + ["", f"LOWEST CRITICAL SPEED: {low_text}"])
+        pages += 1
+        pages += _table_pages(pdf, "The case", case_rows(ds))
+        path, options, note = find_field_file(ds, map_path, field)
+        field_lines = [f"field file: {note}"]
+        if path is not None:
+            try:
+                from .io.fields import read_field
+                from .io.report import field_report, format_report
+
+                fds = read_field(path, **options)
+                field_lines += ["", *format_report(field_report(fds, source=str(path)))
+                                .splitlines()]
+            except (DataError, OSError, ValueError, TypeError) as exc:
+                field_lines += [f"could not read it: {exc}"]
+                fds = None
+        else:
+            fds = None
+        if fds is not None:
+            fig, (ax_t, ax) = plt.subplots(2, 1, figsize=PAGE,
+                                           gridspec_kw={"height_ratios": [1.2, 1]})
+            ax_t.axis("off")
+            ax_t.text(0, 1, "\n".join(field_lines), va="top", family="monospace",
+                      fontsize=8)
+            ax_t.set_title("The flow field and its quality report", loc="left",
+                           fontsize=14, weight="bold")
+            cf = ax.contourf(fds.x.values, fds.y.values, fds.phi_x.values, levels=21,
+                             cmap="RdBu_r")
+            fig.colorbar(cf, ax=ax, orientation="horizontal").set_label("φx = Vx / V0")
+            ax.set_aspect("equal")
+            ax.set_xlabel("x / D")
+            ax.set_ylabel("y / D")
+            pdf.savefig(fig)
+            plt.close(fig)
+        else:
+            _text_page(pdf, "The flow field", field_lines)
+        pages += 1
+        contours = ds.attrs.get("contours")
+        contours = list(np.atleast_1d(contours)) if contours is not None else None
+        figures = ([fig for _, _, fig in sweep_figures(ds, contours=contours)]
+                   if sweep_dims(ds) else [map_figure(ds, contours=contours)])
+        for fig in figures:
+            fig.set_size_inches(LANDSCAPE)
+            pdf.savefig(fig)
+            plt.close(fig)
+            pages += 1
+        import matplotlib as mpl
+        import scipy
+
+        hist = str(ds.attrs.get("history", "")).splitlines()
+        _text_page(pdf, "Versions and history", [
+            f"map made by       wakeflutter {ds.attrs.get('wakeflutter_version', '?')}",
+            f"report made by    wakeflutter {__version__}, numpy {np.__version__}, "
+            f"scipy {scipy.__version__}, xarray {xr.__version__}, matplotlib "
+            f"{mpl.__version__}",
+            f"map file          {Path(map_path).resolve()}",
+            f"Conventions       {ds.attrs.get('Conventions', '')}",
+            f"institution       {ds.attrs.get('institution', '')}",
+            f"references        {_short(ds.attrs.get('references', ''), 60)}",
+            "", "history:", *[f"  {h}" for h in hist]])
+        pages += 1
+    return {"pages": pages, "lowest_critical_speed": low["speed"] if low else None,
+            "output": str(output)}

@@ -1,0 +1,144 @@
+"""`wakeflutter compare` and `wakeflutter report` against numbers taken directly from the
+map files with numpy."""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from wakeflutter.cli.main import main
+
+EX = Path(__file__).parents[1] / "examples"
+
+
+def small_case(tmp_path, name, damping, nx=11, ny=15, sweep=None):
+    text = (EX / "gaussian.toml").read_text()
+    text = text.replace("damping_ratios = [0.005, 0.005]",
+                        f"damping_ratios = [{damping}, {damping}]")
+    text = re.sub(r"x = \{[^}]*\}", f"x = {{ start = 4, stop = 24, num = {nx} }}", text)
+    text = re.sub(r"y = \{[^}]*\}", f"y = {{ start = -3.5, stop = 3.5, num = {ny} }}", text)
+    if sweep:
+        text += "\n[sweep]\n" + sweep + "\n"
+    p = tmp_path / f"{name}.toml"
+    p.write_text(text)
+    assert main(["map", str(p), "-o", str(tmp_path / f"{name}.nc"), "--no-plot"]) == 0
+    return tmp_path / f"{name}.nc"
+
+
+def lowest_from_file(path):
+    """Lowest critical speed over positions whose kind is flutter or divergence (1, 2)."""
+    with xr.open_dataset(path) as ds:
+        vc = ds["critical_speed"].values
+        kind = ds["instability"].values
+    return float(np.min(vc[np.isin(kind, (1, 2))])) if np.isin(kind, (1, 2)).any() else None
+
+
+def test_compare_same_grid(tmp_path, capsys):
+    a = small_case(tmp_path, "a", 0.005)
+    b = small_case(tmp_path, "b", 0.02)
+    out = tmp_path / "cmp.nc"
+    capsys.readouterr()
+    assert main(["compare", str(a), str(b), "-o", str(out), "--plot",
+                 str(tmp_path / "cmp.png"), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    with xr.open_dataset(a) as da, xr.open_dataset(b) as db, xr.open_dataset(out) as c:
+        va, vb = da["critical_speed"].values, db["critical_speed"].values
+        np.testing.assert_array_equal(c["speed_ratio"].values, vb / va)
+        np.testing.assert_array_equal(c["speed_difference"].values, vb - va)
+        changed = da["instability"].values != db["instability"].values
+        np.testing.assert_array_equal(c["kind_changed"].values == 1, changed)
+        assert c.attrs["positions_kind_changed"] == int(changed.sum())
+        assert c.attrs["comparison_note"] == "same grid"
+    la, lb = lowest_from_file(a), lowest_from_file(b)
+    assert summary["lowest_a"] == la and summary["lowest_b"] == lb
+    assert summary["lowest_change"] == pytest.approx(lb - la, rel=1e-15)
+    assert lb > la          # more damping, later flutter (physics sanity)
+    assert (tmp_path / "cmp.png").stat().st_size > 20000
+
+
+def test_compare_interpolates_a_finer_map(tmp_path):
+    """B on a grid twice as fine holds every position of A: interpolated there, B's values
+    are B's own (selected with numpy by index)."""
+    from wakeflutter.compare import compare_maps
+
+    a = small_case(tmp_path, "a", 0.005, nx=11, ny=15)
+    b = small_case(tmp_path, "b", 0.02, nx=21, ny=29)
+    with xr.open_dataset(a) as da, xr.open_dataset(b) as db:
+        c = compare_maps(da.load(), db.load())
+        vb = db["critical_speed"].values[::2, ::2]
+        kb = db["instability"].values[::2, ::2]
+        np.testing.assert_allclose(c["speed_difference"].values,
+                                   vb - da["critical_speed"].values, rtol=1e-12)
+        np.testing.assert_array_equal(c["instability_b"].values, kb)
+        assert "interpolated" in c.attrs["comparison_note"]
+
+
+def test_compare_refuses_different_studies(tmp_path, capsys):
+    a = small_case(tmp_path, "a", 0.005)
+    s = small_case(tmp_path, "s", 0.005, sweep='"conductor.damping_ratio" = [0.005, 0.02]')
+    capsys.readouterr()
+    assert main(["compare", str(a), str(s)]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "swept over ['damping_ratio'] but A over nothing" in err
+    text = (tmp_path / "a.toml").read_text().replace("stop = 24", "stop = 14")
+    (tmp_path / "c.toml").write_text(text)
+    assert main(["map", str(tmp_path / "c.toml"), "-o", str(tmp_path / "c.nc"),
+                 "--no-plot"]) == 0
+    capsys.readouterr()
+    assert main(["compare", str(a), str(tmp_path / "c.nc")]) == 1
+    assert "does not cover A's 4..24 D" in capsys.readouterr().err
+    assert main(["compare", str(a), str(tmp_path / "missing.nc")]) == 1
+
+
+def pdf_pages(path) -> int:
+    """Pages counted in the raw bytes (independent of any PDF library)."""
+    return len(re.findall(rb"/Type\s*/Page[^s]", Path(path).read_bytes()))
+
+
+@pytest.mark.parametrize("sweep, pages", [(None, 5), ('"conductor.damping_ratio" = [0.005, 0.02]\n'
+                                                      '"conductor.axis_angle" = [0.0, 20.0]\n'
+                                                      '"conductor.frequency_ratio" = [1.1, 1.2]',
+                                                      8)])
+def test_report(tmp_path, capsys, sweep, pages):
+    """Summary, case table, field page, the map (sweep: maps + design curves per damping
+    ratio), versions; the lowest critical speed printed is the file's."""
+    pypdf = pytest.importorskip("pypdf")
+    m = small_case(tmp_path, "m", 0.005, sweep=sweep)
+    pdf = tmp_path / "r.pdf"
+    assert main(["report", str(m), "-o", str(pdf)]) == 0
+    assert pdf_pages(pdf) == pages
+    reader = pypdf.PdfReader(pdf)
+    assert len(reader.pages) == pages
+    low = lowest_from_file(m)
+    text = reader.pages[0].extract_text()
+    printed = re.search(r"LOWEST CRITICAL SPEED: ([0-9.eE+-]+) m/s", text)
+    assert printed and float(printed.group(1)) == float(f"{low:.6g}")
+    assert reader.metadata["/Keywords"] == f"lowest_critical_speed={low!r}"
+    case_text = reader.pages[1].extract_text()
+    assert "conductor.damping_ratios" in case_text and "gaussian-wake" in case_text
+
+
+def test_report_with_field_file(tmp_path):
+    """The built-in default case reads an OpenFOAM-made field: its quality report is on
+    page 3, with the grid size read here from the field file."""
+    pypdf = pytest.importorskip("pypdf")
+    from wakeflutter.cli.extra import default_case_path
+
+    case = default_case_path()
+    text = case.read_text()
+    text = re.sub(r"x = \{[^}]*\}", "x = { start = 4, stop = 24, num = 5 }", text)
+    text = re.sub(r"y = \{[^}]*\}", "y = { start = -3, stop = 3, num = 5 }", text)
+    text = text.replace('file = "', f'file = "{case.parent.as_posix()}/')
+    (tmp_path / "d.toml").write_text(text)
+    assert main(["map", str(tmp_path / "d.toml"), "-o", str(tmp_path / "d.nc"),
+                 "--no-plot"]) == 0
+    assert main(["report", str(tmp_path / "d.nc"), "-o", str(tmp_path / "d.pdf")]) == 0
+    page = pypdf.PdfReader(tmp_path / "d.pdf").pages[2].extract_text()
+    with xr.open_dataset(case.parent / "cylinder_wake_re100.nc") as f:
+        ny, nx = f.sizes["y"], f.sizes["x"]
+    assert f"grid             {ny} (y) x {nx} (x)" in page
