@@ -170,3 +170,58 @@ def test_two_dim_sweep_plot_names(tmp_path):
     assert out == [str(tmp_path / "p.png"), str(tmp_path / "p_design.png")]
     for p in out:
         assert_real_png(p, 15000)
+
+
+def _subparsers(parser, name="wakeflutter"):
+    import argparse
+
+    yield name, parser
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for sub_name, sub in action.choices.items():
+                yield from _subparsers(sub, f"{name} {sub_name}")
+
+
+def test_every_option_has_help_and_every_command_an_example():
+    import argparse
+
+    from wakeflutter.cli.main import build_parser
+
+    seen = 0
+    for name, p in _subparsers(build_parser()):
+        seen += 1
+        for action in p._actions:
+            if isinstance(action, argparse._SubParsersAction) or action.help == \
+                    argparse.SUPPRESS:
+                continue
+            assert action.help, f"{name}: {action.option_strings or action.dest} has no help"
+        text = p.format_help().rstrip()
+        tail = text[text.rfind("example:"):] if "example:" in text else ""
+        assert tail and tail.count("\n") >= 1 and "wakeflutter " in tail, name
+        assert text.endswith(tail), name
+    assert seen >= 11      # wakeflutter, point, map, simulate, response, field (3), compare, report
+
+
+def test_field_help_lists_the_formats(capsys):
+    from wakeflutter.cli.main import main
+
+    for argv in (["field", "--help"], ["field", "import", "--help"]):
+        with pytest.raises(SystemExit):
+            main(argv)
+        out = capsys.readouterr().out
+        for fmt in ("netCDF", "CSV", "OpenFOAM"):
+            assert fmt in out, (argv, fmt)
+
+
+def test_warnings_are_one_line(capsys):
+    import warnings
+
+    from wakeflutter.cli.main import main
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("always")
+        assert main(["point", str(EX / "flow_b.toml"), "--x", "0", "--y", "0", "--json"]) == 0
+        capsys.readouterr()
+        warnings.warn("first line\n  second line", UserWarning, stacklevel=1)
+    err = capsys.readouterr().err
+    assert err == "wakeflutter: warning: first line second line\n"

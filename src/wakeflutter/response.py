@@ -87,7 +87,8 @@ def default_speeds(model, critical: float | None) -> np.ndarray:
                                  1 - np.geomspace(0.05, 1e-3, 12)[1:]])
 
 
-def buffeting_response(case, x: float, y: float, speeds=None) -> xr.Dataset:
+def buffeting_response(case, x: float, y: float, speeds=None, *,
+                       progress: bool | None = False) -> xr.Dataset:
     """RMS displacements and response spectra against V0 at one position.
 
     Parameters
@@ -99,6 +100,8 @@ def buffeting_response(case, x: float, y: float, speeds=None) -> xr.Dataset:
     speeds : array_like, optional
         V0 [m s-1]; default ``[response] speeds``, else 39 speeds up to 0.999 of the
         critical speed (or 40 up to speed_max when stable).
+    progress : bool or None
+        Show a progress bar over the speeds on stderr (None: only on a terminal).
 
     Returns
     -------
@@ -157,7 +160,10 @@ def buffeting_response(case, x: float, y: float, speeds=None) -> xr.Dataset:
         along = np.full((speeds.size, z_out.size, len(comps)), np.nan)
         shapes_out = model.span.basis_at(z_out)
     minv = np.linalg.inv(system.mass)
+    bar = _speed_bar(progress, speeds.size)
     for i, v in enumerate(speeds):      # a few tens of speeds, each fully vectorised
+        if bar is not None:
+            bar.update(1)
         c, k = system.at_speed(np.array([v]))
         c, k = c.reshape(n, n), k.reshape(n, n)
         lam = np.linalg.eigvals(stability.state_matrix(system.mass, c, k))
@@ -177,6 +183,8 @@ def buffeting_response(case, x: float, y: float, speeds=None) -> xr.Dataset:
         if model.span is not None:
             var = np.einsum("zki,ij,zkj->zk", shapes_out, cov, shapes_out).real
             along[i] = np.sqrt(np.maximum(var, 0.0))
+    if bar is not None:
+        bar.close()
     ds = _dataset(case, model, x, y, speeds, f_base, comps, rms, psd, zeta_min, stable,
                   critical, kind, f_max)
     if model.span is not None:
@@ -188,6 +196,18 @@ def buffeting_response(case, x: float, y: float, speeds=None) -> xr.Dataset:
                                        * model.span.modes.length)
         ds.attrs["response_z_units"] = "m"
     return ds
+
+
+def _speed_bar(progress, n):
+    import sys
+
+    if progress is None:
+        progress = sys.stderr.isatty()
+    if not progress:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=n, unit="speed", file=sys.stderr, desc="response")
 
 
 def _modal_psd(system, c, k, gains, z_strips, t, spectra, f, v, q):

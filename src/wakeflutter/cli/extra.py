@@ -10,10 +10,37 @@ import numpy as np
 
 from ..errors import UsageError
 
+RAW = argparse.RawDescriptionHelpFormatter
+
+
+FORMATS = """input formats:
+  netCDF (NETCDF3 or NETCDF4)  phi_x/phi_y or velocity components on a (y, x) grid, or
+                               scattered points; CF standard names or --u-variable ...
+  CSV / whitespace text        one point per row: x, y, u, v columns (header names)
+  OpenFOAM case folder         sampled sets or a time folder's vector field (--field-name)
+lengths in m, mm or D (--length-unit), velocities in m/s (--reference-speed) or over V0"""
+
+EXAMPLES = {
+    "map": "example:\n  wakeflutter map examples/gaussian.toml -o out/map.nc --plot out/map.png",
+    "simulate": "example:\n  wakeflutter simulate examples/gaussian.toml --x 10 --y -1 "
+                "--speed 8.8 --duration 200 --plot out/sim.png",
+    "response": "example:\n  wakeflutter response examples/subspan.toml --x 6 --y -0.5 "
+                "-o out/response.nc --plot out/response.png",
+    "field": "example:\n  wakeflutter field info data/cylinder_wake_re100.nc",
+    "field import": "example:\n  wakeflutter field import data/openfoam_cylinder_re100/"
+                    "sample_UMean.csv --diameter 1 --reference-speed 1 -o out/field.nc",
+    "field info": "example:\n  wakeflutter field info data/cylinder_wake_re100.nc",
+    "field plot": "example:\n  wakeflutter field plot data/cylinder_wake_re100.nc "
+                  "-o out/field.png",
+}
+
 
 def add_commands(sub) -> None:
     """Add ``map`` and ``field`` to the subcommands."""
-    mp = sub.add_parser("map", help="stability map over rest positions")
+    mp = sub.add_parser("map", help="stability map over rest positions",
+                        description="The critical speed over a grid of rest positions "
+                        "(with [sweep]: one more dimension per swept parameter).",
+                        epilog=EXAMPLES["map"], formatter_class=RAW)
     mp.add_argument("case", nargs="?", help="TOML case file (default: the built-in case)")
     mp.add_argument("-o", "--output", default="map.nc", help="netCDF output (default map.nc)")
     mp.add_argument("--plot", metavar="PNG", nargs="?", const="map.png",
@@ -29,23 +56,32 @@ def add_commands(sub) -> None:
                     help="continue an interrupted run of the same case into the same output")
     mp.add_argument("--chunk-size", type=int, default=None, metavar="N",
                     help="positions per chunk (default 16384)")
-    mp.add_argument("--debug", action="store_true", default=argparse.SUPPRESS)
+    mp.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                    help=argparse.SUPPRESS)
     mp.set_defaults(func=cmd_map)
 
-    sm = sub.add_parser("simulate", help="time-domain check of the linear theory")
-    sm.add_argument("case")
+    sm = sub.add_parser("simulate", help="time-domain check of the linear theory",
+                        description="Integrate the nonlinear quasi-static equations from a "
+                        "small perturbation along the least stable mode.",
+                        epilog=EXAMPLES["simulate"], formatter_class=RAW)
+    sm.add_argument("case", help="TOML case file")
     sm.add_argument("--x", type=float, required=True, help="rest position x [D]")
     sm.add_argument("--y", type=float, required=True, help="rest position y [D]")
     sm.add_argument("--speed", type=float, required=True, help="V0 [m/s]")
-    sm.add_argument("--duration", type=float, required=True, help="[s]")
+    sm.add_argument("--duration", type=float, required=True,
+                    help="simulated time [s]")
     sm.add_argument("--amplitude", type=float, default=1e-3,
                     help="initial perturbation along the least stable mode [D]")
-    sm.add_argument("-o", "--output", help="netCDF output")
-    sm.add_argument("--plot", metavar="PNG", help="orbit and histories")
-    sm.add_argument("--debug", action="store_true", default=argparse.SUPPRESS)
+    sm.add_argument("-o", "--output", help="netCDF output (none unless given)")
+    sm.add_argument("--plot", metavar="PNG", help="draw the orbit and histories to this PNG")
+    sm.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                    help=argparse.SUPPRESS)
     sm.set_defaults(func=cmd_simulate)
 
-    rp = sub.add_parser("response", help="buffeting response to turbulence against V0")
+    rp = sub.add_parser("response", help="buffeting response to turbulence against V0",
+                        description="RMS displacements and response spectra against V0 "
+                        "at one position (needs [turbulence] in the case).",
+                        epilog=EXAMPLES["response"], formatter_class=RAW)
     rp.add_argument("case", help="TOML case file with [turbulence]")
     rp.add_argument("--x", type=float, required=True, help="position x [D]")
     rp.add_argument("--y", type=float, required=True, help="position y [D]")
@@ -56,25 +92,33 @@ def add_commands(sub) -> None:
     rp.add_argument("--plot", metavar="PNG", nargs="?", const="response.png",
                     help="also plot (default response.png when given without a name)")
     rp.add_argument("--json", action="store_true", help="print the RMS curve as JSON")
-    rp.add_argument("--debug", action="store_true", default=argparse.SUPPRESS)
+    rp.add_argument("--no-progress", action="store_true",
+                    help="no progress bar (shown on a terminal otherwise)")
+    rp.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                    help=argparse.SUPPRESS)
     rp.set_defaults(func=cmd_response)
 
-    fp = sub.add_parser("field", help="import, inspect and plot flow fields")
+    fp = sub.add_parser("field", help="import, inspect and plot flow fields",
+                        description="Import, inspect and plot flow fields.\n\n" + FORMATS,
+                        epilog=EXAMPLES["field"], formatter_class=RAW)
     from .main import _Parser
 
     fsub = fp.add_subparsers(dest="field_command", metavar="ACTION", parser_class=_Parser)
-    imp = fsub.add_parser("import", help="read a field into the canonical netCDF form")
+    imp = fsub.add_parser("import", help="read a field into the canonical netCDF form",
+                          description=FORMATS, epilog=EXAMPLES["field import"], formatter_class=RAW)
     imp.add_argument("source", help="netCDF, CSV/text file or OpenFOAM case folder")
     imp.add_argument("-o", "--output", required=True, help="canonical netCDF to write")
     _field_options(imp)
     imp.set_defaults(func=cmd_field_import)
-    info = fsub.add_parser("info", help="data-quality report of a field")
-    info.add_argument("source")
-    info.add_argument("--json", action="store_true")
+    info = fsub.add_parser("info", help="data-quality report of a field",
+                           description=FORMATS, epilog=EXAMPLES["field info"], formatter_class=RAW)
+    info.add_argument("source", help="netCDF, CSV/text file or OpenFOAM case folder")
+    info.add_argument("--json", action="store_true", help="print the report as JSON")
     _field_options(info)
     info.set_defaults(func=cmd_field_info)
-    pl = fsub.add_parser("plot", help="φx contours with φy arrows")
-    pl.add_argument("source")
+    pl = fsub.add_parser("plot", help="φx contours with φy arrows",
+                         description=FORMATS, epilog=EXAMPLES["field plot"], formatter_class=RAW)
+    pl.add_argument("source", help="netCDF, CSV/text file or OpenFOAM case folder")
     pl.add_argument("-o", "--output", required=True, help="PNG to write")
     _field_options(pl)
     pl.set_defaults(func=cmd_field_plot)
@@ -91,17 +135,25 @@ def _field_options(p) -> None:
                    help="body centre in source coordinates")
     p.add_argument("--length-unit", choices=("m", "mm", "D"), help="unit of the coordinates")
     p.add_argument("--reference-speed", help="V0 [m/s], or 'auto'")
-    p.add_argument("--x-variable")
-    p.add_argument("--y-variable")
-    p.add_argument("--u-variable")
-    p.add_argument("--v-variable")
+    p.add_argument("--x-variable", metavar="NAME",
+                   help="name of the streamwise coordinate (default: found by name/axis)")
+    p.add_argument("--y-variable", metavar="NAME",
+                   help="name of the cross-stream coordinate (default: found by name/axis)")
+    p.add_argument("--u-variable", metavar="NAME",
+                   help="name of the streamwise velocity (default: found by standard name)")
+    p.add_argument("--v-variable", metavar="NAME",
+                   help="name of the cross-stream velocity (default: found by standard name)")
     p.add_argument("--time-mean", action="store_true", help="average over time (netCDF)")
-    p.add_argument("--grid", choices=("auto", "regular", "scattered"), default="auto")
+    p.add_argument("--grid", choices=("auto", "regular", "scattered"), default="auto",
+                   help="points on a regular grid, or scattered (regridded); default auto")
     p.add_argument("--spacing", type=float, help="regridding spacing [D]")
-    p.add_argument("--region", type=float, nargs=4, metavar=("X0", "X1", "Y0", "Y1"))
+    p.add_argument("--region", type=float, nargs=4, metavar=("X0", "X1", "Y0", "Y1"),
+                   help="keep only this window [D] (x from X0 to X1, y from Y0 to Y1)")
     p.add_argument("--time", help="OpenFOAM time folder (default the latest)")
-    p.add_argument("--field-name", default="UMean", help="OpenFOAM vector field")
-    p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS)
+    p.add_argument("--field-name", default="UMean",
+                   help="OpenFOAM vector field (default UMean)")
+    p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                   help=argparse.SUPPRESS)
 
 
 def _options(args) -> dict:
@@ -229,7 +281,8 @@ def cmd_simulate(args) -> int:
 def cmd_response(args) -> int:
     from ..response import buffeting_response, write_response
 
-    ds = buffeting_response(args.case, args.x, args.y, speeds=args.speeds)
+    ds = buffeting_response(args.case, args.x, args.y, speeds=args.speeds,
+                            progress=False if args.no_progress else None)
     write_response(ds, args.output)
     if args.plot:
         from ..plot.response import plot_response

@@ -23,18 +23,27 @@ class _Parser(argparse.ArgumentParser):
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="wakeflutter",
                 description="Quasi-static stability of conductors, cables and pipes in "
-                            "non-uniform cross-flow.")
+                            "non-uniform cross-flow.",
+                epilog="example:\n  wakeflutter map examples/gaussian.toml -o out/map.nc "
+                       "--plot out/map.png",
+                formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--version", action="version", version=f"wakeflutter {__version__}")
     p.add_argument("--debug", action="store_true", help="show tracebacks on errors")
     sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
 
-    pt = sub.add_parser("point", help="stability of one rest position")
+    pt = sub.add_parser("point", help="stability of one rest position",
+                        description="Critical speed, kind, frequency, eigenvalues and mode "
+                        "shape at one rest position.",
+                        epilog="example:\n  wakeflutter point examples/flow_b.toml --x 0 "
+                        "--y 0 --plot out/locus.png",
+                        formatter_class=argparse.RawDescriptionHelpFormatter)
     pt.add_argument("case", help="TOML case file")
     pt.add_argument("--x", type=float, required=True, help="rest position x [D]")
     pt.add_argument("--y", type=float, required=True, help="rest position y [D]")
     pt.add_argument("--json", action="store_true", help="print one JSON object")
     pt.add_argument("--plot", metavar="PNG", help="write the root locus to this PNG")
-    pt.add_argument("--debug", action="store_true", default=argparse.SUPPRESS)
+    pt.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                    help=argparse.SUPPRESS)
     pt.set_defaults(func=cmd_point)
 
     from . import compare, extra, report
@@ -106,6 +115,9 @@ def cmd_point(args) -> int:
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     debug = "--debug" in argv
+    from .manners import one_line_warnings
+
+    one_line_warnings()
     try:
         parser = build_parser()
         args = parser.parse_args(argv)
