@@ -225,3 +225,45 @@ def test_warnings_are_one_line(capsys):
         warnings.warn("first line\n  second line", UserWarning, stacklevel=1)
     err = capsys.readouterr().err
     assert err == "wakeflutter: warning: first line second line\n"
+
+
+def readme_commands():
+    """The README's example commands (the block that writes into out/)."""
+    text = (Path(__file__).parents[1] / "README.md").read_text()
+    start = text.index("The examples write into `out/`")
+    block = text[text.index("```sh", start) + 5:text.index("```", text.index("```sh", start) + 5)]
+    lines = [ln.split("#")[0].strip() for ln in block.splitlines()]
+    return [ln for ln in lines if ln.startswith(".venv/bin/wakeflutter")]
+
+
+@pytest.mark.slow
+def test_readme_commands_run_with_their_plots(tmp_path, monkeypatch):
+    """Every README example command, as written (plots included), from a folder that
+    looks like the repository; every PNG named is a real figure, the report a PDF."""
+    import shlex
+
+    from wakeflutter.cli.main import main
+
+    root = Path(__file__).parents[1]
+    for name in ("examples", "data"):
+        (tmp_path / name).symlink_to(root / name)
+    (tmp_path / "out").mkdir()
+    monkeypatch.chdir(tmp_path)
+    commands = readme_commands()
+    assert len(commands) >= 12
+    for cmd in commands:
+        argv = shlex.split(cmd)[1:]
+        assert main(argv) == 0, cmd
+    for cmd in commands:
+        argv = shlex.split(cmd)
+        if "--plot" in argv:
+            png = Path(argv[argv.index("--plot") + 1])
+            if "sweep" in png.name:
+                for z in ("0.005", "0.02"):
+                    assert_real_png(png.with_name(f"sweep_damping_ratio={z}.png"))
+                    assert_real_png(png.with_name(f"sweep_design_damping_ratio={z}.png"))
+            else:
+                assert_real_png(png)
+        if argv[1] == "field" and argv[2] == "plot":
+            assert_real_png(argv[argv.index("-o") + 1])
+    assert Path("out/sweep-report.pdf").read_bytes().startswith(b"%PDF")

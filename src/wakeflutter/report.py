@@ -80,14 +80,66 @@ def find_field_file(ds: xr.Dataset, map_path, field=None):
     return None, options, f"field file {rel} not found beside the case, the map or here"
 
 
-def _text_page(pdf, title: str, lines: list, fontsize: float = 9.0) -> None:
+def _wrap(lines: list, width: int = 92) -> list:
+    """Lines folded to ``width`` characters, continuations under the value column."""
+    import textwrap
+
+    out = []
+    for line in lines:
+        indent = " " * 17 if len(line) > 17 and line[:17].rstrip() != line[:17] else "  "
+        out += textwrap.wrap(line, width, subsequent_indent=indent,
+                             drop_whitespace=False) or [""]
+    return out
+
+
+def text_figure(title: str, lines: list, fontsize: float = 9.0):
+    """An A4 page of monospaced lines under a title (a report page)."""
     import matplotlib.pyplot as plt
 
+    lines = _wrap(lines)
     fig = plt.figure(figsize=PAGE)
     fig.text(0.07, 0.95, title, fontsize=14, weight="bold", va="top")
     fig.text(0.07, 0.91, "\n".join(lines), fontsize=fontsize, va="top", family="monospace")
+    return fig
+
+
+def _text_page(pdf, title: str, lines: list, fontsize: float = 9.0) -> None:
+    import matplotlib.pyplot as plt
+
+    fig = text_figure(title, lines, fontsize)
     pdf.savefig(fig)
     plt.close(fig)
+
+
+def summary_figure(ds: xr.Dataset):
+    """The report's first page: :func:`summary_lines` and the lowest critical speed."""
+    from .maps import summarize
+    from .plot.maps import declutter, draw_map, legend_handles, nice_levels
+
+    low = summarize(ds)["lowest_critical_speed"]
+    low_text = f"{low['speed']:.6g} m/s" if low else "none up to speed_max"
+    fig = text_figure("Stability map: summary", summary_lines(ds)
+                      + ["", f"LOWEST CRITICAL SPEED: {low_text}"])
+    # the map (for a sweep: the panel holding the lowest critical speed) below the text
+    sweep = [d for d in ds["critical_speed"].dims if d not in ("y", "x")]
+    panel = ds.sel({d: low[d] for d in sweep}) if (sweep and low) else \
+        (ds.isel({d: 0 for d in sweep}) if sweep else ds)
+    ax = fig.add_axes([0.09, 0.12, 0.8, 0.42])
+    ax.set_anchor("N")
+    vc = panel["critical_speed"].values
+    levels = nice_levels(np.nanmin(vc), np.nanmax(vc)) if np.isfinite(vc).any() else None
+    cf, texts = draw_map(ax, panel, levels, contours=None, label_size=6)
+    if cf is not None:
+        cax = ax.inset_axes([1.02, 0.0, 0.025, 1.0])
+        fig.colorbar(cf, cax=cax, ticks=levels[::2]).set_label("V_cr [m/s]", fontsize=8)
+    ax.set_xlabel("x / D")
+    ax.set_ylabel("y / D")
+    ax.legend(handles=legend_handles(panel), fontsize=6, loc="upper left", framealpha=0.9)
+    where = ", ".join(f"{d} = {low[d]:g}" for d in sweep) if (sweep and low) else ""
+    ax.set_title("the map" + (f" at {where} (where the lowest is)" if where else ""),
+                 fontsize=9)
+    declutter(fig, texts)
+    return fig
 
 
 def _table_pages(pdf, title: str, rows: list, per_page: int = 48) -> int:
@@ -157,7 +209,6 @@ def write_report(map_path, output, field=None) -> dict:
     ds = open_map(map_path)
     s = summarize(ds)
     low = s["lowest_critical_speed"]
-    low_text = f"{low['speed']:.6g} m/s" if low else "none up to speed_max"
     meta = {"Title": f"wakeflutter report: {ds.attrs.get('title', '')}",
             "Author": str(ds.attrs.get("institution", "")),
             "Subject": f"stability map {Path(map_path).name}",
@@ -166,8 +217,9 @@ def write_report(map_path, output, field=None) -> dict:
             "Creator": f"wakeflutter {__version__}"}
     pages = 0
     with atomic_path(output) as tmp, PdfPages(tmp, metadata=meta) as pdf:
-        _text_page(pdf, "Stability map: summary", summary_lines(ds)
-                   + ["", f"LOWEST CRITICAL SPEED: {low_text}"])
+        fig = summary_figure(ds)
+        pdf.savefig(fig)
+        plt.close(fig)
         pages += 1
         pages += _table_pages(pdf, "The case", case_rows(ds))
         path, options, note = find_field_file(ds, map_path, field)
