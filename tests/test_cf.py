@@ -118,3 +118,28 @@ def test_torsion_component_goes_to_its_own_variables():
     np.testing.assert_array_equal(out["displacement_rms"].values, rms[:, :2])
     assert out["rotation_rms"].attrs["units"] == "rad"
     assert out["rotation_psd"].attrs["units"] == "rad2 Hz-1"
+
+
+def test_flattened_sweep_for_three_dimension_viewers(tmp_path, monkeypatch):
+    """flatten_sweep folds the swept dimensions into one (the last fastest, as numpy's
+    C-order reshape does): values and per-case parameters match, 3-D, CF clean."""
+    from wakeflutter.cli.main import main
+    from wakeflutter.maps import flatten_sweep, write_map
+
+    monkeypatch.chdir(tmp_path)
+    assert main(["map", str(EX / "sweep.toml"), "-o", "s.nc", "--no-plot"]) == 0
+    with xr.open_dataset(tmp_path / "s.nc") as ds:
+        ds = ds.load()
+    flat = flatten_sweep(ds)
+    vc = ds["critical_speed"].values
+    assert flat["critical_speed"].dims == ("sweep_case", "y", "x")
+    np.testing.assert_array_equal(flat["critical_speed"].values,
+                                  vc.reshape(-1, *vc.shape[-2:]))
+    k = 7
+    i, j, m = np.unravel_index(k, vc.shape[:3])
+    assert float(flat["axis_angle"][k]) == float(ds["axis_angle"][i])
+    assert float(flat["frequency_ratio"][k]) == float(ds["frequency_ratio"][j])
+    assert float(flat["damping_ratio"][k]) == float(ds["damping_ratio"][m])
+    write_map(flat, tmp_path / "flat.nc")
+    errors, warnings = check(tmp_path / "flat.nc", tmp_path)
+    assert errors == [] and warnings == [], (errors, warnings)

@@ -627,3 +627,30 @@ def map_results(model: Model, x: np.ndarray, y: np.ndarray) -> dict:
     for k in RESULT_VARS:
         out[k] = getattr(res, k)
     return out
+
+
+def flatten_sweep(ds: xr.Dataset) -> xr.Dataset:
+    """A sweep map with its swept dimensions folded into one, ``sweep_case`` (the
+    combinations in order, the last parameter fastest): every variable on
+    (sweep_case, y, x), each swept parameter an auxiliary coordinate on ``sweep_case``.
+
+    For viewers that read at most three dimensions (ParaView's NetCDF CF reader refuses
+    variables of more than 3 dimensions unless the first is time). A map without a sweep
+    is returned as it is.
+    """
+    dims = [d for d in ds["critical_speed"].dims if d not in ("y", "x")]
+    if not dims:
+        return ds
+    names = list(dims)
+    shape = [ds.sizes[d] for d in names]
+    grids = np.meshgrid(*(ds[d].values for d in names), indexing="ij")
+    out = ds.transpose(*names, "y", "x").stack(sweep_case=names)
+    out = out.drop_vars(["sweep_case", *names]).transpose("sweep_case", "y", "x")
+    out = out.assign_coords(sweep_case=("sweep_case", np.arange(int(np.prod(shape))), {
+        "long_name": "index of the sweep combination (" + ", ".join(names)
+                     + "; the last fastest)", "units": "1"}))
+    for d, g in zip(names, grids, strict=True):
+        out = out.assign_coords({d: ("sweep_case", g.ravel(), dict(ds[d].attrs))})
+    for v in out.data_vars:
+        out[v].attrs["coordinates"] = " ".join(names)
+    return out
