@@ -294,19 +294,30 @@ def sweep_figures(ds, contours=None, title=None):
 
 def _small_multiples(ds, shown, levels, contours, title, where):
     plt = _pyplot()
-    cols = ds[shown[0]].values
-    rows = ds[shown[1]].values if len(shown) > 1 else [None]
+    # panels: columns by the first swept parameter, rows by the second; one parameter
+    # alone is wrapped three panels to a row
+    if len(shown) > 1:
+        grid = [[{shown[0]: c, shown[1]: r} for c in ds[shown[0]].values]
+                for r in ds[shown[1]].values]
+    else:
+        vals = list(ds[shown[0]].values)
+        ncol = min(len(vals), 3)
+        grid = [[{shown[0]: v} for v in vals[i:i + ncol]] for i in range(0, len(vals), ncol)]
+    nrow, ncol = len(grid), max(len(r) for r in grid)
     x, y = ds["x"].values, ds["y"].values
     aspect = (y.max() - y.min()) / (x.max() - min(x.min(), -1.0))
     w = 3.6
-    fig, axes = plt.subplots(len(rows), len(cols), figsize=(w * len(cols) + 0.8,
-                             w * aspect * len(rows) + 1.9), sharex=True, sharey=True,
-                             squeeze=False, constrained_layout=True)
+    fig, axes = plt.subplots(nrow, ncol, figsize=(w * ncol + 0.8, w * aspect * nrow + 1.9),
+                             sharex=True, sharey=True, squeeze=False,
+                             constrained_layout=True)
     cf, texts = None, []
-    for i, r in enumerate(rows):
-        for j, c in enumerate(cols):
+    for i in range(nrow):
+        for j in range(ncol):
             ax = axes[i, j]
-            sel = {shown[0]: c} | ({shown[1]: r} if r is not None else {})
+            if j >= len(grid[i]):
+                ax.set_visible(False)
+                continue
+            sel = grid[i][j]
             panel = ds.sel(sel)
             got, t = draw_map(ax, panel, levels, contours=contours, label_size=6,
                               compact=True)
@@ -314,8 +325,9 @@ def _small_multiples(ds, shown, levels, contours, title, where):
             texts += t
             ax.set_title(", ".join(_value_label(ds, d, v) for d, v in sel.items()),
                          fontsize=8)
-            if i == len(rows) - 1:
+            if i == nrow - 1 or j >= len(grid[-1]):
                 ax.set_xlabel("x / D")
+                ax.xaxis.set_tick_params(labelbottom=True)
             if j == 0:
                 ax.set_ylabel("y / D")
     if cf is not None:
@@ -369,10 +381,18 @@ def _design_curves(ds, shown, title, where):
             for row, arr in enumerate(arrs):
                 col = arr[:, k] if other else arr
                 axes[row, j].plot(xv, col, **style)
+        # the position panels span the mapped range: a lowest point on the frame is on
+        # the map's edge ("map further out")
+        for row, ax_name in ((1, "x"), (2, "y")):
+            lo, hi = float(ds[ax_name].values.min()), float(ds[ax_name].values.max())
+            pad = 0.03 * (hi - lo) if hi > lo else 0.5
+            axes[row, j].set_ylim(lo - pad, hi + pad)
         axes[0, j].set_ylabel("lowest critical speed [m/s]")
         axes[1, j].set_ylabel("at x / D")
         axes[2, j].set_ylabel("at y / D")
-        axes[2, j].set_xlabel(ds[d].attrs.get("long_name", d))
+        unit = ds[d].attrs.get("units", "1")
+        axes[2, j].set_xlabel(ds[d].attrs.get("long_name", d)
+                              + (f" [{unit}]" if unit not in ("1", "") else ""))
         for row in range(3):
             axes[row, j].grid(True, alpha=0.3)
         if other:
@@ -380,7 +400,8 @@ def _design_curves(ds, shown, title, where):
         axes[0, j].set_title(f"against {ds[d].attrs.get('long_name', d)}", fontsize=9)
     head = title or ds.attrs.get("title", "stability map")
     fig.suptitle(f"{head}: design curves" + (f"\n{where}" if where else "") +
-                 "\n(lowest over the mapped positions; no point: stable everywhere)",
+                 "\n(lowest over the mapped positions; no point: stable everywhere; the "
+                 "position panels span the mapped range)",
                  fontsize=9)
     return fig
 
