@@ -142,3 +142,20 @@ def test_report_with_field_file(tmp_path):
     with xr.open_dataset(case.parent / "cylinder_wake_re100.nc") as f:
         ny, nx = f.sizes["y"], f.sizes["x"]
     assert f"grid             {ny} (y) x {nx} (x)" in page
+
+
+def test_compare_sweeps_of_the_same_parameters(tmp_path):
+    """Two sweeps over the same values compare combination by combination."""
+    from wakeflutter.compare import compare_maps
+    from wakeflutter.plot.compare import plot_comparison
+
+    sweep = '"conductor.axis_angle" = [0.0, 20.0]'
+    a = small_case(tmp_path, "a", 0.005, sweep=sweep)
+    b = small_case(tmp_path, "b", 0.02, sweep=sweep)
+    with xr.open_dataset(a) as da, xr.open_dataset(b) as db:
+        c = compare_maps(da.load(), db.load())
+        np.testing.assert_array_equal(c["speed_ratio"].values,
+                                      db["critical_speed"].values / da["critical_speed"].values)
+    assert c.attrs["lowest_a"] == lowest_from_file(a)
+    out = plot_comparison(c, tmp_path / "c.png")
+    assert Path(out[0]).stat().st_size > 20000

@@ -267,3 +267,21 @@ def test_readme_commands_run_with_their_plots(tmp_path, monkeypatch):
         if argv[1] == "field" and argv[2] == "plot":
             assert_real_png(argv[argv.index("-o") + 1])
     assert Path("out/sweep-report.pdf").read_bytes().startswith(b"%PDF")
+
+
+def test_span_modes_hatched_per_mode(tmp_path):
+    """Each spanwise mode ≥ 2 gets its own hatch and legend entry; mode 1 alone says so."""
+    from wakeflutter.plot.maps import MODE_HATCHES, legend_handles, plot_map
+
+    ds = synthetic_map()
+    mode = np.where(np.isin(ds["instability"].values, (1, 2, 4)), 1, 0).astype(np.int8)
+    ds["mode"] = (("y", "x"), mode)
+    labels = [h.get_label() for h in legend_handles(ds)]
+    assert "spanwise mode 1 wherever unstable" in labels
+    mode[:, 12:16] = np.where(mode[:, 12:16] > 0, 2, 0)
+    mode[:, 16:] = np.where(mode[:, 16:] > 0, 3, 0)
+    ds["mode"] = (("y", "x"), mode)
+    handles = {h.get_label(): h for h in legend_handles(ds)}
+    assert handles["spanwise mode 2 unstable"].get_hatch() == MODE_HATCHES[0]
+    assert handles["spanwise mode 3 unstable"].get_hatch() == MODE_HATCHES[1]
+    assert_real_png(plot_map(ds, tmp_path / "span.png")[0])
