@@ -216,13 +216,24 @@ def test_field_help_lists_the_formats(capsys):
 def test_warnings_are_one_line(capsys):
     import warnings
 
+    from wakeflutter.cli import main as cli_main
     from wakeflutter.cli.main import main
+
+    def warn_then_point(args):
+        warnings.warn("first line\n  second line", UserWarning, stacklevel=1)
+        return 0
 
     with warnings.catch_warnings():
         warnings.simplefilter("always")
-        assert main(["point", str(EX / "flow_b.toml"), "--x", "0", "--y", "0", "--json"]) == 0
-        capsys.readouterr()
-        warnings.warn("first line\n  second line", UserWarning, stacklevel=1)
+        before = warnings.showwarning
+        orig = cli_main.cmd_point
+        cli_main.cmd_point = warn_then_point
+        try:
+            # the parser binds cmd_point when it is built: build it after the swap
+            assert main(["point", str(EX / "flow_b.toml"), "--x", "0", "--y", "0"]) == 0
+        finally:
+            cli_main.cmd_point = orig
+        assert warnings.showwarning is before          # put back after the command
     err = capsys.readouterr().err
     assert err == "wakeflutter: warning: first line second line\n"
 

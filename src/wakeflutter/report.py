@@ -221,7 +221,8 @@ def write_report(map_path, output, field=None) -> dict:
         pdf.savefig(fig)
         plt.close(fig)
         pages += 1
-        pages += _table_pages(pdf, "The case", case_rows(ds))
+        pages += _table_pages(pdf, "The case (as written; defaults not listed)",
+                              case_rows(ds))
         path, options, note = find_field_file(ds, map_path, field)
         field_lines = [f"field file: {note}"]
         if path is not None:

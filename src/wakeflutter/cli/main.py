@@ -117,7 +117,7 @@ def main(argv=None) -> int:
     debug = "--debug" in argv
     from .manners import one_line_warnings
 
-    one_line_warnings()
+    restore_warnings = one_line_warnings()
     try:
         parser = build_parser()
         args = parser.parse_args(argv)
@@ -141,3 +141,5 @@ def main(argv=None) -> int:
         print(f"wakeflutter: internal error: {type(exc).__name__}: {exc} "
               "(rerun with --debug for the traceback)", file=sys.stderr)
         return 1
+    finally:
+        restore_warnings()

@@ -12,6 +12,13 @@ def _show(message, category, filename, lineno, file=None, line=None) -> None:
     print(f"wakeflutter: warning: {text}{kind}", file=file or sys.stderr)
 
 
-def one_line_warnings() -> None:
-    """Print every warning as ``wakeflutter: warning: …`` on one line of stderr."""
+def one_line_warnings():
+    """Print every warning as ``wakeflutter: warning: …`` on one line of stderr; returns
+    a function that puts the previous warning printer back."""
+    previous = warnings.showwarning
     warnings.showwarning = _show
+
+    def restore() -> None:
+        warnings.showwarning = previous
+
+    return restore
