@@ -120,9 +120,9 @@ def compare_maps(a: xr.Dataset, b: xr.Dataset, names=("A", "B")) -> xr.Dataset:
         attrs[f"lowest_{tag}"] = low["speed"] if low else np.nan
         attrs[f"lowest_{tag}_units"] = "m s-1"
         if low:
-            attrs[f"lowest_{tag}_at"] = ", ".join(
-                f"{k} = {v:g}" for k, v in low.items()
-                if k not in ("speed", "instability", "frequency", "reduced_velocity", "mode"))
+            keys = ["x", "y"] + [k for k in low if k not in (
+                "x", "y", "speed", "instability", "frequency", "reduced_velocity", "mode")]
+            attrs[f"lowest_{tag}_at"] = ", ".join(f"{k} = {low[k]:g}" for k in keys)
     attrs["lowest_change"] = attrs["lowest_b"] - attrs["lowest_a"]
     attrs["lowest_change_units"] = "m s-1"
     attrs["lowest_ratio"] = attrs["lowest_b"] / attrs["lowest_a"] \
