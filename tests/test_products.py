@@ -296,3 +296,14 @@ def test_span_modes_hatched_per_mode(tmp_path):
     assert handles["spanwise mode 2 unstable"].get_hatch() == MODE_HATCHES[0]
     assert handles["spanwise mode 3 unstable"].get_hatch() == MODE_HATCHES[1]
     assert_real_png(plot_map(ds, tmp_path / "span.png")[0])
+
+
+def test_response_progress_bar(capsys):
+    """progress=True draws a bar over the speeds on stderr; the default draws none."""
+    import wakeflutter as wf
+
+    wf.buffeting_response(EX / "subspan.toml", 6.0, -0.5, speeds=[2.0, 4.0], progress=True)
+    err = capsys.readouterr().err
+    assert "response" in err and "2/2" in err
+    wf.buffeting_response(EX / "subspan.toml", 6.0, -0.5, speeds=[2.0, 4.0])
+    assert capsys.readouterr().err == ""
