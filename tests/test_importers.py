@@ -242,7 +242,10 @@ def test_canonical_file_is_cf_and_atomic(tmp_path):
     wf.write_field(ds, p)
     back = xr.open_dataset(p)
     assert back.attrs["Conventions"].startswith("CF")
-    assert back.x.attrs["axis"] == "X" and back.phi_x.attrs["units"] == "1"
+    # positions over D are not spatial axes in CF's sense (no axis = "X"), and
+    # coordinates carry no _FillValue (CF 2.5.1)
+    assert "axis" not in back.x.attrs and back.phi_x.attrs["units"] == "1"
+    assert "_FillValue" not in back.x.encoding
     assert "wakeflutter" in back.attrs["history"]
     assert back.phi_x.encoding.get("zlib")
     back.close()

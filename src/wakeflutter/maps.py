@@ -20,6 +20,7 @@ from .case import Case, load_case
 from .core import stability
 from .core.sections import Tabulated
 from .errors import CaseError
+from .io.cf import REFERENCES, institution
 
 # reasons why a position has no result
 NO_DATA_NONE, NO_DATA_OUTSIDE, NO_DATA_REVERSED, NO_DATA_TABLE = 0, 1, 2, 3
@@ -177,10 +178,25 @@ def _stack_sweep(maps: list, sweep: dict, names: list) -> xr.Dataset:
     index = np.arange(len(maps)).reshape(shape)
     out = stacked.isel(_combo=xr.DataArray(index, dims=dims))
     for d, k in zip(dims, names, strict=True):
-        out = out.assign_coords({d: (d, np.asarray(sweep[k]), {"long_name": k})})
+        out = out.assign_coords({d: (d, np.asarray(sweep[k]), {
+            "long_name": k, "units": _sweep_units(k)})})
     out = out.drop_vars("_combo", errors="ignore")
     out.attrs["sweep"] = ", ".join(names)
     return out.transpose(*dims, "y", "x")
+
+
+# units of the sweepable keys that have one (others are counts or names: "1")
+_SWEEP_UNITS = {"diameter": "m", "mass": "kg m-1", "axis_angle": "degree",
+                "orientation": "degree", "inertia": "kg m", "torsion_frequency": "Hz",
+                "rotation_radius": "m", "density": "kg m-3", "speed_max": "m s-1",
+                "length": "m", "tension": "N", "bending_stiffness": "N m2",
+                "axial_stiffness": "N", "angle": "degree", "length_scale": "m",
+                "table_speed": "m s-1", "frequency_max": "Hz"}
+
+
+def _sweep_units(key: str) -> str:
+    """UDUNITS string of a swept case key ("1" for ratios, counts and positions in D)."""
+    return _SWEEP_UNITS.get(key.rpartition(".")[2], "1")
 
 
 def _dask_map(case, xs, ys, chunk_size):
@@ -294,19 +310,18 @@ def map_dataset(case: Case, model: Model, xs, ys, arrays: dict) -> xr.Dataset:
         coords={
             "x": ("x", np.asarray(xs, dtype=float),
                   {"units": "1", "long_name": "rest position downstream of the windward "
-                   "conductor, over its diameter", "axis": "X"}),
+                   "conductor, over its diameter"}),
             "y": ("y", np.asarray(ys, dtype=float),
                   {"units": "1", "long_name": "rest position across the stream, over the "
-                   "windward diameter", "axis": "Y"}),
+                   "windward diameter"}),
         },
         attrs={
             "Conventions": "CF-1.10",
             "title": case["title"] or "wakeflutter stability map",
-            "institution": "",
+            "institution": institution(),
             "source": f"wakeflutter {__version__}",
             "history": _history(),
-            "references": "quasi-static theory of bodies in non-uniform cross-flow; "
-                          "Simpson (1971), Price (1975)",
+            "references": REFERENCES,
             "case_toml": case.text,
             "case_file": case.source,
             "wakeflutter_version": __version__,
@@ -484,14 +499,10 @@ def _qs_reasons(flags: int) -> list[str]:
 
 def write_map(ds: xr.Dataset, path) -> None:
     """Write a map to netCDF-4 with compression, atomically."""
-    from .io.atomic import atomic_path
+    from .io.cf import write_cf
 
-    enc = {v: {"zlib": True, "complevel": 4} for v in ds.data_vars}
-    for v in ("critical_speed", "onset_frequency", "reduced_velocity"):
-        if v in ds:
-            enc[v]["_FillValue"] = np.nan
-    with atomic_path(path) as tmp:
-        ds.to_netcdf(tmp, format="NETCDF4", engine="netcdf4", encoding=enc)
+    write_cf(ds, path, nan_fill=("critical_speed", "onset_frequency", "reduced_velocity",
+                                 "deflected_x", "deflected_y"))
 
 
 
@@ -877,4 +888,31 @@ def map_results(model: Model, x: np.ndarray, y: np.ndarray) -> dict:
     res = label_kinds(model, res)
     for k in RESULT_VARS:
         out[k] = getattr(res, k)
+    return out
+
+
+def flatten_sweep(ds: xr.Dataset) -> xr.Dataset:
+    """A sweep map with its swept dimensions folded into one, ``sweep_case`` (the
+    combinations in order, the last parameter fastest): every variable on
+    (sweep_case, y, x), each swept parameter an auxiliary coordinate on ``sweep_case``.
+
+    For viewers that read at most three dimensions (ParaView's NetCDF CF reader refuses
+    variables of more than 3 dimensions unless the first is time). A map without a sweep
+    is returned as it is.
+    """
+    dims = [d for d in ds["critical_speed"].dims if d not in ("y", "x")]
+    if not dims:
+        return ds
+    names = list(dims)
+    shape = [ds.sizes[d] for d in names]
+    grids = np.meshgrid(*(ds[d].values for d in names), indexing="ij")
+    out = ds.transpose(*names, "y", "x").stack(sweep_case=names)
+    out = out.drop_vars(["sweep_case", *names]).transpose("sweep_case", "y", "x")
+    out = out.assign_coords(sweep_case=("sweep_case", np.arange(int(np.prod(shape))), {
+        "long_name": "index of the sweep combination (" + ", ".join(names)
+                     + "; the last fastest)", "units": "1"}))
+    for d, g in zip(names, grids, strict=True):
+        out = out.assign_coords({d: ("sweep_case", g.ravel(), dict(ds[d].attrs))})
+    for v in out.data_vars:
+        out[v].attrs["coordinates"] = " ".join(names)
     return out

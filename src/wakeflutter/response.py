@@ -87,7 +87,8 @@ def default_speeds(model, critical: float | None) -> np.ndarray:
                                  1 - np.geomspace(0.05, 1e-3, 12)[1:]])
 
 
-def buffeting_response(case, x: float, y: float, speeds=None) -> xr.Dataset:
+def buffeting_response(case, x: float, y: float, speeds=None, *,
+                       progress: bool | None = False) -> xr.Dataset:
     """RMS displacements and response spectra against V0 at one position.
 
     Parameters
@@ -99,6 +100,8 @@ def buffeting_response(case, x: float, y: float, speeds=None) -> xr.Dataset:
     speeds : array_like, optional
         V0 [m s-1]; default ``[response] speeds``, else 39 speeds up to 0.999 of the
         critical speed (or 40 up to speed_max when stable).
+    progress : bool or None
+        Show a progress bar over the speeds on stderr (None: only on a terminal).
 
     Returns
     -------
@@ -157,7 +160,10 @@ def buffeting_response(case, x: float, y: float, speeds=None) -> xr.Dataset:
         along = np.full((speeds.size, z_out.size, len(comps)), np.nan)
         shapes_out = model.span.basis_at(z_out)
     minv = np.linalg.inv(system.mass)
+    bar = _speed_bar(progress, speeds.size)
     for i, v in enumerate(speeds):      # a few tens of speeds, each fully vectorised
+        if bar is not None:
+            bar.update(1)
         c, k = system.at_speed(np.array([v]))
         c, k = c.reshape(n, n), k.reshape(n, n)
         lam = np.linalg.eigvals(stability.state_matrix(system.mass, c, k))
@@ -177,6 +183,8 @@ def buffeting_response(case, x: float, y: float, speeds=None) -> xr.Dataset:
         if model.span is not None:
             var = np.einsum("zki,ij,zkj->zk", shapes_out, cov, shapes_out).real
             along[i] = np.sqrt(np.maximum(var, 0.0))
+    if bar is not None:
+        bar.close()
     ds = _dataset(case, model, x, y, speeds, f_base, comps, rms, psd, zeta_min, stable,
                   critical, kind, f_max)
     if model.span is not None:
@@ -188,6 +196,18 @@ def buffeting_response(case, x: float, y: float, speeds=None) -> xr.Dataset:
                                        * model.span.modes.length)
         ds.attrs["response_z_units"] = "m"
     return ds
+
+
+def _speed_bar(progress, n):
+    import sys
+
+    if progress is None:
+        progress = sys.stderr.isatty()
+    if not progress:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=n, unit="speed", file=sys.stderr, desc="response")
 
 
 def _modal_psd(system, c, k, gains, z_strips, t, spectra, f, v, q):
@@ -218,10 +238,10 @@ def _dataset(case, model, x, y, speeds, f_base, comps, rms, psd, zeta_min, stabl
     ds = xr.Dataset(
         {
             "displacement_rms": (("speed", "component"), rms, {
-                "units": "m (rad for theta)", "long_name": "RMS buffeting displacement",
+                "units": "m", "long_name": "RMS buffeting displacement",
                 "comment": "NaN where the linear system is unstable (unbounded)"}),
             "displacement_psd": (("speed", "frequency", "component"), psd, {
-                "units": "m2 Hz-1 (rad2 Hz-1 for theta)",
+                "units": "m2 Hz-1",
                 "long_name": "one-sided power spectral density of the displacement",
                 "comment": "on the base frequency grid; the RMS is integrated on nodes "
                            "that resolve every resonance peak"}),
@@ -234,10 +254,13 @@ def _dataset(case, model, x, y, speeds, f_base, comps, rms, psd, zeta_min, stabl
         },
         coords={
             "speed": ("speed", speeds, {"units": "m s-1", "long_name": "free-stream speed"}),
-            "frequency": ("frequency", f_base, {"units": "Hz"}),
+            "frequency": ("frequency", f_base, {"units": "Hz",
+                                                "long_name": "frequency of the spectra"}),
             "component": ("component", np.array(comps), {
-                "long_name": "displacement component: u along x, v along y",
-                "units_of_each": " ".join(units[c] for c in comps)}),
+                "long_name": "displacement component: u along x, v along y, theta rotation",
+                "units_of_each": " ".join(units[c] for c in comps),
+                "comment": "in a file, the theta component is held by rotation_rms and "
+                           "rotation_psd [rad, rad2 Hz-1]"}),
         },
         attrs={
             "Conventions": "CF-1.10",
@@ -264,10 +287,35 @@ def _dataset(case, model, x, y, speeds, f_base, comps, rms, psd, zeta_min, stabl
     return ds
 
 
-def write_response(ds: xr.Dataset, path) -> None:
-    """Write a response dataset to netCDF-4, atomically."""
-    from .io.atomic import atomic_path
+def file_form(ds: xr.Dataset) -> xr.Dataset:
+    """The response as written: one unit per variable (CF). A torsional section's
+    ``theta`` component moves from ``displacement_*`` [m] to ``rotation_rms`` [rad] and
+    ``rotation_psd`` [rad2 Hz-1]; ``component`` is a character-array label."""
+    from .io.cf import cf_globals, label_coordinate
 
-    enc = {v: {"zlib": True, "complevel": 4} for v in ds.data_vars}
-    with atomic_path(path) as tmp:
-        ds.to_netcdf(tmp, format="NETCDF4", engine="netcdf4", encoding=enc)
+    out = ds.copy()
+    comps = [str(c) for c in ds["component"].values]
+    if "theta" in comps:
+        theta = ds.sel(component="theta")
+        out = ds.sel(component=[c for c in comps if c != "theta"])
+        out["rotation_rms"] = theta["displacement_rms"].drop_vars("component")
+        out["rotation_rms"].attrs = {"units": "rad", "long_name": "RMS buffeting rotation",
+                                     "comment": "NaN where the linear system is unstable"}
+        out["rotation_psd"] = theta["displacement_psd"].drop_vars("component")
+        out["rotation_psd"].attrs = {
+            "units": "rad2 Hz-1",
+            "long_name": "one-sided power spectral density of the rotation"}
+        if "displacement_rms_along_span" in ds:
+            out["displacement_rms_along_span"] = out["displacement_rms_along_span"]
+        out["component"].attrs["units_of_each"] = " ".join(
+            "m" for c in comps if c != "theta")
+    out["component"].attrs.pop("comment", None)
+    label_coordinate(out, "component", "displacement component: u along x, v along y")
+    return cf_globals(out, title="wakeflutter buffeting response")
+
+
+def write_response(ds: xr.Dataset, path) -> None:
+    """Write a response dataset to netCDF-4, atomically (in :func:`file_form`)."""
+    from .io.cf import write_cf
+
+    write_cf(file_form(ds), path)

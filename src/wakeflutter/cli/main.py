@@ -47,23 +47,34 @@ def case_inputs(case) -> list:
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="wakeflutter",
                 description="Quasi-static stability of conductors, cables and pipes in "
-                            "non-uniform cross-flow.")
+                            "non-uniform cross-flow.",
+                epilog="example:\n  wakeflutter map examples/gaussian.toml -o out/map.nc "
+                       "--plot out/map.png",
+                formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--version", action="version", version=f"wakeflutter {__version__}")
     p.add_argument("--debug", action="store_true", help="show tracebacks on errors")
     sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
 
-    pt = sub.add_parser("point", help="stability of one rest position")
+    pt = sub.add_parser("point", help="stability of one rest position",
+                        description="Critical speed, kind, frequency, eigenvalues and mode "
+                        "shape at one rest position.",
+                        epilog="example:\n  wakeflutter point examples/flow_b.toml --x 0 "
+                        "--y 0 --plot out/locus.png",
+                        formatter_class=argparse.RawDescriptionHelpFormatter)
     pt.add_argument("case", help="TOML case file")
     pt.add_argument("--x", type=finite_float, required=True, help="rest position x [D]")
     pt.add_argument("--y", type=finite_float, required=True, help="rest position y [D]")
     pt.add_argument("--json", action="store_true", help="print one JSON object")
     pt.add_argument("--plot", metavar="PNG", help="write the root locus to this PNG")
-    pt.add_argument("--debug", action="store_true", default=argparse.SUPPRESS)
+    pt.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                    help=argparse.SUPPRESS)
     pt.set_defaults(func=cmd_point)
 
-    from . import extra
+    from . import compare, extra, report
 
     extra.add_commands(sub)
+    compare.add_command(sub)
+    report.add_command(sub)
     return p
 
 
@@ -164,6 +175,9 @@ def _run(args) -> int:
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     debug = "--debug" in argv
+    from .manners import one_line_warnings
+
+    restore_warnings = one_line_warnings()
     try:
         _check_argv(argv)
         parser = build_parser()
@@ -204,6 +218,8 @@ def main(argv=None) -> int:
         print(f"wakeflutter: internal error: {type(exc).__name__}: {exc} "
               "(rerun with --debug for the traceback)", file=sys.stderr)
         return 1
+    finally:
+        restore_warnings()
 
 
 def _os_error(exc: OSError) -> str:

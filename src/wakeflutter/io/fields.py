@@ -16,10 +16,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
 import xarray as xr
 
-from .atomic import atomic_path
 from .gridding import (  # noqa: F401  (public names kept here)
     LENGTH_UNITS,
     PHI_X_RANGE,
@@ -116,9 +114,10 @@ def open_field(path_or_dataset, **options) -> InterpolatedField:
 
 def write_field(ds: xr.Dataset, path) -> Path:
     """Write a canonical field to netCDF-4 with compression, atomically."""
+    from .cf import cf_globals, write_cf
+
     path = Path(path)
-    encoding = {v: {"zlib": True, "complevel": 4, "_FillValue": np.nan}
-                for v in ("phi_x", "phi_y", "drag_coefficient", "lift_coefficient") if v in ds}
-    with atomic_path(path) as tmp:
-        ds.to_netcdf(tmp, format="NETCDF4", engine="netcdf4", encoding=encoding)
+    ds = cf_globals(ds.copy(), title="wakeflutter canonical flow field")
+    write_cf(ds, path, nan_fill=[v for v in ("phi_x", "phi_y", "drag_coefficient",
+                                            "lift_coefficient") if v in ds])
     return path
