@@ -223,6 +223,30 @@ def figure_sagged_subspan(axial_stiffness=3.5e7):
     return stability_map(data)
 
 
+def figure_quad_bundle():
+    """examples/quad_bundle.toml: a leeward subconductor in two superposed Gaussian wakes."""
+    return stability_map(ROOT / "examples" / "quad_bundle.toml")
+
+
+def figure_static_closed_forms():
+    """Static-equilibrium onsets against closed forms: Flow B on the centreline (a fold at
+    V² = 4 a³ k D / (27 C0 Q²)) and the rest-position divergence of Eq. 36 beside it."""
+    import tomllib
+
+    case = tomllib.loads((ROOT / "examples" / "flow_b.toml").read_text())
+    c, f = case["conductor"], case["field"]
+    k = c["mass"] * (2 * math.pi * c["frequencies"][0]) ** 2
+    c0 = 0.5 * case["fluid"]["density"] * c["diameter"] * c["drag_coefficient"]
+    q, a, d = f["strength"], f["distance"], c["diameter"]
+    fold = math.sqrt(4 * a**3 * k * d / (27 * c0 * q**2))
+    eq36 = math.sqrt(k * a**3 * d / (2 * c0 * q**2))
+    rest = wf.analyze_point(case, 0.0, 0.0).critical_speed
+    case["map"]["static_equilibrium"] = True
+    static = wf.analyze_point(case, 0.0, 0.0)
+    return {"fold": fold, "eq36": eq36, "rest": rest, "static": static.critical_speed,
+            "static_kind": static.instability, "xi": static.deflected[0]}
+
+
 def figure_buffeting(members=32, duration=300.0, fractions=(0.3, 0.55, 0.8), seed=2):
     """RMS against V0 by the spectral method for the subspan example at (6, −0.5) D, with
     Monte-Carlo points from the nonlinear time-domain simulation (section case of
@@ -385,6 +409,12 @@ def _cfd(what):
 
 
 NUMBERS = {
+    "quad.pct": _pct_unstable("quad_bundle"),
+    "quad.vmin": _low("quad_bundle", "speed"),
+    "quad.xmin": _low("quad_bundle", "x"),
+    "quad.ymin": _low("quad_bundle", "y"),
+    **{f"static.{k}": (lambda k=k: figure("static_closed_forms")[k])
+       for k in ("fold", "eq36", "rest", "static", "xi")},
     "default.positions": lambda: _summary(figure("default_map"))["positions"],
     "default.pct": _pct_unstable("default_map"),
     "default.flutter": _count("default_map", "flutter"),
@@ -577,6 +607,8 @@ def main():
     plot_map(figure("sagged_subspan"), out / "sagged_subspan_map.png",
              contours=[10, 20, 30, 40],
              title="the same subspan, vertical modes from its sag (EA = 3.5e7 N, λ² = 1.46)")
+
+    plot_map(figure("quad_bundle"), out / "quad_bundle_map.png", contours=[10, 20, 30])
 
     curve, mc, _, span_resp = figure("buffeting")
     from wakeflutter.plot.response import plot_response

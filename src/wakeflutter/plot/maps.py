@@ -26,11 +26,18 @@ def _pyplot():
     return plt
 
 
-def _draw_body(ax, diameter_d=1.0, label="windward conductor"):
+def _draw_body(ax, diameter_d=1.0, label="windward conductor", ds=None):
+    """The wake-making bodies: at the origin, or at a map's ``wake_body_x``/``_y`` (several
+    wakes; none for flows without a body)."""
     from matplotlib.patches import Circle
 
-    ax.add_patch(Circle((0.0, 0.0), 0.5 * diameter_d, facecolor="0.2", edgecolor="k",
-                        zorder=5, label=label))
+    xs, ys = [0.0], [0.0]
+    if ds is not None and "wake_body_x" in ds.attrs:
+        xs = np.atleast_1d(ds.attrs["wake_body_x"]).tolist()
+        ys = np.atleast_1d(ds.attrs["wake_body_y"]).tolist()
+    for k, (bx, by) in enumerate(zip(xs, ys, strict=True)):
+        ax.add_patch(Circle((bx, by), 0.5 * diameter_d, facecolor="0.2", edgecolor="k",
+                            zorder=5, label=label if k == 0 else None))
 
 
 def flag_codes(da) -> dict:
@@ -144,7 +151,7 @@ def draw_map(ax, ds2d, levels, contours=None, show_minimum=True, label_size=7,
             ax.contourf(x, y, region, levels=[0.5, 1.5], colors="none", hatches=[hatch])
             ax.contour(x, y, region, levels=[0.5], colors="m", linewidths=1.0,
                        linestyles="--")
-    _draw_body(ax)
+    _draw_body(ax, ds=ds2d)
     if show_minimum:
         low = lowest_point(ds2d, codes)
         if low is not None:
