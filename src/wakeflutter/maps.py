@@ -352,8 +352,11 @@ def map_dataset(case: Case, model: Model, xs, ys, arrays: dict) -> xr.Dataset:
 
     bodies = wake_bodies(case)
     if bodies:
-        ds.attrs["wake_body_x"] = np.array([b[0] for b in bodies], dtype=float)
-        ds.attrs["wake_body_y"] = np.array([b[1] for b in bodies], dtype=float)
+        # JSON text: a netCDF round trip keeps it as it is (a 1-element array would not)
+        import json
+
+        ds.attrs["wake_bodies"] = json.dumps([[float(b[0]), float(b[1])] for b in bodies])
+        ds.attrs["wake_bodies_comment"] = "[x, y] [D] of each wake-making body"
     where = "midspan position" if case["span"] else "position"
     for name, axis in (("deflected_x", "x"), ("deflected_y", "y")):
         if name in arrays:

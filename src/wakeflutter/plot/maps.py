@@ -27,15 +27,15 @@ def _pyplot():
 
 
 def _draw_body(ax, diameter_d=1.0, label="windward conductor", ds=None):
-    """The wake-making bodies: at the origin, or at a map's ``wake_body_x``/``_y`` (several
-    wakes; none for flows without a body)."""
+    """The wake-making bodies: at the origin, or at a map's ``wake_bodies`` (several wakes)."""
+    import json
+
     from matplotlib.patches import Circle
 
-    xs, ys = [0.0], [0.0]
-    if ds is not None and "wake_body_x" in ds.attrs:
-        xs = np.atleast_1d(ds.attrs["wake_body_x"]).tolist()
-        ys = np.atleast_1d(ds.attrs["wake_body_y"]).tolist()
-    for k, (bx, by) in enumerate(zip(xs, ys, strict=True)):
+    bodies = [[0.0, 0.0]]
+    if ds is not None and "wake_bodies" in ds.attrs:
+        bodies = json.loads(str(ds.attrs["wake_bodies"])) or bodies
+    for k, (bx, by) in enumerate(bodies):
         ax.add_patch(Circle((bx, by), 0.5 * diameter_d, facecolor="0.2", edgecolor="k",
                             zorder=5, label=label if k == 0 else None))
 
