@@ -225,9 +225,19 @@ class Onset:
     frequency: np.ndarray
 
 
+#: Use the compiled kernel (core/kernels.py) for 2 and 3 DOFs when numba is available.
+#: ``False`` (or the environment variable ``WAKEFLUTTER_KERNEL=0``) forces the numpy
+#: reference, :func:`critical_speed_reference`, which the tests compare the kernel with.
+USE_KERNEL = True
+
+
 def critical_speed(system: SystemMatrices, speed_max: float, omega_ref: float,
                    valid: np.ndarray | None = None) -> Onset:
     """Lowest V0 in (0, speed_max] at which the system loses stability, exactly.
+
+    For 2 and 3 DOFs the fused compiled kernel of :mod:`wakeflutter.core.kernels` (the
+    same algorithm, agreeing with the reference to rounding); otherwise, or with
+    :data:`USE_KERNEL` off, the numpy reference :func:`critical_speed_reference`.
 
     Parameters
     ----------
@@ -246,6 +256,23 @@ def critical_speed(system: SystemMatrices, speed_max: float, omega_ref: float,
         ``critical_speed`` [m s-1] (NaN when stable up to ``speed_max`` or no data; 0 when
         unstable from V0 → 0+), ``instability`` codes, onset ``frequency`` [Hz] (0 for
         divergence).
+    """
+    from . import kernels
+
+    n = np.shape(system.mass)[0]
+    if USE_KERNEL and n in (2, 3) and kernels.enabled():
+        speed, kind, frequency = kernels.critical_speed(system, speed_max, omega_ref, valid)
+        return Onset(critical_speed=speed, instability=kind, frequency=frequency)
+    return critical_speed_reference(system, speed_max, omega_ref, valid)
+
+
+def critical_speed_reference(system: SystemMatrices, speed_max: float, omega_ref: float,
+                             valid: np.ndarray | None = None) -> Onset:
+    """The numpy reference of :func:`critical_speed` (vectorised over positions, any n ≤ 3).
+
+    Characteristic polynomial in (μ, t), Hurwitz conditions with the rounding-scale noise
+    drop, Bernstein first-root isolation, Newton refinement, onset frequency and the
+    three-DOF flutter polish, each one numpy pass over the batch.
     """
     a = characteristic_polynomial(system, speed_max, omega_ref)
     n_pos = a.shape[-1]

@@ -1,0 +1,138 @@
+"""The compiled stability kernel against the numpy reference path, and against brute force.
+
+The kernel (core/kernels.py) is a second implementation of the same exact algorithm, so
+on any batch both must return the same kinds, the same NaN pattern and the same speeds
+and frequencies to rounding. The batches are random systems, not only wake positions:
+damped and undamped axes, systems unstable from V0 -> 0+, stable ones, 2 and 3 DOFs.
+The independent check (an eigenvalue scan + brentq) is in test_stability_engine.py, which
+runs through the kernel by default; one case here repeats it directly.
+"""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from wakeflutter.core import kernels, stability
+
+from .helpers import reference_critical_speed, single
+
+pytestmark = pytest.mark.skipif(not kernels.HAVE_NUMBA, reason="numba not installed")
+
+# 1e-12 relative: both paths evaluate the same formulas in a different order, so the
+# coefficients differ by rounding; the refined roots are simple, and for three DOFs the
+# polish works on p(iω̂, t), as well conditioned as the eigenvalue. Measured on 20 000 wake
+# positions: 1.6e-13 (2 DOFs) and 1e-12 (3 DOFs, before the polish was matched) relative.
+RTOL = 1e-12
+
+
+def random_systems(rng, n, size, undamped_axis=False, aero_scale=1.0):
+    """Random M, C0, Cv, K0, Kv: a damped (or partly undamped) structure with random
+    modal frequencies and axes, and random aerodynamic matrices of a given size."""
+    mass = np.diag(rng.uniform(0.5, 2.0, n))
+    q, _ = np.linalg.qr(rng.normal(size=(size, n, n)))
+    w = 2 * np.pi * rng.uniform(0.5, 3.0, (size, n))
+    zeta = rng.uniform(0.001, 0.05, (size, n))
+    if undamped_axis:
+        zeta[:, 0] = 0.0
+    msq = np.sqrt(np.diag(mass))
+    k0 = np.einsum("i,nij,nj,nkj,k->nik", msq, q, w**2, q, msq)
+    c0 = np.einsum("i,nij,nj,nkj,k->nik", msq, q, 2 * zeta * w, q, msq)
+    cv = aero_scale * 0.05 * rng.normal(size=(size, n, n))
+    kv = aero_scale * 0.02 * rng.normal(size=(size, n, n))
+    return stability.SystemMatrices(mass, c0, cv, k0, kv)
+
+
+def both_paths(system, speed_max=40.0, omega=2 * math.pi, valid=None):
+    ref = stability.critical_speed_reference(system, speed_max, omega, valid)
+    v, kind, f = kernels.critical_speed(system, speed_max, omega, valid)
+    return ref, stability.Onset(v, kind, f)
+
+
+def assert_same(ref, ker):
+    np.testing.assert_array_equal(ker.instability, ref.instability)
+    np.testing.assert_array_equal(np.isnan(ker.critical_speed), np.isnan(ref.critical_speed))
+    np.testing.assert_array_equal(np.isnan(ker.frequency), np.isnan(ref.frequency))
+    np.testing.assert_allclose(ker.critical_speed, ref.critical_speed, rtol=RTOL, atol=0)
+    np.testing.assert_allclose(ker.frequency, ref.frequency, rtol=RTOL, atol=0)
+
+
+@given(seed=st.integers(0, 2**32 - 1), n=st.sampled_from([2, 3]),
+       undamped=st.booleans(), aero_scale=st.sampled_from([0.01, 0.3, 1.0, 3.0]))
+def test_kernel_matches_reference_on_random_batches(seed, n, undamped, aero_scale):
+    rng = np.random.default_rng(seed)
+    system = random_systems(rng, n, 64, undamped_axis=undamped, aero_scale=aero_scale)
+    ref, ker = both_paths(system)
+    assert_same(ref, ker)
+
+
+def test_batches_cover_every_outcome():
+    # the strategies above do produce stable rows, both kinds, and unstable-from-0+ rows
+    rng = np.random.default_rng(0)
+    kinds, from_zero = set(), 0
+    for n in (2, 3):
+        for undamped in (False, True):
+            ref, ker = both_paths(random_systems(rng, n, 400, undamped, 1.0))
+            assert_same(ref, ker)
+            kinds |= set(ker.instability.tolist())
+            from_zero += int(np.sum(ker.critical_speed == 0.0))
+    assert {stability.STABLE, stability.FLUTTER, stability.DIVERGENCE} <= kinds
+    assert from_zero > 10
+
+
+def test_invalid_and_non_finite_rows_are_no_data():
+    rng = np.random.default_rng(1)
+    system = random_systems(rng, 2, 10)
+    k0 = system.stiffness0.copy()
+    k0[3, 0, 1] = np.nan
+    system = stability.SystemMatrices(system.mass, system.damping0,
+                                      system.damping_per_speed, k0,
+                                      system.stiffness_per_speed2)
+    valid = np.ones(10, dtype=bool)
+    valid[7] = False
+    ref, ker = both_paths(system, valid=valid)
+    assert_same(ref, ker)
+    assert ker.instability[3] == stability.NO_DATA == ker.instability[7]
+
+
+def test_shared_matrices_broadcast():
+    # structure matrices (n, n) shared by the batch, aerodynamic ones per position
+    rng = np.random.default_rng(2)
+    s = random_systems(rng, 2, 30)
+    shared = stability.SystemMatrices(s.mass, s.damping0[0], s.damping_per_speed,
+                                      s.stiffness0[0], s.stiffness_per_speed2)
+    ref, ker = both_paths(shared)
+    assert_same(ref, ker)
+
+
+def test_kernel_against_brute_force_eigenvalues():
+    # independent reference: eigenvalues of the state matrix on a fine scan + brentq
+    rng = np.random.default_rng(3)
+    for n in (2, 3):
+        system = random_systems(rng, n, 12)
+        v, kind, _ = kernels.critical_speed(system, 40.0, 2 * math.pi)
+        for i in range(12):
+            if v[i] == 0.0:
+                continue
+            ref = reference_critical_speed(single(system.subset([i])), 40.0, num=3001)
+            if np.isnan(ref):
+                assert kind[i] == stability.STABLE or v[i] > 0
+                continue
+            assert v[i] == pytest.approx(ref, rel=1e-8)
+
+
+def test_switch_forces_the_reference(monkeypatch):
+    rng = np.random.default_rng(4)
+    system = random_systems(rng, 2, 5)
+    called = []
+    monkeypatch.setattr(kernels, "critical_speed",
+                        lambda *a, **k: called.append(1) or (_ for _ in ()).throw(
+                            AssertionError("kernel used")))
+    monkeypatch.setenv("WAKEFLUTTER_KERNEL", "0")
+    stability.critical_speed(system, 40.0, 2 * math.pi)
+    monkeypatch.setenv("WAKEFLUTTER_KERNEL", "1")
+    monkeypatch.setattr(stability, "USE_KERNEL", False)
+    stability.critical_speed(system, 40.0, 2 * math.pi)
+    assert not called
