@@ -10,7 +10,10 @@ The naive loop is what a user would write: for each position, take the linearise
 matrices, scan V0 over 256 steps with numpy.linalg.eigvals on the state matrix, and
 refine the first sign change of the largest growth rate with scipy.optimize.brentq.
 
-    python scripts/bench.py [--positions 1000000] [--naive 300] [--scaling]
+Each row also times the same engine with the numpy reference of the exact solver instead
+of the compiled kernel (``kernel_gain``) and their largest difference.
+
+    python scripts/bench.py [--positions 1000000] [--naive 300] [--scaling] [--cases wake]
 """
 
 from __future__ import annotations
@@ -219,6 +222,13 @@ def run_case(name, case, n_engine, n_naive, rng, static=False):
     x, y = positions(n_engine, rng)
     engine(model, x[:1000], y[:1000], static)            # warm-up (imports, caches)
     vc_e, t_e = engine(model, x, y, static)
+    # the same engine with the numpy reference of the exact solver (no compiled kernel)
+    stability.USE_KERNEL = False
+    try:
+        vc_r, t_r = engine(model, x, y, static)
+    finally:
+        stability.USE_KERNEL = True
+    rel_ref, _, _ = compare(vc_e, vc_r)
     xs, ys = x[:n_naive], y[:n_naive]
     vc_n, t_n = naive(model, xs, ys, static)
     rel, missed, spurious = compare(vc_e[:n_naive], vc_n)
@@ -227,6 +237,8 @@ def run_case(name, case, n_engine, n_naive, rng, static=False):
             "engine_positions_per_second": round(pps_e, 1),
             "naive_positions": n_naive, "naive_positions_per_second": round(pps_n, 2),
             "speedup": round(pps_e / pps_n, 1), "peak_rss_mib": round(peak_rss_mib(), 1),
+            "numpy_path_seconds": round(t_r, 3), "kernel_gain": round(t_r / t_e, 2),
+            "max_rel_diff_kernel_vs_numpy": rel_ref,
             "max_rel_diff_critical_speed": rel, "onsets_missed_by_naive": missed,
             "onsets_only_naive": spurious}
     print(json.dumps(line), flush=True)
@@ -255,21 +267,30 @@ def main():
     ap.add_argument("--naive", type=int, default=300)
     ap.add_argument("--scaling", action="store_true", help="also 1e4 .. 1e7 positions")
     ap.add_argument("--quick", action="store_true", help="small sizes (smoke test)")
+    ap.add_argument("--cases", default="all",
+                    help="comma-separated subset: wake, grid, force, static, torsion, sag, "
+                         "straight")
     args = ap.parse_args()
+    wanted = set(args.cases.split(",")) if args.cases != "all" else None
+
+    def run(key, *a, **k):
+        if wanted is None or key in wanted:
+            run_case(*a, **k)
+
     rng = np.random.default_rng(2026)
     n, m = (20_000, 30) if args.quick else (args.positions, args.naive)
     with tempfile.TemporaryDirectory() as tmpd:
         tmp = Path(tmpd)
-        run_case("gaussian-wake 2-DOF velocity-field", BASE, n, m, rng)
-        run_case("imported grid 2-DOF velocity-field", imported_case(tmp), n, m, rng)
-        run_case("imported grid 2-DOF force-field", force_case(tmp), n, m, rng)
+        run("wake", "gaussian-wake 2-DOF velocity-field", BASE, n, m, rng)
+        run("grid", "imported grid 2-DOF velocity-field", imported_case(tmp), n, m, rng)
+        run("force", "imported grid 2-DOF force-field", force_case(tmp), n, m, rng)
         static = {**BASE, "map": {**BASE["map"], "static_equilibrium": True}}
-        run_case("gaussian-wake 2-DOF static equilibrium", static, max(n // 100, 2000),
+        run("static", "gaussian-wake 2-DOF static equilibrium", static, max(n // 100, 2000),
                  max(m // 10, 10), rng, static=True)
-        run_case("gaussian-wake 3-DOF torsion", torsion_case(), max(n // 10, 2000), m, rng)
-        run_case("subspan 3 modes x 2 planes, 24 strips, sagging profile (coupled)",
+        run("torsion", "gaussian-wake 3-DOF torsion", torsion_case(), max(n // 10, 2000), m, rng)
+        run("sag", "subspan 3 modes x 2 planes, 24 strips, sagging profile (coupled)",
                  span_case(), max(n // 100, 2000), max(m // 3, 10), rng)
-        run_case("subspan 3 modes x 2 planes, 24 strips, straight (uncoupled)",
+        run("straight", "subspan 3 modes x 2 planes, 24 strips, straight (uncoupled)",
                  span_case(straight=True), max(n // 10, 2000), max(m // 3, 10), rng)
     if args.scaling:
         scaling(rng, [10_000, 100_000, 1_000_000, 10_000_000])

@@ -21,11 +21,19 @@ from .helpers import reference_critical_speed, single
 
 pytestmark = pytest.mark.skipif(not kernels.HAVE_NUMBA, reason="numba not installed")
 
-# 1e-12 relative: both paths evaluate the same formulas in a different order, so the
-# coefficients differ by rounding; the refined roots are simple, and for three DOFs the
-# polish works on p(iω̂, t), as well conditioned as the eigenvalue. Measured on 20 000 wake
-# positions: 1.6e-13 (2 DOFs) and 1e-12 (3 DOFs, before the polish was matched) relative.
-RTOL = 1e-12
+# Tolerances are the accuracy of the algorithm itself, which both paths share; they
+# evaluate the same formulas in a different order, so their coefficients differ by
+# rounding and their roots by the root's sensitivity to it. Measured against a brentq on
+# the eigenvalues (seed 0, 400 random systems each): two DOFs, both paths within 1.6e-12
+# of it, apart by at most 2.0e-12; three DOFs (Newton on p(iω̂, t) = 0 from the a_k(t),
+# whose rounding floor is ~1e-12 and, with an undamped axis and strong aerodynamic
+# coupling, up to 6e-11 for the reference and 1.8e-11 for the kernel), apart by at most
+# 4.3e-11. On wake positions (the maps) the two agree to 1.6e-13 (2 DOFs) and 1e-12
+# (3 DOFs); test_kernel_against_brute_force_eigenvalues checks the truth directly.
+RTOL = {2: 1e-11, 3: 1e-10}
+# the onset frequency is ω̂(t) at the onset: a difference in t is amplified by the slope of
+# the locus, measured up to 25× (2.5e-11 for a 1e-12 difference in t) on these batches
+FREQ_RTOL = 1e-9
 
 
 def random_systems(rng, n, size, undamped_axis=False, aero_scale=1.0):
@@ -51,12 +59,12 @@ def both_paths(system, speed_max=40.0, omega=2 * math.pi, valid=None):
     return ref, stability.Onset(v, kind, f)
 
 
-def assert_same(ref, ker):
+def assert_same(ref, ker, n=2):
     np.testing.assert_array_equal(ker.instability, ref.instability)
     np.testing.assert_array_equal(np.isnan(ker.critical_speed), np.isnan(ref.critical_speed))
     np.testing.assert_array_equal(np.isnan(ker.frequency), np.isnan(ref.frequency))
-    np.testing.assert_allclose(ker.critical_speed, ref.critical_speed, rtol=RTOL, atol=0)
-    np.testing.assert_allclose(ker.frequency, ref.frequency, rtol=RTOL, atol=0)
+    np.testing.assert_allclose(ker.critical_speed, ref.critical_speed, rtol=RTOL[n], atol=0)
+    np.testing.assert_allclose(ker.frequency, ref.frequency, rtol=FREQ_RTOL, atol=0)
 
 
 @given(seed=st.integers(0, 2**32 - 1), n=st.sampled_from([2, 3]),
@@ -65,7 +73,7 @@ def test_kernel_matches_reference_on_random_batches(seed, n, undamped, aero_scal
     rng = np.random.default_rng(seed)
     system = random_systems(rng, n, 64, undamped_axis=undamped, aero_scale=aero_scale)
     ref, ker = both_paths(system)
-    assert_same(ref, ker)
+    assert_same(ref, ker, n)
 
 
 def test_batches_cover_every_outcome():
@@ -75,7 +83,7 @@ def test_batches_cover_every_outcome():
     for n in (2, 3):
         for undamped in (False, True):
             ref, ker = both_paths(random_systems(rng, n, 400, undamped, 1.0))
-            assert_same(ref, ker)
+            assert_same(ref, ker, n)
             kinds |= set(ker.instability.tolist())
             from_zero += int(np.sum(ker.critical_speed == 0.0))
     assert {stability.STABLE, stability.FLUTTER, stability.DIVERGENCE} <= kinds

@@ -24,7 +24,6 @@ from math import comb
 import numpy as np
 
 try:
-    import numba
     from numba import njit, prange
     HAVE_NUMBA = True
 except ImportError:     # pragma: no cover - numba is a dependency; this keeps the reference
@@ -463,7 +462,7 @@ def _polish(a, n, t, w):
 
 # --- the fused pass ------------------------------------------------------------------------
 
-@_jit()
+@_jit(inline="always")
 def _solve_one(p, n, mass_s, row_s, c0, cv, k0, kv, ok_in, h_w, h_idx, d3_w, d3_idx, bern,
                e, minor, a, ab, last, lastb, oth, othb, olen, olenb, buf, stack, work):
     """Scaled onset t, kind and ω̂ of position p."""
@@ -541,6 +540,11 @@ def _solve_block(start, stop, n, mass_s, row_s, c0, cv, k0, kv, ok_in, h_w, h_id
     stack = np.empty((2 * MAX_DEPTH + 4, 19))
     work = np.empty((3, 16))
     for p in range(start, stop):
+        if not ok_in[p]:
+            t_out[p] = np.nan
+            kind_out[p] = NO_DATA
+            w_out[p] = np.nan
+            continue
         t, kind, w = _solve_one(p, n, mass_s, row_s, c0, cv, k0, kv, ok_in, h_w, h_idx,
                                 d3_w, d3_idx, bern, e, minor, a, ab, last, lastb, oth,
                                 othb, olen, olenb, buf, stack, work)
