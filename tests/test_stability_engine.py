@@ -141,3 +141,18 @@ def test_eigenvalue_scan_engine_matches_the_exact_engine(dofs):
                                rtol=1e-11)
     flutter = exact.instability == stability.FLUTTER
     np.testing.assert_allclose(scan.frequency[flutter], exact.frequency[flutter], rtol=1e-9)
+
+
+@pytest.mark.parametrize("use_kernel", [False, True])
+def test_rounding_residue_is_not_an_onset_at_zero(use_kernel, monkeypatch):
+    # An undamped axis makes Δ5(0) = 0 exactly; rounding left −3.6e-12 at t^0 while every
+    # coefficient of Δ5 was below 4e-5, so the old "near zero against the largest
+    # coefficient" test did not flag the row and the residue read as flutter from V0 → 0+.
+    # Brute force (eigenvalues on a fine scan) finds the system stable up to speed_max.
+    from .test_kernels import random_systems
+
+    monkeypatch.setattr(stability, "USE_KERNEL", use_kernel)
+    system = random_systems(np.random.default_rng(0), 3, 64, True, 0.01).subset([52])
+    assert np.isnan(reference_critical_speed(single(system), 40.0, num=4001))
+    onset = stability.critical_speed(system, 40.0, 2 * math.pi)
+    assert onset.instability[0] == stability.STABLE

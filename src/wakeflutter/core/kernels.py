@@ -122,7 +122,7 @@ def _sign(x):
     return 0.0
 
 
-@_jit()
+@_jit(inline="always")
 def _sign_at_zero_plus(c, m):
     for j in range(m):
         if c[j] != 0.0:
@@ -270,7 +270,7 @@ def _first_root(c, m, bern_mat, stack, work):
 
 # --- the characteristic polynomial and the Hurwitz conditions -----------------------------
 
-@_jit()
+@_jit(inline="always")
 def _entries(e, n, mass_s, row_s, c0, cv, k0, kv, p, absval):
     """Dense (μ^i t^j, i, j < 3) coefficients of every entry of μ²M̂ + μĈ(t) + K̂(t)."""
     for r in range(n):
@@ -292,7 +292,7 @@ def _entries(e, n, mass_s, row_s, c0, cv, k0, kv, p, absval):
             e[r, c, 2, 0] = v20
 
 
-@_jit()
+@_jit(inline="always")
 def _mul_add(a, ai, aj, b, w, out):
     """out[:ai+2, :aj+2] += w · a[:ai, :aj] · b (b a 3 × 3 entry), skipping b's zeros."""
     for bi in range(3):
@@ -306,7 +306,7 @@ def _mul_add(a, ai, aj, b, w, out):
                     out[i + bi, j + bj] += a[i, j] * bv
 
 
-@_jit()
+@_jit(inline="always")
 def _char_poly(e, n, sgn, minor, out):
     """det (sgn = −1) or permanent (sgn = +1, of absolute values) into out (2n+1, 2n+1)."""
     for i in range(7):
@@ -329,7 +329,7 @@ def _char_poly(e, n, sgn, minor, out):
         _mul_add(minor, 5, 5, e[0, c], w, out)
 
 
-@_jit()
+@_jit(inline="always")
 def _hurwitz(a, deg, weights, idx, absval, out, buf):
     """Σ w Π a_k(t) (a_k trimmed to degree deg − k) into out; returns its length."""
     length = 0
@@ -362,7 +362,7 @@ def _hurwitz(a, deg, weights, idx, absval, out, buf):
     return length
 
 
-@_jit()
+@_jit(inline="always")
 def _conditions(a, n, absval, h_w, h_idx, d3_w, d3_idx, last, oth, olen, buf):
     """Δ_{2n−1} into last (returns its length); the other conditions into oth, olen."""
     deg = 2 * n
@@ -378,12 +378,27 @@ def _conditions(a, n, absval, h_w, h_idx, d3_w, d3_idx, last, oth, olen, buf):
     return m_last, n_oth
 
 
-@_jit()
-def _small0(c, m):
-    big = 0.0
+@_jit(inline="always")
+def _small0(c, m, scale):
+    big = scale
     for j in range(m):
         big = max(big, abs(c[j]))
     return abs(c[0]) <= SUSPECT * big
+
+
+@_jit()
+def _scale0(a, weights, idx):
+    """Σ |w| Π |a_k(0)|: the size of the terms that cancel in a Hurwitz determinant at t⁰."""
+    total = 0.0
+    for term in range(weights.shape[0]):
+        prod = abs(weights[term])
+        for f in range(idx.shape[1]):
+            k = idx[term, f]
+            if k < 0:
+                break
+            prod *= abs(a[k, 0])
+        total += prod
+    return total
 
 
 # --- onset frequency and the three-DOF polish ----------------------------------------------
@@ -476,9 +491,11 @@ def _solve_one(p, n, mass_s, row_s, c0, cv, k0, kv, ok_in, h_w, h_idx, d3_w, d3_
             if not np.isfinite(a[k, j]):
                 return np.nan, NO_DATA, np.nan
     m_last, n_oth = _conditions(a, n, False, h_w, h_idx, d3_w, d3_idx, last, oth, olen, buf)
-    suspect = _small0(last, m_last)
+    suspect = _small0(last, m_last, _scale0(a, h_w, h_idx))
     for q in range(n_oth):
-        suspect = suspect or _small0(oth[q], olen[q])
+        suspect = suspect or _small0(oth[q], olen[q], 0.0)
+    if n == 3:
+        suspect = suspect or _small0(oth[n_oth - 1], olen[n_oth - 1], _scale0(a, d3_w, d3_idx))
     if suspect:
         # rounding scale: the same formulas with every term in absolute value
         _entries(e, n, mass_s, row_s, c0, cv, k0, kv, p, True)

@@ -288,12 +288,17 @@ def critical_speed_reference(system: SystemMatrices, speed_max: float, omega_ref
     # Only rows with a near-zero t^0 coefficient can be affected (a damped structure keeps
     # every Hurwitz condition clearly positive at t = 0, and noise in a higher coefficient
     # only moves a genuine root by rounding), so the bounds are computed for those only.
-    def small0(c):
-        return np.abs(c[0]) <= 1e-8 * np.max(np.abs(c), axis=0)
+    # "Near zero" is judged against the coefficient itself and against the sum of the
+    # absolute values of the terms whose cancellation gave the t^0 coefficient of each
+    # Hurwitz determinant (products of |a_k(0)|): a determinant whose coefficients are all
+    # small (here ~1e-5) can carry a rounding residue at t^0 that is large against them.
+    def small0(c, scale):
+        return np.abs(c[0]) <= 1e-8 * np.maximum(np.max(np.abs(c), axis=0), scale)
 
-    suspect = small0(last)
-    for c in others:
-        suspect |= small0(c)
+    last_0, others_0 = hurwitz_conditions(np.abs(a[:, :1]), bound=True)
+    suspect = small0(last, last_0[0])
+    for c, c0 in zip(others, others_0, strict=True):
+        suspect |= small0(c, c0[0])
     rows = np.flatnonzero(suspect & ok)
     a0 = others[0]
     if rows.size:
