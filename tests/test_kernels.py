@@ -53,7 +53,10 @@ def random_systems(rng, n, size, undamped_axis=False, aero_scale=1.0):
     return stability.SystemMatrices(mass, c0, cv, k0, kv)
 
 
-def both_paths(system, speed_max=40.0, omega=2 * math.pi, valid=None):
+SPEED_MAX, OMEGA = 40.0, 2 * math.pi
+
+
+def both_paths(system, speed_max=SPEED_MAX, omega=OMEGA, valid=None):
     ref = stability.critical_speed_reference(system, speed_max, omega, valid)
     v, kind, f = kernels.critical_speed(system, speed_max, omega, valid)
     return ref, stability.Onset(v, kind, f)
@@ -70,6 +73,24 @@ def onset_condition(system, i, speed):
     return np.abs(lam).max() / (speed * slope)
 
 
+def root_sensitivity(system, i, t, kind):
+    """Relative forward error of the onset as a root of its polynomial (a0 for
+    divergence, the last Hurwitz determinant for flutter) when every coefficient is
+    known only to its rounding scale (64 ε times the sum of the absolute values of its
+    terms, docs/theory.md §5): Σ_j δc_j t^j / (t |p'(t)|). With an undamped axis the
+    coefficients come from cancellation and carry relative errors up to ~1e-8."""
+    sub = system.subset([i])
+    a = stability.characteristic_polynomial(sub, SPEED_MAX, OMEGA)
+    ab = stability.characteristic_polynomial(sub, SPEED_MAX, OMEGA, bound=True)
+    last, others = stability.hurwitz_conditions(a)
+    last_b, others_b = stability.hurwitz_conditions(ab, bound=True)
+    c, cb = (others[0], others_b[0]) if kind == stability.DIVERGENCE else (last, last_b)
+    c, cb = c[:, 0], 64 * np.finfo(float).eps * cb[:, 0]
+    powers = t ** np.arange(c.size)
+    slope = abs(np.polynomial.polynomial.polyval(t, np.polynomial.polynomial.polyder(c)))
+    return float(cb @ powers / (t * slope))
+
+
 def assert_same(ref, ker, n=2, system=None):
     np.testing.assert_array_equal(ker.instability, ref.instability)
     np.testing.assert_array_equal(np.isnan(ker.critical_speed), np.isnan(ref.critical_speed))
@@ -84,7 +105,10 @@ def assert_same(ref, ker, n=2, system=None):
         # a condition number of 1.5e4)
         assert system is not None, f"row {i}: {rel[i]:.3g} relative"
         cond = onset_condition(system, i, ref.critical_speed[i])
-        assert rel[i] <= 1e3 * np.finfo(float).eps * cond, (i, rel[i], cond)
+        tol = max(1e3 * np.finfo(float).eps * cond,
+                  2 * root_sensitivity(system, i, ref.critical_speed[i] / SPEED_MAX,
+                                       ref.instability[i]))
+        assert rel[i] <= tol, (i, rel[i], cond, tol)
     keep = np.setdiff1d(np.arange(rel.size), slow)
     np.testing.assert_allclose(ker.frequency[keep], ref.frequency[keep], rtol=FREQ_RTOL, atol=0)
 
