@@ -5,7 +5,7 @@ critical speed, kind and onset frequency: the characteristic polynomial's coeffi
 a_k(t), the Hurwitz conditions with the rounding-scale noise drop, Bernstein first-root
 isolation with de Casteljau subdivision, bracketed Newton refinement, the onset frequency
 and (three DOFs) the flutter polish on p(iω̂, t) = 0. It follows the numpy reference of
-:func:`wakeflutter.core.stability.critical_speed` step by step (same formulas, same
+:func:`wakeflutter.core.stability.critical_speed_reference` step by step (same formulas, same
 tolerances, same decisions), so the two agree to rounding; ``tests/test_kernels.py``
 checks that on random batches.
 
@@ -13,7 +13,8 @@ Positions are split into blocks of :data:`BLOCK` that run in parallel threads
 (``prange``); each block allocates its scratch once and reuses it for every position,
 so the working set is a few kB per thread and the memory is the output arrays only.
 
-The kernel is compiled on first use and cached on disk (``cache=True``).
+The kernel is compiled on first use and cached on disk (``cache=True``): ~20–25 s once
+per environment, ~0.5 s to load in every later process (docs/performance.md).
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ import numpy as np
 try:
     from numba import njit, prange
     HAVE_NUMBA = True
-except ImportError:     # pragma: no cover - numba is a dependency; this keeps the reference
+except ImportError:     # pragma: no cover - numba is optional ([fast]); numpy path used
     HAVE_NUMBA = False
 
 #: Positions per parallel block (scratch is allocated once per block).
@@ -146,7 +147,7 @@ def _variations(b, m):
 @_jit()
 def _refine(c, m, lo, hi, f_lo, f_hi):
     """Bracketed Newton for the sign change in (lo, hi] (as polynomials.refine_root)."""
-    p_hi, df_hi = _polyval_deriv(c, m, hi)
+    _, df_hi = _polyval_deriv(c, m, hi)
     s_hi = _sign(f_hi) if f_hi != 0 else -_sign(df_hi)
     if hi <= lo or s_hi == 0:
         return hi
