@@ -65,6 +65,12 @@ def test_time_domain_figure():
         assert meas == pytest.approx(lin, rel=0.02)
 
 
+@pytest.mark.slow
+def test_time_domain_agreement_is_quoted_as_a_bound():
+    # docs/validation.md §6 quotes "below 1e-4": the envelope fit's sampling noise is ~1e-5
+    assert v.number("time_domain.max_rel") < 1e-4
+
+
 def test_default_map_figure():
     ds = v.figure("default_map")
     kinds = ds.instability.values

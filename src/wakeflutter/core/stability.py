@@ -225,9 +225,19 @@ class Onset:
     frequency: np.ndarray
 
 
+#: Use the compiled kernel (core/kernels.py) for 2 and 3 DOFs when numba is available.
+#: ``False`` (or the environment variable ``WAKEFLUTTER_KERNEL=0``) forces the numpy
+#: reference, :func:`critical_speed_reference`, which the tests compare the kernel with.
+USE_KERNEL = True
+
+
 def critical_speed(system: SystemMatrices, speed_max: float, omega_ref: float,
                    valid: np.ndarray | None = None) -> Onset:
     """Lowest V0 in (0, speed_max] at which the system loses stability, exactly.
+
+    For 2 and 3 DOFs the fused compiled kernel of :mod:`wakeflutter.core.kernels` (the
+    same algorithm, agreeing with the reference to rounding); otherwise, or with
+    :data:`USE_KERNEL` off, the numpy reference :func:`critical_speed_reference`.
 
     Parameters
     ----------
@@ -247,6 +257,23 @@ def critical_speed(system: SystemMatrices, speed_max: float, omega_ref: float,
         unstable from V0 → 0+), ``instability`` codes, onset ``frequency`` [Hz] (0 for
         divergence).
     """
+    from . import kernels
+
+    n = np.shape(system.mass)[0]
+    if USE_KERNEL and n in (2, 3) and kernels.enabled():
+        speed, kind, frequency = kernels.critical_speed(system, speed_max, omega_ref, valid)
+        return Onset(critical_speed=speed, instability=kind, frequency=frequency)
+    return critical_speed_reference(system, speed_max, omega_ref, valid)
+
+
+def critical_speed_reference(system: SystemMatrices, speed_max: float, omega_ref: float,
+                             valid: np.ndarray | None = None) -> Onset:
+    """The numpy reference of :func:`critical_speed` (vectorised over positions, any n ≤ 3).
+
+    Characteristic polynomial in (μ, t), Hurwitz conditions with the rounding-scale noise
+    drop, Bernstein first-root isolation, Newton refinement, onset frequency and the
+    three-DOF flutter polish, each one numpy pass over the batch.
+    """
     a = characteristic_polynomial(system, speed_max, omega_ref)
     n_pos = a.shape[-1]
     ok = np.isfinite(a).all(axis=(0, 1))
@@ -261,12 +288,17 @@ def critical_speed(system: SystemMatrices, speed_max: float, omega_ref: float,
     # Only rows with a near-zero t^0 coefficient can be affected (a damped structure keeps
     # every Hurwitz condition clearly positive at t = 0, and noise in a higher coefficient
     # only moves a genuine root by rounding), so the bounds are computed for those only.
-    def small0(c):
-        return np.abs(c[0]) <= 1e-8 * np.max(np.abs(c), axis=0)
+    # "Near zero" is judged against the coefficient itself and against the sum of the
+    # absolute values of the terms whose cancellation gave the t^0 coefficient of each
+    # Hurwitz determinant (products of |a_k(0)|): a determinant whose coefficients are all
+    # small (here ~1e-5) can carry a rounding residue at t^0 that is large against them.
+    def small0(c, scale):
+        return np.abs(c[0]) <= 1e-8 * np.maximum(np.max(np.abs(c), axis=0), scale)
 
-    suspect = small0(last)
-    for c in others:
-        suspect |= small0(c)
+    last_0, others_0 = hurwitz_conditions(np.abs(a[:, :1]), bound=True)
+    suspect = small0(last, last_0[0])
+    for c, c0 in zip(others, others_0, strict=True):
+        suspect |= small0(c, c0[0])
     rows = np.flatnonzero(suspect & ok)
     a0 = others[0]
     if rows.size:

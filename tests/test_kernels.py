@@ -1,0 +1,193 @@
+"""The compiled stability kernel against the numpy reference path, and against brute force.
+
+The kernel (core/kernels.py) is a second implementation of the same exact algorithm, so
+on any batch both must return the same kinds, the same NaN pattern and the same speeds
+and frequencies to rounding. The batches are random systems, not only wake positions:
+damped and undamped axes, systems unstable from V0 -> 0+, stable ones, 2 and 3 DOFs.
+The independent check (an eigenvalue scan + brentq) is in test_stability_engine.py, which
+runs through the kernel by default; one case here repeats it directly.
+"""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from wakeflutter.core import kernels, stability
+
+from .helpers import reference_critical_speed, single
+
+pytestmark = pytest.mark.skipif(not kernels.HAVE_NUMBA, reason="numba not installed")
+
+# Tolerances are the accuracy of the algorithm itself, which both paths share; they
+# evaluate the same formulas in a different order, so their coefficients differ by
+# rounding and their roots by the root's sensitivity to it. Measured against a brentq on
+# the eigenvalues (seed 0, 400 random systems each): two DOFs, both paths within 1.6e-12
+# of it, apart by at most 2.0e-12; three DOFs (Newton on p(iω̂, t) = 0 from the a_k(t),
+# whose rounding floor is ~1e-12 and, with an undamped axis and strong aerodynamic
+# coupling, up to 6e-11 for the reference and 1.8e-11 for the kernel), apart by at most
+# 4.3e-11. On wake positions (the maps) the two agree to 1.6e-13 (2 DOFs) and 1e-12
+# (3 DOFs); test_kernel_against_brute_force_eigenvalues checks the truth directly.
+RTOL = {2: 1e-11, 3: 1e-10}
+# the onset frequency is ω̂(t) at the onset: a difference in t is amplified by the slope of
+# the locus, measured up to 25× (2.5e-11 for a 1e-12 difference in t) on these batches
+FREQ_RTOL = 1e-9
+
+
+def random_systems(rng, n, size, undamped_axis=False, aero_scale=1.0):
+    """Random M, C0, Cv, K0, Kv: a damped (or partly undamped) structure with random
+    modal frequencies and axes, and random aerodynamic matrices of a given size."""
+    mass = np.diag(rng.uniform(0.5, 2.0, n))
+    q, _ = np.linalg.qr(rng.normal(size=(size, n, n)))
+    w = 2 * np.pi * rng.uniform(0.5, 3.0, (size, n))
+    zeta = rng.uniform(0.001, 0.05, (size, n))
+    if undamped_axis:
+        zeta[:, 0] = 0.0
+    msq = np.sqrt(np.diag(mass))
+    k0 = np.einsum("i,nij,nj,nkj,k->nik", msq, q, w**2, q, msq)
+    c0 = np.einsum("i,nij,nj,nkj,k->nik", msq, q, 2 * zeta * w, q, msq)
+    cv = aero_scale * 0.05 * rng.normal(size=(size, n, n))
+    kv = aero_scale * 0.02 * rng.normal(size=(size, n, n))
+    return stability.SystemMatrices(mass, c0, cv, k0, kv)
+
+
+SPEED_MAX, OMEGA = 40.0, 2 * math.pi
+
+
+def both_paths(system, speed_max=SPEED_MAX, omega=OMEGA, valid=None):
+    ref = stability.critical_speed_reference(system, speed_max, omega, valid)
+    v, kind, f = kernels.critical_speed(system, speed_max, omega, valid)
+    return ref, stability.Onset(v, kind, f)
+
+
+def onset_condition(system, i, speed):
+    """scale / (V |dg/dV|), g = max Re λ of the state matrix, from the eigenvalues: how
+    much a rounding-size change of the growth rate moves the onset, relative."""
+    sub = single(system.subset([i]))
+    h = 1e-6 * speed
+    c, k = sub.at_speed(np.array([speed - h, speed + h]))
+    lam = np.linalg.eigvals(stability.state_matrix(sub.mass, c, k))
+    slope = abs(lam.real.max(axis=-1) @ [-1, 1]) / (2 * h)
+    return np.abs(lam).max() / (speed * slope)
+
+
+def root_sensitivity(system, i, t, kind):
+    """Relative forward error of the onset as a root of its polynomial (a0 for
+    divergence, the last Hurwitz determinant for flutter) when every coefficient is
+    known only to its rounding scale (64 ε times the sum of the absolute values of its
+    terms, docs/theory.md §5): Σ_j δc_j t^j / (t |p'(t)|). With an undamped axis the
+    coefficients come from cancellation and carry relative errors up to ~1e-8."""
+    sub = system.subset([i])
+    a = stability.characteristic_polynomial(sub, SPEED_MAX, OMEGA)
+    ab = stability.characteristic_polynomial(sub, SPEED_MAX, OMEGA, bound=True)
+    last, others = stability.hurwitz_conditions(a)
+    last_b, others_b = stability.hurwitz_conditions(ab, bound=True)
+    c, cb = (others[0], others_b[0]) if kind == stability.DIVERGENCE else (last, last_b)
+    c, cb = c[:, 0], 64 * np.finfo(float).eps * cb[:, 0]
+    powers = t ** np.arange(c.size)
+    slope = abs(np.polynomial.polynomial.polyval(t, np.polynomial.polynomial.polyder(c)))
+    return float(cb @ powers / (t * slope))
+
+
+def assert_same(ref, ker, n=2, system=None):
+    np.testing.assert_array_equal(ker.instability, ref.instability)
+    np.testing.assert_array_equal(np.isnan(ker.critical_speed), np.isnan(ref.critical_speed))
+    np.testing.assert_array_equal(np.isnan(ker.frequency), np.isnan(ref.frequency))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rel = np.abs(ker.critical_speed - ref.critical_speed) / ref.critical_speed
+    slow = np.flatnonzero(rel > RTOL[n])
+    for i in slow:
+        # a slow crossing (weak aerodynamics on an undamped axis): both paths are only as
+        # accurate as the onset is conditioned; 1e3 ε times its condition number (measured:
+        # the reference 1.4e-10 and the kernel 1.6e-11 from a brentq on the eigenvalues at
+        # a condition number of 1.5e4)
+        assert system is not None, f"row {i}: {rel[i]:.3g} relative"
+        cond = onset_condition(system, i, ref.critical_speed[i])
+        tol = max(1e3 * np.finfo(float).eps * cond,
+                  2 * root_sensitivity(system, i, ref.critical_speed[i] / SPEED_MAX,
+                                       ref.instability[i]))
+        assert rel[i] <= tol, (i, rel[i], cond, tol)
+    keep = np.setdiff1d(np.arange(rel.size), slow)
+    np.testing.assert_allclose(ker.frequency[keep], ref.frequency[keep], rtol=FREQ_RTOL, atol=0)
+
+
+@given(seed=st.integers(0, 2**32 - 1), n=st.sampled_from([2, 3]),
+       undamped=st.booleans(), aero_scale=st.sampled_from([0.01, 0.3, 1.0, 3.0]))
+def test_kernel_matches_reference_on_random_batches(seed, n, undamped, aero_scale):
+    rng = np.random.default_rng(seed)
+    system = random_systems(rng, n, 64, undamped_axis=undamped, aero_scale=aero_scale)
+    ref, ker = both_paths(system)
+    assert_same(ref, ker, n, system)
+
+
+def test_batches_cover_every_outcome():
+    # the strategies above do produce stable rows, both kinds, and unstable-from-0+ rows
+    rng = np.random.default_rng(0)
+    kinds, from_zero = set(), 0
+    for n in (2, 3):
+        for undamped in (False, True):
+            system = random_systems(rng, n, 400, undamped, 1.0)
+            ref, ker = both_paths(system)
+            assert_same(ref, ker, n, system)
+            kinds |= set(ker.instability.tolist())
+            from_zero += int(np.sum(ker.critical_speed == 0.0))
+    assert {stability.STABLE, stability.FLUTTER, stability.DIVERGENCE} <= kinds
+    assert from_zero > 10
+
+
+def test_invalid_and_non_finite_rows_are_no_data():
+    rng = np.random.default_rng(1)
+    system = random_systems(rng, 2, 10)
+    k0 = system.stiffness0.copy()
+    k0[3, 0, 1] = np.nan
+    system = stability.SystemMatrices(system.mass, system.damping0,
+                                      system.damping_per_speed, k0,
+                                      system.stiffness_per_speed2)
+    valid = np.ones(10, dtype=bool)
+    valid[7] = False
+    ref, ker = both_paths(system, valid=valid)
+    assert_same(ref, ker)
+    assert ker.instability[3] == stability.NO_DATA == ker.instability[7]
+
+
+def test_shared_matrices_broadcast():
+    # structure matrices (n, n) shared by the batch, aerodynamic ones per position
+    rng = np.random.default_rng(2)
+    s = random_systems(rng, 2, 30)
+    shared = stability.SystemMatrices(s.mass, s.damping0[0], s.damping_per_speed,
+                                      s.stiffness0[0], s.stiffness_per_speed2)
+    ref, ker = both_paths(shared)
+    assert_same(ref, ker)
+
+
+def test_kernel_against_brute_force_eigenvalues():
+    # independent reference: eigenvalues of the state matrix on a fine scan + brentq
+    rng = np.random.default_rng(3)
+    for n in (2, 3):
+        system = random_systems(rng, n, 12)
+        v, kind, _ = kernels.critical_speed(system, 40.0, 2 * math.pi)
+        for i in range(12):
+            if v[i] == 0.0:
+                continue
+            ref = reference_critical_speed(single(system.subset([i])), 40.0, num=3001)
+            if np.isnan(ref):
+                assert kind[i] == stability.STABLE or v[i] > 0
+                continue
+            assert v[i] == pytest.approx(ref, rel=1e-8)
+
+
+def test_switch_forces_the_reference(monkeypatch):
+    rng = np.random.default_rng(4)
+    system = random_systems(rng, 2, 5)
+    called = []
+    monkeypatch.setattr(kernels, "critical_speed",
+                        lambda *a, **k: called.append(1) or (_ for _ in ()).throw(
+                            AssertionError("kernel used")))
+    monkeypatch.setenv("WAKEFLUTTER_KERNEL", "0")
+    stability.critical_speed(system, 40.0, 2 * math.pi)
+    monkeypatch.setenv("WAKEFLUTTER_KERNEL", "1")
+    monkeypatch.setattr(stability, "USE_KERNEL", False)
+    stability.critical_speed(system, 40.0, 2 * math.pi)
+    assert not called
