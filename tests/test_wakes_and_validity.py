@@ -106,3 +106,22 @@ def test_flows_without_a_body_have_no_near_wake():
             "map": {"speed_max": 400.0, "x": [0.0, 1.0], "y": [0.0]}}
     ds = wf.stability_map(case)
     assert not (ds.quasi_steady_flags.values & 2).any()
+
+
+def test_reader_options_in_the_case_file_reach_the_reader(tmp_path):
+    # a case can set the field readers' options (region, fill, grid ...) like the CLI;
+    # the region is checked against the field it produces, a typo is a case error
+    import tomllib
+    from pathlib import Path
+
+    root = Path(__file__).parents[1]
+    case = tomllib.loads((root / "examples" / "piv_field.toml").read_text())
+    case["field"]["file"] = str(root / "data" / "piv_wake_mm.csv")
+    case["field"].update({"region": [3.0, 20.0, -3.0, 3.0], "fill": False})
+    model = build_model(case)
+    xs, ys = model.field.x, model.field.y
+    assert xs.min() >= 3.0 - 1e-9 and xs.max() <= 20.0 + 1e-9
+    assert ys.min() >= -3.0 - 1e-9 and ys.max() <= 3.0 + 1e-9
+    case["field"]["regoin"] = [0, 1, 0, 1]
+    with pytest.raises(CaseError, match="did you mean 'region'"):
+        wf.load_case(case)

@@ -207,6 +207,21 @@ SCHEMA: dict[str, dict[str, Key] | Key] = {
         "u_variable": Key(_string()),
         "v_variable": Key(_string()),
         "smoothing": Key(_number(0.0)),
+        # reader options (the same as `wakeflutter field` options, docs/inputs.md)
+        "valid_variable": Key(_string(), doc="mask column/array: 0 or false marks invalid"),
+        "time_mean": Key(_boolean, doc="average a time dimension (netCDF)"),
+        "grid": Key(_string(("auto", "regular", "scattered"))),
+        "spacing": Key(lambda w, v: _number_list((1, 2), _positive())(w, v)
+                       if isinstance(v, list) else _positive()(w, v), doc="D, regridding"),
+        "region": Key(_number_list(4), doc="[x0, x1, y0, y1] in D"),
+        "z_plane": Key(_number(), doc="z of the plane of 3-D data, source units"),
+        "time": Key(lambda w, v: str(v) if isinstance(v, int | float) and
+                    not isinstance(v, bool) else _string()(w, v),
+                    doc="OpenFOAM time folder (default the latest)"),
+        "field_name": Key(_string(), doc="OpenFOAM vector field or VTK array"),
+        "flow_direction": Key(_number(), doc="deg, free stream in the file's frame"),
+        "fill": Key(_boolean, doc="fill holes of <= 4 nodes (default true)"),
+        "fill_value": Key(_number(), doc="velocity value meaning no data"),
         "wakes": Key(lambda w, v: _wakes(w, v), doc="[[field.wakes]]: several wakes, summed"),
     },
     "map": {
@@ -275,7 +290,9 @@ FIELD_MODEL_KEYS = {
     "gaussian-wake": ("drag_coefficient", "virtual_origin", "k1", "k2", "k3"),
 }
 FIELD_FILE_KEYS = ("diameter", "origin", "length_unit", "reference_speed", "x_variable",
-                   "y_variable", "u_variable", "v_variable", "smoothing")
+                   "y_variable", "u_variable", "v_variable", "smoothing", "valid_variable",
+                   "time_mean", "grid", "spacing", "region", "z_plane", "time", "field_name",
+                   "flow_direction", "fill", "fill_value")
 
 
 def _suggest(key, valid):
