@@ -36,7 +36,8 @@ def test_wakes_are_the_superposed_deficits_at_their_offsets():
 
 def test_one_wake_at_the_origin_is_the_plain_field_bit_for_bit():
     one = copy.deepcopy(QUAD)
-    one["field"] = {"wakes": [{"model": "gaussian-wake", "drag_coefficient": 1.0}]}
+    one["field"] = {"wakes": [{"model": "gaussian-wake", "drag_coefficient": 1.0,
+                               "offset": [0.0, 0.0]}]}
     plain = copy.deepcopy(QUAD)
     plain["field"] = {"model": "gaussian-wake", "drag_coefficient": 1.0}
     a, b = wf.stability_map(one), wf.stability_map(plain)
@@ -60,12 +61,17 @@ def test_mirror_symmetric_bundle_gives_a_mirror_symmetric_map():
 
 
 @pytest.mark.parametrize("field, message", [
-    ({"wakes": [{"model": "gaussian-wake"}], "model": "uniform"}, "takes only 'diameter'"),
+    ({"wakes": [{"model": "gaussian-wake", "offset": [0, 0]}], "model": "uniform"},
+     "takes no other keys"),
+    ({"wakes": [{"model": "gaussian-wake", "offset": [0, 0]}], "diameter": 0.03},
+     "takes no other keys"),
+    ({"wakes": [{"model": "gaussian-wake"}]}, "missing 'offset'"),
     ({"wakes": [{"model": "gaussian-wake", "ofset": [0, 1]}]}, "did you mean 'offset'"),
     ({"wakes": [{"offset": [0, 1]}]}, "give exactly one of"),
     ({"wakes": []}, "one or more"),
     ({"wakes": [{"model": "gaussian-wake", "offset": [0]}]}, "expected 2 values"),
-    ({"wakes": [{"file": "a.nc", "diameter": 1.0}, {"file": "b.nc", "diameter": 2.0}]},
+    ({"wakes": [{"file": "a.nc", "diameter": 1.0, "offset": [0, 0]},
+                {"file": "b.nc", "diameter": 2.0, "offset": [0, 5]}]},
      "different diameter"),
 ])
 def test_bad_wakes_are_case_errors(field, message):

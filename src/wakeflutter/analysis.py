@@ -103,8 +103,7 @@ def build_field(case: Case) -> tuple[Field, float]:
 
         parts = [Translated(_one_field(case, e), *e["offset"]) for e in f["wakes"]]
         given = [e["diameter"] for e in f["wakes"] if "diameter" in e]
-        return superpose_wakes(*parts), float(f.get("diameter", given[0] if given
-                                                     else conductor_d))
+        return superpose_wakes(*parts), float(given[0] if given else conductor_d)
     return _one_field(case, f), float(f.get("diameter", conductor_d)) if "file" in f \
         else conductor_d
 
@@ -335,6 +334,35 @@ def analyze_point(case, x: float, y: float) -> PointResult:
     return _with_quasi_steady(model, result)
 
 
+def _static_locus(model: Model, x: float, y: float, speeds: np.ndarray) -> np.ndarray:
+    """Eigenvalues about the static equilibrium at each speed, continued along ``speeds``
+    (sorted); NaN from the first speed without an equilibrium in the data on (past a
+    fold the branch has ended: the locus stops there)."""
+    from .core.stability import SystemMatrices
+    from .errors import UsageError
+    from .maps import NO_DATA_NONE, section_problem
+
+    if model.span is not None:
+        raise UsageError("a root locus about the static shape of a span is not available; "
+                         "set [map] static_equilibrium = false for the rest-profile locus")
+    order = np.argsort(speeds)
+    n = model.structure.n
+    out = np.full((speeds.size, 2 * n), np.nan, dtype=complex)
+    problem = section_problem(model, np.array([x]), np.array([y]))
+    rows, q = np.array([0]), np.zeros((1, n))
+    for i in order:      # one continuation along the speeds: sequential by nature
+        v = np.array([speeds[i]])
+        q_new, conv, reason = problem.solve(rows, v, q)
+        if not (conv[0] and reason[0] == NO_DATA_NONE):
+            break
+        q = q_new
+        c, k = problem.system(rows, q).at_speed(v)
+        one = SystemMatrices(model.structure.mass_matrix, c[0], np.zeros_like(c[0]), k[0],
+                             np.zeros_like(k[0]))
+        out[i] = stability.eigenvalues(one, np.array([0.0]))[0]
+    return out
+
+
 def _with_quasi_steady(model: Model, result: PointResult) -> PointResult:
     """Attach the quasi-steady range check (``point --json`` key ``quasi_steady``)."""
     from .maps import QS_LOW_REDUCED_VELOCITY, QS_NEAR_WAKE, quasi_steady_flags
@@ -371,11 +399,16 @@ def root_locus(case, x: float, y: float, speeds=None, num: int = 401) -> xr.Data
         ``damping_ratio`` [-] on dims (speed, eigenvalue).
     """
     model = build_model(case)
-    system = position_system(model, float(x), float(y))
     if speeds is None:
         speeds = np.linspace(0.0, model.speed_max, num)
     speeds = np.asarray(speeds, dtype=float)
-    lam = stability.eigenvalues(system.select(0), speeds)
+    if model.case["map"]["static_equilibrium"]:
+        lam = _static_locus(model, float(x), float(y), speeds)
+        keep = np.isfinite(lam).all(axis=1)      # the locus ends where the branch does
+        speeds, lam = speeds[keep], lam[keep]
+    else:
+        system = position_system(model, float(x), float(y))
+        lam = stability.eigenvalues(system.select(0), speeds)
     with np.errstate(divide="ignore", invalid="ignore"):
         zeta = -lam.real / np.abs(lam)
     ds = xr.Dataset(

@@ -127,7 +127,12 @@ def _grid_axis(where, value):
     if isinstance(value, list):
         if not value:
             raise CaseError(f"{where}: the list of positions is empty")
-        return [_number()(f"{where}[{i}]", v) for i, v in enumerate(value)]
+        out = [_number()(f"{where}[{i}]", v) for i, v in enumerate(value)]
+        for i in range(1, len(out)):
+            if out[i] <= out[i - 1]:
+                raise CaseError(f"{where}: positions must increase strictly; got {out[i - 1]:g} "
+                                f"then {out[i]:g} at [{i - 1}], [{i}]")
+        return out
     if isinstance(value, Mapping):
         allowed = ("start", "stop", "num")
         for k in value:
@@ -144,6 +149,9 @@ def _grid_axis(where, value):
                    "a map is limited in size; split it into several runs", error=CaseError)
         if stop < start:
             raise CaseError(f"{where}: stop ({stop:g}) must not be below start ({start:g})")
+        if stop == start and num > 1:
+            raise CaseError(f"{where}: start = stop = {start:g} with num = {num} repeats one "
+                            "position; use num = 1 or a wider range")
         return {"start": start, "stop": stop, "num": num}
     raise CaseError(f"{where}: expected {{ start, stop, num }} or a list of positions, "
                     f"got {value!r}")
@@ -652,7 +660,9 @@ def _wakes(where, value):
                                 f"{_suggest(key, [*WAKE_ENTRY_KEYS, *spec])}")
             else:
                 checked[key] = spec[key].check(f"{at} {key}", v)
-        checked.setdefault("offset", [0.0, 0.0])
+        if "offset" not in checked:
+            raise CaseError(f"{at}: missing 'offset' = [x, y] [D], where this wake's body "
+                            "stands in the map's frame")
         _check_field(at, {k: v for k, v in checked.items() if k != "offset"}, entry=True)
         out.append(checked)
     diameters = {e["diameter"] for e in out if "diameter" in e}
@@ -665,10 +675,11 @@ def _wakes(where, value):
 def _check_field(where, f, entry=False):
     label = where if entry else f"{where}: [field]"
     if "wakes" in f:
-        extra = [k for k in f if k not in ("wakes", "diameter")]
+        extra = [k for k in f if k != "wakes"]
         if extra:
-            raise CaseError(f"{label} with wakes takes only 'diameter' beside them; move "
-                            f"{', '.join(extra)} into the [[field.wakes]] entries")
+            raise CaseError(f"{label} with wakes takes no other keys; move "
+                            f"{', '.join(extra)} into the [[field.wakes]] entries (a file "
+                            "entry takes its own diameter)")
         return
     if ("model" in f) == ("file" in f):
         raise CaseError(f"{label} give exactly one of model = \"uniform|shear|sink|"

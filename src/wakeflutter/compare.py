@@ -86,6 +86,14 @@ def compare_maps(a: xr.Dataset, b: xr.Dataset, names=("A", "B")) -> xr.Dataset:
     """
     from .io.cf import cf_globals
 
+    sa, sb = a.attrs.get("speed_max"), b.attrs.get("speed_max")
+    if sa is not None and sb is not None and float(sa) != float(sb):
+        from .errors import DataError
+
+        raise DataError(f"the maps searched different speed ranges ({names[0]}: up to "
+                        f"{float(sa):g} m/s, {names[1]}: up to {float(sb):g} m/s): a position "
+                        "stable in one may be unstable above the other's limit; map both with "
+                        "the same [map] speed_max")
     b_on_a, note = align(a, b, names)
     vca = a["critical_speed"]
     vcb = b_on_a["critical_speed"]

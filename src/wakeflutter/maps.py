@@ -348,15 +348,14 @@ def map_dataset(case: Case, model: Model, xs, ys, arrays: dict) -> xr.Dataset:
             float(case["map"]["quasi_steady_min_reduced_velocity"]),
         "near_wake_distance": float(case["map"]["near_wake_distance"]),
         "near_wake_distance_units": "1"})
+    import json
+
     from .analysis import wake_bodies
 
-    bodies = wake_bodies(case)
-    if bodies:
-        # JSON text: a netCDF round trip keeps it as it is (a 1-element array would not)
-        import json
-
-        ds.attrs["wake_bodies"] = json.dumps([[float(b[0]), float(b[1])] for b in bodies])
-        ds.attrs["wake_bodies_comment"] = "[x, y] [D] of each wake-making body"
+    # JSON text (a netCDF round trip keeps it, a 1-element array would come back a scalar);
+    # an empty list: the flow has no wake-making body
+    ds.attrs["wake_bodies"] = json.dumps([[float(b[0]), float(b[1])] for b in wake_bodies(case)])
+    ds.attrs["wake_bodies_comment"] = "[x, y] [D] of each wake-making body"
     where = "midspan position" if case["span"] else "position"
     for name, axis in (("deflected_x", "x"), ("deflected_y", "y")):
         if name in arrays:

@@ -204,9 +204,10 @@ def write_report(map_path, output, field=None) -> dict:
     from .cli.compare import open_map
     from .io.atomic import atomic_path
     from .maps import summarize
-    from .plot.maps import map_figure, sweep_dims, sweep_figures
+    from .plot.maps import check_plottable, map_figure, sweep_dims, sweep_figures
 
     ds = open_map(map_path)
+    check_plottable(ds)
     s = summarize(ds)
     low = s["lowest_critical_speed"]
     meta = {"Title": f"wakeflutter report: {ds.attrs.get('title', '')}",
@@ -234,6 +235,9 @@ def write_report(map_path, output, field=None) -> dict:
                 field_lines += ["", *format_report(field_report(fds, source=str(path)))
                                 .splitlines()]
             except (DataError, OSError, ValueError, TypeError) as exc:
+                if field is not None:       # asked for by name: an error, not a note
+                    raise DataError(f"--field {field}: cannot be read for the report "
+                                    f"({exc})") from None
                 field_lines += [f"could not read it: {exc}"]
                 fds = None
         else:

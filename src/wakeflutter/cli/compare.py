@@ -57,15 +57,20 @@ def open_map(path):
 
 def cmd_compare(args) -> int:
     from ..compare import compare_maps, format_comparison, transitions, write_comparison
+    from ..io.atomic import run_outputs
+    from .main import map_inputs
 
-    a, b = open_map(args.map_a), open_map(args.map_b)
-    cmp = compare_maps(a, b)
-    if args.output:
-        write_comparison(cmp, args.output)
-    if args.plot:
-        from ..plot.compare import plot_comparison
+    # both maps, their cases and the files those name are inputs no output may replace
+    inputs = [*map_inputs(args.map_a), *map_inputs(args.map_b)]
+    with run_outputs({"-o": args.output, "--plot": args.plot}, inputs):
+        a, b = open_map(args.map_a), open_map(args.map_b)
+        cmp = compare_maps(a, b)
+        if args.output:
+            write_comparison(cmp, args.output)
+        if args.plot:
+            from ..plot.compare import plot_comparison
 
-        plot_comparison(cmp, args.plot)
+            plot_comparison(cmp, args.plot)
     if args.json:
         at = cmp.attrs
 

@@ -254,6 +254,12 @@ def cmd_map(args) -> int:
     png, pngs = None, []
     if not args.no_plot and (args.plot or not args.case):
         png = args.plot or "map.png"
+    if png:
+        from ..maps import map_positions
+        from ..plot.maps import check_plottable
+
+        xs, ys = map_positions(case)
+        check_plottable(_Sizes(xs.size, ys.size))
     # every destination checked before computing; map and plots published together
     with run_outputs({"-o": args.output, "--plot": png}, case_inputs(case), lock=("-o",)):
         ds = run_map(case, args.output, workers=args.workers, scheduler=args.scheduler,
@@ -267,6 +273,13 @@ def cmd_map(args) -> int:
             pngs = plot_map(ds, png, contours=list(contours) if contours is not None else None)
             png = pngs[0]
         summary = summarize(ds)
+        if summary["positions"] and summary["counts"]["no-data"] == summary["positions"]:
+            from ..errors import DataError
+
+            why = ", ".join(f"{k.replace('_', ' ')}: {v}"
+                            for k, v in summary["no_data_reasons"].items())
+            raise DataError(f"no position of the map has a result ({why}); check the field's "
+                            "extent and origin with 'wakeflutter field info', and the [map] grid")
         if args.json:
             summary["output"] = str(Path(args.output).resolve())
             summary["plot"] = str(Path(png).resolve()) if png else None
@@ -278,6 +291,13 @@ def cmd_map(args) -> int:
                              + [f"plot             {Path(p).resolve()}" for p in pngs])
     print(text)
     return 0
+
+
+class _Sizes:
+    """The ``sizes`` of a map not computed yet (for the plot check)."""
+
+    def __init__(self, nx: int, ny: int):
+        self.sizes = {"x": nx, "y": ny}
 
 
 def cmd_simulate(args) -> int:

@@ -14,6 +14,7 @@ import math
 import os
 import sys
 import warnings
+from pathlib import Path
 
 from .._version import __version__
 from ..errors import UsageError, WakeflutterError
@@ -42,6 +43,25 @@ def case_inputs(case) -> list:
     if case is None:
         return []
     return [case, *case_files(load_case(case)).values()]
+
+
+def map_inputs(path) -> list:
+    """A map file and, when its case file is still at hand, that case and every file it
+    names: what an output of ``compare`` or ``report`` may not replace."""
+    out = [path]
+    try:
+        import xarray as xr
+
+        with xr.open_dataset(path) as ds:
+            case_file = str(ds.attrs.get("case_file", ""))
+    except Exception:  # an unreadable map is the command's own error, reported there
+        return out
+    if case_file and case_file != "<mapping>" and Path(case_file).is_file():
+        try:
+            out += case_inputs(case_file)
+        except WakeflutterError:
+            out.append(case_file)
+    return out
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -89,8 +109,12 @@ def cmd_point(args) -> int:
     with run_outputs({"--plot": args.plot}, case_inputs(args.case)):
         res = analyze_point(args.case, args.x, args.y)
         if args.plot:
+            from ..errors import DataError
             from ..plot.locus import plot_root_locus
 
+            if res.instability == "no-data":
+                raise DataError(f"no root locus at x = {args.x:g}, y = {args.y:g} D: "
+                                f"{(res.reason or 'no data').replace('_', ' ')}")
             locus = root_locus(args.case, args.x, args.y)
             plot_root_locus(locus, args.plot, critical_speed=res.critical_speed)
     if args.json:
@@ -101,8 +125,9 @@ def cmd_point(args) -> int:
     print(f"position        x = {res.x:g} D, y = {res.y:g} D")
     f = res.flow
     px, py = f.get("phi_x"), f.get("phi_y")
+    at = " (at the deflected position)" if res.deflected else ""
     print("local flow      " + ("outside the field" if px is None or py is None
-                                else f"phi = ({px:.6g}, {py:.6g})"))
+                                else f"phi = ({px:.6g}, {py:.6g}){at}"))
     print(f"instability     {res.instability}"
           + (f" ({res.reason.replace('_', ' ')})" if res.reason else ""))
     print(f"critical speed  {_fmt(res.critical_speed, 'm/s')}")

@@ -30,9 +30,13 @@ def add_command(sub) -> None:
 
 
 def cmd_report(args) -> int:
+    from ..io.atomic import run_outputs
     from ..report import write_report
+    from .main import map_inputs
 
-    out = write_report(args.map, args.output, field=args.field)
+    inputs = [*map_inputs(args.map), *([args.field] if args.field else [])]
+    with run_outputs({"-o": args.output}, inputs):
+        out = write_report(args.map, args.output, field=args.field)
     low = out["lowest_critical_speed"]
     print(f"report           {Path(args.output).resolve()} ({out['pages']} pages)")
     print("lowest critical  " + (f"{low:.4g} m/s" if low is not None else "none"))

@@ -105,6 +105,7 @@ def check_destination(path, label: str = "output", *, extra_name: int = 0) -> Pa
     target = Path(text)
     if text.endswith(os.sep) or target.name in ("", ".", ".."):
         raise UsageError(f"{label} {text}: names a folder; give a file name such as map.nc")
+    target = _through_links(target, label)
     folder = target.parent
     if not folder.exists():
         above = folder
@@ -248,6 +249,35 @@ def when_published(fn) -> None:
         fn()
     else:
         run.after_publish.append(fn)
+
+
+SYSTEM_TREES = ("/dev", "/proc", "/sys")
+
+
+def _through_links(target: Path, label: str) -> Path:
+    """The file an output path really names: a symbolic link is written through (the link
+    stays, its target is replaced), never replaced by a regular file; a path that is or
+    leads into /dev, /proc or /sys (``/dev/stdout``, ``/proc/self/fd/1``) is refused, except
+    the null device, which discards."""
+    def system(p: str) -> bool:
+        return any(p == t or p.startswith(t + os.sep) for t in SYSTEM_TREES)
+
+    if is_discard(target):
+        return target
+    hops, p = 0, os.path.abspath(target)
+    while True:
+        if system(p):
+            raise UsageError(f"{label} {target}: leads to the system file {p}; outputs must "
+                             f"be regular files ({os.devnull} discards)")
+        if not os.path.islink(p) or hops > 40:
+            break
+        p = os.path.normpath(os.path.join(os.path.dirname(p), os.readlink(p)))
+        hops += 1
+    real = os.path.realpath(target)
+    if system(real):
+        raise UsageError(f"{label} {target}: leads to the system file {real}; outputs must "
+                         f"be regular files ({os.devnull} discards)")
+    return Path(real) if os.path.islink(target) else target
 
 
 def _rename_into_place(tmp: str, target: Path) -> None:

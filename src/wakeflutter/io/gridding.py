@@ -80,7 +80,11 @@ def canonical_field(x, y, phi_x, phi_y, *, diameter, reference_speed, origin=(0.
             "reference_speed": float(reference_speed) if reference_speed is not None
             else np.nan,
             "reference_speed_units": "m s-1",
-            "origin": np.asarray(origin, dtype=float),
+            # the coordinates are already about the body centre: origin (0, 0), so that
+            # reading the file again does not shift them a second time; where the centre
+            # was in the source's own coordinates is kept as source_origin
+            "origin": np.zeros(2),
+            "source_origin": np.asarray(origin, dtype=float),
             "wakeflutter_version": __version__,
         },
     )

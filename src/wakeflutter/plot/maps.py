@@ -32,9 +32,9 @@ def _draw_body(ax, diameter_d=1.0, label="windward conductor", ds=None):
 
     from matplotlib.patches import Circle
 
-    bodies = [[0.0, 0.0]]
+    bodies = [[0.0, 0.0]]            # maps from before wake_bodies: the body at the origin
     if ds is not None and "wake_bodies" in ds.attrs:
-        bodies = json.loads(str(ds.attrs["wake_bodies"])) or bodies
+        bodies = json.loads(str(ds.attrs["wake_bodies"]))   # [] for a flow without a body
     for k, (bx, by) in enumerate(bodies):
         ax.add_patch(Circle((bx, by), 0.5 * diameter_d, facecolor="0.2", edgecolor="k",
                             zorder=5, label=label if k == 0 else None))
@@ -197,7 +197,8 @@ def legend_handles(ds, codes=None) -> list:
                                  linestyle="--", label=f"spanwise mode {int(m)} unstable"))
     handles.append(Line2D([], [], marker="*", ls="none", ms=10, mfc="w", mec="k",
                           label="lowest critical speed"))
-    handles.append(Patch(facecolor="0.2", label="windward conductor"))
+    if str(ds.attrs.get("wake_bodies", "[[0, 0]]")) != "[]":
+        handles.append(Patch(facecolor="0.2", label="windward conductor"))
     return handles
 
 
@@ -217,11 +218,22 @@ def plot_map(ds, path, contours=None, title=None) -> list:
     spanwise mode. A sweep map goes to :func:`plot_sweep` (small multiples and design
     curves).
     """
+    check_plottable(ds)
     if sweep_dims(ds):
         return plot_sweep(ds, path, contours=contours, title=title)
     fig = map_figure(ds, contours=contours, title=title)
     save_png(fig, path, dpi=150)
     return [str(path)]
+
+
+def check_plottable(ds) -> None:
+    """A map figure needs at least 2 positions along x and along y (contours)."""
+    from ..errors import UsageError
+
+    nx, ny = ds.sizes.get("x", 0), ds.sizes.get("y", 0)
+    if nx < 2 or ny < 2:
+        raise UsageError(f"a map plot needs at least 2 positions along x and y, the map has "
+                         f"{nx} x {ny}; widen [map] x/y or use --no-plot")
 
 
 def save_png(fig, path, dpi=150) -> None:
@@ -248,7 +260,9 @@ def map_figure(ds, contours=None, title=None):
         cb = fig.colorbar(cf, cax=cax, ticks=levels)
         cb.set_label("critical speed V_cr [m/s]")
     where = "spacer-end " if "mode" in ds else ""
-    ax.set_xlabel(f"{where}x / D (downstream of the windward conductor)")
+    body = str(ds.attrs.get("wake_bodies", "[[0, 0]]")) != "[]"
+    ax.set_xlabel(f"{where}x / D" + (" (downstream of the windward conductor)" if body
+                                     else " (along the free stream)"))
     ax.set_ylabel(f"{where}y / D")
     ax.legend(handles=legend_handles(ds), loc="upper left", fontsize=7, framealpha=0.9)
     ax.set_title(title or ds.attrs.get("title", "stability map"))
