@@ -289,15 +289,7 @@ def run_map(case, output, *, x=None, y=None, chunk_size: int = DEFAULT_CHUNK,
             nc.set_auto_mask(False)
             arrays = {k: np.array(nc.variables[k][:]) for k in result_vars(case)}
         ds = map_dataset(case, model, xs, ys, arrays)
-        write_map(ds, output)
-
-        def remove_parts():
-            for p in (part, state_path):
-                with contextlib.suppress(FileNotFoundError):
-                    os.unlink(p)
-
-        # inside a CLI run the map is published with the plot: keep the parts till then
-        when_published(remove_parts)
+        _publish(ds, output, part, state_path)
     return ds
 
 
@@ -394,6 +386,13 @@ def _run_sweep(case, output, part, state_path, xs, ys, chunk_size, workers, sche
             arrays = {k: np.array(nc.variables[k][c]) for k in result_vars(sub)}
             maps_.append(map_dataset(sub, build_model(sub), xs, ys, arrays))
     ds = _stack_sweep(maps_, case.data["sweep"], names)
+    _publish(ds, output, part, state_path)
+    return ds
+
+
+def _publish(ds, output, part: Path, state_path: Path) -> None:
+    """Write the finished map; its part files go once it is in place (inside a CLI run the
+    map is published together with the plot, so the parts are kept till then)."""
     write_map(ds, output)
 
     def remove_parts():
@@ -402,7 +401,6 @@ def _run_sweep(case, output, part, state_path, xs, ys, chunk_size, workers, sche
                 os.unlink(p)
 
     when_published(remove_parts)
-    return ds
 
 
 def _sweep_vars(case) -> dict[str, type]:
