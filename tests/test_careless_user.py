@@ -134,3 +134,21 @@ def test_grid_axes_must_increase(axis, message):
             "field": {"model": "uniform"}, "map": {"x": axis, "y": [0.0]}}
     with pytest.raises(CaseError, match=message):
         wf.load_case(case)
+
+
+def test_one_position_commands_say_they_ignore_a_sweep(capsys):
+    assert main(["point", str(ROOT / "examples" / "sweep.toml"), "--x", "10",
+                 "--y", "-1"]) == 0
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "ignores the case's [sweep]" in err
+
+
+def test_small_trial_findings(maps, capsys):
+    assert main(["point", "g.toml", "--x", "1e300", "--y", "0"]) == 2
+    assert main(["simulate", "g.toml", "--x", "-5", "--y", "0", "--speed", "5",
+                 "--duration", "10"]) == 1
+    assert "outside field" in capsys.readouterr().err
+    Path("notnc.nc").write_text("hi\n")
+    assert main(["report", "notnc.nc", "-o", "r.pdf"]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "not a readable netCDF map" in err

@@ -21,7 +21,7 @@ import xarray as xr
 from ._version import __version__
 from .analysis import build_model, linear_system, position_system
 from .core import aero, stability
-from .errors import ComputationError
+from .errors import ComputationError, DataError
 
 # elapsed time, not a calendar time: no standard_name "time" (that needs "s since <date>")
 TIME_ATTRS = {"units": "s", "long_name": "time since the start of the simulation"}
@@ -108,6 +108,13 @@ def simulate(case, x: float, y: float, speed: float, duration: float, *,
         return _simulate_span(model, x, y, speed, duration, amplitude)
     s = model.structure
     n = s.n
+    from .maps import NO_DATA_MEANINGS, NO_DATA_NONE, screen_flow
+
+    reason, _ = screen_flow(model, model.field.evaluate(np.atleast_1d(float(x)),
+                                                        np.atleast_1d(float(y))))
+    if reason[0] != NO_DATA_NONE:
+        raise DataError(f"no simulation at x = {x:g}, y = {y:g} D: "
+                        f"{NO_DATA_MEANINGS.split()[int(reason[0])].replace('_', ' ')}")
     q_eq = static_equilibrium_point(model, x, y, speed)
     xe = x + (q_eq[s.dofs.index("x")] / model.wake_diameter if "x" in s.dofs else 0.0)
     ye = y + (q_eq[s.dofs.index("y")] / model.wake_diameter if "y" in s.dofs else 0.0)

@@ -41,13 +41,16 @@ def open_map(path):
     from ..errors import DataError
 
     p = Path(path)
+    if p.is_dir():
+        raise DataError(f"{p}: is a folder; expected a map file (netCDF) from wakeflutter map")
     if not p.is_file():
         raise DataError(f"{p}: no such map file")
     try:
         with xr.open_dataset(p) as ds:
             ds = ds.load()
     except (OSError, ValueError) as exc:
-        raise DataError(f"{p}: not a readable netCDF map ({exc})") from None
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise DataError(f"{p}: not a readable netCDF map ({first[:160]})") from None
     for v in ("critical_speed", "instability"):
         if v not in ds:
             raise DataError(f"{p}: no variable {v!r}: expected a wakeflutter map "

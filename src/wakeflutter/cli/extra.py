@@ -10,7 +10,7 @@ import numpy as np
 
 from ..errors import UsageError
 from ..io.atomic import run_outputs
-from .main import case_inputs, finite_float
+from .main import case_inputs, finite_float, warn_if_sweep
 
 RAW = argparse.RawDescriptionHelpFormatter
 
@@ -306,6 +306,7 @@ def cmd_simulate(args) -> int:
     if args.duration <= 0 or args.speed <= 0:
         raise UsageError("simulate: --speed and --duration must be > 0")
     with run_outputs({"-o": args.output, "--plot": args.plot}, case_inputs(args.case)):
+        warn_if_sweep(args.case, "simulate")
         ds = simulate(args.case, args.x, args.y, args.speed, args.duration,
                       amplitude=args.amplitude)
         if args.output:

@@ -33,7 +33,18 @@ def finite_float(text: str) -> float:
         raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
     if not math.isfinite(v):
         raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    if abs(v) > 1e15:       # the bound the case file puts on every number
+        raise argparse.ArgumentTypeError(f"expected |value| <= 1e15, got {text!r}")
     return v
+
+
+def warn_if_sweep(case, command: str) -> None:
+    """One-position commands use the case's base values: say so when it has a [sweep]."""
+    from ..case import load_case
+
+    if load_case(case).data.get("sweep"):
+        warnings.warn(f"{command} ignores the case's [sweep] and uses its base values; run "
+                      "'wakeflutter map' for the swept results", UserWarning, stacklevel=2)
 
 
 def case_inputs(case) -> list:
@@ -107,6 +118,7 @@ def cmd_point(args) -> int:
     from ..io.atomic import run_outputs
 
     with run_outputs({"--plot": args.plot}, case_inputs(args.case)):
+        warn_if_sweep(args.case, "point")
         res = analyze_point(args.case, args.x, args.y)
         if args.plot:
             from ..errors import DataError
