@@ -35,7 +35,13 @@ def _draw_body(ax, diameter_d=1.0, label="windward conductor", ds=None):
     bodies = [[0.0, 0.0]]            # maps from before wake_bodies: the body at the origin
     if ds is not None and "wake_bodies" in ds.attrs:
         bodies = json.loads(str(ds.attrs["wake_bodies"]))   # [] for a flow without a body
+    near = None
+    if ds is not None and "quasi_steady_flags" in getattr(ds, "data_vars", {}):
+        near = ds["quasi_steady_flags"].attrs.get("near_wake_distance")
     for k, (bx, by) in enumerate(bodies):
+        if near:   # the near wake, where the quasi-steady theory does not apply
+            ax.add_patch(Circle((bx, by), float(near), facecolor="none", edgecolor="0.15",
+                                linestyle="--", linewidth=1.2, zorder=4))
         ax.add_patch(Circle((bx, by), 0.5 * diameter_d, facecolor="0.2", edgecolor="k",
                             zorder=5, label=label if k == 0 else None))
 
@@ -159,6 +165,9 @@ def draw_map(ax, ds2d, levels, contours=None, show_minimum=True, label_size=7,
             ax.plot(xm, ym, marker="*", ms=12, mfc="w", mec="k", zorder=7)
             text = f"min {v:.3g} m/s" if compact else \
                 f"lowest {v:.3g} m/s\nat x = {xm:.3g}, y = {ym:.3g}"
+            if "quasi_steady_flags" in ds2d and \
+                    int(ds2d["quasi_steady_flags"].sel(x=xm, y=ym).values) != 0:
+                text += "\n(outside the quasi-steady range)"
             # in the lower-left corner (beside the windward body, outside most maps'
             # unstable band) with an arrow to the point
             ax.annotate(text, (xm, ym), xycoords="data", textcoords="axes fraction",
@@ -199,6 +208,12 @@ def legend_handles(ds, codes=None) -> list:
                           label="lowest critical speed"))
     if str(ds.attrs.get("wake_bodies", "[[0, 0]]")) != "[]":
         handles.append(Patch(facecolor="0.2", label="windward conductor"))
+        if "quasi_steady_flags" in ds.data_vars:
+            from matplotlib.lines import Line2D
+
+            near = ds["quasi_steady_flags"].attrs.get("near_wake_distance")
+            handles.append(Line2D([], [], color="0.15", linestyle="--", linewidth=1.2,
+                                  label=f"near wake (< {float(near):g} D): not quasi-steady"))
     return handles
 
 
