@@ -179,14 +179,10 @@ def cmd_point(args) -> int:
 
 
 def _check_argv(argv) -> None:
+    from ..io.atomic import check_text
+
     for i, a in enumerate(argv):
-        if "\0" in a:
-            raise UsageError(f"argument {i + 1} contains a NUL byte")
-        try:
-            a.encode("utf-8")
-        except UnicodeEncodeError:
-            raise UsageError(f"argument {i + 1} {a.encode('utf-8', 'surrogateescape')!r} is "
-                             "not valid UTF-8 (file names must be UTF-8)") from None
+        check_text(f"argument {i + 1}", a, "file names must be UTF-8")
 
 
 def _show_warning(message, category, filename, lineno, file=None, line=None):

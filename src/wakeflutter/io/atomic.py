@@ -75,6 +75,17 @@ def is_discard(path) -> bool:
         return False
 
 
+def check_text(what: str, text: str, fix: str) -> None:
+    """A path or argument must be UTF-8 without NUL bytes: else a usage error naming it."""
+    if "\0" in text:
+        raise UsageError(f"{what} contains a NUL byte")
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError:
+        raise UsageError(f"{what} {text.encode('utf-8', 'surrogateescape')!r} is not valid "
+                         f"UTF-8 ({fix})") from None
+
+
 def check_destination(path, label: str = "output", *, extra_name: int = 0) -> Path:
     """Check that ``path`` can receive an output file; return it as a Path.
 
@@ -95,13 +106,7 @@ def check_destination(path, label: str = "output", *, extra_name: int = 0) -> Pa
     text = os.fspath(path)
     if not text.strip():
         raise UsageError(f"{label}: empty file name; give a file name such as map.nc")
-    if "\0" in text:
-        raise UsageError(f"{label}: file name contains a NUL byte")
-    try:
-        text.encode("utf-8")
-    except UnicodeEncodeError:
-        raise UsageError(f"{label}: file name {text.encode('utf-8', 'surrogateescape')!r} "
-                         "is not valid UTF-8; rename it") from None
+    check_text(f"{label}: file name", text, "rename it")
     target = Path(text)
     if text.endswith(os.sep) or target.name in ("", ".", ".."):
         raise UsageError(f"{label} {text}: names a folder; give a file name such as map.nc")
