@@ -211,40 +211,35 @@ def test_openfoam_csv_and_case_folder_agree():
 
 
 def test_examples_run(tmp_path, monkeypatch):
-    """The README's example commands work as written."""
+    """What the README's example commands write, beyond their exit codes and pictures
+    (tests/test_products.py::test_readme_commands_run_with_their_plots runs every README
+    command as written, plots included, and then calls this check on its outputs), plus the
+    commands the README does not list."""
     from pathlib import Path
 
     from wakeflutter.cli.main import main
 
-    ex = Path(__file__).parents[1] / "examples"
-    monkeypatch.chdir(tmp_path)
-    assert main(["point", str(ex / "flow_b.toml"), "--x", "0", "--y", "0", "--json"]) == 0
-    assert main(["map", str(ex / "gaussian.toml"), "-o", "m.nc", "--plot", "m.png"]) == 0
-    assert main(["map", str(ex / "sweep.toml"), "-o", "s.nc", "--no-plot"]) == 0
-    ds = xr.open_dataset(tmp_path / "s.nc")
-    assert ds.critical_speed.dims == ("axis_angle", "frequency_ratio", "damping_ratio", "y",
-                                      "x")
-    ds.close()
-    assert main(["simulate", str(ex / "gaussian.toml"), "--x", "10", "--y", "-1", "--speed",
-                 "8.8", "--duration", "30", "--plot", "sim.png", "-o", "sim.nc"]) == 0
     root = Path(__file__).parents[1]
-    assert main(["field", "info", str(root / "data" / "cylinder_wake_re100.nc")]) == 0
-    assert main(["field", "plot", str(root / "data" / "cylinder_wake_re100.nc"), "-o",
-                 "f.png"]) == 0
+    monkeypatch.chdir(tmp_path)
+    assert main(["point", str(root / "examples" / "flow_b.toml"), "--x", "0", "--y", "0",
+                 "--json"]) == 0
     assert main(["field", "import", str(root / "data" / "openfoam_cylinder_re100" /
                                         "sample_UMean.csv"), "-o", "imp.nc", "--diameter",
                  "1", "--reference-speed", "1"]) == 0
-    assert main(["map", str(ex / "subspan.toml"), "-o", "subspan.nc", "--plot",
-                 "subspan.png"]) == 0
-    with xr.open_dataset(tmp_path / "subspan.nc") as sub:
+
+
+def check_readme_outputs(out):
+    """The variables and dimensions of the README examples' files in the folder ``out``."""
+    with xr.open_dataset(out / "sweep.nc") as ds:
+        assert ds.critical_speed.dims == ("axis_angle", "frequency_ratio", "damping_ratio",
+                                          "y", "x")
+    with xr.open_dataset(out / "subspan.nc") as sub:
         assert sub["mode"].attrs["long_name"].startswith("spanwise mode number")
-    assert main(["response", str(ex / "subspan.toml"), "--x", "6", "--y", "-0.5", "-o",
-                 "response.nc", "--plot", "response.png"]) == 0
-    with xr.open_dataset(tmp_path / "response.nc") as resp:
+    with xr.open_dataset(out / "response.nc") as resp:
         assert resp["displacement_rms"].dims == ("speed", "component")
         assert resp["displacement_rms_along_span"].dims == ("speed", "z", "component")
         assert resp.attrs["critical_speed"] == pytest.approx(7.2998, rel=1e-4)
-    assert (tmp_path / "response.png").stat().st_size > 10000
+    assert (out / "response.png").stat().st_size > 10000
 
 
 def test_readme_python_snippet_runs(monkeypatch):

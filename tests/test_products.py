@@ -278,6 +278,9 @@ def test_readme_commands_run_with_their_plots(tmp_path, monkeypatch):
         if argv[1] == "field" and argv[2] == "plot":
             assert_real_png(argv[argv.index("-o") + 1])
     assert Path("out/sweep-report.pdf").read_bytes().startswith(b"%PDF")
+    from tests.test_maps import check_readme_outputs
+
+    check_readme_outputs(tmp_path / "out")
 
 
 def test_span_modes_hatched_per_mode(tmp_path):
