@@ -33,6 +33,7 @@ import stat
 import sys
 from pathlib import Path
 
+import netCDF4
 import numpy as np
 import xarray as xr
 
@@ -237,24 +238,10 @@ def run_map(case, output, *, x=None, y=None, chunk_size: int = DEFAULT_CHUNK,
         static = bool(case["map"]["static_equilibrium"])
         # connect before any part file exists: a scheduler that does not answer leaves none
         with dask_client(workers, scheduler, scheduler_timeout) as client:
-            done: set[int] = set()
-            if resume and part.exists() and state_path.exists():
-                done = _resume_state(output, part, state_path, parts, fingerprint, len(plan))
-            else:
-                with named_write_errors(part):
-                    _create_part(part, case, model, xs, ys, static)
-                    _write_state(state_path, fingerprint, done, parts)
-            todo = [i for i in range(len(plan)) if i not in done]
-            if stop_after is not None:
-                todo = todo[:stop_after]
+            done, todo, nc = _open_part(
+                output, part, state_path, parts, fingerprint, len(plan), resume, stop_after,
+                create=lambda: _create_part(part, case, model, xs, ys, static))
             bar = _bar(progress, xs.size * ys.size, len(plan), done, plan, xs.size)
-            import netCDF4
-
-            try:
-                nc = netCDF4.Dataset(part, "r+")
-            except (OSError, RuntimeError) as exc:
-                raise DataError(f"{part}: damaged part file ({exc}); rerun without --resume "
-                                "to start over") from None
             with nc:
                 nc.set_auto_mask(False)
                 _check_part_shape(nc, part, case, ys.size, xs.size)
@@ -304,8 +291,6 @@ def _run_sweep(case, output, part, state_path, xs, ys, chunk_size, workers, sche
     """A ``[sweep]`` streamed like a single map: chunks of (combination, rows) into a part
     file with a leading combination dimension, with progress and ``--resume``. The
     finished map is the same, bit for bit, as :func:`maps.stability_map`'s."""
-    import netCDF4
-
     names, combos = _combinations(case)
 
     def sub_case(c):
@@ -317,23 +302,11 @@ def _run_sweep(case, output, part, state_path, xs, ys, chunk_size, workers, sche
     fingerprint = hashlib.sha256(json.dumps(parts, sort_keys=True).encode()).hexdigest()
     shape = (len(combos), ys.size, xs.size)
     with dask_client(workers, scheduler, scheduler_timeout) as client:
-        done: set[int] = set()
-        if resume and part.exists() and state_path.exists():
-            done = _resume_state(output, part, state_path, parts, fingerprint, len(plan))
-        else:
-            with named_write_errors(part):
-                _create_sweep_part(part, case, shape)
-                _write_state(state_path, fingerprint, done, parts)
-        todo = [i for i in range(len(plan)) if i not in done]
-        if stop_after is not None:
-            todo = todo[:stop_after]
+        done, todo, nc = _open_part(
+            output, part, state_path, parts, fingerprint, len(plan), resume, stop_after,
+            create=lambda: _create_sweep_part(part, case, shape))
         bar = _bar(progress, len(combos) * xs.size * ys.size, len(plan), done,
                    [(j0, j1) for _, j0, j1 in plan], xs.size)
-        try:
-            nc = netCDF4.Dataset(part, "r+")
-        except (OSError, RuntimeError) as exc:
-            raise DataError(f"{part}: damaged part file ({exc}); rerun without --resume "
-                            "to start over") from None
         with nc:
             nc.set_auto_mask(False)
             for k in _sweep_vars(case):
@@ -390,6 +363,28 @@ def _run_sweep(case, output, part, state_path, xs, ys, chunk_size, workers, sche
     return ds
 
 
+def _open_part(output, part: Path, state_path: Path, parts, fingerprint, n_chunks: int,
+               resume: bool, stop_after, create):
+    """The chunks already done (from a resumable part, else a new part made by ``create``),
+    the chunks still to do, and the part file open for writing."""
+    done: set[int] = set()
+    if resume and part.exists() and state_path.exists():
+        done = _resume_state(output, part, state_path, parts, fingerprint, n_chunks)
+    else:
+        with named_write_errors(part):
+            create()
+            _write_state(state_path, fingerprint, done, parts)
+    todo = [i for i in range(n_chunks) if i not in done]
+    if stop_after is not None:
+        todo = todo[:stop_after]
+    try:
+        nc = netCDF4.Dataset(part, "r+")
+    except (OSError, RuntimeError) as exc:
+        raise DataError(f"{part}: damaged part file ({exc}); rerun without --resume "
+                        "to start over") from None
+    return done, todo, nc
+
+
 def _publish(ds, output, part: Path, state_path: Path) -> None:
     """Write the finished map; its part files go once it is in place (inside a CLI run the
     map is published together with the plot, so the parts are kept till then)."""
@@ -420,8 +415,6 @@ def _sweep_vars(case) -> dict[str, type]:
 
 def _create_sweep_part(part: Path, case, shape) -> None:
     """A classic-netCDF part (combination, y, x), every value 'not done'."""
-    import netCDF4
-
     fill = {"instability": stability.NO_DATA, "no_data_reason": 0, "mode": 0}
     tmp = private_temp(part.parent, part.name)
     try:
