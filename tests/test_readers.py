@@ -542,3 +542,22 @@ def test_cut_interpolates_point_data_and_keeps_masks(tmp_path):
     np.testing.assert_allclose(ds.phi_y.values[~np.isnan(expect)], 0.005, rtol=0,
                                atol=FLOAT32)
     assert ds.attrs["masked_samples"] == 1
+
+
+def test_field_info_of_an_imported_file_keeps_the_import_counts(tmp_path, capsys):
+    """`field import` of a PIVlab export with 1 % invalid vectors fills them; the
+    written file must still say so when it is read again (it said 0 before: the
+    filled nodes are finite now, so a fresh read cannot see them)."""
+    path, opts, mask = samples.pivlab_txt(REF, tmp_path)
+    invalid = int((~mask).sum())
+    assert invalid > 0
+    args = ["field", "import", str(path), "-o", str(tmp_path / "piv.nc")]
+    for key, val in opts.items():
+        args += [f"--{key.replace('_', '-')}", str(val)]
+    assert main(args) == 0
+    capsys.readouterr()
+    assert main(["field", "info", str(tmp_path / "piv.nc"), "--json"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["masked_samples"] == invalid and rep["filled_nodes"] == invalid
+    again = wf.read_field(tmp_path / "piv.nc")
+    assert again.attrs["filled_nodes"] == invalid

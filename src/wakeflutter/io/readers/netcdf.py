@@ -109,6 +109,12 @@ def read_netcdf_field(path, *, diameter=None, origin=None, length_unit=None,
             ds.attrs[key] = attrs[key]
     if attrs.get("history"):
         ds.attrs["history"] = f"{attrs['history']}\n{ds.attrs['history']}"
+    # a file written by an earlier import carries that import's counts: the samples it
+    # masked and the nodes it filled are finite or NaN now, so this read cannot see them
+    for key in ("masked_samples", "filled_nodes"):
+        earlier = _attr_float(attrs.get(key))
+        if earlier is not None and earlier > 0:
+            ds.attrs[key] = int(ds.attrs.get(key, 0)) + int(earlier)
     if d_attr is not None and diameter != d_attr:
         ds.attrs["source_diameter"] = d_attr
     return ds
