@@ -21,7 +21,7 @@ import math
 import numpy as np
 import pytest
 
-from wakeflutter import build_model
+from wakeflutter import analyze_point, build_model, stability_map
 from wakeflutter.case import load_case
 from wakeflutter.engine.span import evaluate_spans, span_system
 from wakeflutter.errors import CaseError
@@ -163,3 +163,27 @@ def test_twist_profile_errors_name_the_key():
     sag["span"]["axial_stiffness"] = 3.5e7
     with pytest.raises(CaseError, match="axial_stiffness"):
         load_case(sag)
+
+
+def test_twisted_span_reports_the_frequencies_of_its_coupled_modes(tmp_path):
+    """The map attribute and `point --json` of a twisted span give the frequencies the
+    span has, checked against the pretwisted beam's finite differences (they gave the
+    untwisted per-plane values before, which the twist moves by several per cent). The
+    tolerance is the FD-vs-Galerkin agreement of the test above (1.1e-5, asserted 5e-5)."""
+    length, mass, ei1, ratio = 10.0, 2.0, 5.0e3, 1.6
+    twist = [0.0, 90.0]
+    case = {
+        "conductor": {"diameter": 0.05, "mass": mass, "damping_ratios": [0.01, 0.01],
+                      "axis_angle": 0.0, "drag_coefficient": 1.0},
+        "field": {"model": "gaussian-wake", "drag_coefficient": 1.0},
+        "map": {"speed_max": 30.0, "x": [6.0], "y": [0.5]},
+        "span": {"length": length, "bending_stiffness": ei1, "modes": 12, "points": 64,
+                 "frequency_ratio": ratio,
+                 "axis_angle_profile": {"z": [0.0, 1.0], "angle": twist}},
+    }
+    fd = _pretwisted_beam_fd(length, mass, ei1, ei1 * ratio**2, twist)[:4] / (2 * math.pi)
+    attr = np.asarray(stability_map(case).attrs["span_natural_frequencies"])
+    np.testing.assert_allclose(attr[:4], fd, rtol=5e-5)
+    row = analyze_point(case, 6.0, 0.5).span["natural_frequencies"]
+    assert len(row) == 1
+    np.testing.assert_allclose(row[0][:4], fd, rtol=5e-5)

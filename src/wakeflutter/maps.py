@@ -288,9 +288,11 @@ def map_dataset(model: Model, xs, ys, arrays: dict) -> xr.Dataset:
             "span_bending_stiffness_units": "N m2",
             "span_boundary": model.span.modes.boundary, "span_modes": sp["modes"],
             "span_points": sp["points"],
-            "span_natural_frequencies": model.span.natural_frequencies,
+            "span_natural_frequencies": _span_frequencies(model.span),
             "span_natural_frequencies_units": "Hz",
-            "span_natural_frequencies_comment": "every plane's modes, plane 1 first",
+            "span_natural_frequencies_comment": (
+                "every plane's modes, plane 1 first" if model.span.axis_twist is None else
+                "the coupled modes of the twisted span (axis_angle_profile), ascending"),
             "position_meaning": "x, y are the spacer-end (span-end) positions"})
     if "field_confidence" in arrays:
         _add_confidence(ds, model, arrays)
@@ -450,3 +452,10 @@ def flatten_sweep(ds: xr.Dataset) -> xr.Dataset:
     for v in out.data_vars:
         out[v].attrs["coordinates"] = " ".join(names)
     return out
+
+
+def _span_frequencies(span) -> np.ndarray:
+    """The span's natural frequencies [Hz] as the map reports them: per plane, or the
+    coupled modes' where the axes twist along the span (the planes are then not modes)."""
+    return span.natural_frequencies if span.axis_twist is None else \
+        span.structural_frequencies

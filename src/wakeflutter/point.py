@@ -167,8 +167,9 @@ def analyze_span_point(model: Model, x: float, y: float) -> PointResult:
         instability=stability.INSTABILITY_NAMES[kind], frequency=None,
         reduced_velocity=None, dofs=model.structure.dofs,
         flow={k: (float(v[0]) if np.isfinite(v[0]) else None) for k, v in flow.items()})
-    info = {"natural_frequencies": [[float(f) for f in row] for row in
-                                    span.natural_frequencies.reshape(span.n_planes, -1)],
+    rows = (span.natural_frequencies.reshape(span.n_planes, -1) if span.axis_twist is None
+            else span.structural_frequencies[None, :])
+    info = {"natural_frequencies": [[float(f) for f in row] for row in rows],
             "planes": span.n_planes, "length": span.modes.length,
             "boundary": span.modes.boundary}
     if kind == stability.NO_DATA:

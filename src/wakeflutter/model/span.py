@@ -69,6 +69,19 @@ class SpanModel:
         return np.concatenate([m.frequencies for m in self.plane_modes])
 
     @property
+    def structural_frequencies(self) -> np.ndarray:
+        """Undamped natural frequencies [Hz] of the span as built, ascending, shape (d N,).
+
+        Without twist these are :attr:`natural_frequencies` sorted; with
+        ``axis_angle_profile`` the twist couples the planes' modes, and these are the
+        frequencies of the coupled modes (the generalised eigenvalues of K̃ and M̃).
+        """
+        if self.axis_twist is None:
+            return np.sort(self.natural_frequencies)
+        lam = np.linalg.eigvals(np.linalg.solve(self.mass_matrix, self.stiffness_matrix))
+        return np.sort(np.sqrt(np.clip(lam.real, 0.0, None))) / (2 * math.pi)
+
+    @property
     def modal_masses(self) -> np.ndarray:
         """M_kj [kg] of every plane's modes, shape (d, N)."""
         return np.diag(self.mass_matrix).reshape(self.n_planes, -1)
