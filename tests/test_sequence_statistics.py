@@ -478,6 +478,38 @@ def test_a_missing_frame_of_a_glob_is_named(tmp_path):
         _stats_file(str(folder / "B*.csv"), sampling_interval=DT)
 
 
+def test_a_glob_that_cannot_be_put_in_frame_order_is_refused(tmp_path):
+    """A stray copy (frame_8b.csv) or a second run in the same glob made the files keep
+    their alphabetical order (frame_1, frame_10, frame_11, ..., frame_2): a scrambled
+    series whose spectra and Strouhal number were wrong, exit 0. The unpadded names alone
+    are ordered by their number (the reference: the padded B*.csv glob)."""
+    t, u, v, _ = physical_series(12)
+    padded = write_csvs(tmp_path / "piv", u, v)
+    loose = tmp_path / "loose"
+    loose.mkdir()
+    for k in range(12):
+        (loose / f"frame_{k + 1}.csv").write_text((padded / f"B{k + 1:05d}.csv").read_text())
+    a = _stats_file(str(padded / "B*.csv"), sampling_interval=DT)
+    b = _stats_file(str(loose / "frame_*.csv"), sampling_interval=DT)
+    np.testing.assert_array_equal(a.phi_x_rms.values, b.phi_x_rms.values)
+    (loose / "frame_8b.csv").write_text((padded / "B00008.csv").read_text())
+    with pytest.raises(FieldError, match=r"cannot put the 13 files in frame order: .*"
+                       r"frame_8b\.csv are not named alike"):
+        _stats_file(str(loose / "frame_*.csv"), sampling_interval=DT)
+    (loose / "frame_8b.csv").unlink()
+    for k in range(12):
+        (loose / f"frame_{k + 1}.csv").rename(loose / f"run{'AB'[k // 6]}_{k % 6 + 1}.csv")
+    with pytest.raises(FieldError, match=r"runA_1\.csv and runB_1\.csv are not named alike"):
+        _stats_file(str(loose / "run*.csv"), sampling_interval=DT)
+    for k in range(12):
+        (loose / f"run{'AB'[k // 6]}_{k % 6 + 1}.csv").rename(
+            loose / f"run{k // 6 + 1}_{k % 6 + 1}.csv")
+    with pytest.raises(FieldError, match=r"more than one number changes"):
+        _stats_file(str(loose / "run*.csv"), sampling_interval=DT)
+    listed = sorted(loose.glob("run*.csv"))
+    assert _stats_file(listed, sampling_interval=DT) is not None   # a list: the order given
+
+
 def test_a_gap_in_a_netcdf_time_coordinate_is_named(tmp_path):
     t, u, v, _ = physical_series(32)
     keep = np.delete(np.arange(32), 20)

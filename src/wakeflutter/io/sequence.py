@@ -15,8 +15,10 @@ normalise_grid` are called per snapshot). Three sources:
 - a glob pattern (a string with ``*``, ``?`` or ``[``) or a list of files, one snapshot
   each, in any format the single-field readers take, ``sampling_interval`` [s] apart.
   Frame numbers in the names (``B00001.txt`` …) order the files and must be evenly
-  spaced (a missing frame is an error); names without one frame number keep their
-  sorted (glob) or given (list) order.
+  spaced (a missing frame is an error). A list whose names have no such number keeps the
+  given order; a glob whose names cannot be put in frame order (different shapes, such
+  as ``frame_256b.csv`` among ``frame_1.csv`` …, two runs ``runA_*``/``runB_*``, or no
+  number at all) is refused, since its sorted order is not the time order.
 
 The sampling must be uniform (steps within 0.1 % of the median step) and every snapshot
 on the first one's grid; otherwise a :class:`~wakeflutter.errors.FieldError` names the
@@ -276,7 +278,7 @@ def _want_dask(lazy, values: int) -> bool:
 
 def _plan(source, opts) -> _Plan:
     if isinstance(source, Sequence) and not isinstance(source, str | bytes):
-        return _files_plan([Path(p) for p in source], where="the file list")
+        return _files_plan([Path(p) for p in source], where="the file list", listed=True)
     text = str(source)
     if isinstance(source, str) and any(c in text for c in "*?[") and not Path(text).exists():
         paths = sorted(Path(p) for p in _glob.glob(text))
@@ -301,10 +303,10 @@ def _plan(source, opts) -> _Plan:
                      "files (a pattern such as 'frames/B*.txt', or a list)")
 
 
-def _files_plan(paths: list[Path], *, where: str) -> _Plan:
+def _files_plan(paths: list[Path], *, where: str, listed: bool = False) -> _Plan:
     if not paths:
         raise FieldError(f"{where}: no files given")
-    paths = _frame_order(paths, where)
+    paths = _frame_order(paths, where, listed=listed)
     serial = readers.choose(paths[0]).name in _VTK_READERS
 
     def load(i, opts):
@@ -316,18 +318,27 @@ def _files_plan(paths: list[Path], *, where: str) -> _Plan:
     return _Plan([str(p) for p in paths], None, "s", load, "snapshot files")
 
 
-def _frame_order(paths: list[Path], where: str) -> list[Path]:
+def _frame_order(paths: list[Path], where: str, *, listed: bool = False) -> list[Path]:
     """Order by the one number that differs between the names and check it is evenly
-    spaced; names without such a number keep their order."""
+    spaced. Names without such a number keep their order if they were listed, and are
+    refused if they came from a glob (their sorted order is not a time order)."""
     parts = [re.split(r"(\d+)", str(p)) for p in paths]
     same_shape = len({len(p) for p in parts}) == 1 and all(
         p[0::2] == parts[0][0::2] for p in parts)
-    if len(paths) < 2 or not same_shape or len(parts[0]) < 2:
+    if len(paths) < 2:
         return paths
-    numbers = np.array([[int(d) for d in p[1::2]] for p in parts])
-    varying = [k for k in range(numbers.shape[1]) if np.unique(numbers[:, k]).size > 1]
+    varying = []
+    if same_shape and len(parts[0]) >= 2:
+        numbers = np.array([[int(d) for d in p[1::2]] for p in parts])
+        varying = [k for k in range(numbers.shape[1]) if np.unique(numbers[:, k]).size > 1]
     if len(varying) != 1:
-        return paths
+        if listed:
+            return paths
+        raise FieldError(f"{where}: cannot put the {len(paths)} files in frame order: "
+                         f"{_order_problem(paths, parts, same_shape, varying)}; the "
+                         "pattern must match one run's frames, named alike with one frame "
+                         "number (B00001.txt, B00002.txt, ...), or give the files as a "
+                         "list in time order")
     frame = numbers[:, varying[0]]
     order = np.argsort(frame, kind="stable")
     frame = frame[order]
@@ -345,6 +356,19 @@ def _frame_order(paths: list[Path], where: str) -> list[Path]:
                          f"{paths[i + 1].name} (a step of {steps[i]}, expected {step}): a "
                          "missing snapshot? Give the frames at one sampling interval")
     return paths
+
+
+def _order_problem(paths, parts, same_shape, varying) -> str:
+    """Why names cannot be put in frame order, naming two files."""
+    if not same_shape:
+        first = paths[0].name
+        other = next(p.name for p, q in zip(paths, parts, strict=True)
+                     if len(q) != len(parts[0]) or q[0::2] != parts[0][0::2])
+        return f"{first} and {other} are not named alike (another run or a stray file?)"
+    if not varying:
+        return f"the names ({paths[0].name}, {paths[1].name}, ...) hold no frame number"
+    return (f"more than one number changes between the names ({paths[0].name}, "
+            f"{paths[-1].name})")
 
 
 def _foam_plan(case: Path, opts) -> _Plan:
