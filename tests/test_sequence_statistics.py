@@ -20,6 +20,7 @@ import xarray as xr
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from wakeflutter.cli.main import main
 from wakeflutter.core.statistics import (
     coherence_across_rows,
     fluctuation_statistics,
@@ -510,6 +511,45 @@ def test_a_glob_that_cannot_be_put_in_frame_order_is_refused(tmp_path):
     assert _stats_file(listed, sampling_interval=DT) is not None   # a list: the order given
 
 
+@pytest.mark.parametrize("units, scale", [("milliseconds", 1e3), ("msec", 1e3),
+                                          ("us", 1e6), ("nanoseconds since 2020-01-01", 1e9)])
+def test_common_netcdf_time_units_give_the_statistics(tmp_path, units, scale):
+    """Time units other than s/ms/min/h made `field import --time-mean` fall back to the
+    single-field time mean: exit 0, no spectra, no half-window means. The reference is the
+    same series with times in seconds."""
+    t, u, v, _ = physical_series(64)
+    ref = _stats_file(write_netcdf(tmp_path / "s.nc", t, u, v))
+    path = write_netcdf(tmp_path / "t.nc", t, u, v)
+    with xr.open_dataset(path) as ds:
+        ds = ds.load()
+    ds["time"] = ("time", t * scale, {"units": units})
+    ds.to_netcdf(tmp_path / "scaled.nc")
+    got = _stats_file(tmp_path / "scaled.nc")
+    # the times scaled and back differ from t by rounding (1e-16 relative): the spectra
+    # agree to 1e-9 where they carry energy; the bins at the leakage floor (1e-35 of a
+    # peak of order 1) differ by that rounding, hence the absolute 1e-12 of the peak
+    peak = float(np.max(ref.psd_v.values))
+    np.testing.assert_allclose(got.psd_v.values, ref.psd_v.values, rtol=1e-9,
+                               atol=1e-12 * peak)
+    out = tmp_path / "cli.nc"
+    assert main(["field", "import", str(tmp_path / "scaled.nc"), "-o", str(out),
+                 "--diameter", str(D), "--reference-speed", str(V0), "--time-mean"]) == 0
+    assert "psd_v" in xr.load_dataset(out)
+
+
+def test_unknown_netcdf_time_units_are_an_error_not_a_plain_mean(tmp_path, capsys):
+    t, u, v, _ = physical_series(16)
+    path = write_netcdf(tmp_path / "t.nc", t, u, v)
+    with xr.open_dataset(path) as ds:
+        ds = ds.load()
+    ds["time"] = ("time", t, {"units": "fortnights"})
+    ds.to_netcdf(tmp_path / "odd.nc")
+    assert main(["field", "import", str(tmp_path / "odd.nc"), "-o", str(tmp_path / "o.nc"),
+                 "--diameter", str(D), "--reference-speed", str(V0), "--time-mean"]) == 1
+    assert "units 'fortnights'" in capsys.readouterr().err
+    assert not (tmp_path / "o.nc").exists()
+
+
 def test_a_gap_in_a_netcdf_time_coordinate_is_named(tmp_path):
     t, u, v, _ = physical_series(32)
     keep = np.delete(np.arange(32), 20)
@@ -651,7 +691,6 @@ def test_decomposed_openfoam_case_is_a_sequence_of_its_time_folders(tmp_path):
 
 def test_cli_imports_a_glob_and_an_openfoam_case_and_info_reports_the_strouhal_number(
         tmp_path, capsys):
-    from wakeflutter.cli.main import main
 
     n = 256
     t, u, v, _ = physical_series(n)
@@ -679,7 +718,6 @@ def test_cli_imports_a_glob_and_an_openfoam_case_and_info_reports_the_strouhal_n
 
 
 def test_cli_sequence_mistakes_are_one_line_usage_errors(tmp_path, capsys):
-    from wakeflutter.cli.main import main
 
     t, u, v, _ = physical_series(32)
     write_csvs(tmp_path / "piv", u, v)

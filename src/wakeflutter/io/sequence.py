@@ -8,7 +8,8 @@ normalise_grid` are called per snapshot). Three sources:
 
 - a netCDF file with a time dimension (the one dimension of the velocities of length > 1
   besides y and x); the times from its coordinate (units ``s``, ``min``, ``h``, ``days``,
-  ``<unit> since <date>``, or ``1`` for the reduced time t V0 / D), or ``sampling_interval``;
+  ``ms``, ``us``, ``ns`` and their long names, ``<unit> since <date>``, or ``1`` for the
+  reduced time t V0 / D), or ``sampling_interval``;
 - an OpenFOAM case folder whose numeric time folders hold the instantaneous field (``U``
   by default, ``field_name=`` otherwise); the times from the folder names; time 0 (the
   initial condition) is skipped unless ``time_range`` starts at 0;
@@ -63,7 +64,10 @@ _VTK_LOCK = threading.RLock()
 _VTK_READERS = ("vtk", "tecplot", "ensight", "openfoam", "davis")
 #: OpenFOAM's instantaneous velocity (the single-field reader defaults to UMean)
 FOAM_FIELD = "U"
-_TIME_UNITS = {"s": 1.0, "sec": 1.0, "second": 1.0, "seconds": 1.0, "ms": 1e-3,
+_TIME_UNITS = {"s": 1.0, "sec": 1.0, "secs": 1.0, "second": 1.0, "seconds": 1.0,
+               "ms": 1e-3, "msec": 1e-3, "millisecond": 1e-3, "milliseconds": 1e-3,
+               "us": 1e-6, "usec": 1e-6, "microsecond": 1e-6, "microseconds": 1e-6,
+               "ns": 1e-9, "nanosecond": 1e-9, "nanoseconds": 1e-9,
                "min": 60.0, "minute": 60.0, "minutes": 60.0, "h": 3600.0, "hour": 3600.0,
                "hours": 3600.0, "d": 86400.0, "day": 86400.0, "days": 86400.0}
 
@@ -220,13 +224,39 @@ def is_sequence(source, **options) -> bool:
     if isinstance(source, str) and any(c in source for c in "*?["):
         return not Path(source).exists()
     try:
-        plan = _plan(source, _check_options(options))
-    except (FieldError, OSError):
+        checked = _check_options(options)
+    except FieldError:
         return False
+    try:
+        plan = _plan(source, checked)
+    except (FieldError, OSError):
+        # a netCDF whose velocity has a time dimension is a sequence even when its times
+        # cannot be read: read_sequence then says why, instead of a time mean without
+        # the statistics
+        return _netcdf_with_time_dimension(source)
     n = len(plan.labels)
     if plan.source_kind == "OpenFOAM case" and plan.times is not None and plan.times[0] == 0:
         n -= 1
     return n >= 2
+
+
+def _netcdf_with_time_dimension(source) -> bool:
+    """Whether ``source`` is a netCDF file with a variable of three or more dimensions,
+    one of them a time-like dimension (not x or y) longer than 1."""
+    path = Path(source)
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(4)
+        if not (head[:3] == b"CDF" or head == b"\x89HDF"):
+            return False
+        with xr.open_dataset(path, engine="netcdf4", decode_times=False) as raw:
+            for var in raw.data_vars.values():
+                long = [d for d in var.dims if var.sizes[d] > 1]
+                if len(long) >= 3:
+                    return True
+    except (OSError, ValueError, RuntimeError, TypeError, KeyError):
+        return False
+    return False
 
 
 def sequence_inputs(source) -> list[Path]:
@@ -505,7 +535,8 @@ def _netcdf_times(raw, tdim, where):
     key = units.split(" since ")[0].strip().lower()
     if key not in _TIME_UNITS:
         raise FieldError(f"{where}: time coordinate '{tdim}' has units '{units}'; expected "
-                         "s, min, h, days (or '<unit> since <date>'), or 1 for t V0 / D; or "
+                         "s, ms, us, ns, min, h, days (or '<unit> since <date>'), or 1 for "
+                         "t V0 / D; or "
                          "drop it and give sampling_interval")
     return values * _TIME_UNITS[key], "s"
 
