@@ -737,3 +737,24 @@ def test_cli_sequence_mistakes_are_one_line_usage_errors(tmp_path, capsys):
                  "--sampling-interval", repr(DT), "--time-mean", *base]) == 2
     assert (tmp_path / "piv" / "B00002.csv").read_bytes() == before
     assert not (tmp_path / "a.nc").exists() and not (tmp_path / "b.nc").exists()
+    # option values out of range are usage errors (they exited 1, as data errors)
+    for opt, val in (("--segment-length", "0"), ("--segment-length", "-5"),
+                     ("--segment-length", "1"), ("--sampling-interval", "0"),
+                     ("--max-reduced-frequency", "-1")):
+        extra = [] if opt == "--sampling-interval" else ["--sampling-interval", repr(DT)]
+        assert main(["field", "import", glob, "-o", str(tmp_path / "c.nc"), "--time-mean",
+                     opt, val, *extra, *base]) == 2, (opt, val)
+        assert "expected a" in capsys.readouterr().err
+    # without the files' times, --time-range counted frames as seconds (11 frames for
+    # "0 10"), and --segment-length had nothing to apply to
+    for opts in (["--time-range", "0", "10"], ["--segment-length", "8"]):
+        assert main(["field", "import", glob, "-o", str(tmp_path / "c.nc"), "--time-mean",
+                     *opts, *base]) == 2, opts
+        assert "give --sampling-interval" in capsys.readouterr().err
+    with pytest.raises(FieldError, match="time_range needs the snapshots' times"):
+        _stats_file(glob, time_range=(0, 10))
+    # spectral options on one field
+    assert main(["field", "import", one, "-o", str(tmp_path / "b.nc"),
+                 "--segment-length", "32", *base]) == 2
+    assert "--segment-length are for a sequence" in capsys.readouterr().err
+    assert not (tmp_path / "c.nc").exists() and not (tmp_path / "b.nc").exists()

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+from pathlib import Path
 
 from ..errors import UsageError
 from ..io.atomic import run_outputs
@@ -12,7 +13,7 @@ from ..io.report import field_report, format_report
 from ..io.sequence import is_sequence, sequence_inputs
 from ..io.statistics import import_sequence, statistics_info
 from ..plot.maps import plot_field
-from .common import RAW, Parser, add_debug, finite_float
+from .common import RAW, Parser, add_debug, count_of_at_least, finite_float, positive_float
 
 FORMATS = """input formats:
   netCDF (NETCDF3 or NETCDF4)  phi_x/phi_y or velocity components on a (y, x) grid, or
@@ -46,14 +47,14 @@ def add_command(sub) -> None:
     imp.add_argument("-o", "--output", required=True, help="canonical netCDF to write")
     _field_options(imp)
     seq = imp.add_argument_group("sequences of snapshots (with --time-mean)")
-    seq.add_argument("--sampling-interval", type=finite_float, metavar="DT",
+    seq.add_argument("--sampling-interval", type=positive_float, metavar="DT",
                      help="time between snapshots [s] (a glob of files; netCDF and OpenFOAM "
                           "give their own times)")
     seq.add_argument("--time-range", type=finite_float, nargs=2, metavar=("T0", "T1"),
                      help="use the snapshots with T0 <= t <= T1 [s]")
-    seq.add_argument("--segment-length", type=int, metavar="N",
+    seq.add_argument("--segment-length", type=count_of_at_least(2), metavar="N",
                      help="Welch segment length [snapshots] (default: a power of two <= N/4)")
-    seq.add_argument("--max-reduced-frequency", type=finite_float, metavar="F",
+    seq.add_argument("--max-reduced-frequency", type=positive_float, metavar="F",
                      help="keep the spectra up to f D / V0 = F (smaller files)")
     imp.set_defaults(func=cmd_field_import)
     info = fsub.add_parser("info", help="data-quality report of a field",
@@ -140,9 +141,14 @@ def cmd_field_import(args) -> int:
     opts = _options(args)
     if is_sequence(args.source, **opts):
         return _import_sequence(args, opts)
-    if args.sampling_interval is not None or args.time_range is not None:
-        raise UsageError(f"{args.source}: --sampling-interval and --time-range are for a "
-                         "sequence of snapshots; this is one field")
+    given = [name for name, val in (("--sampling-interval", args.sampling_interval),
+                                    ("--time-range", args.time_range),
+                                    ("--segment-length", args.segment_length),
+                                    ("--max-reduced-frequency", args.max_reduced_frequency))
+             if val is not None]
+    if given:
+        raise UsageError(f"{args.source}: {', '.join(given)} are for a sequence of snapshots; "
+                         "this is one field")
     with run_outputs({"-o": args.output}, [args.source], lock=("-o",)):
         ds = _read(args)
         write_field(ds, args.output)
@@ -157,6 +163,17 @@ def _import_sequence(args, opts: dict) -> int:
     if not args.time_mean:
         raise UsageError(f"{args.source}: a sequence of snapshots; add --time-mean to write "
                          "its mean field and fluctuation statistics (docs/inputs.md)")
+    files = isinstance(args.source, str) and any(c in args.source for c in "*?[") \
+        and not Path(args.source).exists()
+    if files and args.sampling_interval is None:
+        needs = [name for name, val in (("--time-range", args.time_range),
+                                        ("--segment-length", args.segment_length),
+                                        ("--max-reduced-frequency",
+                                         args.max_reduced_frequency)) if val is not None]
+        if needs:
+            raise UsageError(f"{args.source}: {', '.join(needs)} need(s) the snapshots' "
+                             "times, which files of a pattern do not carry: give "
+                             "--sampling-interval DT [s]")
     with run_outputs({"-o": args.output}, sequence_inputs(args.source), lock=("-o",)):
         ds = import_sequence(args.source, args.output, sampling_interval=args.sampling_interval,
                              time_range=args.time_range, segment_length=args.segment_length,

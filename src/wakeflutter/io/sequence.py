@@ -129,6 +129,10 @@ def read_sequence(source, *, sampling_interval: float | None = None, time_range=
     times, unit = _times(plan, sampling_interval, source)
     keep = np.ones(len(plan.labels), dtype=bool)
     if time_range is not None:
+        if unit == "index":
+            raise FieldError(f"{source}: time_range needs the snapshots' times, which these "
+                             "files do not carry: give sampling_interval [s] "
+                             "(--sampling-interval)")
         t0, t1 = map(float, time_range)
         keep = (times >= t0 - 1e-9 * abs(t1 - t0)) & (times <= t1 + 1e-9 * abs(t1 - t0))
         if not keep.any():
