@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import re
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -142,6 +143,34 @@ def test_report_with_field_file(tmp_path):
     with xr.open_dataset(case.parent / "cylinder_wake_re100.nc") as f:
         ny, nx = f.sizes["y"], f.sizes["x"]
     assert f"grid             {ny} (y) x {nx} (x)" in page
+    # --field with another field than the map's: it said "given on the command line" and
+    # described that other field as if it were the map's; a byte-identical copy is fine
+    shutil.copy(case.parent / "cylinder_wake_re100.nc", tmp_path / "copy.nc")
+    with xr.open_dataset(case.parent / "cylinder_wake_re100.nc") as f:
+        other = f.load()
+    other["phi_x"] = other.phi_x * 0.9
+    other.to_netcdf(tmp_path / "other.nc")
+    for name, warned in (("copy.nc", False), ("other.nc", True)):
+        assert main(["report", str(tmp_path / "d.nc"), "-o", str(tmp_path / "e.pdf"),
+                     "--field", str(tmp_path / name)]) == 0
+        page = pypdf.PdfReader(tmp_path / "e.pdf").pages[2].extract_text()
+        assert ("NOT the file the map's case names" in page) == warned, name
+
+
+def test_report_and_compare_refuse_a_response_map(tmp_path, capsys):
+    """A response map has critical_speed and instability too: report failed with an
+    internal KeyError (no_data_reason), compare would have compared its stability part."""
+    ds = xr.Dataset({"displacement_rms": (("y", "x"), np.ones((2, 2))),
+                     "critical_speed": (("y", "x"), np.ones((2, 2))),
+                     "instability": (("y", "x"), np.zeros((2, 2), dtype=np.int8))},
+                    coords={"x": [1.0, 2.0], "y": [0.0, 1.0]})
+    ds.to_netcdf(tmp_path / "rm.nc")
+    assert main(["report", str(tmp_path / "rm.nc"), "-o", str(tmp_path / "r.pdf")]) == 1
+    err = capsys.readouterr().err
+    assert "a response map" in err and len(err.strip().splitlines()) == 1
+    assert main(["compare", str(tmp_path / "rm.nc"), str(tmp_path / "rm.nc"), "-o",
+                 str(tmp_path / "c.nc")]) == 1
+    assert "a response map" in capsys.readouterr().err
 
 
 def test_compare_sweeps_of_the_same_parameters(tmp_path):

@@ -8,6 +8,7 @@ the map (or, for a sweep, its small multiples and design curves); versions and h
 
 from __future__ import annotations
 
+import filecmp
 import tomllib
 from pathlib import Path
 
@@ -79,10 +80,30 @@ def find_field_file(ds: xr.Dataset, map_path, field=None):
         f = {}
     options = {k: v for k, v in f.items() if k not in ("file", "smoothing", "model")}
     if field is not None:
+        named = [str(f["file"])] if "file" in f else [
+            str(w["file"]) for w in f.get("wakes", []) if isinstance(w, dict) and "file" in w]
+        if named and not any(_same_file(Path(field), Path(n), _locate(Path(n), ds, map_path))
+                             for n in named):
+            return Path(field), options, (
+                f"{field}, given on the command line; NOT the file the map's case names "
+                f"({', '.join(named)}): this page describes another field than the map's")
         return Path(field), options, "given on the command line"
+    if "file" not in f and f.get("wakes"):
+        files = [str(w["file"]) for w in f["wakes"] if isinstance(w, dict) and "file" in w]
+        return None, options, ("several wakes ([[field.wakes]]), summed; their files: "
+                               f"{', '.join(files) or 'none (analytic models)'}; give one "
+                               "with --field to see its quality report")
     if "file" not in f:
         return None, options, f"analytic field model {f.get('model', '?')!r}: no file"
     rel = Path(f["file"])
+    p = _locate(rel, ds, map_path)
+    if p is not None:
+        return p, options, f"found at {p}"
+    return None, options, f"field file {rel} not found beside the case, the map or here"
+
+
+def _locate(rel: Path, ds: xr.Dataset, map_path) -> Path | None:
+    """A case's field file: relative to the case file named in the map, the map, or here."""
     bases = []
     case_file = ds.attrs.get("case_file", "")
     if case_file and not case_file.startswith("<"):
@@ -91,8 +112,19 @@ def find_field_file(ds: xr.Dataset, map_path, field=None):
     for base in bases:
         p = rel if rel.is_absolute() else base / rel
         if p.exists():
-            return p, options, f"found at {p}"
-    return None, options, f"field file {rel} not found beside the case, the map or here"
+            return p
+    return None
+
+
+def _same_file(given: Path, named: Path, found: Path | None) -> bool:
+    """Whether ``given`` is the case's field file ``named``: the same bytes as the file
+    found for it, or the same name where it cannot be found."""
+    if found is None:
+        return given.name == named.name
+    try:
+        return filecmp.cmp(given, found, shallow=False)
+    except OSError:
+        return False
 
 
 def _wrap(lines: list, width: int = 92) -> list:

@@ -28,6 +28,9 @@ def read_map(path) -> xr.Dataset:
     except (OSError, ValueError) as exc:
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise DataError(f"{p}: not a readable netCDF map ({first[:160]})") from None
+    if "displacement_rms" in ds:
+        raise DataError(f"{p}: a response map (from `wakeflutter response-map`); expected a "
+                        "stability map (from `wakeflutter map`)")
     for v in ("critical_speed", "instability"):
         if v not in ds:
             raise DataError(f"{p}: no variable {v!r}: expected a wakeflutter map "
