@@ -717,6 +717,22 @@ def test_cli_imports_a_glob_and_an_openfoam_case_and_info_reports_the_strouhal_n
             assert {"psd_u", "psd_v", "rms_v", "strouhal_number"} <= set(ds.data_vars)
 
 
+def test_reimporting_a_statistics_file_says_the_statistics_are_dropped(tmp_path, capsys):
+    """`field import STATS.nc -o OUT.nc` keeps the mean field only; it did so silently,
+    and a later spectrum = "field" or field_confidence on OUT.nc failed far away."""
+    t, u, v, _ = physical_series(64)
+    stats = tmp_path / "stats.nc"
+    _stats_file(write_netcdf(tmp_path / "s.nc", t, u, v)).to_netcdf(stats)
+    assert main(["field", "import", str(stats), "-o", str(tmp_path / "re.nc")]) == 0
+    err = capsys.readouterr().err
+    assert "are not carried into the output" in err and "psd_u" in err
+    assert "psd_u" not in xr.load_dataset(tmp_path / "re.nc")
+    plain = tmp_path / "plain.nc"
+    xr.load_dataset(tmp_path / "re.nc").to_netcdf(plain)
+    assert main(["field", "import", str(plain), "-o", str(tmp_path / "re2.nc")]) == 0
+    assert "not carried" not in capsys.readouterr().err
+
+
 def test_cli_sequence_mistakes_are_one_line_usage_errors(tmp_path, capsys):
 
     t, u, v, _ = physical_series(32)

@@ -4,7 +4,10 @@ from __future__ import annotations
 
 import argparse
 import json
+import warnings
 from pathlib import Path
+
+import xarray as xr
 
 from ..errors import UsageError
 from ..io.atomic import run_outputs
@@ -149,6 +152,7 @@ def cmd_field_import(args) -> int:
     if given:
         raise UsageError(f"{args.source}: {', '.join(given)} are for a sequence of snapshots; "
                          "this is one field")
+    _warn_if_statistics_dropped(args.source)
     with run_outputs({"-o": args.output}, [args.source], lock=("-o",)):
         ds = _read(args)
         write_field(ds, args.output)
@@ -156,6 +160,27 @@ def cmd_field_import(args) -> int:
           f"x {float(ds.x[0]):g}..{float(ds.x[-1]):g} D, "
           f"y {float(ds.y[0]):g}..{float(ds.y[-1]):g} D")
     return 0
+
+
+def _warn_if_statistics_dropped(source) -> None:
+    """A field file from ``field import SEQ --time-mean`` holds fluctuation statistics and
+    half-window means that a single-field import does not carry over: say so."""
+    path = Path(str(source))
+    if path.suffix.lower() not in (".nc", ".nc4", ".netcdf", ".cdf") or not path.is_file():
+        return
+    try:
+        with xr.open_dataset(path, decode_times=False) as ds:
+            kept = [v for v in ds.data_vars if v.startswith(("psd_", "csd_", "rms_"))
+                    or v.startswith("phi_x_half") or v == "strouhal_number"]
+    except (OSError, ValueError, RuntimeError):
+        return                  # the reader names what is wrong with it
+    if kept:
+        warnings.warn(f"{path}: its fluctuation statistics and half-window means "
+                      f"({', '.join(kept[:4])}{', ...' if len(kept) > 4 else ''}) are not "
+                      "carried into the output, which holds the mean field only: "
+                      "[turbulence] spectrum = \"field\" and [map] field_confidence need "
+                      "the original file (or re-import the sequence)", UserWarning,
+                      stacklevel=2)
 
 
 def _import_sequence(args, opts: dict) -> int:

@@ -245,8 +245,8 @@ def is_sequence(source, **options) -> bool:
 
 
 def _netcdf_with_time_dimension(source) -> bool:
-    """Whether ``source`` is a netCDF file with a variable of three or more dimensions,
-    one of them a time-like dimension (not x or y) longer than 1."""
+    """Whether ``source`` is a netCDF file whose two velocity variables have a third
+    dimension (time-like) longer than 1."""
     path = Path(source)
     try:
         with open(path, "rb") as fh:
@@ -254,11 +254,15 @@ def _netcdf_with_time_dimension(source) -> bool:
         if not (head[:3] == b"CDF" or head == b"\x89HDF"):
             return False
         with xr.open_dataset(path, engine="netcdf4", decode_times=False) as raw:
-            for var in raw.data_vars.values():
-                long = [d for d in var.dims if var.sizes[d] > 1]
-                if len(long) >= 3:
-                    return True
-    except (OSError, ValueError, RuntimeError, TypeError, KeyError):
+            for names, standard in ((U_NAMES, U_STANDARD), (V_NAMES, V_STANDARD)):
+                name = _nc._find_var(raw, None, names, standard, None, "velocity", str(path))
+                if name is None:
+                    return False
+                var = raw[name]
+                if len([d for d in var.dims if var.sizes[d] > 1]) < 3:
+                    return False
+            return True
+    except (OSError, ValueError, RuntimeError, TypeError, KeyError, FieldError):
         return False
     return False
 
