@@ -468,6 +468,25 @@ ROWS = [
     ("damaged .part on --resume", _damaged_part,
      ["map", "{d}/case.toml", "-o", "{d}/m.nc", "--resume", "--chunk-size", "3"], 1,
      [".m.nc.part", "damaged", "without --resume"]),
+    # accepted and ignored, or far too costly, before (a careless user's trial)
+    ("wake_lift_points beyond any use", _replace(
+        "drag_coefficient = 1.0\n", "drag_coefficient = 1.0\nwake_lift = \"diameter-average\"\n"
+        "wake_lift_points = 20000\n"),
+     ["map", "{d}/case.toml", "-o", "{d}/m.nc"], 2, ["wake_lift_points", "must be <= 64"]),
+    ("free-stream keys with spectrum = field", _append(
+        "[turbulence]\nspectrum = \"field\"\nintensity_u = 0.1\n"),
+     ["response", "{d}/case.toml", "--x", "5", "--y", "0", "-o", "{d}/r.nc"], 2,
+     ["intensity_u", "free-stream spectrum", "remove them"]),
+    ("table_speed with a von-karman spectrum", _append(
+        "[turbulence]\nspectrum = \"von-karman\"\nintensity_u = 0.1\nintensity_v = 0.05\n"
+        "length_scale = 50.0\ntable_speed = 10.0\n"),
+     ["response", "{d}/case.toml", "--x", "5", "--y", "0", "-o", "{d}/r.nc"], 2,
+     ["table_speed", "for spectrum = \"table\""]),
+    ("response-map speed beyond 1e4 m/s", _append(
+        "[turbulence]\nspectrum = \"von-karman\"\nintensity_u = 0.1\nintensity_v = 0.05\n"
+        "length_scale = 50.0\n"),
+     ["response-map", "{d}/case.toml", "-o", "{d}/r.nc", "--speeds", "1e5"], 2,
+     ["--speeds", "<= 1e4 m/s"]),
     ("--resume of a part made before content fingerprints", lambda d: (
         _case_file(d), _good_nc(d / ".m.nc.part"),
         (d / ".m.nc.part.json").write_text('{"fingerprint": "abc", "done": [0]}')),

@@ -58,12 +58,14 @@ def positive(hi=None, what=""):
     return number(0.0, hi=hi, lo_open=True, what=what)
 
 
-def integer(lo=1):
+def integer(lo=1, hi=None, why=""):
     def check(where, value):
         if isinstance(value, bool) or not isinstance(value, int):
             raise CaseError(f"{where}: expected a whole number, got {value!r}")
         if value < lo:
             raise CaseError(f"{where}: must be >= {lo}, got {value}")
+        if hi is not None and value > hi:
+            raise CaseError(f"{where}: must be <= {hi}{why}, got {value}")
         if value > MAX_MAGNITUDE:
             raise CaseError(f"{where}: {value:.4g} is beyond any sensible count "
                             f"(<= {MAX_MAGNITUDE:g})")

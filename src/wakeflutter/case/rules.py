@@ -153,7 +153,17 @@ def check_turbulence(where, t):
         raise CaseError(f"{where}: [turbulence] field = \"{t['field']}\" is for spectrum = "
                         f"\"field\" (found spectrum = \"{t['spectrum']}\")")
     if t["spectrum"] == "field":
+        model_keys = [k for k in ("intensity_u", "intensity_v", "length_scale",
+                                  "length_scale_u", "length_scale_v", "table", "table_speed")
+                      if k in t]
+        if model_keys:
+            raise CaseError(f"{where}: [turbulence] {', '.join(model_keys)} describe a "
+                            "free-stream spectrum; spectrum = \"field\" takes the spectra "
+                            "of the field's statistics: remove them")
         return                  # the file (and its statistics) is checked when it is read
+    if t["spectrum"] != "table" and ("table" in t or "table_speed" in t):
+        raise CaseError(f"{where}: [turbulence] table and table_speed are for spectrum = "
+                        f"\"table\" (found spectrum = \"{t['spectrum']}\")")
     if t["spectrum"] == "table":
         if "table" not in t or "table_speed" not in t:
             raise CaseError(f"{where}: [turbulence] spectrum = \"table\" needs table = "

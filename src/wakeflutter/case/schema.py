@@ -58,7 +58,10 @@ SCHEMA: dict[str, dict[str, Key] | Key] = {
                          doc="body-size correction of the velocity-field route"),
         "wake_lift_coefficient": Key(positive(100.0, "a wake-lift coefficient a_L"),
                                      doc="a_L of wake_lift = \"blevins\""),
-        "wake_lift_points": Key(integer(1), default=4,
+        "wake_lift_points": Key(integer(1, 64, " (a Gauss rule of 64 points is exact for "
+                                           "polynomials of degree 127; more only costs: "
+                                           "each point is a field evaluation per strip)"),
+                                default=4,
                                 doc="Gauss points across the diameter (diameter-average)"),
     },
     "field": {

@@ -50,6 +50,14 @@ def positive_float(text: str) -> float:
     return v
 
 
+def wind_speed(text: str) -> float:
+    """An argparse type: a wind speed V0 [m s-1], > 0 and within the case file's bound."""
+    v = positive_float(text)
+    if v > 1e4:
+        raise argparse.ArgumentTypeError(f"expected a wind speed <= 1e4 m/s, got {text!r}")
+    return v
+
+
 def count_of_at_least(minimum: int):
     """An argparse type: a whole number >= ``minimum``."""
     def parse(text: str) -> int:

@@ -11,7 +11,7 @@ import numpy as np
 from ..io.atomic import run_outputs
 from ..plot.response import plot_response
 from ..response import buffeting_response, write_response
-from .common import RAW, add_debug, case_inputs, finite_float
+from .common import RAW, add_debug, case_inputs, finite_float, wind_speed
 
 EXAMPLE = ("example:\n  wakeflutter response examples/subspan.toml --x 6 --y -0.5 "
            "-o out/response.nc --plot out/response.png")
@@ -26,7 +26,7 @@ def add_command(sub) -> None:
     rp.add_argument("case", help="TOML case file with [turbulence]")
     rp.add_argument("--x", type=finite_float, required=True, help="position x [D]")
     rp.add_argument("--y", type=finite_float, required=True, help="position y [D]")
-    rp.add_argument("--speeds", type=finite_float, nargs="+", metavar="V",
+    rp.add_argument("--speeds", type=wind_speed, nargs="+", metavar="V",
                     help="speeds V0 [m/s] (default [response] speeds, else up to V_cr)")
     rp.add_argument("-o", "--output", default="response.nc",
                     help="netCDF output (default response.nc)")

@@ -16,7 +16,7 @@ from ..plot.maps import check_plottable
 from ..plot.response import plot_response_map
 from ..response_map import RESPONSE_MAP_CHUNK
 from ..runner import run_response_map
-from .common import RAW, add_debug, case_inputs, finite_float
+from .common import RAW, add_debug, case_inputs, wind_speed
 
 EXAMPLE = ("example:\n  wakeflutter response-map examples/subspan.toml --speeds 5 10 "
            "-o out/rms.nc --plot out/rms.png")
@@ -30,7 +30,7 @@ def add_command(sub) -> None:
                         "disk chunk by chunk, resumable with --resume.",
                         epilog=EXAMPLE, formatter_class=RAW)
     rp.add_argument("case", help="TOML case file with [turbulence] and a [map] grid")
-    rp.add_argument("--speeds", type=finite_float, nargs="+", metavar="V",
+    rp.add_argument("--speeds", type=wind_speed, nargs="+", metavar="V",
                     help="speeds V0 [m/s] (default [response] speeds)")
     rp.add_argument("-o", "--output", default="response_map.nc",
                     help="netCDF output (default response_map.nc)")
