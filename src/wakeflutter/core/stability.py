@@ -497,7 +497,7 @@ def _state(minv, c, k):
 
 def scan_critical_speed(system: SystemMatrices, speed_max: float,
                         valid: np.ndarray | None = None, steps: int = SCAN_STEPS,
-                        bisections: int = SCAN_BISECTIONS) -> ScanOnset:
+                        bisections: int = SCAN_BISECTIONS, start=0.0) -> ScanOnset:
     """Lowest V0 in (0, speed_max] with a growing eigenvalue, for any number of DOFs.
 
     The state-matrix eigenvalues are computed at ``steps`` equal speeds (vectorised over the
@@ -514,6 +514,8 @@ def scan_critical_speed(system: SystemMatrices, speed_max: float,
         [m s-1].
     valid : ndarray of bool, optional
         Positions with defined matrices; the others get ``NO_DATA``.
+    start : float or ndarray, shape (N,)
+        Scan from these speeds [m s-1] to start + speed_max (a remaining interval).
 
     Returns
     -------
@@ -537,15 +539,16 @@ def scan_critical_speed(system: SystemMatrices, speed_max: float,
         c, k = sub.at_speed(speed)
         return growth_is_positive(minv, c, k)
 
-    lo = np.zeros(n_pos)
+    start = np.broadcast_to(np.asarray(start, dtype=float), (n_pos,))
+    lo = start.copy()
     hi = np.full(n_pos, np.nan)
     active = np.flatnonzero(ok)
     for v in speed_max * np.arange(1, steps + 1) / steps:
         if active.size == 0:
             break
-        grow = unstable(active, np.full(active.size, v))
-        hi[active[grow]] = v
-        lo[active[~grow]] = v
+        grow = unstable(active, start[active] + v)
+        hi[active[grow]] = start[active[grow]] + v
+        lo[active[~grow]] = start[active[~grow]] + v
         active = active[~grow]
     found = np.flatnonzero(np.isfinite(hi))
     a, b = lo[found], hi[found]

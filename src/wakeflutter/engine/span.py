@@ -3,15 +3,15 @@
 The strips of the span's :class:`~wakeflutter.model.SpanModel` are linearised in the
 field along the rest (or deflected) profile and projected onto the modes; the critical
 speed is found by the exact engine mode by mode where no two spanwise modes couple, by
-the any-n eigenvalue scan otherwise.
+the certified march of the state matrix's eigenvalues otherwise (docs/theory.md §14).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from ..core import certified, stability
 from ..core import span as core_span
-from ..core import stability
 from ..errors import CaseError
 from ..model import Model, SpanModel
 from .linear import Linearised, linearise_model, screen_flow
@@ -122,8 +122,8 @@ def evaluate_spans(model: Model, x, y) -> Evaluation:
     mode = np.zeros(n, dtype=np.int8)
     vector = np.full((n, system.mass.shape[0]), np.nan, dtype=complex)
     rows = np.flatnonzero(ok & ~decoupled)
-    if rows.size:       # coupled modes: the any-n eigenvalue scan
-        onset = stability.scan_critical_speed(system.subset(rows), model.speed_max)
+    if rows.size:       # coupled modes: the certified march (no window missed)
+        onset = certified.critical_speed(system.subset(rows), model.speed_max)
         vc[rows], kind[rows], freq[rows] = (onset.critical_speed, onset.instability,
                                             onset.frequency)
         vector[rows] = onset.vector

@@ -1,0 +1,327 @@
+"""Critical speed of any-n systems by a certified march: no unstable window is missed.
+
+The state matrix A(V) = A0 + V A1 + V² A2 is polynomial in the speed. At a speed V0 the
+eigen-decomposition A(V0) = X Λ X⁻¹ turns every later A(V0 + s) into
+
+    X⁻¹ A(V0 + s) X = Λ + E(s),   E(s) = E0 + s E1 + s² E2,
+
+E0 = X⁻¹ A(V0) X − Λ (the decomposition's residual), E1 = X⁻¹ (A1 + 2 V0 A2) X,
+E2 = X⁻¹ A2 X, exactly (a similarity keeps the eigenvalues). Gershgorin's theorem on
+Λ + E(s), with each row's disc shrunk by a diagonal scaling until it is disjoint from the
+others (then it holds exactly one eigenvalue), bounds every eigenvalue's real part on a
+whole speed interval s ∈ [0, h]:
+
+    Re λ_i(V0 + s) ≤ Re λ_i + max_s Re E_ii(s) + ε_i Σ_j |E_ij|,
+
+where ε_i ~ |E_ji| / |λ_i − λ_j| makes the radius second order in s. The first-order
+change of the real part (Re E1_ii, the eigenvalue derivative) is therefore exact, and
+frequency shifts (imaginary E_ii) cost nothing. The march takes the longest step h that
+keeps every bound below zero: long where the roots are far from the axis, and near a
+simple crossing each step closes the remaining distance to second order (quadratic
+convergence from the stable side, like Newton's method). docs/theory.md §14 derives it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import certified_kernel, stability
+
+EPS = np.finfo(float).eps
+ROUNDING = 64.0          # rounding pad of E0 and of the bounds: ROUNDING n ε ‖X⁻¹‖‖A‖‖X‖
+STEP_SEARCH = 48         # bisections of the certified step (on log h, then on h)
+STALL = 1e-12            # a certified step below STALL V_max: the march is at a crossing
+
+
+@dataclass(frozen=True)
+class StateMatrices:
+    """A(V) = a0 + V a1 + V² a2 for a batch: a0, a1, a2 of shape (N, m, m) [s-1, m-1, m-2 s]."""
+
+    a0: np.ndarray
+    a1: np.ndarray
+    a2: np.ndarray
+
+    def at(self, speed) -> np.ndarray:
+        """A at speeds (N,) [m s-1]."""
+        v = np.asarray(speed, dtype=float)[:, None, None]
+        return self.a0 + v * (self.a1 + v * self.a2)
+
+    def subset(self, rows) -> StateMatrices:
+        """The batch rows ``rows``."""
+        return StateMatrices(self.a0[rows], self.a1[rows], self.a2[rows])
+
+
+def state_polynomial(minv, c0, cv, k0, kv) -> StateMatrices:
+    """A0, A1, A2 of [[0, I], [−M⁻¹K(V), −M⁻¹C(V)]], C = C0 + V Cv, K = K0 + V² Kv."""
+    n = minv.shape[-1]
+    batch = np.broadcast_shapes(np.shape(c0)[:-2], np.shape(cv)[:-2], np.shape(k0)[:-2],
+                                np.shape(kv)[:-2])
+    out = [np.zeros(batch + (2 * n, 2 * n)) for _ in range(3)]
+    out[0][..., :n, n:] = np.eye(n)
+    out[0][..., n:, :n] = -(minv @ k0)
+    out[0][..., n:, n:] = -(minv @ c0)
+    out[1][..., n:, n:] = -(minv @ cv)
+    out[2][..., n:, :n] = -(minv @ kv)
+    return StateMatrices(*out)
+
+
+def _max_quadratic(a1, a2, h):
+    """max over s ∈ [0, h] of s a1 + s² a2 (elementwise)."""
+    end = h * a1 + h * h * a2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        vertex = -a1 / (2 * a2)
+        inside = (a2 < 0) & (vertex > 0) & (vertex < h)
+        top = np.where(inside, -a1 * a1 / (4 * a2), -np.inf)
+    return np.maximum(np.maximum(end, 0.0), top)
+
+
+@dataclass(frozen=True)
+class Expansion:
+    """Λ, |E0|, |E1|, |E2| (off-diagonal) and the diagonal terms at V0, for a batch."""
+
+    lam: np.ndarray         # (N, m) complex
+    e0: np.ndarray          # (N, m, m) |E0| off the diagonal, rounding pad included
+    e1: np.ndarray
+    e2: np.ndarray
+    d0: np.ndarray          # (N, m) complex E0_ii
+    d1: np.ndarray          # (N, m) complex E1_ii: dλ_i/dV
+    d2: np.ndarray
+    pad: np.ndarray         # (N,) rounding pad of each bound [s-1]
+    dist: np.ndarray        # (N, m, m) |λ_i − λ_j| − |E0_ii| − |E0_jj| − 2 pad (inf: i = j)
+    move1: np.ndarray       # (N, m, m) |E1_ii − E1_jj|: the centres' relative motion
+    move2: np.ndarray       # (N, m, m) |E2_ii − E2_jj|
+    base: np.ndarray        # (N, m) Re λ_i + Re E0_ii + pad
+    r0: np.ndarray          # (N, m) row sums of |E0| (with the pad), |E1|, |E2|
+    r1: np.ndarray
+    r2: np.ndarray
+
+
+def decompose(state: StateMatrices, speed: np.ndarray):
+    """A(V0), its eigenvalues Λ and eigenvectors X, and X⁻¹ (batched).
+
+    A non-finite decomposition is replaced by X = I (a valid, useless basis: the bound
+    then certifies nothing and the march stalls into the fallback).
+    """
+    a = state.at(speed)
+    lam, x = np.linalg.eig(a)
+    m = lam.shape[-1]
+    ok = np.isfinite(lam).all(axis=-1)
+    x = np.where(ok[:, None, None], x, np.eye(m))
+    lam = np.where(ok[:, None], lam, np.diagonal(a, axis1=1, axis2=2))
+    return a, lam, x, np.linalg.inv(x)
+
+
+def expand(state: StateMatrices, speed: np.ndarray):
+    """Eigen-decomposition at ``speed`` and the perturbation matrices of the certificate
+    (the numpy statement of what the compiled search computes per position)."""
+    a, lam, x, y = decompose(state, speed)
+    m = lam.shape[-1]
+    deriv = state.a1 + 2 * np.asarray(speed)[:, None, None] * state.a2
+    e0 = y @ a @ x
+    e0[:, np.arange(m), np.arange(m)] -= lam
+    e1 = y @ deriv @ x
+    e2 = y @ state.a2 @ x
+    size = (np.linalg.norm(a, axis=(1, 2)) + np.linalg.norm(deriv, axis=(1, 2))
+            + np.linalg.norm(state.a2, axis=(1, 2)))
+    pad = ROUNDING * m * EPS * np.linalg.norm(y, axis=(1, 2)) * size \
+        * np.linalg.norm(x, axis=(1, 2))
+    diag = np.arange(m)
+    d0, d1, d2 = (e[:, diag, diag] for e in (e0, e1, e2))
+    off = ~np.eye(m, dtype=bool)
+    e0a, e1a, e2a = (np.where(off, np.abs(e), 0.0) for e in (e0, e1, e2))
+    dist = np.abs(lam[:, :, None] - lam[:, None, :]) - (
+        np.abs(d0)[:, :, None] + np.abs(d0)[:, None, :] + 2 * pad[:, None, None])
+    dist[:, diag, diag] = np.inf
+    move1 = np.abs(d1[:, :, None] - d1[:, None, :])
+    move2 = np.abs(d2[:, :, None] - d2[:, None, :])
+    base = lam.real + d0.real + pad[:, None]
+    r0 = e0a.sum(axis=2) + (m - 1) * pad[:, None]
+    return Expansion(lam, e0a, e1a, e2a, d0, d1, d2, pad, dist, move1, move2, base, r0,
+                     e1a.sum(axis=2), e2a.sum(axis=2))
+
+
+def certified(ex: Expansion, h: np.ndarray) -> np.ndarray:
+    """Whether every eigenvalue stays in Re λ < 0 for all s ∈ [0, h] (batched, (N,)).
+
+    |E_ij(s)| ≤ e0 + s e1 + s² e2 (the entries' absolute values), so each row sum R_i(s)
+    and each disc's real extent are quadratics in s with known coefficients; the test
+    is exact for those bounds, at every s of the interval.
+    """
+    m = ex.lam.shape[-1]
+    eye = np.eye(m, dtype=bool)
+    hh = h[:, None, None]
+    pad = ex.pad[:, None]
+    e = np.where(eye, 0.0, ex.e0 + pad[:, :, None] + hh * (ex.e1 + hh * ex.e2))  # e_ij(h)
+    r0, r1, r2 = ex.r0, ex.r1, ex.r2                       # R_i(s) = r0 + s r1 + s² r2
+    rows = e.sum(axis=2)                                   # R_i(h), the largest on [0, h]
+    hv = h[:, None]
+    base = ex.base
+    # plain Gershgorin: every disc in the left half-plane at every s
+    plain = (base + r0 + _max_quadratic(ex.d1.real + r1, ex.d2.real + r2, hv) < 0).all(axis=1)
+    # centres c_i(s) = λ_i + E_ii(s): their distance, from their relative motion
+    rel = ex.dist - hh * (ex.move1 + hh * ex.move2)
+    # disc i scaled by ε_i: radius ε_i R_i; disc j: R_j − e_ji + e_ji / ε_i. Disjoint for
+    # every j ⇔ ε_i R_i + e_ji / ε_i < G_ij = dist − R_j + e_ji; the smallest such ε is the
+    # lower root of ε² R_i − ε G_ij + e_ji, 2 e_ji / (G_ij + √(G_ij² − 4 R_i e_ji))
+    col = np.swapaxes(e, 1, 2)                             # col[i, j] = e_ji
+    g = rel - rows[:, None, :] + col
+    r = rows[:, :, None]
+    disc = g * g - 4 * r * col
+    with np.errstate(divide="ignore", invalid="ignore"):
+        low = np.where((g > 0) & (disc > 0), 2 * col / (g + np.sqrt(disc)), np.inf)
+        low = np.where(eye, 0.0, low)
+        eps = np.maximum(low.max(axis=2) * (1 + 1e-6), 1e-300)
+        fits = (eps <= 1.0) & ((eps[:, :, None] * r + col / eps[:, :, None] < g)
+                               | eye).all(axis=2)
+    edge = base + eps * r0 + _max_quadratic(ex.d1.real + eps * r1, ex.d2.real + eps * r2, hv)
+    isolated = (fits & (edge < 0)).all(axis=1)
+    return plain | isolated
+
+
+def certified_step(ex: Expansion, limit: np.ndarray) -> np.ndarray:
+    """The longest h ≤ ``limit`` (found to within a factor 1 + 2⁻²⁰) that
+    :func:`certified` accepts; 0 where even h → 0 is not certified."""
+    n = limit.size
+    ok = certified(ex, limit)
+    lo = np.where(ok, limit, 0.0)
+    # bracket by halving, then bisect
+    hi = limit.copy()
+    trial = limit.copy()
+    pending = ~ok
+    for _ in range(60):
+        if not pending.any():
+            break
+        trial = np.where(pending, 0.5 * trial, trial)
+        good = certified(ex, trial) & pending
+        lo = np.where(good, trial, lo)
+        hi = np.where(good, 2 * trial, hi)
+        pending &= ~good & (trial > 1e-300)
+    refine = (lo > 0) & ~ok
+    for _ in range(STEP_SEARCH - 28):
+        if not refine.any():
+            break
+        mid = 0.5 * (lo + hi)
+        good = certified(ex, mid)
+        lo = np.where(refine & good, mid, lo)
+        hi = np.where(refine & ~good, mid, hi)
+    del n
+    return lo
+
+
+def step_search(state: StateMatrices, speed: np.ndarray, limit: np.ndarray,
+                guess: np.ndarray, floor: float):
+    """Longest certified steps from ``speed`` and the max Re λ there: the compiled
+    expansion and search when numba is there, else the numpy ones."""
+    a, lam, x, y = decompose(state, speed)
+    deriv = state.a1 + 2 * np.asarray(speed)[:, None, None] * state.a2
+    out = certified_kernel.fused_steps(a, deriv, state.a2, x, y, lam, limit, guess, floor,
+                                       rounding=ROUNDING)
+    if out is None:
+        out = certified_step(expand(state, speed), limit)
+    return out, lam.real.max(axis=-1)
+
+
+MAX_STEPS = 400          # march steps per position before the conservative fallback
+PROBE = 1e-9             # past a stall, instability is probed at V0 + PROBE V_max
+
+
+def critical_speed(system: stability.SystemMatrices, speed_max: float,
+                   valid: np.ndarray | None = None) -> stability.ScanOnset:
+    """Lowest V0 in (0, speed_max] with a growing eigenvalue, by the certified march.
+
+    Every speed interval the march steps over is certified stable (see the module
+    docstring), so no unstable window is missed however narrow, except at a stall that is
+    not an onset (a root touching the axis without crossing it, or two roots coinciding):
+    there the march resumes past a gap of :data:`PROBE` speed_max that is not certified.
+    Positions that need more than :data:`MAX_STEPS` steps (a numerically defective
+    eigenvector matrix makes the steps tiny) finish with the equal-speed scan of
+    :func:`~wakeflutter.core.stability.scan_critical_speed` from where the march stopped.
+
+    Returns
+    -------
+    ScanOnset
+        As :func:`~wakeflutter.core.stability.scan_critical_speed`, plus ``steps`` is not
+        returned; see :func:`march` for the march alone.
+    """
+    minv = np.linalg.inv(system.mass)
+    n = minv.shape[0]
+    c0, cv, k0, kv = (np.asarray(a, dtype=float) for a in (
+        system.damping0, system.damping_per_speed, system.stiffness0,
+        system.stiffness_per_speed2))
+    n_pos = max(a.shape[0] if a.ndim == 3 else 1 for a in (c0, cv, k0, kv))
+    ok = np.ones(n_pos, dtype=bool) if valid is None else np.asarray(valid, bool).ravel()
+    for a in (c0, cv, k0, kv):
+        if a.ndim == 3:
+            ok &= np.isfinite(a).all(axis=(1, 2))
+    full = stability.SystemMatrices(
+        system.mass, *(np.broadcast_to(np.where(np.isfinite(a), a, 0.0), (n_pos, n, n))
+                       for a in (c0, cv, k0, kv)))
+    onset, left = march(full, speed_max, ok)
+    speed = np.full(n_pos, np.nan)
+    kind = np.where(ok, stability.STABLE, stability.NO_DATA).astype(np.int8)
+    freq = np.full(n_pos, np.nan)
+    vector = np.full((n_pos, n), np.nan, dtype=complex)
+    rest = np.flatnonzero(np.isfinite(left))
+    if rest.size:       # the conservative fallback: the equal-speed scan from there
+        sub = full.subset(rest)
+        scan = stability.scan_critical_speed(sub, speed_max - left[rest], start=left[rest])
+        onset[rest] = scan.critical_speed
+    found = np.flatnonzero(np.isfinite(onset))
+    if found.size:
+        v = onset[found]
+        lam_on, vec_on, scale = stability.growing_mode(full.subset(found), v)
+        real = np.abs(lam_on.imag) <= stability.DIVERGENCE_TOL * scale
+        speed[found] = np.where(v <= 1e-12 * speed_max, 0.0, v)
+        kind[found] = np.where(real, stability.DIVERGENCE, stability.FLUTTER)
+        freq[found] = np.where(real, 0.0, np.abs(lam_on.imag) / (2 * np.pi))
+        vector[found] = vec_on
+    return stability.ScanOnset(critical_speed=speed, instability=kind, frequency=freq,
+                               vector=vector)
+
+
+def march(system: stability.SystemMatrices, speed_max: float, active: np.ndarray):
+    """The certified march for a batch: onset speeds (NaN: stable to speed_max) and, for
+    positions that hit :data:`MAX_STEPS`, the speed they reached (NaN otherwise)."""
+    n_pos = active.size
+    minv = np.linalg.inv(system.mass)
+    state = state_polynomial(minv, system.damping0, system.damping_per_speed,
+                             system.stiffness0, system.stiffness_per_speed2)
+    v = np.zeros(n_pos)
+    guess = np.full(n_pos, 0.125 * speed_max)
+    steps = np.zeros(n_pos, dtype=int)
+    onset = np.full(n_pos, np.nan)
+    left = np.full(n_pos, np.nan)
+    rows = np.flatnonzero(active)
+    while rows.size:
+        h, g_now = step_search(state.subset(rows), v[rows], speed_max - v[rows], guess[rows],
+                                STALL * speed_max)
+        steps[rows] += 1
+        v[rows] = np.minimum(v[rows] + h, speed_max)
+        guess[rows] = np.where(h > 0, 2 * h, guess[rows])
+        done = v[rows] >= speed_max
+        stall = ~done & (h < STALL * speed_max)
+        if stall.any():
+            at = rows[stall]
+            probe = np.minimum(v[at] + PROBE * speed_max, speed_max)
+            c, k = system.subset(at).at_speed(probe)
+            lam = np.linalg.eigvals(stability._state(minv, c, k))
+            g_hi = lam.real.max(axis=-1)
+            grow = g_hi > stability.GROWTH_TOL * np.abs(lam).max(axis=-1)
+            if grow.any():       # a crossing in (v, probe]: regula falsi, secant polish
+                g_lo = g_now[stall][grow]
+                lo, hi = v[at[grow]], probe[grow]
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    frac = np.clip(-g_lo / (g_hi[grow] - g_lo), 0.0, 1.0)
+                guess_v = np.where(np.isfinite(frac), lo + frac * (hi - lo), hi)
+                onset[at[grow]] = stability._secant_polish(system.subset(at[grow]), minv,
+                                                           guess_v)
+            # a touch: resume past the probe (the one interval not certified)
+            v[at[~grow]] = probe[~grow]
+            done[stall] = grow | (probe >= speed_max)
+        over = ~done & (steps[rows] >= MAX_STEPS)
+        left[rows[over]] = v[rows[over]]
+        rows = rows[~done & ~over]
+    return onset, left
+

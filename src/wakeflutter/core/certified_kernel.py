@@ -1,0 +1,343 @@
+"""Compiled step search of the certified march (:mod:`wakeflutter.core.certified`).
+
+The same bound as :func:`wakeflutter.core.certified.certified`, written for one position
+and one trial step, and the search for the longest certified step around a guess, per
+position. numba is optional: without it (or with ``WAKEFLUTTER_KERNEL=0``) the numpy
+search runs; ``tests/test_span_certified.py`` checks that the two agree.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+import os
+
+import numpy as np
+
+_COMPILED = {}
+
+
+def enabled() -> bool:
+    """numba importable and not switched off by ``WAKEFLUTTER_KERNEL=0`` (as core/kernels.py)."""
+    flag = os.environ.get("WAKEFLUTTER_KERNEL", "1").strip().lower()
+    return flag not in ("0", "numpy", "off", "false", "no") and \
+        importlib.util.find_spec("numba") is not None
+
+#: relative precision of the certified step: the march closes the distance to a crossing
+#: by this factor (or to second order) per step
+STEP_RTOL = 2.0**-12
+
+
+def _max_quadratic(a1, a2, h):
+    end = h * a1 + h * h * a2
+    best = end if end > 0.0 else 0.0
+    if a2 < 0.0:
+        vertex = -a1 / (2.0 * a2)
+        if 0.0 < vertex < h:
+            top = -a1 * a1 / (4.0 * a2)
+            if top > best:
+                best = top
+    return best
+
+
+def _cluster(k0, k1, e0, e1, e2, d1, d2, pad, dist, move1, move2, base, r0, r1, r2, h,
+             e, rows):
+    """Disc k0 (k1 = −1), or the discs k0 and k1 together, isolated by one scaling ε of
+    their rows and in the left half-plane at every s ∈ [0, h].
+
+    With the cluster's rows scaled by ε (and its columns by 1/ε), disc k of the cluster
+    has radius ε out_k + in_k (out: its row outside the cluster, in: inside) and disc l
+    outside it R_l + (1/ε − 1) c_l, c_l = Σ_{k in cluster} e_lk. If the cluster's discs
+    miss every other disc they hold exactly as many eigenvalues as they are (Gershgorin).
+    """
+    m = base.shape[0]
+    size = 1 if k1 < 0 else 2
+    eps = 0.0
+    for t in range(size):
+        k = k0 if t == 0 else k1
+        inside = 0.0 if k1 < 0 else e[k, k1 if t == 0 else k0]
+        out = rows[k] - inside
+        for l in range(m):
+            if l == k0 or l == k1:
+                continue
+            c = e[l, k0] + (0.0 if k1 < 0 else e[l, k1])
+            g = dist[k, l] - h * (move1[k, l] + h * move2[k, l]) - inside - rows[l] + c
+            disc = g * g - 4.0 * out * c
+            if g <= 0.0 or disc <= 0.0:
+                return False
+            low = 2.0 * c / (g + math.sqrt(disc))
+            if low > eps:
+                eps = low
+    eps = max(eps * (1.0 + 1e-6), 1e-300)
+    if eps > 1.0:
+        return False
+    for t in range(size):
+        k = k0 if t == 0 else k1
+        other = -1 if k1 < 0 else (k1 if t == 0 else k0)
+        inside = 0.0 if other < 0 else e[k, other]
+        out = rows[k] - inside
+        for l in range(m):
+            if l == k0 or l == k1:
+                continue
+            c = e[l, k0] + (0.0 if k1 < 0 else e[l, k1])
+            g = dist[k, l] - h * (move1[k, l] + h * move2[k, l]) - inside - rows[l] + c
+            if not eps * out + c / eps < g:
+                return False
+        in0 = 0.0 if other < 0 else e0[k, other] + pad
+        in1 = 0.0 if other < 0 else e1[k, other]
+        in2 = 0.0 if other < 0 else e2[k, other]
+        edge = base[k] + eps * (r0[k] - in0) + in0 + _mq(
+            d1[k].real + eps * (r1[k] - in1) + in1, d2[k].real + eps * (r2[k] - in2) + in2, h)
+        if not edge < 0.0:
+            return False
+    return True
+
+
+def _certified_one(e0, e1, e2, d1, d2, pad, dist, move1, move2, base, r0, r1, r2, partner,
+                   h, e, rows):
+    """The certificate for one position and one step h.
+
+    Plain Gershgorin (every disc in Re λ < 0), or else a partition of the discs into
+    isolated clusters each in Re λ < 0: singletons, and each pair of mutually nearest
+    eigenvalues (``partner``; −1: none) either as two singletons or as one cluster.
+    Clusters isolated by their own scalings are disjoint from one another (a disc outside
+    a cluster only grows with the scaling), so they account for all m eigenvalues.
+    """
+    m = base.shape[0]
+    for i in range(m):
+        s = 0.0
+        for j in range(m):
+            if i == j:
+                e[i, j] = 0.0
+            else:
+                e[i, j] = e0[i, j] + pad + h * (e1[i, j] + h * e2[i, j])
+                s += e[i, j]
+        rows[i] = s
+    plain = True
+    for i in range(m):
+        if base[i] + r0[i] + _mq(d1[i].real + r1[i], d2[i].real + r2[i], h) >= 0.0:
+            plain = False
+            break
+    if plain:
+        return True
+    args = (e0, e1, e2, d1, d2, pad, dist, move1, move2, base, r0, r1, r2, h, e, rows)
+    for i in range(m):
+        j = partner[i]
+        if j >= 0 and j < i:
+            continue
+        if _clus(i, -1, *args) and (j < 0 or _clus(j, -1, *args)):
+            continue
+        if j < 0 or not _clus(i, j, *args):
+            return False
+    return True
+
+
+def _partners(dist, partner):
+    """Mutually nearest eigenvalues (by ``dist``) as pairs; −1 for the others."""
+    m = dist.shape[0]
+    near = np.empty(m, dtype=np.int64)
+    for i in range(m):
+        best = np.inf
+        near[i] = -1
+        for j in range(m):
+            if j != i and dist[i, j] < best:
+                best = dist[i, j]
+                near[i] = j
+    for i in range(m):
+        j = near[i]
+        partner[i] = j if j >= 0 and near[j] == i else -1
+
+
+def _steps(e0, e1, e2, d1, d2, pad, dist, move1, move2, base, r0, r1, r2, limit, guess,
+           rtol, floor):
+    n, m = base.shape
+    out = np.zeros(n)
+    e = np.empty((m, m))
+    rows = np.empty(m)
+    partner = np.empty(m, dtype=np.int64)
+    for p in range(n):
+        _part(dist[p], partner)
+        args = (e0[p], e1[p], e2[p], d1[p], d2[p], pad[p], dist[p], move1[p], move2[p],
+                base[p], r0[p], r1[p], r2[p], partner)
+        out[p] = _search_c(args, limit[p], guess[p], rtol, floor, e, rows)
+    return out
+
+
+def _search(args, top, guess, rtol, floor, e, rows):
+    """The longest h ≤ top that the certificate accepts.
+
+    From the guess (twice the last step) up by doubling or down by quartering to a
+    bracket, then bisection of the bracket's log: to 2⁻⁵ where the steps grow (far from
+    the axis, where the precision only costs a little step length), to ``rtol`` where they
+    shrink (towards a crossing, where it sets the rate of convergence). 0 when no step
+    above ``floor`` is certified.
+    """
+    t = min(guess, top)
+    if _one(*args, t, e, rows):
+        lo = t
+        hi = top
+        while lo < top:
+            t = min(2.0 * lo, top)
+            if not _one(*args, t, e, rows):
+                hi = t
+                break
+            lo = t
+        if lo >= top:
+            return top
+        tol = 2.0**-5
+    else:
+        hi = t
+        lo = 0.0
+        t *= 0.25
+        while t > floor:
+            if _one(*args, t, e, rows):
+                lo = t
+                break
+            hi = t
+            t *= 0.25
+        if lo == 0.0:
+            return 0.0
+        tol = rtol
+    # the certificate is monotone in h: bisect (geometric mean) to the precision
+    while hi > lo * (1.0 + tol):
+        mid = math.sqrt(lo * hi)
+        if mid <= lo or mid >= hi:
+            break
+        if _one(*args, mid, e, rows):
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+def _fused(a, dv, a2, x, y, lam, limit, guess, rtol, floor, rounding):
+    """Expansion and step search in one pass per position (see certified.expand)."""
+    n, m = lam.shape
+    out = np.zeros(n)
+    e = np.empty((m, m))
+    rows = np.empty(m)
+    eps_f = np.finfo(np.float64).eps
+    ya = np.empty((m, m), dtype=np.complex128)
+    mats = np.empty((3, m, m), dtype=np.complex128)
+    e0 = np.empty((m, m))
+    e1 = np.empty((m, m))
+    e2 = np.empty((m, m))
+    d1 = np.empty(m, dtype=np.complex128)
+    d2 = np.empty(m, dtype=np.complex128)
+    dist = np.empty((m, m))
+    move1 = np.empty((m, m))
+    move2 = np.empty((m, m))
+    base = np.empty(m)
+    r0 = np.empty(m)
+    r1 = np.empty(m)
+    r2 = np.empty(m)
+    ad0 = np.empty(m)
+    partner = np.empty(m, dtype=np.int64)
+    for p in range(n):
+        size = 0.0
+        for k in range(3):
+            src = a[p] if k == 0 else (dv[p] if k == 1 else a2[p])
+            frob = 0.0
+            for i in range(m):
+                for j in range(m):
+                    acc = 0j
+                    for q in range(m):
+                        acc += y[p, i, q] * src[q, j]
+                    ya[i, j] = acc
+                    frob += src[i, j] * src[i, j]
+            size += math.sqrt(frob)
+            for i in range(m):
+                for j in range(m):
+                    acc = 0j
+                    for q in range(m):
+                        acc += ya[i, q] * x[p, q, j]
+                    mats[k, i, j] = acc
+        nx = 0.0
+        ny = 0.0
+        for i in range(m):
+            for j in range(m):
+                nx += abs(x[p, i, j]) ** 2
+                ny += abs(y[p, i, j]) ** 2
+        pad = rounding * m * eps_f * math.sqrt(ny) * size * math.sqrt(nx)
+        for i in range(m):
+            mats[0, i, i] -= lam[p, i]
+            ad0[i] = abs(mats[0, i, i])
+            d1[i] = mats[1, i, i]
+            d2[i] = mats[2, i, i]
+            base[i] = lam[p, i].real + mats[0, i, i].real + pad
+        for i in range(m):
+            s0 = (m - 1) * pad
+            s1 = 0.0
+            s2 = 0.0
+            for j in range(m):
+                if i == j:
+                    e0[i, j] = 0.0
+                    e1[i, j] = 0.0
+                    e2[i, j] = 0.0
+                    dist[i, j] = np.inf
+                else:
+                    e0[i, j] = abs(mats[0, i, j])
+                    e1[i, j] = abs(mats[1, i, j])
+                    e2[i, j] = abs(mats[2, i, j])
+                    dist[i, j] = abs(lam[p, i] - lam[p, j]) - ad0[i] - ad0[j] - 2.0 * pad
+                s0 += e0[i, j]
+                s1 += e1[i, j]
+                s2 += e2[i, j]
+                move1[i, j] = abs(d1[i] - d1[j])
+                move2[i, j] = abs(d2[i] - d2[j])
+            r0[i] = s0
+            r1[i] = s1
+            r2[i] = s2
+        _part(dist, partner)
+        args = (e0, e1, e2, d1, d2, pad, dist, move1, move2, base, r0, r1, r2, partner)
+        out[p] = _search_c(args, limit[p], guess[p], rtol, floor, e, rows)
+    return out
+
+
+# the names the search calls: the Python functions, replaced by their compiled versions
+# when :func:`compiled` first runs (numba resolves these globals at compile time)
+_mq = _max_quadratic
+_clus = _cluster
+_part = _partners
+_one = _certified_one
+_search_c = _search
+
+
+def compiled():
+    """The jitted step search, or None without numba (compiled once, cached on disk)."""
+    global _mq, _one, _clus, _part, _search_c
+    if not enabled():
+        return None
+    if "steps" not in _COMPILED:
+        from numba import njit  # optional third-party, imported where used
+
+        _mq = njit(cache=True)(_max_quadratic)
+        _clus = njit(cache=True)(_cluster)
+        _part = njit(cache=True)(_partners)
+        _one = njit(cache=True)(_certified_one)
+        _search_c = njit(cache=True)(_search)
+        _COMPILED["steps"] = njit(cache=True)(_steps)
+        _COMPILED["fused"] = njit(cache=True)(_fused)
+    return _COMPILED["steps"]
+
+
+def certified_steps(ex, limit, guess, floor: float, rtol: float = STEP_RTOL):
+    """Longest certified steps [m s-1] (N,) of an :class:`~wakeflutter.core.certified.Expansion`
+    with the compiled search, or None when it is not available."""
+    fn = compiled()
+    if fn is None:
+        return None
+    return fn(ex.e0, ex.e1, ex.e2, ex.d1, ex.d2, ex.pad, ex.dist, ex.move1, ex.move2,
+              ex.base, ex.r0, ex.r1, ex.r2, np.asarray(limit, float),
+              np.asarray(guess, float), float(rtol), float(floor))
+
+
+def fused_steps(a, dv, a2, x, y, lam, limit, guess, floor: float,
+                rtol: float = STEP_RTOL, rounding: float = 64.0):
+    """Compiled expansion + step search from A(V0), A'(V0), A2 and the eigen-decomposition
+    (x, y = x⁻¹, lam); None when numba is not available."""
+    if compiled() is None:
+        return None
+    return _COMPILED["fused"](a, dv, a2, x, y, lam, np.asarray(limit, float),
+                              np.asarray(guess, float), float(rtol), float(floor),
+                              float(rounding))
