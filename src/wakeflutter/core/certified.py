@@ -299,7 +299,7 @@ def march(system: stability.SystemMatrices, speed_max: float, active: np.ndarray
                                 STALL * speed_max)
         steps[rows] += 1
         v[rows] = np.minimum(v[rows] + h, speed_max)
-        guess[rows] = np.where(h > 0, 2 * h, guess[rows])
+        guess[rows] = np.where(h > 0, 1.25 * h, guess[rows])
         done = v[rows] >= speed_max
         stall = ~done & (h < STALL * speed_max)
         if stall.any():

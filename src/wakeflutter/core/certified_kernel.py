@@ -166,10 +166,10 @@ def _steps(e0, e1, e2, d1, d2, pad, dist, move1, move2, base, r0, r1, r2, limit,
 def _search(args, top, guess, rtol, floor, e, rows):
     """The longest h ≤ top that the certificate accepts.
 
-    From the guess (twice the last step) up by doubling or down by quartering to a
+    From the guess (a little more than the last step) up by doubling or down by quartering to a
     bracket, then bisection of the bracket's log: to 2⁻⁵ where the steps grow (far from
     the axis, where the precision only costs a little step length), to ``rtol`` where they
-    shrink (towards a crossing, where it sets the rate of convergence). 0 when no step
+    collapse (towards a crossing, where it sets the rate of convergence). 0 when no step
     above ``floor`` is certified.
     """
     t = min(guess, top)
@@ -197,7 +197,8 @@ def _search(args, top, guess, rtol, floor, e, rows):
             t *= 0.25
         if lo == 0.0:
             return 0.0
-        tol = rtol
+        # fine only where the step collapses (a crossing ahead), coarse otherwise
+        tol = rtol if lo < 0.0625 * guess else 2.0**-5
     # the certificate is monotone in h: bisect (geometric mean) to the precision
     while hi > lo * (1.0 + tol):
         mid = math.sqrt(lo * hi)
@@ -211,14 +212,21 @@ def _search(args, top, guess, rtol, floor, e, rows):
 
 
 def _fused(a, dv, a2, x, y, lam, limit, guess, rtol, floor, rounding):
-    """Expansion and step search in one pass per position (see certified.expand)."""
-    n, m = lam.shape
-    out = np.zeros(n)
+    """Expansion and step search in one pass per position (see certified.expand).
+
+    Uses the state matrices' structure: the first half of the rows of A' and A2 is zero
+    (only −M⁻¹C and −M⁻¹K depend on the speed), so E1 = Y[:, n:] (A'[n:] X). E0, the
+    decomposition's residual, enters through its bound ‖Y‖ ‖A X − X Λ‖ (Frobenius) on
+    every entry, instead of as a product.
+    """
+    n_pos, m = lam.shape
+    half = m // 2
+    out = np.zeros(n_pos)
     e = np.empty((m, m))
     rows = np.empty(m)
     eps_f = np.finfo(np.float64).eps
-    ya = np.empty((m, m), dtype=np.complex128)
-    mats = np.empty((3, m, m), dtype=np.complex128)
+    t = np.empty((half, m), dtype=np.complex128)
+    mats = np.empty((2, m, m), dtype=np.complex128)
     e0 = np.empty((m, m))
     e1 = np.empty((m, m))
     e2 = np.empty((m, m))
@@ -231,26 +239,35 @@ def _fused(a, dv, a2, x, y, lam, limit, guess, rtol, floor, rounding):
     r0 = np.empty(m)
     r1 = np.empty(m)
     r2 = np.empty(m)
-    ad0 = np.empty(m)
     partner = np.empty(m, dtype=np.int64)
-    for p in range(n):
+    for p in range(n_pos):
         size = 0.0
-        for k in range(3):
-            src = a[p] if k == 0 else (dv[p] if k == 1 else a2[p])
+        res = 0.0
+        for i in range(m):
+            for j in range(m):
+                acc = 0j
+                for q in range(m):
+                    acc += a[p, i, q] * x[p, q, j]
+                r = acc - x[p, i, j] * lam[p, j]
+                res += r.real * r.real + r.imag * r.imag
+                size += a[p, i, j] * a[p, i, j]
+        size = math.sqrt(size)
+        for k in range(2):
+            src = dv[p] if k == 0 else a2[p]
             frob = 0.0
-            for i in range(m):
+            for i in range(half):
                 for j in range(m):
                     acc = 0j
                     for q in range(m):
-                        acc += y[p, i, q] * src[q, j]
-                    ya[i, j] = acc
-                    frob += src[i, j] * src[i, j]
+                        acc += src[half + i, q] * x[p, q, j]
+                        frob += src[half + i, q] * src[half + i, q] if j == 0 else 0.0
+                    t[i, j] = acc
             size += math.sqrt(frob)
             for i in range(m):
                 for j in range(m):
                     acc = 0j
-                    for q in range(m):
-                        acc += ya[i, q] * x[p, q, j]
+                    for q in range(half):
+                        acc += y[p, i, half + q] * t[q, j]
                     mats[k, i, j] = acc
         nx = 0.0
         ny = 0.0
@@ -259,14 +276,13 @@ def _fused(a, dv, a2, x, y, lam, limit, guess, rtol, floor, rounding):
                 nx += abs(x[p, i, j]) ** 2
                 ny += abs(y[p, i, j]) ** 2
         pad = rounding * m * eps_f * math.sqrt(ny) * size * math.sqrt(nx)
+        b0 = math.sqrt(ny) * math.sqrt(res)          # |E0_ij| ≤ ‖E0‖_F
         for i in range(m):
-            mats[0, i, i] -= lam[p, i]
-            ad0[i] = abs(mats[0, i, i])
-            d1[i] = mats[1, i, i]
-            d2[i] = mats[2, i, i]
-            base[i] = lam[p, i].real + mats[0, i, i].real + pad
+            d1[i] = mats[0, i, i]
+            d2[i] = mats[1, i, i]
+            base[i] = lam[p, i].real + b0 + pad
         for i in range(m):
-            s0 = (m - 1) * pad
+            s0 = (m - 1) * (b0 + pad)
             s1 = 0.0
             s2 = 0.0
             for j in range(m):
@@ -276,11 +292,10 @@ def _fused(a, dv, a2, x, y, lam, limit, guess, rtol, floor, rounding):
                     e2[i, j] = 0.0
                     dist[i, j] = np.inf
                 else:
-                    e0[i, j] = abs(mats[0, i, j])
-                    e1[i, j] = abs(mats[1, i, j])
-                    e2[i, j] = abs(mats[2, i, j])
-                    dist[i, j] = abs(lam[p, i] - lam[p, j]) - ad0[i] - ad0[j] - 2.0 * pad
-                s0 += e0[i, j]
+                    e0[i, j] = b0
+                    e1[i, j] = abs(mats[0, i, j])
+                    e2[i, j] = abs(mats[1, i, j])
+                    dist[i, j] = abs(lam[p, i] - lam[p, j]) - 2.0 * (b0 + pad)
                 s1 += e1[i, j]
                 s2 += e2[i, j]
                 move1[i, j] = abs(d1[i] - d1[j])
