@@ -184,3 +184,16 @@ def test_certified_steps_are_stable_throughout(sagging):
             certified_rows = step > 0
             assert certified_rows.sum() >= n // 2
             assert (worst[certified_rows] < 0).all()
+
+
+def test_march_out_of_steps_finishes_with_the_scan(sagging, monkeypatch):
+    # a position that needs more than MAX_STEPS steps is finished by the equal-speed scan
+    # from where the march stopped: with 2 steps allowed, the scan's answer throughout
+    model, system = sagging
+    monkeypatch.setattr(certified, "MAX_STEPS", 2)
+    capped = certified.critical_speed(system, model.speed_max)
+    scan = stability.scan_critical_speed(system, model.speed_max)
+    np.testing.assert_array_equal(capped.instability, scan.instability)
+    has = np.isfinite(scan.critical_speed)
+    np.testing.assert_allclose(capped.critical_speed[has], scan.critical_speed[has],
+                               rtol=1e-10)

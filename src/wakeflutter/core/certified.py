@@ -266,8 +266,8 @@ def critical_speed(system: stability.SystemMatrices, speed_max: float,
     rest = np.flatnonzero(np.isfinite(left))
     if rest.size:       # the conservative fallback: the equal-speed scan from there
         sub = full.subset(rest)
-        scan = stability.scan_critical_speed(sub, speed_max - left[rest], start=left[rest])
-        onset[rest] = scan.critical_speed
+        scan = stability.scan_critical_speed(sub, speed_max, start=left[rest])
+        onset[rest] = np.where(scan.critical_speed <= speed_max, scan.critical_speed, np.nan)
     found = np.flatnonzero(np.isfinite(onset))
     if found.size:
         v = onset[found]

@@ -515,7 +515,7 @@ def scan_critical_speed(system: SystemMatrices, speed_max: float,
     valid : ndarray of bool, optional
         Positions with defined matrices; the others get ``NO_DATA``.
     start : float or ndarray, shape (N,)
-        Scan from these speeds [m s-1] to start + speed_max (a remaining interval).
+        Scan (start, start + speed_max] [m s-1] instead (the rest of an interval).
 
     Returns
     -------
