@@ -242,8 +242,8 @@ def critical_speed(system: stability.SystemMatrices, speed_max: float,
     Returns
     -------
     ScanOnset
-        As :func:`~wakeflutter.core.stability.scan_critical_speed`, plus ``steps`` is not
-        returned; see :func:`march` for the march alone.
+        As :func:`~wakeflutter.core.stability.scan_critical_speed` (:func:`march` alone
+        also gives the steps each position took).
     """
     minv = np.linalg.inv(system.mass)
     n = minv.shape[0]
@@ -258,7 +258,7 @@ def critical_speed(system: stability.SystemMatrices, speed_max: float,
     full = stability.SystemMatrices(
         system.mass, *(np.broadcast_to(np.where(np.isfinite(a), a, 0.0), (n_pos, n, n))
                        for a in (c0, cv, k0, kv)))
-    onset, left = march(full, speed_max, ok)
+    onset, left, _ = march(full, speed_max, ok)
     speed = np.full(n_pos, np.nan)
     kind = np.where(ok, stability.STABLE, stability.NO_DATA).astype(np.int8)
     freq = np.full(n_pos, np.nan)
@@ -282,8 +282,9 @@ def critical_speed(system: stability.SystemMatrices, speed_max: float,
 
 
 def march(system: stability.SystemMatrices, speed_max: float, active: np.ndarray):
-    """The certified march for a batch: onset speeds (NaN: stable to speed_max) and, for
-    positions that hit :data:`MAX_STEPS`, the speed they reached (NaN otherwise)."""
+    """The certified march for a batch: onset speeds (NaN: stable to speed_max), for
+    positions that hit :data:`MAX_STEPS` the speed they reached (NaN otherwise), and the
+    number of eigen-decompositions (steps) of each position."""
     n_pos = active.size
     minv = np.linalg.inv(system.mass)
     state = state_polynomial(minv, system.damping0, system.damping_per_speed,
@@ -323,5 +324,5 @@ def march(system: stability.SystemMatrices, speed_max: float, active: np.ndarray
         over = ~done & (steps[rows] >= MAX_STEPS)
         left[rows[over]] = v[rows[over]]
         rows = rows[~done & ~over]
-    return onset, left
+    return onset, left, steps
 
