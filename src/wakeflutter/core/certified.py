@@ -225,6 +225,7 @@ def step_search(state: StateMatrices, speed: np.ndarray, limit: np.ndarray,
 
 MAX_STEPS = 400          # march steps per position before the conservative fallback
 PROBE = 1e-9             # past a stall, instability is probed at V0 + PROBE V_max
+REFINE_STEPS = 4         # Illinois steps on max Re λ in the probe's bracket
 
 
 def critical_speed(system: stability.SystemMatrices, speed_max: float,
@@ -310,14 +311,14 @@ def march(system: stability.SystemMatrices, speed_max: float, active: np.ndarray
             lam = np.linalg.eigvals(stability._state(minv, c, k))
             g_hi = lam.real.max(axis=-1)
             grow = g_hi > stability.GROWTH_TOL * np.abs(lam).max(axis=-1)
-            if grow.any():       # a crossing in (v, probe]: regula falsi, secant polish
-                g_lo = g_now[stall][grow]
-                lo, hi = v[at[grow]], probe[grow]
-                with np.errstate(divide="ignore", invalid="ignore"):
-                    frac = np.clip(-g_lo / (g_hi[grow] - g_lo), 0.0, 1.0)
-                guess_v = np.where(np.isfinite(frac), lo + frac * (hi - lo), hi)
-                onset[at[grow]] = stability._secant_polish(system.subset(at[grow]), minv,
-                                                           guess_v)
+            if grow.any():
+                # a crossing in (v, probe], 1e-9 speed_max wide: Illinois (modified
+                # regula falsi) on g = max Re λ inside that bracket, one eigenvalue call
+                # per step; it stays inside the bracket (the scan's secant polish, with its
+                # 1e-7 V difference step, would reach outside a window this narrow)
+                sub = system.subset(at[grow])
+                onset[at[grow]] = _illinois(sub, minv, v[at[grow]] - h[stall][grow],
+                                            probe[grow], g_now[stall][grow], g_hi[grow])
             # a touch: resume past the probe (the one interval not certified)
             v[at[~grow]] = probe[~grow]
             done[stall] = grow | (probe >= speed_max)
@@ -326,3 +327,26 @@ def march(system: stability.SystemMatrices, speed_max: float, active: np.ndarray
         rows = rows[~done & ~over]
     return onset, left, steps
 
+
+def _illinois(system, minv, a, b, ga, gb, steps: int = REFINE_STEPS):
+    """Root of g(V) = max Re λ(V) in [a, b] (g(a) ≤ 0 < g(b)) by the Illinois method."""
+    side = np.zeros(a.shape, dtype=int)
+    x = b.copy()
+    for _ in range(steps):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            x = np.where(gb != ga, b - gb * (b - a) / (gb - ga), 0.5 * (a + b))
+        x = np.where(np.isfinite(x) & (x >= a) & (x <= b), x, 0.5 * (a + b))
+        gx = _max_growth(system, minv, x)
+        up = gx > 0
+        # the end kept twice in a row has its value halved (Illinois): superlinear
+        ga = np.where(up & (side == 1), 0.5 * ga, ga)
+        gb = np.where(~up & (side == -1), 0.5 * gb, gb)
+        b, gb = np.where(up, x, b), np.where(up, gx, gb)
+        a, ga = np.where(up, a, x), np.where(up, ga, gx)
+        side = np.where(up, 1, -1)
+    return x
+
+
+def _max_growth(system, minv, speed):
+    c, k = system.at_speed(speed)
+    return np.linalg.eigvals(stability._state(minv, c, k)).real.max(axis=-1)
