@@ -174,7 +174,7 @@ def test_certified_steps_are_stable_throughout(sagging):
         speed = np.full(n, v0)
         h, _ = certified.step_search(state, speed, np.full(n, model.speed_max - v0),
                                      np.full(n, 5.0), certified.STALL * model.speed_max)
-        ex = certified.expand(state, speed)
+        ex = certified.expand(state, speed, np.full(n, model.speed_max - v0))
         h_np = certified.certified_step(ex, np.full(n, model.speed_max - v0))
         for step in (h, h_np):
             s = v0 + step[:, None] * np.linspace(0.0, 1.0, 400)[None, :]

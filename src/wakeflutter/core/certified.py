@@ -30,7 +30,7 @@ import numpy as np
 from . import certified_kernel, stability
 
 EPS = np.finfo(float).eps
-ROUNDING = 64.0          # rounding pad of E0 and of the bounds: ROUNDING n ε ‖X⁻¹‖‖A‖‖X‖
+GAMMA = 4.0              # products' rounding: γ = GAMMA m ε (γ_2m of Higham, complex, margin)
 STEP_SEARCH = 48         # bisections of the certified step (on log h, then on h)
 STALL = 1e-12            # a certified step below STALL V_max: the march is at a crossing
 
@@ -113,29 +113,53 @@ def decompose(state: StateMatrices, speed: np.ndarray):
     return a, lam, x, np.linalg.inv(x)
 
 
-def expand(state: StateMatrices, speed: np.ndarray):
-    """Eigen-decomposition at ``speed`` and the perturbation matrices of the certificate
-    (the numpy statement of what the compiled search computes per position)."""
+def expand(state: StateMatrices, speed: np.ndarray, limit: np.ndarray):
+    """Eigen-decomposition at ``speed`` and the bounds of the certificate (the numpy
+    statement of what the compiled search computes per position).
+
+    Rounding is bounded entry by entry (Higham's γ_k |Y||A||X| for the products), and the
+    computed Y is X⁻¹ only to rounding: with F = Y X − I, the exact X⁻¹ A X is
+    (I + F)⁻¹ Y A X, within ‖F‖ / (1 − ‖F‖) · ‖Y A X‖ of the computed one (``pad``, for
+    steps up to ``limit`` [m s-1]). E0 = Y A X − Λ = Y R + F Λ with R = A X − X Λ:
+    bounded, not formed.
+    """
     a, lam, x, y = decompose(state, speed)
     m = lam.shape[-1]
-    deriv = state.a1 + 2 * np.asarray(speed)[:, None, None] * state.a2
-    e0 = y @ a @ x
-    e0[:, np.arange(m), np.arange(m)] -= lam
-    e1 = y @ deriv @ x
-    e2 = y @ state.a2 @ x
-    size = (np.linalg.norm(a, axis=(1, 2)) + np.linalg.norm(deriv, axis=(1, 2))
-            + np.linalg.norm(state.a2, axis=(1, 2)))
-    pad = ROUNDING * m * EPS * np.linalg.norm(y, axis=(1, 2)) * size \
-        * np.linalg.norm(x, axis=(1, 2))
+    n = m // 2
+    speed = np.asarray(speed, dtype=float)
+    limit = np.broadcast_to(np.asarray(limit, dtype=float), speed.shape)
+    deriv = state.a1 + 2 * speed[:, None, None] * state.a2
+    gamma = GAMMA * m * EPS
+    ay, ax = np.abs(y), np.abs(x)
+    alam = np.abs(lam)
+    resid = a @ x - x * lam[:, None, :]
+    f = y @ x - np.eye(m)
+    b0 = (ay @ (np.abs(resid) + gamma * (np.abs(a) @ ax + ax * alam[:, None, :]))) \
+        * (1 + gamma) + (np.abs(f) + gamma * (ay @ ax)) * alam[:, None, :]
+    e1 = y[:, :, n:] @ (deriv[:, n:] @ x)
+    e2 = y[:, :, n:] @ (state.a2[:, n:] @ x)
+    p1 = gamma * (ay[:, :, n:] @ (np.abs(deriv[:, n:]) @ ax))
+    p2 = gamma * (ay[:, :, n:] @ (np.abs(state.a2[:, n:]) @ ax))
+    fn = np.linalg.norm(f, axis=(1, 2)) + gamma * np.linalg.norm(ay @ ax, axis=(1, 2))
+    lim = np.minimum(limit, 1e300)
+    norm_e = (np.linalg.norm(b0, axis=(1, 2)) + lim * np.linalg.norm(np.abs(e1) + p1, axis=(1, 2))
+              + lim * lim * np.linalg.norm(np.abs(e2) + p2, axis=(1, 2)))
+    with np.errstate(invalid="ignore", over="ignore"):
+        pad = np.where(fn < 0.5, fn / (1 - fn) * (alam.max(axis=1) + norm_e), np.inf)
     diag = np.arange(m)
-    d0, d1, d2 = (e[:, diag, diag] for e in (e0, e1, e2))
     off = ~np.eye(m, dtype=bool)
-    e0a, e1a, e2a = (np.where(off, np.abs(e), 0.0) for e in (e0, e1, e2))
+    e0a = np.where(off, b0, 0.0)
+    e1a = np.where(off, np.abs(e1) + p1, 0.0)
+    e2a = np.where(off, np.abs(e2) + p2, 0.0)
+    d0 = b0[:, diag, diag].astype(complex)              # |E0_ii| ≤ b0_ii
+    c1, c2 = e1[:, diag, diag], e2[:, diag, diag]
+    u1, u2 = p1[:, diag, diag], p2[:, diag, diag]
+    d1, d2 = c1 + u1, c2 + u2                           # Re E_ii bounded from above
     dist = np.abs(lam[:, :, None] - lam[:, None, :]) - (
         np.abs(d0)[:, :, None] + np.abs(d0)[:, None, :] + 2 * pad[:, None, None])
     dist[:, diag, diag] = np.inf
-    move1 = np.abs(d1[:, :, None] - d1[:, None, :])
-    move2 = np.abs(d2[:, :, None] - d2[:, None, :])
+    move1 = np.abs(c1[:, :, None] - c1[:, None, :]) + u1[:, :, None] + u1[:, None, :]
+    move2 = np.abs(c2[:, :, None] - c2[:, None, :]) + u2[:, :, None] + u2[:, None, :]
     base = lam.real + d0.real + pad[:, None]
     r0 = e0a.sum(axis=2) + (m - 1) * pad[:, None]
     return Expansion(lam, e0a, e1a, e2a, d0, d1, d2, pad, dist, move1, move2, base, r0,
@@ -217,15 +241,16 @@ def step_search(state: StateMatrices, speed: np.ndarray, limit: np.ndarray,
     a, lam, x, y = decompose(state, speed)
     deriv = state.a1 + 2 * np.asarray(speed)[:, None, None] * state.a2
     out = certified_kernel.fused_steps(a, deriv, state.a2, x, y, lam, limit, guess, floor,
-                                       rounding=ROUNDING)
+                                       gamma=GAMMA)
     if out is None:
-        out = certified_step(expand(state, speed), limit)
+        out = certified_step(expand(state, speed, limit), limit)
     return out, lam.real.max(axis=-1)
 
 
 MAX_STEPS = 400          # march steps per position before the conservative fallback
 PROBE = 1e-9             # past a stall, instability is probed at V0 + PROBE V_max
-REFINE_STEPS = 4         # Illinois steps on max Re λ in the probe's bracket
+NOISE = 64 * EPS         # max Re λ above NOISE max |λ| at a probe is growth
+REFINE_STEPS = 12        # Illinois steps (at most) on max Re λ in the probe's bracket
 
 
 def critical_speed(system: stability.SystemMatrices, speed_max: float,
@@ -310,7 +335,9 @@ def march(system: stability.SystemMatrices, speed_max: float, active: np.ndarray
             c, k = system.subset(at).at_speed(probe)
             lam = np.linalg.eigvals(stability._state(minv, c, k))
             g_hi = lam.real.max(axis=-1)
-            grow = g_hi > stability.GROWTH_TOL * np.abs(lam).max(axis=-1)
+            # growth beyond the eigenvalues' rounding (not the scan's 1e-12: a root between
+            # the two would leave the bracket below without a sign change)
+            grow = g_hi > NOISE * np.abs(lam).max(axis=-1)
             if grow.any():
                 # a crossing in (v, probe], 1e-9 speed_max wide: Illinois (modified
                 # regula falsi) on g = max Re λ inside that bracket, one eigenvalue call
@@ -329,21 +356,31 @@ def march(system: stability.SystemMatrices, speed_max: float, active: np.ndarray
 
 
 def _illinois(system, minv, a, b, ga, gb, steps: int = REFINE_STEPS):
-    """Root of g(V) = max Re λ(V) in [a, b] (g(a) ≤ 0 < g(b)) by the Illinois method."""
+    """Root of g(V) = max Re λ(V) in [a, b] (g(a) ≤ 0 < g(b)) by the Illinois method,
+    each position until its bracket or its step is below 1e-14 V (at most ``steps``)."""
     side = np.zeros(a.shape, dtype=int)
     x = b.copy()
+    live = np.arange(a.size)
     for _ in range(steps):
+        if live.size == 0:
+            break
+        aa, bb, fa, fb = a[live], b[live], ga[live], gb[live]
         with np.errstate(divide="ignore", invalid="ignore"):
-            x = np.where(gb != ga, b - gb * (b - a) / (gb - ga), 0.5 * (a + b))
-        x = np.where(np.isfinite(x) & (x >= a) & (x <= b), x, 0.5 * (a + b))
-        gx = _max_growth(system, minv, x)
+            xn = np.where(fb != fa, bb - fb * (bb - aa) / (fb - fa), 0.5 * (aa + bb))
+        xn = np.where(np.isfinite(xn) & (xn >= aa) & (xn <= bb), xn, 0.5 * (aa + bb))
+        gx = _max_growth(system.subset(live), minv, xn)
         up = gx > 0
+        sd = side[live]
         # the end kept twice in a row has its value halved (Illinois): superlinear
-        ga = np.where(up & (side == 1), 0.5 * ga, ga)
-        gb = np.where(~up & (side == -1), 0.5 * gb, gb)
-        b, gb = np.where(up, x, b), np.where(up, gx, gb)
-        a, ga = np.where(up, a, x), np.where(up, ga, gx)
-        side = np.where(up, 1, -1)
+        fa = np.where(up & (sd == 1), 0.5 * fa, fa)
+        fb = np.where(~up & (sd == -1), 0.5 * fb, fb)
+        moved = np.abs(xn - x[live])
+        x[live] = xn
+        b[live], gb[live] = np.where(up, xn, bb), np.where(up, gx, fb)
+        a[live], ga[live] = np.where(up, aa, xn), np.where(up, fa, gx)
+        side[live] = np.where(up, 1, -1)
+        tol = 1e-14 * np.abs(xn)
+        live = live[(moved > tol) & (b[live] - a[live] > tol) & (gx != 0)]
     return x
 
 

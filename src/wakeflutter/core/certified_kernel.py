@@ -211,25 +211,29 @@ def _search(args, top, guess, rtol, floor, e, rows):
     return lo
 
 
-def _fused(a, dv, a2, x, y, lam, limit, guess, rtol, floor, rounding):
-    """Expansion and step search in one pass per position (see certified.expand).
+def _fused(a, dv, a2, x, y, lam, limit, guess, rtol, floor, gamma_factor):
+    """Expansion and step search in one pass per position: the bounds of
+    :func:`wakeflutter.core.certified.expand`, the same formulas.
 
     Uses the state matrices' structure: the first half of the rows of A' and A2 is zero
-    (only −M⁻¹C and −M⁻¹K depend on the speed), so E1 = Y[:, n:] (A'[n:] X). E0, the
-    decomposition's residual, enters through its bound ‖Y‖ ‖A X − X Λ‖ (Frobenius) on
-    every entry, instead of as a product.
+    (only −M⁻¹C and −M⁻¹K depend on the speed), so E1 = Y[:, n:] (A'[n:] X).
     """
     n_pos, m = lam.shape
     half = m // 2
     out = np.zeros(n_pos)
     e = np.empty((m, m))
     rows = np.empty(m)
-    eps_f = np.finfo(np.float64).eps
+    gamma = gamma_factor * m * np.finfo(np.float64).eps
     t = np.empty((half, m), dtype=np.complex128)
+    ta = np.empty((half, m))
+    rb = np.empty((m, m))
+    yx = np.empty((m, m))
     mats = np.empty((2, m, m), dtype=np.complex128)
+    pm = np.empty((2, m, m))
     e0 = np.empty((m, m))
     e1 = np.empty((m, m))
     e2 = np.empty((m, m))
+    b0 = np.empty((m, m))
     d1 = np.empty(m, dtype=np.complex128)
     d2 = np.empty(m, dtype=np.complex128)
     dist = np.empty((m, m))
@@ -241,48 +245,76 @@ def _fused(a, dv, a2, x, y, lam, limit, guess, rtol, floor, rounding):
     r2 = np.empty(m)
     partner = np.empty(m, dtype=np.int64)
     for p in range(n_pos):
-        size = 0.0
-        res = 0.0
+        lam_max = 0.0
+        for j in range(m):
+            lam_max = max(lam_max, abs(lam[p, j]))
+        # R = A X − X Λ with its rounding bound; F = Y X − I; |Y||X|
+        fn2 = 0.0
+        yx2 = 0.0
         for i in range(m):
             for j in range(m):
                 acc = 0j
+                bound = 0.0
+                accf = 0j
+                accyx = 0.0
                 for q in range(m):
                     acc += a[p, i, q] * x[p, q, j]
+                    bound += abs(a[p, i, q]) * abs(x[p, q, j])
+                    accf += y[p, i, q] * x[p, q, j]
+                    accyx += abs(y[p, i, q]) * abs(x[p, q, j])
                 r = acc - x[p, i, j] * lam[p, j]
-                res += r.real * r.real + r.imag * r.imag
-                size += a[p, i, j] * a[p, i, j]
-        size = math.sqrt(size)
+                rb[i, j] = abs(r) + gamma * (bound + abs(x[p, i, j]) * abs(lam[p, j]))
+                if i == j:
+                    accf -= 1.0
+                fn2 += accf.real * accf.real + accf.imag * accf.imag
+                yx[i, j] = abs(accf) + gamma * accyx
+                yx2 += accyx * accyx
+        fn = math.sqrt(fn2) + gamma * math.sqrt(yx2)
+        nb0 = 0.0
+        for i in range(m):
+            for j in range(m):
+                acc = 0.0
+                for q in range(m):
+                    acc += abs(y[p, i, q]) * rb[q, j]
+                b0[i, j] = acc * (1.0 + gamma) + yx[i, j] * abs(lam[p, j])
+                nb0 += b0[i, j] * b0[i, j]
         for k in range(2):
             src = dv[p] if k == 0 else a2[p]
-            frob = 0.0
             for i in range(half):
                 for j in range(m):
                     acc = 0j
+                    acca = 0.0
                     for q in range(m):
                         acc += src[half + i, q] * x[p, q, j]
-                        frob += src[half + i, q] * src[half + i, q] if j == 0 else 0.0
+                        acca += abs(src[half + i, q]) * abs(x[p, q, j])
                     t[i, j] = acc
-            size += math.sqrt(frob)
+                    ta[i, j] = acca
             for i in range(m):
                 for j in range(m):
                     acc = 0j
+                    acca = 0.0
                     for q in range(half):
                         acc += y[p, i, half + q] * t[q, j]
+                        acca += abs(y[p, i, half + q]) * ta[q, j]
                     mats[k, i, j] = acc
-        nx = 0.0
-        ny = 0.0
+                    pm[k, i, j] = gamma * acca
+        ne1 = 0.0
+        ne2 = 0.0
         for i in range(m):
             for j in range(m):
-                nx += abs(x[p, i, j]) ** 2
-                ny += abs(y[p, i, j]) ** 2
-        pad = rounding * m * eps_f * math.sqrt(ny) * size * math.sqrt(nx)
-        b0 = math.sqrt(ny) * math.sqrt(res)          # |E0_ij| ≤ ‖E0‖_F
+                v1 = abs(mats[0, i, j]) + pm[0, i, j]
+                v2 = abs(mats[1, i, j]) + pm[1, i, j]
+                ne1 += v1 * v1
+                ne2 += v2 * v2
+        lim = min(limit[p], 1e300)
+        norm_e = math.sqrt(nb0) + lim * math.sqrt(ne1) + lim * lim * math.sqrt(ne2)
+        pad = fn / (1.0 - fn) * (lam_max + norm_e) if fn < 0.5 else np.inf
         for i in range(m):
-            d1[i] = mats[0, i, i]
-            d2[i] = mats[1, i, i]
-            base[i] = lam[p, i].real + b0 + pad
+            d1[i] = mats[0, i, i] + pm[0, i, i]
+            d2[i] = mats[1, i, i] + pm[1, i, i]
+            base[i] = lam[p, i].real + b0[i, i] + pad
         for i in range(m):
-            s0 = (m - 1) * (b0 + pad)
+            s0 = (m - 1) * pad
             s1 = 0.0
             s2 = 0.0
             for j in range(m):
@@ -291,15 +323,18 @@ def _fused(a, dv, a2, x, y, lam, limit, guess, rtol, floor, rounding):
                     e1[i, j] = 0.0
                     e2[i, j] = 0.0
                     dist[i, j] = np.inf
+                    move1[i, j] = 0.0
+                    move2[i, j] = 0.0
                 else:
-                    e0[i, j] = b0
-                    e1[i, j] = abs(mats[0, i, j])
-                    e2[i, j] = abs(mats[1, i, j])
-                    dist[i, j] = abs(lam[p, i] - lam[p, j]) - 2.0 * (b0 + pad)
+                    e0[i, j] = b0[i, j]
+                    e1[i, j] = abs(mats[0, i, j]) + pm[0, i, j]
+                    e2[i, j] = abs(mats[1, i, j]) + pm[1, i, j]
+                    dist[i, j] = abs(lam[p, i] - lam[p, j]) - b0[i, i] - b0[j, j] - 2.0 * pad
+                    move1[i, j] = abs(mats[0, i, i] - mats[0, j, j]) + pm[0, i, i] + pm[0, j, j]
+                    move2[i, j] = abs(mats[1, i, i] - mats[1, j, j]) + pm[1, i, i] + pm[1, j, j]
+                s0 += e0[i, j]
                 s1 += e1[i, j]
                 s2 += e2[i, j]
-                move1[i, j] = abs(d1[i] - d1[j])
-                move2[i, j] = abs(d2[i] - d2[j])
             r0[i] = s0
             r1[i] = s1
             r2[i] = s2
@@ -348,11 +383,11 @@ def certified_steps(ex, limit, guess, floor: float, rtol: float = STEP_RTOL):
 
 
 def fused_steps(a, dv, a2, x, y, lam, limit, guess, floor: float,
-                rtol: float = STEP_RTOL, rounding: float = 64.0):
+                rtol: float = STEP_RTOL, gamma: float = 4.0):
     """Compiled expansion + step search from A(V0), A'(V0), A2 and the eigen-decomposition
     (x, y = x⁻¹, lam); None when numba is not available."""
     if compiled() is None:
         return None
     return _COMPILED["fused"](a, dv, a2, x, y, lam, np.asarray(limit, float),
                               np.asarray(guess, float), float(rtol), float(floor),
-                              float(rounding))
+                              float(gamma))
