@@ -244,60 +244,83 @@ def _fused(a, dv, a2, x, y, lam, limit, guess, rtol, floor, gamma_factor):
     r1 = np.empty(m)
     r2 = np.empty(m)
     partner = np.empty(m, dtype=np.int64)
+    ax = np.empty((m, m))
+    ay = np.empty((m, m))
+    racc = np.empty(m, dtype=np.complex128)
+    facc = np.empty(m, dtype=np.complex128)
+    bacc = np.empty(m)
+    yacc = np.empty(m)
     for p in range(n_pos):
+        for i in range(m):
+            for j in range(m):
+                ax[i, j] = abs(x[p, i, j])
+                ay[i, j] = abs(y[p, i, j])
         lam_max = 0.0
         for j in range(m):
             lam_max = max(lam_max, abs(lam[p, j]))
-        # R = A X − X Λ with its rounding bound; F = Y X − I; |Y||X|
+        # R = A X − X Λ with its rounding bound; F = Y X − I; |Y||X| (row by row, the
+        # inner loop over contiguous columns)
         fn2 = 0.0
         yx2 = 0.0
         for i in range(m):
             for j in range(m):
-                acc = 0j
-                bound = 0.0
-                accf = 0j
-                accyx = 0.0
-                for q in range(m):
-                    acc += a[p, i, q] * x[p, q, j]
-                    bound += abs(a[p, i, q]) * abs(x[p, q, j])
-                    accf += y[p, i, q] * x[p, q, j]
-                    accyx += abs(y[p, i, q]) * abs(x[p, q, j])
-                r = acc - x[p, i, j] * lam[p, j]
-                rb[i, j] = abs(r) + gamma * (bound + abs(x[p, i, j]) * abs(lam[p, j]))
-                if i == j:
-                    accf -= 1.0
-                fn2 += accf.real * accf.real + accf.imag * accf.imag
-                yx[i, j] = abs(accf) + gamma * accyx
-                yx2 += accyx * accyx
+                racc[j] = 0j
+                facc[j] = 0j
+                bacc[j] = 0.0
+                yacc[j] = 0.0
+            for q in range(m):
+                aiq = a[p, i, q]
+                abq = abs(aiq)
+                yiq = y[p, i, q]
+                ayq = ay[i, q]
+                for j in range(m):
+                    racc[j] += aiq * x[p, q, j]
+                    facc[j] += yiq * x[p, q, j]
+                    bacc[j] += abq * ax[q, j]
+                    yacc[j] += ayq * ax[q, j]
+            for j in range(m):
+                r = racc[j] - x[p, i, j] * lam[p, j]
+                rb[i, j] = abs(r) + gamma * (bacc[j] + ax[i, j] * abs(lam[p, j]))
+                f = facc[j] - 1.0 if i == j else facc[j]
+                fn2 += f.real * f.real + f.imag * f.imag
+                yx[i, j] = abs(f) + gamma * yacc[j]
+                yx2 += yacc[j] * yacc[j]
         fn = math.sqrt(fn2) + gamma * math.sqrt(yx2)
         nb0 = 0.0
         for i in range(m):
             for j in range(m):
-                acc = 0.0
-                for q in range(m):
-                    acc += abs(y[p, i, q]) * rb[q, j]
-                b0[i, j] = acc * (1.0 + gamma) + yx[i, j] * abs(lam[p, j])
+                bacc[j] = 0.0
+            for q in range(m):
+                ayq = ay[i, q]
+                for j in range(m):
+                    bacc[j] += ayq * rb[q, j]
+            for j in range(m):
+                b0[i, j] = bacc[j] * (1.0 + gamma) + yx[i, j] * abs(lam[p, j])
                 nb0 += b0[i, j] * b0[i, j]
         for k in range(2):
             src = dv[p] if k == 0 else a2[p]
             for i in range(half):
                 for j in range(m):
-                    acc = 0j
-                    acca = 0.0
-                    for q in range(m):
-                        acc += src[half + i, q] * x[p, q, j]
-                        acca += abs(src[half + i, q]) * abs(x[p, q, j])
-                    t[i, j] = acc
-                    ta[i, j] = acca
+                    t[i, j] = 0j
+                    ta[i, j] = 0.0
+                for q in range(m):
+                    sq = src[half + i, q]
+                    asq = abs(sq)
+                    for j in range(m):
+                        t[i, j] += sq * x[p, q, j]
+                        ta[i, j] += asq * ax[q, j]
             for i in range(m):
                 for j in range(m):
-                    acc = 0j
-                    acca = 0.0
-                    for q in range(half):
-                        acc += y[p, i, half + q] * t[q, j]
-                        acca += abs(y[p, i, half + q]) * ta[q, j]
-                    mats[k, i, j] = acc
-                    pm[k, i, j] = gamma * acca
+                    mats[k, i, j] = 0j
+                    pm[k, i, j] = 0.0
+                for q in range(half):
+                    yq = y[p, i, half + q]
+                    ayq = ay[i, half + q]
+                    for j in range(m):
+                        mats[k, i, j] += yq * t[q, j]
+                        pm[k, i, j] += ayq * ta[q, j]
+                for j in range(m):
+                    pm[k, i, j] *= gamma
         ne1 = 0.0
         ne2 = 0.0
         for i in range(m):
