@@ -7,9 +7,9 @@ eigen-decomposition A(V0) = X Λ X⁻¹ turns every later A(V0 + s) into
 
 E0 = X⁻¹ A(V0) X − Λ (the decomposition's residual), E1 = X⁻¹ (A1 + 2 V0 A2) X,
 E2 = X⁻¹ A2 X, exactly (a similarity keeps the eigenvalues). Gershgorin's theorem on
-Λ + E(s), with each row's disc shrunk by a diagonal scaling until it is disjoint from the
-others (then it holds exactly one eigenvalue), bounds every eigenvalue's real part on a
-whole speed interval s ∈ [0, h]:
+Λ + E(s), with each row's disc (or a close pair's two) shrunk by a diagonal scaling until
+it is disjoint from the others (then it holds exactly one eigenvalue, or two), bounds every
+eigenvalue's real part on a whole speed interval s ∈ [0, h]:
 
     Re λ_i(V0 + s) ≤ Re λ_i + max_s Re E_ii(s) + ε_i Σ_j |E_ij|,
 
@@ -18,7 +18,8 @@ change of the real part (Re E1_ii, the eigenvalue derivative) is therefore exact
 frequency shifts (imaginary E_ii) cost nothing. The march takes the longest step h that
 keeps every bound below zero: long where the roots are far from the axis, and near a
 simple crossing each step closes the remaining distance to second order (quadratic
-convergence from the stable side, like Newton's method). docs/theory.md §14 derives it.
+convergence from the stable side, like Newton's method). Rounding is bounded entry by entry
+(:func:`expand`). docs/theory.md §14 derives it.
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ from . import certified_kernel, stability
 
 EPS = np.finfo(float).eps
 GAMMA = 4.0              # products' rounding: γ = GAMMA m ε (γ_2m of Higham, complex, margin)
-STEP_SEARCH = 48         # bisections of the certified step (on log h, then on h)
+STEP_SEARCH = 48         # numpy search: halvings (28) and bisections (20) of the step
 STALL = 1e-12            # a certified step below STALL V_max: the march is at a crossing
 
 
@@ -171,7 +172,9 @@ def certified(ex: Expansion, h: np.ndarray) -> np.ndarray:
 
     |E_ij(s)| ≤ e0 + s e1 + s² e2 (the entries' absolute values), so each row sum R_i(s)
     and each disc's real extent are quadratics in s with known coefficients; the test
-    is exact for those bounds, at every s of the interval.
+    is exact for those bounds, at every s of the interval. Plain Gershgorin, or every disc
+    isolated by its own scaling; the compiled search (core/certified_kernel.py) also
+    isolates the pairs of mutually nearest eigenvalues together, which certifies more.
     """
     m = ex.lam.shape[-1]
     eye = np.eye(m, dtype=bool)
@@ -205,9 +208,8 @@ def certified(ex: Expansion, h: np.ndarray) -> np.ndarray:
 
 
 def certified_step(ex: Expansion, limit: np.ndarray) -> np.ndarray:
-    """The longest h ≤ ``limit`` (found to within a factor 1 + 2⁻²⁰) that
-    :func:`certified` accepts; 0 where even h → 0 is not certified."""
-    n = limit.size
+    """The longest h ≤ ``limit`` (to within a factor 1 + 2⁻²⁰ of the halving bracket)
+    that :func:`certified` accepts; 0 where even h → 0 is not certified."""
     ok = certified(ex, limit)
     lo = np.where(ok, limit, 0.0)
     # bracket by halving, then bisect
@@ -230,7 +232,6 @@ def certified_step(ex: Expansion, limit: np.ndarray) -> np.ndarray:
         good = certified(ex, mid)
         lo = np.where(refine & good, mid, lo)
         hi = np.where(refine & ~good, mid, hi)
-    del n
     return lo
 
 
