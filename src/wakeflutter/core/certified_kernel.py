@@ -1,0 +1,416 @@
+"""Compiled step search of the certified march (:mod:`wakeflutter.core.certified`).
+
+The same bound as :func:`wakeflutter.core.certified.certified`, written for one position
+and one trial step, and the search for the longest certified step around a guess, per
+position. numba is optional: without it (or with ``WAKEFLUTTER_KERNEL=0``) the numpy
+search runs; ``tests/test_span_certified.py`` checks that the two agree.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+import os
+
+import numpy as np
+
+_COMPILED = {}
+
+
+def enabled() -> bool:
+    """numba importable and not switched off by ``WAKEFLUTTER_KERNEL=0`` (as core/kernels.py)."""
+    flag = os.environ.get("WAKEFLUTTER_KERNEL", "1").strip().lower()
+    return flag not in ("0", "numpy", "off", "false", "no") and \
+        importlib.util.find_spec("numba") is not None
+
+#: relative precision of the certified step: the march closes the distance to a crossing
+#: by this factor (or to second order) per step
+STEP_RTOL = 2.0**-12
+
+
+def _max_quadratic(a1, a2, h):
+    end = h * a1 + h * h * a2
+    best = end if end > 0.0 else 0.0
+    if a2 < 0.0:
+        vertex = -a1 / (2.0 * a2)
+        if 0.0 < vertex < h:
+            top = -a1 * a1 / (4.0 * a2)
+            if top > best:
+                best = top
+    return best
+
+
+def _cluster(k0, k1, e0, e1, e2, d1, d2, pad, dist, move1, move2, base, r0, r1, r2, h,
+             e, rows):
+    """Disc k0 (k1 = −1), or the discs k0 and k1 together, isolated by one scaling ε of
+    their rows and in the left half-plane at every s ∈ [0, h].
+
+    With the cluster's rows scaled by ε (and its columns by 1/ε), disc k of the cluster
+    has radius ε out_k + in_k (out: its row outside the cluster, in: inside) and disc l
+    outside it R_l + (1/ε − 1) c_l, c_l = Σ_{k in cluster} e_lk. If the cluster's discs
+    miss every other disc they hold exactly as many eigenvalues as they are (Gershgorin).
+    """
+    m = base.shape[0]
+    size = 1 if k1 < 0 else 2
+    eps = 0.0
+    for t in range(size):
+        k = k0 if t == 0 else k1
+        inside = 0.0 if k1 < 0 else e[k, k1 if t == 0 else k0]
+        out = rows[k] - inside
+        for l in range(m):
+            if l == k0 or l == k1:
+                continue
+            c = e[l, k0] + (0.0 if k1 < 0 else e[l, k1])
+            g = dist[k, l] - h * (move1[k, l] + h * move2[k, l]) - inside - rows[l] + c
+            disc = g * g - 4.0 * out * c
+            if g <= 0.0 or disc <= 0.0:
+                return False
+            low = 2.0 * c / (g + math.sqrt(disc))
+            if low > eps:
+                eps = low
+    eps = max(eps * (1.0 + 1e-6), 1e-300)
+    if eps > 1.0:
+        return False
+    for t in range(size):
+        k = k0 if t == 0 else k1
+        other = -1 if k1 < 0 else (k1 if t == 0 else k0)
+        inside = 0.0 if other < 0 else e[k, other]
+        out = rows[k] - inside
+        for l in range(m):
+            if l == k0 or l == k1:
+                continue
+            c = e[l, k0] + (0.0 if k1 < 0 else e[l, k1])
+            g = dist[k, l] - h * (move1[k, l] + h * move2[k, l]) - inside - rows[l] + c
+            if not eps * out + c / eps < g:
+                return False
+        in0 = 0.0 if other < 0 else e0[k, other] + pad
+        in1 = 0.0 if other < 0 else e1[k, other]
+        in2 = 0.0 if other < 0 else e2[k, other]
+        edge = base[k] + eps * (r0[k] - in0) + in0 + _mq(
+            d1[k].real + eps * (r1[k] - in1) + in1, d2[k].real + eps * (r2[k] - in2) + in2, h)
+        if not edge < 0.0:
+            return False
+    return True
+
+
+def _certified_one(e0, e1, e2, d1, d2, pad, dist, move1, move2, base, r0, r1, r2, partner,
+                   h, e, rows):
+    """The certificate for one position and one step h.
+
+    Plain Gershgorin (every disc in Re λ < 0), or else a partition of the discs into
+    isolated clusters each in Re λ < 0: singletons, and each pair of mutually nearest
+    eigenvalues (``partner``; −1: none) either as two singletons or as one cluster.
+    Clusters isolated by their own scalings are disjoint from one another (a disc outside
+    a cluster only grows with the scaling), so they account for all m eigenvalues.
+    """
+    m = base.shape[0]
+    for i in range(m):
+        s = 0.0
+        for j in range(m):
+            if i == j:
+                e[i, j] = 0.0
+            else:
+                e[i, j] = e0[i, j] + pad + h * (e1[i, j] + h * e2[i, j])
+                s += e[i, j]
+        rows[i] = s
+    plain = True
+    for i in range(m):
+        if base[i] + r0[i] + _mq(d1[i].real + r1[i], d2[i].real + r2[i], h) >= 0.0:
+            plain = False
+            break
+    if plain:
+        return True
+    args = (e0, e1, e2, d1, d2, pad, dist, move1, move2, base, r0, r1, r2, h, e, rows)
+    for i in range(m):
+        j = partner[i]
+        if j >= 0 and j < i:
+            continue
+        if _clus(i, -1, *args) and (j < 0 or _clus(j, -1, *args)):
+            continue
+        if j < 0 or not _clus(i, j, *args):
+            return False
+    return True
+
+
+def _partners(dist, partner):
+    """Mutually nearest eigenvalues (by ``dist``) as pairs; −1 for the others."""
+    m = dist.shape[0]
+    near = np.empty(m, dtype=np.int64)
+    for i in range(m):
+        best = np.inf
+        near[i] = -1
+        for j in range(m):
+            if j != i and dist[i, j] < best:
+                best = dist[i, j]
+                near[i] = j
+    for i in range(m):
+        j = near[i]
+        partner[i] = j if j >= 0 and near[j] == i else -1
+
+
+def _steps(e0, e1, e2, d1, d2, pad, dist, move1, move2, base, r0, r1, r2, limit, guess,
+           rtol, floor):
+    n, m = base.shape
+    out = np.zeros(n)
+    e = np.empty((m, m))
+    rows = np.empty(m)
+    partner = np.empty(m, dtype=np.int64)
+    for p in range(n):
+        _part(dist[p], partner)
+        args = (e0[p], e1[p], e2[p], d1[p], d2[p], pad[p], dist[p], move1[p], move2[p],
+                base[p], r0[p], r1[p], r2[p], partner)
+        out[p] = _search_c(args, limit[p], guess[p], rtol, floor, e, rows)
+    return out
+
+
+def _search(args, top, guess, rtol, floor, e, rows):
+    """The longest h ≤ top that the certificate accepts.
+
+    From the guess (a little more than the last step) up by doubling or down by quartering to a
+    bracket, then bisection of the bracket's log: to 2⁻⁵ where the steps grow (far from
+    the axis, where the precision only costs a little step length), to ``rtol`` where they
+    collapse (towards a crossing, where it sets the rate of convergence). 0 when no step
+    above ``floor`` is certified.
+    """
+    t = min(guess, top)
+    if _one(*args, t, e, rows):
+        lo = t
+        hi = top
+        while lo < top:
+            t = min(2.0 * lo, top)
+            if not _one(*args, t, e, rows):
+                hi = t
+                break
+            lo = t
+        if lo >= top:
+            return top
+        tol = 2.0**-5
+    else:
+        hi = t
+        lo = 0.0
+        t *= 0.25
+        while t > floor:
+            if _one(*args, t, e, rows):
+                lo = t
+                break
+            hi = t
+            t *= 0.25
+        if lo == 0.0:
+            return 0.0
+        # fine only where the step collapses (a crossing ahead), coarse otherwise
+        tol = rtol if lo < 0.0625 * guess else 2.0**-5
+    # the certificate is monotone in h: bisect (geometric mean) to the precision
+    while hi > lo * (1.0 + tol):
+        mid = math.sqrt(lo * hi)
+        if mid <= lo or mid >= hi:
+            break
+        if _one(*args, mid, e, rows):
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+def _fused(a, dv, a2, x, y, lam, limit, guess, rtol, floor, gamma_factor):
+    """Expansion and step search in one pass per position: the bounds of
+    :func:`wakeflutter.core.certified.expand`, the same formulas.
+
+    Uses the state matrices' structure: the first half of the rows of A' and A2 is zero
+    (only −M⁻¹C and −M⁻¹K depend on the speed), so E1 = Y[:, n:] (A'[n:] X).
+    """
+    n_pos, m = lam.shape
+    half = m // 2
+    out = np.zeros(n_pos)
+    e = np.empty((m, m))
+    rows = np.empty(m)
+    gamma = gamma_factor * m * np.finfo(np.float64).eps
+    t = np.empty((half, m), dtype=np.complex128)
+    ta = np.empty((half, m))
+    rb = np.empty((m, m))
+    yx = np.empty((m, m))
+    mats = np.empty((2, m, m), dtype=np.complex128)
+    pm = np.empty((2, m, m))
+    e0 = np.empty((m, m))
+    e1 = np.empty((m, m))
+    e2 = np.empty((m, m))
+    b0 = np.empty((m, m))
+    d1 = np.empty(m, dtype=np.complex128)
+    d2 = np.empty(m, dtype=np.complex128)
+    dist = np.empty((m, m))
+    move1 = np.empty((m, m))
+    move2 = np.empty((m, m))
+    base = np.empty(m)
+    r0 = np.empty(m)
+    r1 = np.empty(m)
+    r2 = np.empty(m)
+    partner = np.empty(m, dtype=np.int64)
+    ax = np.empty((m, m))
+    ay = np.empty((m, m))
+    racc = np.empty(m, dtype=np.complex128)
+    facc = np.empty(m, dtype=np.complex128)
+    bacc = np.empty(m)
+    yacc = np.empty(m)
+    for p in range(n_pos):
+        for i in range(m):
+            for j in range(m):
+                ax[i, j] = abs(x[p, i, j])
+                ay[i, j] = abs(y[p, i, j])
+        lam_max = 0.0
+        for j in range(m):
+            lam_max = max(lam_max, abs(lam[p, j]))
+        # R = A X − X Λ with its rounding bound; F = Y X − I; |Y||X| (row by row, the
+        # inner loop over contiguous columns)
+        fn2 = 0.0
+        yx2 = 0.0
+        for i in range(m):
+            for j in range(m):
+                racc[j] = 0j
+                facc[j] = 0j
+                bacc[j] = 0.0
+                yacc[j] = 0.0
+            for q in range(m):
+                aiq = a[p, i, q]
+                abq = abs(aiq)
+                yiq = y[p, i, q]
+                ayq = ay[i, q]
+                for j in range(m):
+                    racc[j] += aiq * x[p, q, j]
+                    facc[j] += yiq * x[p, q, j]
+                    bacc[j] += abq * ax[q, j]
+                    yacc[j] += ayq * ax[q, j]
+            for j in range(m):
+                r = racc[j] - x[p, i, j] * lam[p, j]
+                rb[i, j] = abs(r) + gamma * (bacc[j] + ax[i, j] * abs(lam[p, j]))
+                f = facc[j] - 1.0 if i == j else facc[j]
+                fn2 += f.real * f.real + f.imag * f.imag
+                yx[i, j] = abs(f) + gamma * yacc[j]
+                yx2 += yacc[j] * yacc[j]
+        fn = math.sqrt(fn2) + gamma * math.sqrt(yx2)
+        nb0 = 0.0
+        for i in range(m):
+            for j in range(m):
+                bacc[j] = 0.0
+            for q in range(m):
+                ayq = ay[i, q]
+                for j in range(m):
+                    bacc[j] += ayq * rb[q, j]
+            for j in range(m):
+                b0[i, j] = bacc[j] * (1.0 + gamma) + yx[i, j] * abs(lam[p, j])
+                nb0 += b0[i, j] * b0[i, j]
+        for k in range(2):
+            src = dv[p] if k == 0 else a2[p]
+            for i in range(half):
+                for j in range(m):
+                    t[i, j] = 0j
+                    ta[i, j] = 0.0
+                for q in range(m):
+                    sq = src[half + i, q]
+                    asq = abs(sq)
+                    for j in range(m):
+                        t[i, j] += sq * x[p, q, j]
+                        ta[i, j] += asq * ax[q, j]
+            for i in range(m):
+                for j in range(m):
+                    mats[k, i, j] = 0j
+                    pm[k, i, j] = 0.0
+                for q in range(half):
+                    yq = y[p, i, half + q]
+                    ayq = ay[i, half + q]
+                    for j in range(m):
+                        mats[k, i, j] += yq * t[q, j]
+                        pm[k, i, j] += ayq * ta[q, j]
+                for j in range(m):
+                    pm[k, i, j] *= gamma
+        ne1 = 0.0
+        ne2 = 0.0
+        for i in range(m):
+            for j in range(m):
+                v1 = abs(mats[0, i, j]) + pm[0, i, j]
+                v2 = abs(mats[1, i, j]) + pm[1, i, j]
+                ne1 += v1 * v1
+                ne2 += v2 * v2
+        lim = min(limit[p], 1e300)
+        norm_e = math.sqrt(nb0) + lim * math.sqrt(ne1) + lim * lim * math.sqrt(ne2)
+        pad = fn / (1.0 - fn) * (lam_max + norm_e) if fn < 0.5 else np.inf
+        for i in range(m):
+            d1[i] = mats[0, i, i] + pm[0, i, i]
+            d2[i] = mats[1, i, i] + pm[1, i, i]
+            base[i] = lam[p, i].real + b0[i, i] + pad
+        for i in range(m):
+            s0 = (m - 1) * pad
+            s1 = 0.0
+            s2 = 0.0
+            for j in range(m):
+                if i == j:
+                    e0[i, j] = 0.0
+                    e1[i, j] = 0.0
+                    e2[i, j] = 0.0
+                    dist[i, j] = np.inf
+                    move1[i, j] = 0.0
+                    move2[i, j] = 0.0
+                else:
+                    e0[i, j] = b0[i, j]
+                    e1[i, j] = abs(mats[0, i, j]) + pm[0, i, j]
+                    e2[i, j] = abs(mats[1, i, j]) + pm[1, i, j]
+                    dist[i, j] = abs(lam[p, i] - lam[p, j]) - b0[i, i] - b0[j, j] - 2.0 * pad
+                    move1[i, j] = abs(mats[0, i, i] - mats[0, j, j]) + pm[0, i, i] + pm[0, j, j]
+                    move2[i, j] = abs(mats[1, i, i] - mats[1, j, j]) + pm[1, i, i] + pm[1, j, j]
+                s0 += e0[i, j]
+                s1 += e1[i, j]
+                s2 += e2[i, j]
+            r0[i] = s0
+            r1[i] = s1
+            r2[i] = s2
+        _part(dist, partner)
+        args = (e0, e1, e2, d1, d2, pad, dist, move1, move2, base, r0, r1, r2, partner)
+        out[p] = _search_c(args, limit[p], guess[p], rtol, floor, e, rows)
+    return out
+
+
+# the names the search calls: the Python functions, replaced by their compiled versions
+# when :func:`compiled` first runs (numba resolves these globals at compile time)
+_mq = _max_quadratic
+_clus = _cluster
+_part = _partners
+_one = _certified_one
+_search_c = _search
+
+
+def compiled():
+    """The jitted step search, or None without numba (compiled once, cached on disk)."""
+    global _mq, _one, _clus, _part, _search_c
+    if not enabled():
+        return None
+    if "steps" not in _COMPILED:
+        from numba import njit  # optional third-party, imported where used
+
+        _mq = njit(cache=True)(_max_quadratic)
+        _clus = njit(cache=True)(_cluster)
+        _part = njit(cache=True)(_partners)
+        _one = njit(cache=True)(_certified_one)
+        _search_c = njit(cache=True)(_search)
+        _COMPILED["steps"] = njit(cache=True)(_steps)
+        _COMPILED["fused"] = njit(cache=True)(_fused)
+    return _COMPILED["steps"]
+
+
+def certified_steps(ex, limit, guess, floor: float, rtol: float = STEP_RTOL):
+    """Longest certified steps [m s-1] (N,) of an :class:`~wakeflutter.core.certified.Expansion`
+    with the compiled search, or None when it is not available."""
+    fn = compiled()
+    if fn is None:
+        return None
+    return fn(ex.e0, ex.e1, ex.e2, ex.d1, ex.d2, ex.pad, ex.dist, ex.move1, ex.move2,
+              ex.base, ex.r0, ex.r1, ex.r2, np.asarray(limit, float),
+              np.asarray(guess, float), float(rtol), float(floor))
+
+
+def fused_steps(a, dv, a2, x, y, lam, limit, guess, floor: float,
+                rtol: float = STEP_RTOL, gamma: float = 4.0):
+    """Compiled expansion + step search from A(V0), A'(V0), A2 and the eigen-decomposition
+    (x, y = x⁻¹, lam); None when numba is not available."""
+    if compiled() is None:
+        return None
+    return _COMPILED["fused"](a, dv, a2, x, y, lam, np.asarray(limit, float),
+                              np.asarray(guess, float), float(rtol), float(floor),
+                              float(gamma))
