@@ -99,6 +99,20 @@ SCHEMA: dict[str, dict[str, Key] | Key] = {
         "fill_value": Key(number(), doc="velocity value meaning no data"),
         "wakes": Key(lambda w, v: _wakes(w, v), doc="[[field.wakes]]: several wakes, summed"),
     },
+    "windward": {
+        "mass": Key(positive(what="a mass per length [kg m-1]"),
+                    doc="kg m-1, default the conductor's (1e12: a fixed windward conductor)"),
+        "frequencies": Key(number_list(2, positive(1e4, "a natural frequency [Hz]")),
+                           doc="Hz, default the conductor's"),
+        "damping_ratios": Key(number_list((1, 2), damping), doc="default the conductor's"),
+        "axis_angle": Key(number(), doc="deg, default the conductor's"),
+        "wake_convection": Key(positive(100.0, "a convection speed ratio c"), default=1.0,
+                               doc="c: the wake follows the windward conductor with the "
+                                   "delay x / (c V0)"),
+        "coupling_stiffness": Key(number_list(2, number(0.0)), default=[0.0, 0.0],
+                                  doc="N m-2 along x, y: spacers smeared as springs "
+                                      "between the conductors"),
+    },
     "aerodynamics": {
         "time_lag": Key(number(0.0, 1e3), default=0.0,
                         doc="mu: displacement-dependent forces lag by mu b / |W0| "
@@ -173,7 +187,7 @@ SCHEMA: dict[str, dict[str, Key] | Key] = {
 
 
 # tables that exist only when the case has them (no defaults filled in otherwise)
-OPTIONAL_TABLES = ("span", "turbulence", "response")
+OPTIONAL_TABLES = ("span", "turbulence", "response", "windward")
 
 
 FIELD_MODEL_KEYS = {

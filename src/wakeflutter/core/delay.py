@@ -27,12 +27,13 @@ lowest (docs/theory.md §17). Everything is vectorised over the batch.
 
 from __future__ import annotations
 
-import itertools
 import math
+from typing import NamedTuple
 
 import numpy as np
 
 from ..errors import ParameterError
+from .delay_tools import frequency_bound, polynomial_det, speed_bound
 from .polynomials import first_root_in_unit_interval
 from .stability import (
     DIVERGENCE,
@@ -63,50 +64,102 @@ def lag_length(time_lag: float, diameter: float, phi_x, phi_y) -> np.ndarray:
     return time_lag * diameter / np.hypot(phi_x, phi_y)
 
 
+class Delays(NamedTuple):
+    """Several delays: the aerodynamic stiffness Kv = K_now + Σ_k ``parts[k]``, part k
+    acting with the delay τ_k = ``lags[k]`` / V0 and K_now (the rest) at once.
+
+    ``parts``: arrays broadcastable to the batch's (N, n, n) [per V0²]; ``lags``: arrays
+    (N,) [m]. A plain array ``lag`` wherever this module takes one is ``Delays((Kv,),
+    (lag,))``: the whole Kv delayed by s = ``lag``.
+    """
+
+    parts: tuple
+    lags: tuple
+
+    def select(self, i: int) -> Delays:
+        """The delays of batch row ``i`` (rows kept as a batch of one)."""
+        def pick(a):
+            a = np.asarray(a)
+            return a[i:i + 1] if a.ndim == 3 else a
+        return Delays(tuple(pick(a) for a in self.parts),
+                      tuple(np.asarray(s, dtype=float).reshape(-1)[i:i + 1]
+                            for s in self.lags))
+
+    def repeat(self, count: int) -> Delays:
+        """One position's delays repeated ``count`` times as a batch."""
+        def rep(a):
+            a = np.asarray(a)
+            return np.repeat(a.reshape((-1,) + a.shape[-2:])[:1], count, axis=0)
+        return Delays(tuple(rep(a) for a in self.parts),
+                      tuple(np.full(count, float(np.asarray(s).reshape(-1)[0]))
+                            for s in self.lags))
+
+
 def _batch(system: SystemMatrices, lag) -> tuple:
+    """m, c0, cv, k0, kv (total), the lags s (N, K) [m], the delayed parts (K of (N, n, n))
+    and the undelayed rest of kv (N, n, n)."""
     m = np.asarray(system.mass, dtype=float)
     n = m.shape[0]
     mats = np.broadcast_arrays(system.damping0, system.damping_per_speed,
                                system.stiffness0, system.stiffness_per_speed2)
-    batch = np.broadcast_shapes(mats[0].shape[:-2], np.shape(lag))
+    if isinstance(lag, Delays):
+        lags = [np.asarray(s, dtype=float) for s in lag.lags]
+        batch = np.broadcast_shapes(mats[0].shape[:-2], *(np.shape(s) for s in lags),
+                                    *(np.shape(a)[:-2] for a in lag.parts))
+    else:
+        batch = np.broadcast_shapes(mats[0].shape[:-2], np.shape(lag))
     nb = int(np.prod(batch)) if batch else 1
     c0, cv, k0, kv = (np.broadcast_to(a, batch + (n, n)).reshape(nb, n, n) for a in mats)
-    s = np.broadcast_to(np.asarray(lag, dtype=float), batch).reshape(nb)
-    return m, c0, cv, k0, kv, s
+    if isinstance(lag, Delays):
+        s = np.stack([np.broadcast_to(a, batch).reshape(nb) for a in lags], axis=1)
+        parts = [np.broadcast_to(np.asarray(a, dtype=float), batch + (n, n)).reshape(nb, n, n)
+                 for a in lag.parts]
+        now = kv - sum(parts)
+    else:
+        s = np.broadcast_to(np.asarray(lag, dtype=float), batch).reshape(nb)[:, None]
+        parts = [kv]
+        now = np.zeros_like(kv)
+    return m, c0, cv, k0, kv, s, parts, now
 
 
 def characteristic_function(system: SystemMatrices, lag, lam, speed) -> np.ndarray:
-    """F(λ, V) = det(λ²M + λ(C0 + V Cv) + K0 + V² Kv e^(−λ s/V)), batched.
+    """F(λ, V) = det(λ²M + λ(C0 + V Cv) + K0 + V² (K_now + Σ_k K_k e^(−λ s_k/V))), batched.
 
-    ``lag`` s [m] (τ = s/V), ``lam`` [s-1] complex and ``speed`` V [m s-1] broadcast against
-    the batch. Returns the complex determinant (SI units).
+    ``lag`` s [m] (τ = s/V) or :class:`Delays`; ``lam`` [s-1] complex and ``speed``
+    V [m s-1] broadcast against the batch. Returns the complex determinant (SI units).
     """
-    m, c0, cv, k0, kv, s = _batch(system, lag)
+    m, c0, cv, k0, _, s, parts, now = _batch(system, lag)
     lam = np.asarray(lam, dtype=complex).reshape(-1)[:, None, None]
     v = np.asarray(speed, dtype=float).reshape(-1)[:, None, None]
-    e = np.exp(-lam * s[:, None, None] / v)
-    return np.linalg.det(lam**2 * m + lam * (c0 + v * cv) + k0 + v * v * kv * e)
+    q = lam**2 * m + lam * (c0 + v * cv) + k0 + v * v * now
+    for k, part in enumerate(parts):
+        q = q + v * v * part * np.exp(-lam * s[:, k, None, None] / v)
+    return np.linalg.det(q)
 
 
 def roots_near(system: SystemMatrices, lag, speed, guess, iterations: int = 40):
     """Roots λ [s-1] of F(λ, V) by Newton's method from ``guess`` (one per batch row).
 
-    dF/dλ = Σ_j det(Q with its column j replaced by that of Q′) (Jacobi's formula without
-    an inverse, so a converged, singular Q is harmless). Returns λ and whether it
-    converged (last step below 1e-12 |λ| + 1e-13 s-1).
+    ``lag`` s [m] or :class:`Delays`. dF/dλ = Σ_j det(Q with its column j replaced by
+    that of Q′) (Jacobi's formula without an inverse, so a converged, singular Q is
+    harmless). Returns λ and whether it converged (last step below 1e-12 |λ| + 1e-13 s-1).
     """
-    m, c0, cv, k0, kv, s = _batch(system, lag)
-    v = np.broadcast_to(np.asarray(speed, dtype=float).reshape(-1), s.shape)[:, None, None]
-    lam = np.broadcast_to(np.asarray(guess, dtype=complex).reshape(-1), s.shape).copy()
+    m, c0, cv, k0, _, s, parts, now = _batch(system, lag)
+    v = np.broadcast_to(np.asarray(speed, dtype=float).reshape(-1), s.shape[:1])[:, None, None]
+    lam = np.broadcast_to(np.asarray(guess, dtype=complex).reshape(-1), s.shape[:1]).copy()
     c = c0 + v * cv
-    ka = v * v * kv
-    sv = (s / v[:, 0, 0])[:, None, None]
+    k_now = k0 + v * v * now
+    kas = [v * v * part for part in parts]
+    svs = [(s[:, k] / v[:, 0, 0])[:, None, None] for k in range(len(parts))]
     ok = np.zeros(lam.shape, dtype=bool)
     for _ in range(iterations):
         lm = lam[:, None, None]
-        e = np.exp(-lm * sv)
-        q = lm**2 * m + lm * c + k0 + ka * e
-        dq = 2 * lm * m + c - sv * ka * e
+        q = lm**2 * m + lm * c + k_now
+        dq = 2 * lm * m + c
+        for ka, sv in zip(kas, svs, strict=True):
+            kae = ka * np.exp(-lm * sv)
+            q = q + kae
+            dq = dq - sv * kae
         with np.errstate(all="ignore"):
             f = np.linalg.det(q)
             df = 0
@@ -123,44 +176,11 @@ def roots_near(system: SystemMatrices, lag, speed, guess, iterations: int = 40):
     return lam, ok
 
 
-def _leibniz3(entries, n):
-    """det of an n × n matrix of polynomials in three variables (last three axes)."""
-    out = None
-    for perm in itertools.permutations(range(n)):
-        prod = entries[:, 0, perm[0]]
-        for r in range(1, n):
-            prod = _polymul3(prod, entries[:, r, perm[r]])
-        prod = _perm_sign(perm) * prod
-        out = prod if out is None else out + prod
-    return out
-
-
-def _polymul3(a, b):
-    shape = tuple(x + y - 1 for x, y in zip(a.shape[1:], b.shape[1:], strict=True))
-    out = np.zeros((a.shape[0],) + shape, dtype=complex)
-    b0, b1, b2 = b.shape[1:]
-    for i, j, k in itertools.product(*(range(s) for s in a.shape[1:])):
-        c = a[:, i, j, k]
-        if np.any(c):
-            out[:, i:i + b0, j:j + b1, k:k + b2] += c[:, None, None, None] * b
-    return out
-
-
-def _perm_sign(perm) -> int:
-    sign, p = 1, list(perm)
-    for i in range(len(p)):
-        while p[i] != i:
-            j = p[i]
-            p[i], p[j] = p[j], p[i]
-            sign = -sign
-    return sign
-
-
 class _Scaled:
     """The row-scaled, dimensionless system: V = V̂ Vmax, ω = ω̂ ω_ref, u = û ω_ref/Vmax."""
 
     def __init__(self, system, lag, speed_max, omega_ref):
-        m, c0, cv, k0, kv, s = _batch(system, lag)
+        m, c0, cv, k0, kv, s, parts, now = _batch(system, lag)
         self.n = m.shape[0]
         row = (1.0 / (np.diag(m) * omega_ref**2))[:, None]
         self.m = m * row * omega_ref**2
@@ -168,30 +188,43 @@ class _Scaled:
         self.cv = cv * row * (omega_ref * speed_max)
         self.k0 = k0 * row
         self.kv = kv * row * speed_max**2
-        self.s = s * omega_ref / speed_max
+        self.parts = [a * row * speed_max**2 for a in parts]
+        self.now = now * row * speed_max**2
+        self.s = s * omega_ref / speed_max                 # (N, K)
+        self.s_max = self.s.max(axis=1)
+        if isinstance(lag, Delays):
+            self.kv_norm = np.linalg.norm(self.now, axis=(1, 2)) + sum(
+                np.linalg.norm(a, axis=(1, 2)) for a in self.parts)
+        else:
+            self.kv_norm = np.linalg.norm(self.kv, axis=(1, 2))
         with np.errstate(all="ignore"):
             self.det_k0 = np.linalg.det(self.k0)
         # structure matrices given once for the batch (not per row): the speed floor of
-        # _speed_bound depends on them alone, identically for every chunk
+        # speed_bound depends on them alone, identically for every chunk
         self.shared_structure = np.ndim(system.damping0) == 2 and \
             np.ndim(system.stiffness0) == 2
 
         self._poly = None
 
     def polynomial(self) -> np.ndarray:
-        """det(K0 w² + iûC0 w − û²M + iûCv + E Kv) as a polynomial in (w, û, E), per row:
-        shape (N, 2n + 1, 2n + 1, n + 1), divided by its leading coefficient det K0."""
+        """det(K0 w² + iûC0 w − û²M + iûCv + K_now + Σ_k E_k K_k) as a polynomial in
+        (w, û, E_1, …, E_K), per row: shape (N, 2n + 1, 2n + 1, n + 1, …), divided by its
+        leading coefficient det K0."""
         if self._poly is None:
-            n, nb = self.n, self.s.size
-            ent = np.zeros((nb, n, n, 3, 3, 2), dtype=complex)
-            ent[..., 0, 2, 0] = -self.m
-            ent[..., 0, 1, 0] = 1j * self.cv
-            ent[..., 0, 0, 1] = self.kv
-            ent[..., 1, 1, 0] = 1j * self.c0
-            ent[..., 2, 0, 0] = self.k0
+            n, nb, nk = self.n, self.s.shape[0], self.s.shape[1]
+            ent = np.zeros((nb, n, n, 3, 3) + (2,) * nk, dtype=complex)
+            zero = (0,) * nk
+            ent[(Ellipsis, 0, 2) + zero] = -self.m
+            ent[(Ellipsis, 0, 1) + zero] = 1j * self.cv
+            ent[(Ellipsis, 0, 0) + zero] = self.now
+            for k, part in enumerate(self.parts):
+                ent[(Ellipsis, 0, 0) + tuple(int(i == k) for i in range(nk))] = part
+            ent[(Ellipsis, 1, 1) + zero] = 1j * self.c0
+            ent[(Ellipsis, 2, 0) + zero] = self.k0
             with np.errstate(all="ignore"):
-                poly = _leibniz3(ent, n)
-                self._poly = poly / poly[:, -1:, :1, :1]
+                poly = polynomial_det(ent, n)
+                self._poly = poly / poly[(slice(None), slice(-1, None))
+                                         + (slice(0, 1),) * (poly.ndim - 2)]
         return self._poly
 
 
@@ -208,10 +241,13 @@ def _horner(coef, w):
 
 def _coefficients(poly, s, u):
     """Monic coefficients in w (leading 1 dropped) of the rows of :meth:`_Scaled.polynomial`
-    (without its leading row) at û = ``u``, lags ``s``."""
+    (without its leading row) at û = ``u``, lags ``s`` (R, K)."""
     upow = u[:, None] ** np.arange(poly.shape[2])
-    epow = np.exp(-1j * u * s)[:, None] ** np.arange(poly.shape[3])
-    basis = (upow[:, :, None] * epow[:, None, :]).reshape(u.size, 1, -1)
+    basis = upow
+    for k in range(s.shape[1]):
+        epow = np.exp(-1j * u * s[:, k])[:, None] ** np.arange(poly.shape[3 + k])
+        basis = (basis[:, :, None] * epow[:, None, :]).reshape(u.size, -1)
+    basis = basis.reshape(u.size, 1, -1)
     return np.einsum("rkj,rkj->rk", poly.reshape(u.size, poly.shape[1], -1),
                      np.broadcast_to(basis, (u.size, poly.shape[1], basis.shape[-1])))
 
@@ -276,105 +312,6 @@ def _match(prev, new):
     return out
 
 
-def _frequency_bound(sc: _Scaled, v_hat=1.0) -> np.ndarray:
-    """Ω̂(V̂): no root of F on the imaginary axis has |ω̂| above it at speeds up to V̂.
-
-    At a crossing ω̂² M x = (iω̂ C + K0 + e K_a) x with |e| = 1, so
-    ω̂² σmin(M) ≤ ω̂ (‖C0‖ + V̂‖Cv‖) + ‖K0‖ + V̂²‖Kv‖ (Frobenius norms bound the spectral
-    ones). Ω̂(V̂)/V̂ decreases with V̂.
-    """
-    smin = np.linalg.svd(sc.m, compute_uv=False).min()
-    b = np.linalg.norm(sc.c0, axis=(1, 2)) + v_hat * np.linalg.norm(sc.cv, axis=(1, 2))
-    c = np.linalg.norm(sc.k0, axis=(1, 2)) + v_hat**2 * np.linalg.norm(sc.kv, axis=(1, 2))
-    return (b + np.sqrt(b * b + 4 * smin * c)) / (2 * smin)
-
-
-def _structural_cells(m, c0, k0, omega_hi: float):
-    """Cells (upper frequency ω̂_k + h_k, lower bound g_k) covering [0, Ω̂] such that
-    σmin(−ω̂² M + iω̂ C0 + K0) ≥ g_k on cell k; only the cells no other cell dominates.
-
-    σmin is Lipschitz in ω̂ with constant L = 2Ω̂‖M‖ + ‖C0‖, so on a cell of half-width h
-    around ω̂_k it is at least σmin(ω̂_k) − L h; cells whose bound is below half their
-    sampled value are halved (up to 30 times; a bound still ≤ 0 is kept as 0).
-    """
-    lip = 2 * omega_hi * np.linalg.norm(m) + np.linalg.norm(c0)
-    centres = np.linspace(0.0, omega_hi, 2049)
-    half = np.full(centres.size, 0.5 * (centres[1] - centres[0]))
-    done_w, done_g = [], []
-    for depth in range(31):
-        w = centres[:, None, None]
-        sig = np.linalg.svd(-w * w * m + 1j * w * c0 + k0, compute_uv=False).min(axis=1)
-        low = sig - lip * half
-        split = (low < 0.5 * sig) & (depth < 30) & (sig > 0)
-        keep = ~split
-        done_w.append(centres[keep] + half[keep])
-        done_g.append(np.maximum(low[keep], 0.0))
-        if not split.any() or split.sum() > 100000:
-            if split.any():
-                done_w.append(centres[split] + half[split])
-                done_g.append(np.zeros(split.sum()))
-            break
-        centres = np.concatenate([centres[split] - 0.5 * half[split],
-                                  centres[split] + 0.5 * half[split]])
-        half = np.concatenate([half[split], half[split]]) * 0.5
-    w_up, g = np.concatenate(done_w), np.concatenate(done_g)
-    order = np.argsort(-w_up)                  # from high frequency down: Pareto front
-    w_up, g = w_up[order], g[order]
-    front = g < np.minimum.accumulate(np.concatenate([[np.inf], g[:-1]]))
-    w_up, g = w_up[front], g[front]
-    # merged into at most 64 groups, each with its highest frequency and lowest bound
-    # (conservative: the bound of each group holds on all its cells)
-    groups = np.array_split(np.arange(w_up.size), min(64, w_up.size))
-    return (np.array([w_up[i].max() for i in groups]),
-            np.array([g[i].min() for i in groups]))
-
-
-_CELLS: dict = {}
-
-
-def _structure_bound(m, c0, k0):
-    """The structure's cells of :func:`_structural_cells` on [0, ω̂_a] and the tail bound:
-    for ω̂ ≥ ω̂_a, σmin ≥ g_a = ω̂_a² σmin(M) − ω̂_a ‖C0‖ − ‖K0‖ > 0 (and increasing).
-    ω̂_a is 4 × the highest natural frequency (doubled until g_a > 0). Depends on the
-    structure only (so every chunk of a map gets the same bound); memoised."""
-    key = (m.tobytes(), c0.tobytes(), k0.tobytes())
-    if key not in _CELLS:
-        smin = np.linalg.svd(m, compute_uv=False).min()
-        cn, kn = np.linalg.norm(c0), np.linalg.norm(k0)
-        w_a = 4 * math.sqrt(max(np.abs(np.linalg.eigvals(np.linalg.solve(m, k0))).max(),
-                                1e-12))
-        while w_a * w_a * smin - w_a * cn - kn <= 0 or 2 * w_a * smin <= cn:
-            w_a *= 2
-        if len(_CELLS) > 16:
-            _CELLS.clear()
-        _CELLS[key] = (*_structural_cells(m, c0, k0, w_a), w_a,
-                       w_a * w_a * smin - w_a * cn - kn)
-    return _CELLS[key]
-
-
-def _speed_bound(sc: _Scaled, rows, omega_hi) -> np.ndarray:
-    """V̂_lb: below it no root of F lies on the imaginary axis (0 if none is certified).
-
-    At a crossing (P(iω̂) + e K_a) x = 0 with |e| = 1, so σmin(P) ≤ ‖K_a‖ = V̂²‖Kv‖, while
-    σmin(P) ≥ σmin(P_s) − ω̂ V̂ ‖Cv‖ with P_s the structure alone: on a cell where
-    σmin(P_s) ≥ g and ω̂ ≤ ω_up a crossing needs V̂²‖Kv‖ + V̂ ω_up ‖Cv‖ ≥ g
-    (:func:`_structure_bound`: cells up to ω̂_a and the tail up to the row's Ω̂); V̂_lb is
-    the smallest such root. Only for a structure shared by the batch (else 0).
-    """
-    if not sc.shared_structure:
-        return np.zeros(rows.size)
-    w_up, gap, w_a, g_a = _structure_bound(sc.m, sc.c0[0], sc.k0[0])
-    w_up = np.broadcast_to(np.append(w_up, np.inf), (rows.size, w_up.size + 1)).copy()
-    w_up[:, -1] = np.maximum(omega_hi, w_a)
-    gap = np.append(gap, g_a)[None, :]
-    a = np.linalg.norm(sc.kv[rows], axis=(1, 2))[:, None]
-    b = np.linalg.norm(sc.cv[rows], axis=(1, 2))[:, None] * w_up
-    with np.errstate(divide="ignore", invalid="ignore"):
-        v = np.where(a > 0, 2 * gap / (b + np.sqrt(b * b + 4 * a * gap)),
-                     np.where(b > 0, gap / b, np.inf))
-    v = np.where(np.isfinite(v), v, 1.0).min(axis=1)
-    return np.minimum(v, 1.0)
-
 
 def critical_speed(system: SystemMatrices, lag, speed_max: float, omega_ref: float,
                    valid: np.ndarray | None = None) -> Onset:
@@ -410,10 +347,11 @@ def critical_speed(system: SystemMatrices, lag, speed_max: float, omega_ref: flo
     sampled finely enough that the 2n roots are followed continuously.
     """
     sc = _Scaled(system, lag, speed_max, omega_ref)
-    n_pos = sc.s.size
+    n_pos = sc.s.shape[0]
     ok = np.isfinite(sc.c0).all(axis=(1, 2)) & np.isfinite(sc.cv).all(axis=(1, 2)) \
         & np.isfinite(sc.k0).all(axis=(1, 2)) & np.isfinite(sc.kv).all(axis=(1, 2)) \
-        & np.isfinite(sc.s) & (sc.s >= 0) & (np.abs(sc.det_k0) > 0)
+        & np.isfinite(sc.s).all(axis=1) & (sc.s >= 0).all(axis=1) \
+        & (np.abs(sc.det_k0) > 0)
     if valid is not None:
         ok &= np.asarray(valid, dtype=bool).reshape(n_pos)
     speed = np.full(n_pos, np.nan)
@@ -423,12 +361,17 @@ def critical_speed(system: SystemMatrices, lag, speed_max: float, omega_ref: flo
     if rows.size == 0:
         return Onset(speed, kind, freq)
     sub = _subset(system, rows)
-    # from V0 → 0+ the quasi-steady verdict holds (the lag enters at order V0²)
-    qs = quasi_steady_critical_speed(sub, speed_max, omega_ref)
-    at_zero = qs.critical_speed == 0
-    # divergence: exact first sign change of a0(t) = det K(t)
-    a = characteristic_polynomial(sub, speed_max, omega_ref)
-    t_div = first_root_in_unit_interval(a[0])
+    if sc.n <= 3:
+        # from V0 → 0+ the quasi-steady verdict holds (the lag enters at order V0²)
+        qs = quasi_steady_critical_speed(sub, speed_max, omega_ref)
+        at_zero = qs.critical_speed == 0
+        zero_kind, zero_freq = qs.instability[at_zero], qs.frequency[at_zero]
+        # divergence: exact first sign change of a0(t) = det K(t)
+        a = characteristic_polynomial(sub, speed_max, omega_ref)
+        t_div = first_root_in_unit_interval(a[0])
+    else:
+        at_zero, zero_kind, zero_freq = _unstable_at_rest(sub, speed_max, omega_ref)
+        t_div = first_root_in_unit_interval(_stiffness_det(sc, rows))
     t_flut, w_flut = _first_crossing(sc, rows)
     t_best = np.fmin(t_div, t_flut)
     is_div = np.isfinite(t_div) & ~(t_flut < t_div)
@@ -439,9 +382,41 @@ def critical_speed(system: SystemMatrices, lag, speed_max: float, omega_ref: flo
                           np.nan)
     zero_rows = rows[at_zero]
     speed[zero_rows] = 0.0
-    kind[zero_rows] = qs.instability[at_zero]
-    freq[zero_rows] = qs.frequency[at_zero]
+    kind[zero_rows] = zero_kind
+    freq[zero_rows] = zero_freq
     return Onset(speed, kind, freq)
+
+
+def _stiffness_det(sc: _Scaled, rows) -> np.ndarray:
+    """Power-basis coefficients (2n + 1, R) in t = V/V_max of det(K̂0 + t² K̂v), for n > 3
+    (the quasi-steady engine's polynomials stop at n = 3)."""
+    ent = np.zeros((rows.size, sc.n, sc.n, 3), dtype=complex)
+    ent[..., 0] = sc.k0[rows]
+    ent[..., 2] = sc.kv[rows]
+    with np.errstate(all="ignore"):
+        return polynomial_det(ent, sc.n).real.T
+
+
+def _unstable_at_rest(sub: SystemMatrices, speed_max: float, omega_ref: float):
+    """For n > 3: rows unstable as V0 → 0+ (a growing eigenvalue of the quasi-static
+    system at V0 = 1e-9 V_max, where the lag is immaterial), their kind and frequency [Hz].
+    Not the exact verdict of the n ≤ 3 engine: a structure without damping whose
+    first-order aerodynamic damping vanishes is decided by rounding."""
+    v = 1e-9 * speed_max
+    c, k = sub.at_speed(np.array([v]))
+    n = np.shape(sub.mass)[0]
+    minv = np.linalg.inv(sub.mass)
+    nb = max(np.shape(c)[0], 1) if np.ndim(c) == 3 else 1
+    state = np.zeros((nb, 2 * n, 2 * n))
+    state[:, :n, n:] = np.eye(n)
+    state[:, n:, :n] = -(minv @ np.broadcast_to(k, (nb, n, n)))
+    state[:, n:, n:] = -(minv @ np.broadcast_to(c, (nb, n, n)))
+    lam = np.linalg.eigvals(state)
+    top = lam[np.arange(nb), np.argmax(lam.real, axis=1)]
+    grows = top.real > 1e-12 * omega_ref
+    osc = np.abs(top.imag) > 1e-9 * omega_ref
+    kind = np.where(osc, FLUTTER, DIVERGENCE).astype(np.int8)[grows]
+    return grows, kind, np.where(osc, np.abs(top.imag) / (2 * math.pi), 0.0)[grows]
 
 
 def _subset(system: SystemMatrices, rows) -> SystemMatrices:
@@ -465,17 +440,18 @@ def _first_crossing(sc: _Scaled, rows: np.ndarray):
     size, so a root reaches the real axis in small steps and a sign change of Im w between
     two samples marks a crossing.
     """
-    omega_hi = _frequency_bound(sc)[rows]
-    v_lb = np.maximum(_speed_bound(sc, rows, omega_hi), SPEED_FLOOR)
-    v_all = np.ones(sc.s.size)
+    omega_hi = frequency_bound(sc)[rows]
+    v_lb = np.maximum(speed_bound(sc, rows, omega_hi), SPEED_FLOOR)
+    v_all = np.ones(sc.s.shape[0])
     v_all[rows] = v_lb
-    u_hi = _frequency_bound(sc, v_all)[rows] / v_lb
+    u_hi = frequency_bound(sc, v_all)[rows] / v_lb
     # per row (each row's numbers depend on that row only)
     u_scale = np.maximum(np.sqrt(np.abs(np.diagonal(sc.k0[rows], axis1=1, axis2=2))
                                  .min(axis=1)), 1e-6)
     s = sc.s[rows]
+    s_max = sc.s_max[rows]
     with np.errstate(divide="ignore"):
-        cap = np.where(s > 0, PHASE_STEP / s, np.inf)
+        cap = np.where(s_max > 0, PHASE_STEP / s_max, np.inf)
     n_rows = rows.size
     w_hi = 1.0 / SPEED_FLOOR
     poly = sc.polynomial()[rows, :-1]
@@ -570,9 +546,10 @@ def _bisect(sc, rows, lo_u, hi_u, lo_w, hi_w):
     return u_c, w, good
 
 
-def principal_roots(system: SystemMatrices, lag: float, speeds) -> np.ndarray:
+def principal_roots(system: SystemMatrices, lag, speeds) -> np.ndarray:
     """The 2n roots of F(λ, V) that continue the quasi-static ones, at each speed.
 
+    ``lag``: s [m] (a float) or one position's :class:`Delays`.
     Newton's method (:func:`roots_near`) from every eigenvalue of the system without lag,
     for one position's ``system`` at ``speeds`` [m s-1]; NaN where it does not converge.
     The delay's further roots (from Re λ = −∞) are not among them. Returns (S, 2n).
@@ -589,24 +566,39 @@ def principal_roots(system: SystemMatrices, lag: float, speeds) -> np.ndarray:
     reps = _subset(system, np.zeros(lam0.size, dtype=int))
     v = np.repeat(speeds, 2 * n)
     with np.errstate(all="ignore"):
-        lam, ok = roots_near(reps, np.full(lam0.size, float(lag)), np.where(v > 0, v, 1e-300),
-                             lam0.ravel())
+        lags = lag.repeat(lam0.size) if isinstance(lag, Delays) else \
+            np.full(lam0.size, float(lag))
+        lam, ok = roots_near(reps, lags, np.where(v > 0, v, 1e-300), lam0.ravel())
     out = np.where(ok, lam, np.nan + 0j).reshape(lam0.shape)
     return np.where((speeds > 0)[:, None], out, lam0)
 
 
-def mode_shape(system: SystemMatrices, lag: float, speed: float, frequency_hz: float,
-               dofs: str) -> dict:
+def mode_shape(system: SystemMatrices, lag, speed: float, frequency_hz: float,
+               dofs) -> dict:
     """Mode shape at onset: null vector of −ω²M + iωC + K0 + Ka e^(−iω s/V), largest 1.
 
-    Amplitudes normalised to the largest and phases [deg] relative to it, by DOF name.
+    ``lag``: s [m] or one position's :class:`Delays`. Amplitudes normalised to the
+    largest and phases [deg] relative to it, by DOF name (``dofs``: a string of one-letter
+    names or a sequence of names).
     """
+    if isinstance(lag, Delays):
+        w = 2 * np.pi * frequency_hz
+        _, c0, cv, k0, _, s, parts, now = _batch(system.subset(slice(0, 1)), lag.select(0))
+        dyn = -w * w * system.mass + 1j * w * (c0[0] + speed * cv[0]) + k0[0] + \
+            speed**2 * now[0]
+        for k, part in enumerate(parts):
+            dyn = dyn + speed**2 * part[0] * np.exp(-1j * w * s[0, k] / speed)
+        return _named_null_vector(dyn, dofs)
     c, k0 = np.asarray(system.damping0), np.asarray(system.stiffness0)
     c = (c + speed * np.asarray(system.damping_per_speed)).reshape(c.shape[-2:])
     ka = (speed**2 * np.asarray(system.stiffness_per_speed2)).reshape(c.shape)
     w = 2 * np.pi * frequency_hz
     dyn = -w * w * system.mass + 1j * w * c + k0.reshape(c.shape) + \
         ka * np.exp(-1j * w * lag / speed)
+    return _named_null_vector(dyn, dofs)
+
+
+def _named_null_vector(dyn, dofs) -> dict:
     _, _, vh = np.linalg.svd(dyn)
     vec = vh[-1].conj()
     vec = vec / vec[np.argmax(np.abs(vec))]

@@ -26,13 +26,14 @@ from .reasons import (
 from .results import NOT_DONE, VARIABLE_DTYPES, Evaluation, map_variables
 from .section import evaluate_sections, evaluate_sections_static, section_system
 from .span import evaluate_spans, evaluate_spans_static, span_system
+from .windward import WINDWARD_DOFS, evaluate_windward, windward_position
 
 __all__ = [
     "CONFIDENCE_MEANINGS", "Evaluation", "Linearised", "NOT_DONE", "NO_DATA_MEANINGS", "NoData",
     "QUASI_STEADY_MEANINGS", "QuasiSteady", "VARIABLE_DTYPES", "evaluate", "linear_system",
     "linearise_model",
     "map_arrays", "map_variables", "no_data_name", "position_system", "quasi_steady_flags",
-    "screen_flow",
+    "screen_flow", "WINDWARD_DOFS", "windward_position",
 ]
 
 
@@ -45,7 +46,9 @@ def evaluate(model: Model, x: np.ndarray, y: np.ndarray) -> Evaluation:
     """
     x = np.asarray(x, dtype=float).ravel()
     y = np.asarray(y, dtype=float).ravel()
-    if model.span is not None:
+    if model.windward is not None:         # a section at rest (build_windward refuses others)
+        res = evaluate_windward(model, x, y)
+    elif model.span is not None:
         res = (evaluate_spans_static if model.static_equilibrium else evaluate_spans)(
             model, x, y)
     else:

@@ -2,18 +2,20 @@
 
 from .build import (
     Model,
+    Windward,
     build_field,
     build_forces,
     build_model,
     build_section,
     build_structure,
     build_sub_average_fields,
+    build_windward,
     wake_bodies,
 )
 from .span import SpanModel, build_span, plane_modes_of, profile_offsets, span_modes_of
 
 __all__ = [
-    "Model", "SpanModel", "build_field", "build_forces", "build_model", "build_section",
-    "build_span", "build_structure", "build_sub_average_fields", "plane_modes_of",
-    "profile_offsets", "span_modes_of", "wake_bodies",
+    "Model", "SpanModel", "Windward", "build_field", "build_forces", "build_model",
+    "build_section", "build_span", "build_structure", "build_sub_average_fields",
+    "build_windward", "plane_modes_of", "profile_offsets", "span_modes_of", "wake_bodies",
 ]

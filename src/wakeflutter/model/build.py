@@ -30,6 +30,26 @@ from .span import SpanModel, build_span, plane_modes_of
 
 
 @dataclass(frozen=True)
+class Windward:
+    """``[windward]``: the moving wake-making conductor (docs/theory.md §18).
+
+    Attributes
+    ----------
+    structure : Structure
+        Its M, C, K in its two translations (x, y).
+    convection : float
+        c: the wake at the leeward position follows the windward displacement with the
+        delay x / (c V0).
+    coupling : tuple of float
+        (kx, ky) [N m-2]: springs per length between the two conductors' translations.
+    """
+
+    structure: Structure
+    convection: float
+    coupling: tuple = (0.0, 0.0)
+
+
+@dataclass(frozen=True)
 class Model:
     """Everything the engine needs for one study, built from a case.
 
@@ -85,6 +105,8 @@ class Model:
     time_lag : float
         μ of ``[aerodynamics] time_lag``: the displacement-dependent forces act with the
         delay μ b / |W0| (0: the quasi-static model).
+    windward : Windward or None
+        ``[windward]``: the wake-making conductor moves too (None: the fixed wake).
     """
 
     case: Case
@@ -110,6 +132,7 @@ class Model:
     sub_average_wake_lifts: tuple = ()
     confidence_threshold: float = 0.05
     time_lag: float = 0.0
+    windward: Windward | None = None
 
     @property
     def omega_ref(self) -> float:
@@ -272,6 +295,7 @@ def build_model(case) -> Model:
         raise CaseError(f"{case.source}: [aerodynamics] time_lag = {time_lag:g} is "
                         "implemented for sections linearised at rest; expected no [span] "
                         "table and [map] static_equilibrium = false, or time_lag = 0")
+    windward = build_windward(case)
     fld, wake_lift = body_size_correction(case, fld, wake_d)
     # each sub-average is corrected for the body's size as the full mean is
     subs = tuple(body_size_correction(case, f, wake_d) for f in (
@@ -289,8 +313,48 @@ def build_model(case) -> Model:
         sub_average_fields=tuple(f for f, _ in subs),
         sub_average_wake_lifts=tuple(w for _, w in subs),
         confidence_threshold=float(m["confidence_threshold"]),
-        time_lag=time_lag,
+        time_lag=time_lag, windward=windward,
     )
+
+
+def build_windward(case: Case) -> Windward | None:
+    """``[windward]`` (None without the table): defaults those of ``[conductor]``, a twin.
+
+    Refused (one line naming the key) where the moving wake is not implemented: with
+    ``[span]``, ``[map] static_equilibrium = true``, ``[[field.wakes]]`` (which wake would
+    move?), or a leeward structure without both translations.
+    """
+    w = case["windward"]
+    if not w:
+        return None
+    c = case.conductor
+    refuse = [("[span]", bool(case["span"])),
+              ("[map] static_equilibrium = true", bool(case["map"]["static_equilibrium"])),
+              ("[[field.wakes]]", "wakes" in case["field"]),
+              (f"[conductor] degrees_of_freedom = '{c['degrees_of_freedom']}'",
+               not {"x", "y"} <= set(c["degrees_of_freedom"]))]
+    for what, bad in refuse:
+        if bad:
+            raise CaseError(f"{case.source}: [windward] is not implemented with {what}; "
+                            "expected a section with both translations at rest in one wake, "
+                            "or no [windward] table")
+    values = {}
+    for key in ("mass", "frequencies", "damping_ratios", "axis_angle"):
+        if key in w:
+            values[key] = w[key]
+        elif key in c:
+            values[key] = c[key]
+        else:
+            raise CaseError(f"{case.source}: [windward] missing key '{key}' (the default is "
+                            f"the conductor's, which has none: [conductor] {key})")
+    z = list(values["damping_ratios"])
+    with _named(case, "windward"):
+        f = list(values["frequencies"])
+        structure = spring_supported(mass=values["mass"], frequencies=f * (2 // len(f)),
+                                     damping_ratios=z * (2 // len(z)),
+                                     axis_angle=values["axis_angle"], dofs="xy")
+    return Windward(structure, float(w["wake_convection"]),
+                    tuple(float(k) for k in w["coupling_stiffness"]))
 
 
 def body_size_correction(case: Case, fld: Field, wake_d: float):
