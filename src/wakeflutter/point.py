@@ -15,6 +15,7 @@ from ._version import __version__
 from .core import delay, stability
 from .core.stability import SystemMatrices
 from .engine import (
+    WINDWARD_DOFS,
     NoData,
     QuasiSteady,
     evaluate,
@@ -22,6 +23,7 @@ from .engine import (
     no_data_name,
     position_system,
     quasi_steady_flags,
+    windward_position,
 )
 from .engine.section import section_lag, section_problem, section_system
 from .engine.span import span_system, strip_positions
@@ -103,8 +105,14 @@ def analyze_point(case, x: float, y: float) -> PointResult:
         twist = float(chunk.deflected_twist[0])
     # eigenvalues and mode shape about the position the onset is linearised at
     xl, yl = (np.array([deflected[0]]), np.array([deflected[1]])) if deflected else (xa, ya)
-    if chunk.instability[0] != stability.NO_DATA:
+    lag = None
+    if chunk.instability[0] != stability.NO_DATA and model.windward is not None:
+        system, delays, flow, lin, _ = windward_position(model, xl, yl)
+        lag = delays.select(0)
+    elif chunk.instability[0] != stability.NO_DATA:
         system, _, lin, flow = section_system(model, xl, yl, twist)
+        if model.time_lag > 0:
+            lag = float(section_lag(model, flow)[0])
     else:
         flow, lin, system = model.field.evaluate(xa, ya), None, None
     kind = int(chunk.instability[0])
@@ -128,19 +136,19 @@ def analyze_point(case, x: float, y: float) -> PointResult:
         result.reduced_velocity = vc / (model.structure.reference_frequency
                                         * model.conductor_diameter)
         one = system.select(0)
-        if model.time_lag > 0:
-            lag = float(section_lag(model, flow)[0])
+        if lag is not None:
+            names = model.structure.dofs if model.windward is None else \
+                [*model.structure.dofs, *WINDWARD_DOFS]
             result.eigenvalues = list(delay.principal_roots(one, lag, [vc])[0])
-            result.mode_shape = delay.mode_shape(one, lag, vc, freq, model.structure.dofs)
+            result.mode_shape = delay.mode_shape(one, lag, vc, freq, names)
         else:
             result.eigenvalues = list(stability.eigenvalues(one, np.array([vc]))[0])
             result.mode_shape = stability.mode_shape(one, vc, freq, model.structure.dofs)
         result.mode = 1   # a section moves as one: the single spanwise mode
     elif kind == stability.STABLE:
         one = system.select(0)
-        if model.time_lag > 0:
-            result.eigenvalues = list(delay.principal_roots(
-                one, float(section_lag(model, flow)[0]), [model.speed_max])[0])
+        if lag is not None:
+            result.eigenvalues = list(delay.principal_roots(one, lag, [model.speed_max])[0])
         else:
             result.eigenvalues = list(stability.eigenvalues(one, np.array([model.speed_max]))[0])
     return _with_quasi_steady(model, result)
@@ -261,6 +269,9 @@ def root_locus(case, x: float, y: float, speeds=None, num: int = 401) -> xr.Data
         lam = _static_locus(model, float(x), float(y), speeds)
         keep = np.isfinite(lam).all(axis=1)      # the locus ends where the branch does
         speeds, lam = speeds[keep], lam[keep]
+    elif model.windward is not None:
+        system, delays, *_ = windward_position(model, float(x), float(y))
+        lam = delay.principal_roots(system.select(0), delays.select(0), speeds)
     elif model.time_lag > 0:
         # the roots continuing the quasi-static ones (the delay's others lie far left)
         lin = linear_system(model, float(x), float(y))

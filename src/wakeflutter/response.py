@@ -275,6 +275,9 @@ def check_response_case(case) -> None:
     if case["aerodynamics"]["time_lag"] > 0:
         raise CaseError(f"{case.source}: the buffeting response with [aerodynamics] "
                         "time_lag > 0 is not implemented; expected time_lag = 0")
+    if case["windward"]:
+        raise CaseError(f"{case.source}: the buffeting response with a [windward] table "
+                        "is not implemented; expected no [windward] table")
 
 
 def _speed_bar(progress, n):

@@ -411,6 +411,9 @@ def simulate_buffeting(case, x: float, y: float, speed: float, duration: float, 
     if model.time_lag > 0:
         raise CaseError(f"{case.source}: the buffeting simulation with [aerodynamics] "
                         "time_lag > 0 is not implemented; expected time_lag = 0")
+    if model.windward is not None:
+        raise CaseError(f"{case.source}: the buffeting simulation with a [windward] table "
+                        "is not implemented; expected no [windward] table")
     strips = _strip_model(model, x, y)
     h, f_top = _time_step(strips, steps_per_period)
     if transient is None:
