@@ -21,6 +21,8 @@ from wakeflutter.core.stability import SystemMatrices
 from wakeflutter.engine import evaluate, windward_position
 from wakeflutter.errors import CaseError
 from wakeflutter.model import build_model
+from wakeflutter.point import analyze_point
+from wakeflutter.simulate import simulate
 
 from .helpers import drake_case
 
@@ -327,3 +329,30 @@ def test_refused_where_not_implemented():
         with pytest.raises(CaseError, match=r"\[windward\].*" + re.escape(key)):
             build_model(case)
 
+
+
+def test_simulate_grows_at_the_rate_of_the_root():
+    """simulate's nonlinear delay integration (history buffer) with a moving windward
+    conductor, 5 % above the map's onset: its measured growth equals the rightmost root's
+    to 2 %, and it is not the fixed-wake simulation (the windward conductor moves)."""
+    case = _case({"coupling_stiffness": [40.0, 40.0], "wake_convection": 0.7})
+    vc = evaluate(build_model(case), np.array([8.0]), np.array([-1.0])).critical_speed[0]
+    ds = simulate(case, 8.0, -1.0, 1.05 * vc, 60.0)
+    assert ds.attrs["linear_growth_rate"] > 0
+    assert ds.attrs["measured_growth_rate"] == pytest.approx(ds.attrs["linear_growth_rate"],
+                                                             rel=0.02)
+    assert ds.attrs["convection_delay"] == pytest.approx(8.0 * 0.0281 / (0.7 * 1.05 * vc))
+    assert np.abs(ds["v_windward"].values).max() > 0.05 * np.abs(ds["v"].values).max()
+
+
+def test_point_reports_the_four_dof_roots_and_mode():
+    case = _case({"coupling_stiffness": [40.0, 40.0]})
+    res = analyze_point(case, 8.0, -1.0)
+    ev = evaluate(build_model(case), np.array([8.0]), np.array([-1.0]))
+    assert res.critical_speed == ev.critical_speed[0]
+    assert len(res.eigenvalues) == 8
+    assert set(res.mode_shape) == {"x", "y", "x_windward", "y_windward"}
+    # at the onset the rightmost root sits on the imaginary axis at the onset frequency
+    top = max(res.eigenvalues, key=lambda lam: lam.real)
+    assert abs(top.real) < 1e-6 * abs(top)
+    assert abs(top.imag) / (2 * np.pi) == pytest.approx(res.frequency, rel=1e-6)

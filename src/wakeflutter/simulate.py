@@ -20,9 +20,12 @@ import xarray as xr
 
 from ._version import __version__
 from .core import aero, delay, stability
+from .core.delay_ode import hermite, integrate_delayed
 from .core.structure import DOF_INDEX
 from .core.turbulence import davenport_coherence, synthesize
-from .engine import NoData, no_data_name, position_system, screen_flow
+from .engine import NoData, no_data_name, position_system, screen_flow, windward_position
+from .engine.forces import free_stream_forces, plus_wake_lift
+from .engine.forces import section_forces as _forces
 from .engine.section import section_lag, section_system
 from .engine.span import span_system, strip_positions
 from .errors import CaseError, ComputationError, DataError, UsageError
@@ -33,37 +36,6 @@ from .response import turbulence_spectra
 
 # elapsed time, not a calendar time: no standard_name "time" (that needs "s since <date>")
 TIME_ATTRS = {"units": "s", "long_name": "time since the start of the simulation"}
-
-
-def _forces(model, x0, y0, q, dq, speed):
-    full_q = np.zeros(3)
-    full_dq = np.zeros(3)
-    idx = model.structure.index
-    full_q[idx] = q
-    full_dq[idx] = dq
-    if model.route == "force-field":
-        f = aero.force_field_forces(
-            model.field, model.forces, x0, y0, tuple(full_q), tuple(full_dq), speed,
-            density=model.density, diameter=model.conductor_diameter,
-            wake_diameter=model.wake_diameter,
-            frame=model.force_frame)
-    else:
-        f = aero.quasi_static_forces(
-            model.field, model.section, x0, y0, tuple(full_q), tuple(full_dq), speed,
-            density=model.density, diameter=model.conductor_diameter,
-            wake_diameter=model.wake_diameter,
-            orientation=model.orientation, rotation_radius=model.rotation_radius)
-        if model.wake_lift is not None:
-            f = _plus_wake_lift(model, f, x0, y0, tuple(full_q), tuple(full_dq), speed)
-    return np.array([float(np.asarray(v)) for v in f])[idx]
-
-
-def _plus_wake_lift(model, forces, x0, y0, state, rates, speed):
-    """The velocity route's forces plus the wake lift (``[conductor] wake_lift``)."""
-    extra = aero.force_field_forces(
-        model.field, model.wake_lift, x0, y0, state, rates, speed, density=model.density,
-        diameter=model.conductor_diameter, wake_diameter=model.wake_diameter)
-    return tuple(a + b for a, b in zip(forces, extra, strict=True))
 
 
 def static_equilibrium_point(model, x0, y0, speed, q0=None, tol=1e-12, max_iter=50):
@@ -124,6 +96,8 @@ def simulate(case, x: float, y: float, speed: float, duration: float, *,
             raise CaseError(f"{model.case.source}: simulate of a span starts from the rest "
                             "profile; set [map] static_equilibrium = false")
         return _simulate_span(model, x, y, speed, duration, amplitude)
+    if model.windward is not None:
+        return _simulate_windward(model, x, y, speed, duration, amplitude, samples_per_period)
     s = model.structure
     n = s.n
     reason, _ = screen_flow(model, model.field.evaluate(np.atleast_1d(float(x)),
@@ -207,36 +181,13 @@ def _simulate_lagged(model, x, y, speed, duration, samples_per_period, q_eq, z0,
     h = tau / m
     steps = int(math.ceil(duration / h))
     _check_samples(steps, duration)
-    q = np.empty((steps + 1, n))
-    dq = np.empty((steps + 1, n))
-    q[0], dq[0] = z0[:n], z0[n:]
     q_hist, damp, stiff = z0[:n].copy(), s.damping_matrix, s.stiffness_matrix
 
-    def delayed(i2):
-        """q at time (i2 / 2) h − τ, i2 counting half steps."""
-        j2 = i2 - 2 * m
-        if j2 <= 0:
-            return q_hist
-        j, odd = divmod(j2, 2)
-        if not odd:
-            return q[j]
-        return 0.5 * (q[j] + q[j + 1]) + 0.125 * h * (dq[j] - dq[j + 1])
-
-    def acc(qq, vv, qd):
-        f = _forces(model, x, y, qd, vv, speed)
+    def acc(qq, vv, past):
+        f = _forces(model, x, y, past[0], vv, speed)
         return minv @ (f - damp @ vv - stiff @ qq)
 
-    for i in range(steps):
-        qa, va = q[i], dq[i]
-        d0, dh, d1 = delayed(2 * i), delayed(2 * i + 1), delayed(2 * i + 2)
-        k1q, k1v = va, acc(qa, va, d0)
-        k2q, k2v = va + 0.5 * h * k1v, acc(qa + 0.5 * h * k1q, va + 0.5 * h * k1v, dh)
-        k3q, k3v = va + 0.5 * h * k2v, acc(qa + 0.5 * h * k2q, va + 0.5 * h * k2v, dh)
-        k4q, k4v = va + h * k3v, acc(qa + h * k3q, va + h * k3v, d1)
-        q[i + 1] = qa + h / 6 * (k1q + 2 * k2q + 2 * k3q + k4q)
-        dq[i + 1] = va + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
-        if not np.all(np.isfinite(q[i + 1])):
-            raise ComputationError(f"time integration diverged at t = {i * h:g} s")
+    q, dq = integrate_delayed(acc, z0[:n], z0[n:], h, steps, [tau], lambda _t: q_hist)
     t_eval = np.arange(0.0, duration, 1.0 / (samples_per_period * f_ref))
     t_steps = h * np.arange(steps + 1)
     names = {"x": ("u", "m", "displacement along x about the static equilibrium"),
@@ -245,7 +196,7 @@ def _simulate_lagged(model, x, y, speed, duration, samples_per_period, q_eq, z0,
     data = {}
     for j, d in enumerate(s.dofs):
         name, unit, long = names[d]
-        vals = _hermite(t_steps, q[:, j], dq[:, j], t_eval)
+        vals = hermite(t_steps, q[:, j], dq[:, j], t_eval)
         data[name] = ("time", vals - q_eq[j], {"units": unit, "long_name": long})
     ds = xr.Dataset(data, coords={"time": ("time", t_eval, TIME_ATTRS)})
     ds.attrs.update({
@@ -260,13 +211,74 @@ def _simulate_lagged(model, x, y, speed, duration, samples_per_period, q_eq, z0,
     return ds
 
 
-def _hermite(t, q, dq, t_new):
-    """Cubic Hermite interpolation of samples q, q̇ at times t, evaluated at t_new."""
-    i = np.clip(np.searchsorted(t, t_new, side="right") - 1, 0, t.size - 2)
-    h = t[i + 1] - t[i]
-    f = (t_new - t[i]) / h
-    return ((2 * f**3 - 3 * f**2 + 1) * q[i] + (f**3 - 2 * f**2 + f) * h * dq[i]
-            + (-2 * f**3 + 3 * f**2) * q[i + 1] + (f**3 - f**2) * h * dq[i + 1])
+def _simulate_windward(model, x, y, speed, duration, amplitude, samples_per_period):
+    """:func:`simulate` with ``[windward]``: both conductors (leeward DOFs, then u_w, v_w).
+
+    The leeward conductor feels the field at its position relative to the windward one,
+    F_L(q_L(t − τ) − q_W(t − τ − τc), q̇_L(t)) (τ the flow lag, τc = x D / (c V0)); the
+    windward one the free-stream forces F_W(q̇_W(t)) (docs/theory.md §18). From the
+    coupled static equilibrium plus ``amplitude`` D along the rightmost root's mode (its
+    exact solution as the history before t = 0), by the RK4 of :func:`integrate_delayed`.
+    """
+    from scipy.optimize import fsolve
+
+    s, n_l = model.structure, model.structure.n
+    n, d = n_l + 2, model.wake_diameter
+    uv = [s.dofs.index("x"), s.dofs.index("y")]
+    system, delays, *_ = windward_position(model, x, y)
+    mass, damp, stiff = system.mass, system.damping0, system.stiffness0
+    minv = np.linalg.inv(mass)
+    lags = [float(np.asarray(a)[0]) / speed for a in delays.lags]
+    taus = lags if model.time_lag > 0 else [0.0, lags[0]]
+
+    def forces(q_lee, q_wind, v):
+        rel = np.array(q_lee, dtype=float)
+        rel[uv] -= q_wind
+        return np.concatenate([_forces(model, x, y, rel, v[:n_l], speed),
+                               free_stream_forces(model, v[n_l:], speed)])
+
+    q_eq = fsolve(lambda q: stiff @ q - forces(q[:n_l], q[n_l:], np.zeros(n)), np.zeros(n),
+                  xtol=1e-13)
+    rel = q_eq[uv] - q_eq[n_l:]
+    xe, ye = x + rel[0] / d, y + rel[1] / d
+    system, delays, *_ = windward_position(model, xe, ye)
+    roots = delay.principal_roots(system.select(0), delays.select(0), [speed])[0]
+    lam = roots[np.nanargmax(roots.real + 1e-9 * (roots.imag > 0))]
+    shape = delay.mode_shape(system.select(0), delays.select(0), speed,
+                             abs(lam.imag) / (2 * math.pi), range(n))
+    vec = np.array([a * np.exp(1j * np.radians(ph)) for a, ph in shape.values()])
+    vec = amplitude * d * (vec if lam.imag >= 0 else vec.conj())
+    f_ref = max(s.reference_frequency, abs(lam.imag) / (2 * math.pi), 1e-3)
+    _check_samples(duration * samples_per_period * f_ref, duration)
+    w_top = float(np.sqrt(np.max(np.linalg.eigvals(minv @ stiff).real)))
+    h = min([2 * math.pi / w_top / 80] + [t for t in taus if t > 0])
+    steps = int(math.ceil(duration / h))
+    _check_samples(steps, duration)
+
+    def acc(qq, vv, past):
+        return minv @ (forces(past[0][:n_l], past[1][n_l:], vv) - damp @ vv - stiff @ qq)
+
+    q, dq = integrate_delayed(acc, q_eq + vec.real, (lam * vec).real, h, steps, taus,
+                              lambda t: q_eq + (vec * np.exp(lam * t)).real)
+    t_eval = np.arange(0.0, duration, 1.0 / (samples_per_period * f_ref))
+    t_steps = h * np.arange(steps + 1)
+    names = [{"x": "u", "y": "v", "t": "theta"}[c] for c in s.dofs] + ["u_windward",
+                                                                       "v_windward"]
+    data = {nm: ("time", hermite(t_steps, q[:, j], dq[:, j], t_eval) - q_eq[j],
+                 {"units": "rad" if nm == "theta" else "m",
+                  "long_name": f"{nm} about the static equilibrium"})
+            for j, nm in enumerate(names)}
+    ds = xr.Dataset(data, coords={"time": ("time", t_eval, TIME_ATTRS)})
+    ds.attrs.update({
+        "title": f"time-domain simulation at x = {x:g} D, y = {y:g} D, V0 = {speed:g} m/s "
+                 "with a moving windward conductor",
+        "source": f"wakeflutter {__version__}", "x": float(x), "y": float(y),
+        "speed": float(speed), "equilibrium_x": float(xe), "equilibrium_y": float(ye),
+        "time_lag": float(model.time_lag), "wake_convection": model.windward.convection,
+        "delay": float(taus[0]), "convection_delay": float(taus[1] - taus[0]),
+        "time_step": float(h), **_growth_attrs(ds, lam, f_ref, model.conductor_diameter),
+    })
+    return ds
 
 
 def _repeated(system, count: int) -> stability.SystemMatrices:
@@ -359,7 +371,7 @@ def _strip_forces(model, xs, ys, disp, rates, speed):
         diameter=model.conductor_diameter, wake_diameter=model.wake_diameter,
         orientation=model.orientation, rotation_radius=model.rotation_radius)
     if model.wake_lift is not None:
-        f = _plus_wake_lift(model, f, xs, ys, disp, rates, speed)
+        f = plus_wake_lift(model, f, xs, ys, disp, rates, speed)
     return f
 
 
