@@ -33,7 +33,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..errors import ParameterError
-from .delay_tools import frequency_bound, polynomial_det, speed_bound
+from .delay_tools import coefficients, frequency_bound, horner, pack, polynomial_det, speed_bound
 from .polynomials import first_root_in_unit_interval
 from .stability import (
     DIVERGENCE,
@@ -228,30 +228,6 @@ class _Scaled:
         return self._poly
 
 
-def _horner(coef, w):
-    """p(w) = w^d + Σ coef_k w^k and p'(w), for roots w (R, d) of rows coef (R, d)."""
-    d = coef.shape[-1]
-    p = np.ones_like(w)
-    dp = np.zeros_like(w)
-    for k in range(d - 1, -1, -1):
-        dp = dp * w + p
-        p = p * w + coef[:, k: k + 1]
-    return p, dp
-
-
-def _coefficients(poly, s, u):
-    """Monic coefficients in w (leading 1 dropped) of the rows of :meth:`_Scaled.polynomial`
-    (without its leading row) at û = ``u``, lags ``s`` (R, K)."""
-    upow = u[:, None] ** np.arange(poly.shape[2])
-    basis = upow
-    for k in range(s.shape[1]):
-        epow = np.exp(-1j * u * s[:, k])[:, None] ** np.arange(poly.shape[3 + k])
-        basis = (basis[:, :, None] * epow[:, None, :]).reshape(u.size, -1)
-    basis = basis.reshape(u.size, 1, -1)
-    return np.einsum("rkj,rkj->rk", poly.reshape(u.size, poly.shape[1], -1),
-                     np.broadcast_to(basis, (u.size, poly.shape[1], basis.shape[-1])))
-
-
 def _newton_all(coef, w, iterations=2):
     """Newton steps on every root w (R, d) at once from a predicted start. A row converges
     when the last steps of its roots with |w| ≥ 1/4 (speeds up to 4 V_max; the others
@@ -259,7 +235,7 @@ def _newton_all(coef, w, iterations=2):
     quadratically converging step is of the order of its square — and no two of them
     have merged."""
     for _ in range(iterations):
-        p, dp = _horner(coef, w)
+        p, dp = horner(coef, w)
         with np.errstate(all="ignore"):
             step = p / dp
         w = w - np.where(np.isfinite(step), step, 0)
@@ -267,11 +243,11 @@ def _newton_all(coef, w, iterations=2):
     relevant = size >= 0.25
     small = np.abs(np.nan_to_num(step, nan=np.inf)) <= 1e-5 * size
     ok = (small | ~relevant).all(axis=1)
-    d = w.shape[1]
-    gap = np.abs(w[:, :, None] - w[:, None, :])
-    pair = relevant[:, :, None] & relevant[:, None, :] & ~np.eye(d, dtype=bool)
-    merged = (pair & (gap <= 1e-6 * np.maximum(size[:, :, None], size[:, None, :]))).any(
-        axis=(1, 2))
+    i, j = np.triu_indices(w.shape[1], 1)          # each pair once, squared distances
+    diff = w[:, i] - w[:, j]
+    gap2 = diff.real**2 + diff.imag**2
+    pair = relevant[:, i] & relevant[:, j]
+    merged = (pair & (gap2 <= 1e-12 * np.maximum(size[:, i], size[:, j])**2)).any(axis=1)
     return w, ok & ~merged & np.isfinite(w).all(axis=1)
 
 
@@ -279,10 +255,17 @@ def _initial_roots(sc: _Scaled, rows, poly, s, u):
     """The 2n roots at small û: from û = 0, where det(K0 w² + Kv) = 0 gives w² as the
     eigenvalues of −K0⁻¹ Kv, by Newton; the companion matrix where that fails."""
     with np.errstate(all="ignore"):
-        mu2 = np.linalg.eigvals(-np.linalg.solve(sc.k0[rows], sc.kv[rows])).astype(complex)
+        a = -np.linalg.solve(sc.k0[rows], sc.kv[rows])
+        if sc.n == 2:       # closed form of a 2 × 2 (the roots are polished by Newton below)
+            half = 0.5 * (a[:, 0, 0] + a[:, 1, 1])
+            disc = np.sqrt((0.5 * (a[:, 0, 0] - a[:, 1, 1]))**2 + a[:, 0, 1] * a[:, 1, 0]
+                           + 0j)
+            mu2 = np.stack([half + disc, half - disc], axis=1)
+        else:
+            mu2 = np.linalg.eigvals(a).astype(complex)
     root = np.sqrt(mu2)
     w0 = np.concatenate([root, -root], axis=1)
-    coef = _coefficients(poly, s, u)
+    coef = coefficients(poly, s, u)
     w, ok = _newton_all(coef, w0, iterations=4)
     bad = np.flatnonzero(~ok)
     if bad.size:
@@ -454,7 +437,7 @@ def _first_crossing(sc: _Scaled, rows: np.ndarray):
         cap = np.where(s_max > 0, PHASE_STEP / s_max, np.inf)
     n_rows = rows.size
     w_hi = 1.0 / SPEED_FLOOR
-    poly = sc.polynomial()[rows, :-1]
+    poly = pack(sc.polynomial()[rows, :-1])
     u = MIN_STEP * u_scale
     w = _initial_roots(sc, rows, poly, s, u)
     rate = np.zeros_like(w)
@@ -464,7 +447,7 @@ def _first_crossing(sc: _Scaled, rows: np.ndarray):
     while act.size:
         un = np.minimum(u + h, u_hi)
         du = (un - u)[:, None]
-        coef = _coefficients(poly, s, un)
+        coef = coefficients(poly, s, un)
         guess = w + rate * du
         new, conv = _newton_all(coef, guess)
         if not conv.all():
@@ -515,9 +498,9 @@ def _first_crossing(sc: _Scaled, rows: np.ndarray):
 
 
 def _newton_root(poly, s, u, w, iterations=3):
-    coef = _coefficients(poly, s, u)
+    coef = coefficients(poly, s, u)
     for _ in range(iterations):
-        p, dp = _horner(coef, w[:, None])
+        p, dp = horner(coef, w[:, None])
         with np.errstate(all="ignore"):
             step = (p / dp)[:, 0]
         w = w - np.where(np.isfinite(step), step, 0)
@@ -527,7 +510,7 @@ def _newton_root(poly, s, u, w, iterations=3):
 def _bisect(sc, rows, lo_u, hi_u, lo_w, hi_w):
     """Bisect û on the sign of Im w of one tracked root, Newton-following the root."""
     sign_lo = np.signbit(lo_w.imag)
-    poly, s = sc.polynomial()[rows, :-1], sc.s[rows]
+    poly, s = pack(sc.polynomial()[rows, :-1]), sc.s[rows]
     w = lo_w
     for _ in range(BISECTIONS):
         mid = 0.5 * (lo_u + hi_u)

@@ -1,4 +1,4 @@
-"""Certified bounds and polynomial determinants for the delay engine (:mod:`.delay`).
+"""Certified bounds and polynomials for the delay engine (:mod:`.delay`).
 
 The bounds take the engine's scaled system ``sc`` (attributes ``m``, ``c0``, ``cv``,
 ``k0`` and ``kv_norm``, the Frobenius norm of the aerodynamic stiffness per V̂², summed over
@@ -27,6 +27,87 @@ def polynomial_det(entries, n):
             prod = _polymul(prod, entries[:, r, perm[r]])
         prod = _perm_sign(perm) * prod
         out = prod if out is None else out + prod
+    return out
+
+
+def horner(coef, w):
+    """p(w) = w^d + Σ coef_k w^k and p'(w), for roots w (R, d) of rows coef (R, d)."""
+    d = coef.shape[-1]
+    # the first step from p = 1, p' = 0 written out (exact: 1·w = w, 0·w + 1 = 1)
+    p = w + coef[:, d - 1: d]
+    dp = np.ones_like(w)
+    for k in range(d - 2, -1, -1):
+        dp = dp * w + p
+        p = p * w + coef[:, k: k + 1]
+    return p, dp
+
+
+class _Packed:
+    """The rows of the engine's polynomial (``delay._Scaled.polynomial``, without its
+    leading row), only the coefficients the matrix's structure allows to be non-zero
+    (the same set for every batch: a row's result does not depend on its chunk).
+    ``vals`` (nnz, R), rows last so that the per-term products run over contiguous rows;
+    ``power`` (nnz,) the power of w and ``flat`` (nnz,) the index into the flattened
+    (û, E_1, …) basis of each."""
+
+    def __init__(self, vals, power, flat, shape):
+        self.vals, self.power, self.flat, self.shape = vals, power, flat, shape
+
+    def __getitem__(self, rows) -> _Packed:
+        return _Packed(self.vals[:, rows], self.power, self.flat, self.shape)
+
+
+_PATTERNS: dict = {}
+
+
+def _pattern(n: int, nk: int) -> np.ndarray:
+    """Structurally non-zero coefficients (w power, flattened (û, E…) index) of the
+    engine's polynomial for n DOFs and nk delays: those of generic (random) matrices in
+    every entry."""
+    if (n, nk) not in _PATTERNS:
+        rng = np.random.default_rng(12345)
+        ent = np.zeros((1, n, n, 3, 3) + (2,) * nk, dtype=complex)
+        zero = (0,) * nk
+        for key in ((0, 2) + zero, (0, 1) + zero, (0, 0) + zero, (1, 1) + zero,
+                    (2, 0) + zero) + tuple((0, 0) + tuple(int(i == k) for i in range(nk))
+                                           for k in range(nk)):
+            ent[(Ellipsis,) + key] = rng.uniform(0.5, 1.5, (1, n, n)) * np.exp(
+                2j * np.pi * rng.uniform(size=(1, n, n)))
+        poly = polynomial_det(ent, n)[0]
+        _PATTERNS[(n, nk)] = np.abs(poly.reshape(poly.shape[0], -1)) > 1e-12
+    return _PATTERNS[(n, nk)]
+
+
+def pack(poly) -> _Packed:
+    """:class:`_Packed` of ``poly`` (R, d, du, dE…), rows already without the leading
+    power of w."""
+    nr, d = poly.shape[:2]
+    flat = poly.reshape(nr, d, -1)
+    mask = _pattern(int(poly.shape[2] - 1) // 2, poly.ndim - 3)[:d]
+    power, index = np.nonzero(mask)
+    return _Packed(np.ascontiguousarray(flat[:, power, index].T), power, index,
+                   (d,) + poly.shape[2:])
+
+
+def coefficients(poly: _Packed, s, u):
+    """Monic coefficients in w (leading 1 dropped), (R, d), of the packed rows of
+    the engine's polynomial (`delay._Scaled.polynomial`) at û = ``u``, lags ``s`` (R, K)."""
+    basis = _powers(u.astype(complex), poly.shape[1])
+    for k in range(s.shape[1]):
+        epow = _powers(np.exp(-1j * u * s[:, k]), poly.shape[2 + k])
+        basis = (basis[:, None, :] * epow[None, :, :]).reshape(-1, u.size)
+    out = np.zeros((poly.shape[0], u.size), dtype=complex)
+    for t in range(poly.power.size):
+        out[poly.power[t]] += poly.vals[t] * basis[poly.flat[t]]
+    return out.T
+
+
+def _powers(z, count):
+    """z^0 … z^(count − 1), (count, R), by repeated products (a complex power is slow)."""
+    out = np.empty((count, z.size), dtype=complex)
+    out[0] = 1.0
+    for k in range(1, count):
+        out[k] = out[k - 1] * z
     return out
 
 
