@@ -15,6 +15,7 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq, fsolve
 
+from wakeflutter.case import load_case
 from wakeflutter.core import delay, stability
 from wakeflutter.core.sections import ParkinsonSmithSquare
 from wakeflutter.core.stability import SystemMatrices
@@ -22,6 +23,7 @@ from wakeflutter.engine import evaluate, windward_position
 from wakeflutter.errors import CaseError
 from wakeflutter.model import build_model
 from wakeflutter.point import analyze_point
+from wakeflutter.response import check_response_case
 from wakeflutter.simulate import simulate
 
 from .helpers import drake_case
@@ -328,6 +330,14 @@ def test_refused_where_not_implemented():
         case = {**_case({}), **extra}
         with pytest.raises(CaseError, match=r"\[windward\].*" + re.escape(key)):
             build_model(case)
+    wakes = _case({})
+    wakes["field"] = {"wakes": [{"model": "gaussian-wake", "offset": [0.0, 0.0]}]}
+    with pytest.raises(CaseError, match=r"\[windward\].*field\.wakes"):
+        build_model(wakes)
+    buffeting = {**_case({}), "turbulence": {"intensity_u": 0.1, "intensity_v": 0.05,
+                                             "length_scale": 40.0}}
+    with pytest.raises(CaseError, match=r"\[windward\]"):
+        check_response_case(load_case(buffeting))
 
 
 
