@@ -366,3 +366,17 @@ def test_point_reports_the_four_dof_roots_and_mode():
     top = max(res.eigenvalues, key=lambda lam: lam.real)
     assert abs(top.real) < 1e-6 * abs(top)
     assert abs(top.imag) / (2 * np.pi) == pytest.approx(res.frequency, rel=1e-6)
+
+
+def test_a_leeward_conductor_with_torsion_five_dofs():
+    """With torsion (n = 5: the leeward u, v, θ and the windward u_w, v_w) and no springs
+    the onsets are the fixed-wake 3-DOF ones (18.6), through the n > 3 path of the engine
+    (its divergence polynomial and low-speed verdict)."""
+    torsion = {"inertia": 0.001, "torsion_frequency": 3.0, "torsion_damping_ratio": 0.01,
+               "rotation_radius": 0.01}
+    x, y = np.array([6.0, 8.0, 10.0]), np.array([-1.0, 0.5, 1.0])
+    fixed = evaluate(build_model(_case(None, **torsion)), x, y)
+    moving = evaluate(build_model(_case({"wake_convection": 0.6}, **torsion)), x, y)
+    assert np.isfinite(fixed.critical_speed).sum() >= 2
+    np.testing.assert_array_equal(moving.instability, fixed.instability)
+    np.testing.assert_allclose(moving.critical_speed, fixed.critical_speed, rtol=1e-8)
