@@ -380,3 +380,17 @@ def test_a_leeward_conductor_with_torsion_five_dofs():
     assert np.isfinite(fixed.critical_speed).sum() >= 2
     np.testing.assert_array_equal(moving.instability, fixed.instability)
     np.testing.assert_allclose(moving.critical_speed, fixed.critical_speed, rtol=1e-8)
+
+
+def test_a_validated_case_validated_again_has_no_windward_conductor():
+    """A case stores an absent [windward] as {}; validating its tables again (as the
+    products and scripts do) must not turn that into a twin windward conductor (it did:
+    the defaults were filled in)."""
+    def again(case):
+        data = dict(load_case(case).data)
+        for table in ("span", "turbulence", "response"):   # as scripts/validation.py does
+            data.pop(table)
+        return load_case(data)
+
+    assert build_model(again(_case())).windward is None
+    assert build_model(again(_case({"wake_convection": 1.0}))).windward is not None

@@ -26,7 +26,7 @@ from .rules import (
     check_turbulence,
     check_wake_lift,
 )
-from .schema import OPTIONAL_TABLES, SCHEMA, check_field
+from .schema import EMPTY_MEANS_ABSENT, OPTIONAL_TABLES, SCHEMA, check_field
 from .toml import to_toml
 
 __all__ = ["SCHEMA", "Case", "Key", "case_files", "default_case_path", "load_case",
@@ -195,7 +195,8 @@ def validate(data: dict, source: str = "<mapping>", base_dir: Path | None = None
             value = data.get(name, spec.default)
             out[name] = spec.check(f"{where0}: {name}", value) if name in data else value
             continue
-        if name in OPTIONAL_TABLES and name not in data:
+        if name in OPTIONAL_TABLES and (name not in data or (
+                name in EMPTY_MEANS_ABSENT and data[name] == {})):
             out[name] = {}
             continue
         table = data.get(name, {})

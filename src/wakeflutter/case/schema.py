@@ -188,6 +188,10 @@ SCHEMA: dict[str, dict[str, Key] | Key] = {
 
 # tables that exist only when the case has them (no defaults filled in otherwise)
 OPTIONAL_TABLES = ("span", "turbulence", "response", "windward")
+# an empty table of these is the same as none: a validated case stores an absent optional
+# table as {}, and validating that case's tables again must not fill in the defaults of a
+# table that was never given (an explicit twin windward conductor: wake_convection = 1)
+EMPTY_MEANS_ABSENT = ("windward",)
 
 
 FIELD_MODEL_KEYS = {
