@@ -327,15 +327,15 @@ def test_refused_where_not_implemented():
     for extra, key in (({"span": {"length": 60.0, "tension": 28000.0}}, "[span]"),
                        ({"map": {"speed_max": 60.0, "static_equilibrium": True}},
                         "static_equilibrium")):
-        case = {**_case({}), **extra}
+        case = {**_case({"wake_convection": 1.0}), **extra}
         with pytest.raises(CaseError, match=r"\[windward\].*" + re.escape(key)):
             build_model(case)
-    wakes = _case({})
+    wakes = _case({"wake_convection": 1.0})
     wakes["field"] = {"wakes": [{"model": "gaussian-wake", "offset": [0.0, 0.0]}]}
     with pytest.raises(CaseError, match=r"\[windward\].*field\.wakes"):
         build_model(wakes)
-    buffeting = {**_case({}), "turbulence": {"intensity_u": 0.1, "intensity_v": 0.05,
-                                             "length_scale": 40.0}}
+    buffeting = {**_case({"wake_convection": 1.0}),
+                 "turbulence": {"intensity_u": 0.1, "intensity_v": 0.05, "length_scale": 40.0}}
     with pytest.raises(CaseError, match=r"\[windward\]"):
         check_response_case(load_case(buffeting))
 
