@@ -45,7 +45,11 @@ HEADER = """FoamFile
 """
 
 
-def block_mesh_dict() -> str:
+def block_mesh_dict(nt: int = NT, nr: int = NR, nx0: int = NX0, nx2: int = NX2,
+                    ny0: int = NY0, radial: float = 8.0) -> str:
+    """The O-grid blockMeshDict: ``nt`` cells along a side of the inner square, ``nr``
+    radially (first/last cell ``radial``), ``nx0`` upstream, ``nx2`` downstream, ``ny0``
+    above and below; the defaults are the Re = 100 mesh of data/."""
     xs = [XU, -S, S, XD]
     ys = [-H, -S, S, H]
     pts = []
@@ -71,11 +75,10 @@ def block_mesh_dict() -> str:
                 f"({cells[0]} {cells[1]} 1) simpleGrading ({grading[0]} {grading[1]} 1)")
 
     blocks = []
-    radial = 8.0
     for a, b, cc, d in ((c0, q0, q1, c1), (c1, q1, q2, c2), (c2, q2, q3, c3), (c3, q3, q0, c0)):
-        blocks.append(hexa(a, b, cc, d, (NR, NT), (radial, 1)))
-    nx = [NX0, NT, NX2]
-    ny = [NY0, NT, NY0]
+        blocks.append(hexa(a, b, cc, d, (nr, nt), (radial, 1)))
+    nx = [nx0, nt, nx2]
+    ny = [ny0, nt, ny0]
     gx = [0.25, 1, 1]
     gy = [0.25, 1, 4]
     for i in range(3):
