@@ -596,6 +596,28 @@ def test_statistics_file_is_cf_clean(tmp_path):
     assert errors == [] and warnings == [], (errors, warnings)
 
 
+def test_single_precision_stores_float32_spectra_within_their_rounding(tmp_path):
+    """``single_precision``: psd/csd/coherence are float32 in the file (the mean and rms stay
+    float64), equal to the 64-bit ones within float32 rounding (2**-24 relative), and the
+    file smaller."""
+    t, u, v, _ = physical_series(512, noise=0.05)
+    src = write_netcdf(tmp_path / "s.nc", t, u, v)
+    a, b = tmp_path / "a.nc", tmp_path / "b.nc"
+    import_sequence(src, a, diameter=D, reference_speed=V0)
+    import_sequence(src, b, diameter=D, reference_speed=V0, single_precision=True)
+    with xr.open_dataset(a) as da, xr.open_dataset(b) as db:
+        for name in ("psd_u", "psd_v", "csd_uv_real", "csd_uv_imag", "coherence_v"):
+            assert da[name].dtype == np.float64 and db[name].dtype == np.float32, name
+            scale = float(np.abs(da[name]).max())
+            np.testing.assert_allclose(db[name].values, da[name].values, rtol=2**-23,
+                                       atol=2**-23 * scale, err_msg=name)
+        for name in ("phi_x", "phi_y", "rms_v", "phi_x_half1"):
+            assert db[name].dtype == np.float64
+            np.testing.assert_array_equal(db[name].values, da[name].values)
+        assert "32-bit" in db.attrs["statistics_precision"]
+    assert b.stat().st_size < a.stat().st_size
+
+
 def test_decomposed_openfoam_case_is_a_sequence_of_its_time_folders(tmp_path):
     """A decomposed case (processor*/ time folders, read by VTK): the project's sample
     writer puts UMean at t = 100 (scaled by 0.5) and t = 340: two snapshots, mean 0.75 φ;

@@ -55,6 +55,8 @@ def add_command(sub) -> None:
                      help="Welch segment length [snapshots] (default: a power of two <= N/4)")
     seq.add_argument("--max-reduced-frequency", type=finite_float, metavar="F",
                      help="keep the spectra up to f D / V0 = F (smaller files)")
+    seq.add_argument("--single-precision", action="store_true",
+                     help="store the spectra and coherence as 32-bit floats (half the size)")
     imp.set_defaults(func=cmd_field_import)
     info = fsub.add_parser("info", help="data-quality report of a field",
                            description=FORMATS, epilog=EXAMPLES["field info"], formatter_class=RAW)
@@ -160,7 +162,8 @@ def _import_sequence(args, opts: dict) -> int:
     with run_outputs({"-o": args.output}, sequence_inputs(args.source), lock=("-o",)):
         ds = import_sequence(args.source, args.output, sampling_interval=args.sampling_interval,
                              time_range=args.time_range, segment_length=args.segment_length,
-                             max_reduced_frequency=args.max_reduced_frequency, **opts)
+                             max_reduced_frequency=args.max_reduced_frequency,
+                             single_precision=args.single_precision, **opts)
     print(f"wrote {args.output}: {ds.sizes['y']} x {ds.sizes['x']} grid, "
           f"x {float(ds.x[0]):g}..{float(ds.x[-1]):g} D, "
           f"y {float(ds.y[0]):g}..{float(ds.y[-1]):g} D; mean of a sequence")

@@ -41,6 +41,8 @@ STROUHAL_CORE = 0.5
 #: |d phi| between the halves' means beyond which a grid point counts as not converged
 #: in ``field info`` (1 % of V0)
 HALVES_TOLERANCE = 0.01
+#: the spectral variables on (reduced_frequency, y, x)
+SPECTRAL_VARIABLES = ("psd_u", "psd_v", "csd_uv_real", "csd_uv_imag")
 #: the canonical attributes carried from the series to the mean field
 _CARRIED = ("source_format", "source_reader", "reader", "source_columns", "title",
             "institution", "references", "comment", "regridded_from_points",
@@ -51,7 +53,7 @@ def field_statistics(seq: xr.Dataset, *, spectra="auto", segment_length: int | N
                      overlap: float = 0.5, window: str = "hann", detrend: str = "constant",
                      coherence_separations: int | None = None,
                      max_reduced_frequency: float | None = None,
-                     check: bool = True) -> xr.Dataset:
+                     single_precision: bool = False, check: bool = True) -> xr.Dataset:
     """The time-mean canonical field of ``seq`` with its fluctuation statistics.
 
     Parameters
@@ -79,6 +81,10 @@ def field_statistics(seq: xr.Dataset, *, spectra="auto", segment_length: int | N
     max_reduced_frequency : float, optional
         Keep the spectra only up to this f D / V0 (smaller files); default all bins up
         to the Nyquist frequency.
+    single_precision : bool
+        Store the spectral variables (``psd_*``, ``csd_uv_*``, ``coherence_v``) as 32-bit
+        floats: half the size, 7 significant digits (far finer than a Welch estimate's
+        own scatter of 1/√segments). Default False (64-bit).
     check : bool
         Warn about mean φ values that make no sense for a wake.
 
@@ -176,6 +182,11 @@ def field_statistics(seq: xr.Dataset, *, spectra="auto", segment_length: int | N
     if st is not None:
         _add_coherence(ds, py, dt_r, coherence_separations, keep, segment_length, overlap,
                        window, detrend, where)
+        if single_precision:
+            for name in (*SPECTRAL_VARIABLES, "coherence_v"):
+                if name in ds:
+                    ds[name] = ds[name].astype(np.float32)
+            ds.attrs["statistics_precision"] = "spectra and coherence stored as 32-bit floats"
     if check:
         check_wake(ds, where)
     return ds
@@ -302,7 +313,8 @@ def import_sequence(source, output=None, *, sampling_interval: float | None = No
                     window: str = "hann", detrend: str = "constant",
                     coherence_separations: int | None = None,
                     max_reduced_frequency: float | None = None, lazy: bool | None = None,
-                    check: bool = True, **options) -> xr.Dataset:
+                    single_precision: bool = False, check: bool = True,
+                    **options) -> xr.Dataset:
     """Read a sequence of snapshots and write its mean field and statistics.
 
     ``wakeflutter field import SEQ -o OUT.nc --time-mean …`` in one call: ``source`` and
@@ -318,7 +330,8 @@ def import_sequence(source, output=None, *, sampling_interval: float | None = No
     ds = field_statistics(seq, spectra=spectra, segment_length=segment_length,
                           overlap=overlap, window=window,
                           detrend=detrend, coherence_separations=coherence_separations,
-                          max_reduced_frequency=max_reduced_frequency, check=check)
+                          max_reduced_frequency=max_reduced_frequency,
+                          single_precision=single_precision, check=check)
     if output is not None:
         write_field(ds, Path(output))
     return ds
