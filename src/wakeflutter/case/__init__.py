@@ -29,7 +29,7 @@ from .rules import (
 from .schema import OPTIONAL_TABLES, SCHEMA, check_field
 from .toml import to_toml
 
-__all__ = ["SCHEMA", "Case", "Key", "case_files", "default_case_path", "load_case",
+__all__ = ["BUILTIN_CASES", "SCHEMA", "Case", "Key", "case_files", "default_case_path", "load_case",
            "to_toml", "validate"]
 
 
@@ -126,10 +126,19 @@ def case_files(case: Case) -> dict[str, Path]:
     return files
 
 
-def default_case_path() -> Path:
-    """The built-in default case shipped inside the package (``wakeflutter map`` without
-    a case)."""
-    return Path(str(resources.files("wakeflutter") / "cases" / "default.toml"))
+#: the built-in cases shipped inside the package, by name (``wakeflutter map --builtin``):
+#: ``default`` (the laminar Re = 100 OpenFOAM wake) and ``turbulent`` (the 2-D URANS
+#: Re = 3e4 wake, data/README.md)
+BUILTIN_CASES = ("default", "turbulent")
+
+
+def default_case_path(name: str = "default") -> Path:
+    """A built-in case shipped inside the package: ``default`` (``wakeflutter map``
+    without a case) or another of :data:`BUILTIN_CASES` by name."""
+    if name not in BUILTIN_CASES:
+        raise CaseError(f"no built-in case {name!r}; expected one of "
+                        f"{', '.join(BUILTIN_CASES)}")
+    return Path(str(resources.files("wakeflutter") / "cases" / f"{name}.toml"))
 
 
 def load_case(path_or_mapping) -> Case:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from ..case import default_case_path
+from ..case import BUILTIN_CASES, default_case_path
 from ..errors import DataError, UsageError
 from ..io.atomic import run_outputs
 from ..maps import DEFAULT_CHUNK, format_summary, map_positions, summarize
@@ -24,6 +24,9 @@ def add_command(sub) -> None:
                         "(with [sweep]: one more dimension per swept parameter).",
                         epilog=EXAMPLE, formatter_class=RAW)
     mp.add_argument("case", nargs="?", help="TOML case file (default: the built-in case)")
+    mp.add_argument("--builtin", choices=BUILTIN_CASES, metavar="NAME",
+                    help="a built-in case by name instead of CASE: "
+                         f"{', '.join(BUILTIN_CASES)} (default: default)")
     mp.add_argument("-o", "--output", default="map.nc", help="netCDF output (default map.nc)")
     mp.add_argument("--plot", metavar="PNG", nargs="?", const="map.png",
                     help="also draw the map (default map.png when given without a name)")
@@ -58,7 +61,9 @@ def cmd_map(args) -> int:
         # an empty CASE is a script's unset variable, not a request for the built-in case
         raise UsageError("wakeflutter map: empty case path; give a case file, or no "
                          "argument for the built-in case")
-    case = args.case or default_case_path()
+    if args.case is not None and args.builtin is not None:
+        raise UsageError("wakeflutter map: give a case file or --builtin NAME, not both")
+    case = args.case or default_case_path(args.builtin or "default")
     png, pngs = None, []
     if not args.no_plot and (args.plot or not args.case):
         png = args.plot or "map.png"
