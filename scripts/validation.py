@@ -20,6 +20,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
 import flow_lag_study  # noqa: E402
+import turbulent_wake_figure  # noqa: E402
 import wakeflutter as wf  # noqa: E402
 from wakeflutter.core import aero, stability  # noqa: E402
 from wakeflutter.core.fields import GaussianWake, Sink  # noqa: E402
@@ -421,6 +422,7 @@ def _cfd(what):
 
 
 NUMBERS = {
+    **turbulent_wake_figure.NUMBERS,
     **{f"lag.{r[0]}.{mu:g}.{z:g}": _lag(r, mu, z) for r in ("velocity-field", "force-field")
        for mu in flow_lag_study.MUS for z in flow_lag_study.ZETAS},
     **{f"lag.slope.{mu:g}": (lambda mu=mu: figure("flow_lag")["slopes"]["force-field"][
