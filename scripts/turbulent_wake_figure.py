@@ -58,13 +58,9 @@ def profiles():
 
 
 @functools.cache
-def turbulent_map():
-    return stability_map(default_case_path("turbulent"))
-
-
-@functools.cache
 def confidence_map():
-    """The built-in turbulent case with ``[map] field_confidence`` (the halves' maps)."""
+    """The built-in turbulent case with ``[map] field_confidence`` (the halves' maps; the
+    map itself is the case's own)."""
     import tomllib
 
     path = default_case_path("turbulent")
@@ -80,16 +76,18 @@ def strouhal() -> float:
 
 def _map_number(what):
     def get():
-        s = summarize(turbulent_map())
+        s = summarize(confidence_map())
         low = s["lowest_critical_speed"]
         return {"pct": 100 * s["fraction_unstable"], "vmin": low["speed"],
                 "xmin": low["x"], "ymin": low["y"], "fmin": low["frequency"]}[what]
     return get
 
 
-def _flagged():
-    s = summarize(confidence_map())["field_confidence"]
-    return 100 * (s["positions"] - s["converged"]) / s["positions"]
+def _flagged(kind=None):
+    s = summarize(confidence_map())
+    fc = s["field_confidence"]
+    n = s["positions"] - fc["converged"] if kind is None else fc[kind]
+    return 100 * n / s["positions"]
 
 
 NUMBERS = {
@@ -102,8 +100,11 @@ NUMBERS = {
         {"cfd": 0, "gauss": 1, "fit": 2}[src]][f"{xs:g}"][q])
        for src in ("cfd", "gauss", "fit") for q in ("deficit", "half_width")
        for xs in twd.STATIONS},
+    **{f"turb.cfd.edge_deficit@{xs:g}": (lambda xs=xs: profiles()[0][f"{xs:g}"][
+        "edge_deficit"]) for xs in twd.STATIONS},
     **{f"turb.map.{k}": _map_number(k) for k in ("pct", "vmin", "xmin", "ymin", "fmin")},
     "turb.map.flagged_pct": _flagged,
+    "turb.map.kind_changed_pct": lambda: _flagged("kind_changed"),
 }
 
 

@@ -54,10 +54,12 @@ def test_shipped_file_is_canonical_with_statistics(wake):
 
 def test_field_info_strouhal_is_in_the_literature_band_and_the_lift_force(capsys):
     """St of v′ (``field info``) within 0.19–0.28: experiments give 0.19–0.21 at Re ≈ 3e4
-    (the subcritical plateau; e.g. Roshko 1961, Norberg 2003) and 2-D URANS of this range
-    typically over-predicts it by up to ~25 %. And within one Welch bin of the run's own
-    lift-force Strouhal number (a separate signal: OpenFOAM's integral of the wall
-    pressure and shear, sampled every time step)."""
+    (the subcritical plateau; e.g. Williamson 1996, Norberg 2003) and 2-D URANS is known
+    to over-predict it; the band is the experiments' widened upward by a third for that
+    bias (a check that the run sheds at the right order, not a validation of its St: it
+    gives 0.266, data/README.md). And within one Welch bin of the run's own lift-force
+    Strouhal number (a separate signal: OpenFOAM's integral of the wall pressure and
+    shear, sampled every time step)."""
     from wakeflutter.cli.main import main
 
     assert main(["field", "info", str(DATA), "--json"]) == 0
