@@ -29,6 +29,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
 import wakeflutter as wf  # noqa: E402
+from wakeflutter.io.cf import history_line  # noqa: E402
 from wakeflutter.io.statistics import import_sequence, statistics_info  # noqa: E402
 
 NAME = "cylinder_wake_urans_re3e4.nc"
@@ -196,6 +197,15 @@ def main() -> None:
         ds = import_sequence(fine, None, **opts)
         fo = forces(args.fine, t0, t1)
         ds.attrs.update({
+            "title": "Mean wake and fluctuation statistics of a circular cylinder, Re = 3e4, "
+                     "OpenFOAM 2-D URANS k-omega SST",
+            "source": f"OpenFOAM v1912 pimpleFoam, 2-D URANS k-omega SST with wall "
+                      f"functions, Re = 3e4, inlet turbulence 1 %; U sampled every 0.2 D/U "
+                      f"over t = {t0:g} .. {t1:g} D/U on a 0.1 D cloud, every second node "
+                      "kept; scripts/openfoam_turbulent_wake.py, "
+                      "scripts/turbulent_wake_data.py (data/README.md)",
+            "history": history_line("turbulent_wake_data.py --fine WORK/fine "
+                                    "--coarse WORK/coarse"),
             "drag_coefficient_mean": fo["cd"], "lift_coefficient_rms": fo["cl_rms"],
             "strouhal_number_lift": fo["st_lift"],
             "forces_comment": f"OpenFOAM forceCoeffs on the cylinder over t = {t0:g} .. "
