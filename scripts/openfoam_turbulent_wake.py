@@ -31,10 +31,15 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
-
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from openfoam_wake import BASHRC, HEADER, block_mesh_dict, run  # noqa: E402
+from openfoam_wake import (  # noqa: E402
+    BASHRC,
+    HEADER,
+    block_mesh_dict,
+    collect_series,
+    run,
+    snapshots_dict,
+)
 
 RE = 3.0e4
 NU = 1.0 / RE                      # U = D = 1
@@ -42,9 +47,6 @@ INTENSITY = 0.01                   # inlet turbulence intensity
 VISCOSITY_RATIO = 5.0              # inlet νt / ν
 K_IN = 1.5 * INTENSITY**2
 OMEGA_IN = K_IN / (VISCOSITY_RATIO * NU)
-#: the sampling cloud [D]: x = 2…25, y = −5…5 at 0.1 D
-SAMPLE_X = np.round(np.arange(2.0, 25.0 + 1e-9, 0.1), 6)
-SAMPLE_Y = np.round(np.arange(-5.0, 5.0 + 1e-9, 0.1), 6)
 #: the fine grid's cells (the O-grid of openfoam_wake.py, a little coarser than its Re = 100
 #: mesh so that the run fits an hour on one core): along a side of the inner square,
 #: radially, upstream, downstream, above and below
@@ -105,34 +107,6 @@ functions
         writeControl writeTime;
     }}
     #include "snapshots"
-}}
-"""
-
-
-def snapshots_dict(average_from: float, sample_interval: float) -> str:
-    pts = "\n".join(f"            ({x:.4f} {y:.4f} 0.5)" for y in SAMPLE_Y for x in SAMPLE_X)
-    return f"""snapshots
-{{
-    type sets;
-    libs ("libsampling.so");
-    timeStart {average_from:g};
-    writeControl adjustableRunTime;
-    writeInterval {sample_interval:g};
-    interpolationScheme cellPoint;
-    setFormat raw;
-    fields (U);
-    sets
-    (
-        grid
-        {{
-            type cloud;
-            axis xyz;
-            points
-            (
-{pts}
-            );
-        }}
-    );
 }}
 """
 
@@ -229,50 +203,6 @@ boundaryField
         "type calculated; value uniform 0;", "type nutkWallFunction; value uniform 0;"))
 
 
-def collect_series(case: Path, out: Path, interval: float) -> int:
-    """The sampled snapshots of ``case`` as one netCDF time series at ``out``."""
-    import pandas as pd
-    import xarray as xr
-
-    folders = sorted(((float(p.name), p) for p in (case / "postProcessing" / "snapshots")
-                      .iterdir() if p.is_dir()), key=lambda t: t[0])
-    # the function object also fires on the step before timeStart: keep the uniform samples
-    steps = np.array([t for t, _ in folders]) / interval
-    folders = [f for f, s in zip(folders, steps, strict=True) if abs(s - round(s)) < 1e-3]
-    nx, ny = SAMPLE_X.size, SAMPLE_Y.size
-    times, us, vs = [], [], []
-    for t, folder in folders:
-        f = folder / "grid_U.xy"
-        if not f.exists():
-            continue
-        a = pd.read_csv(f, sep=r"\s+", header=None, comment="#").to_numpy()
-        if a.shape[0] != nx * ny:
-            sys.exit(f"{f}: expected {nx * ny} sample points, found {a.shape[0]}")
-        i = np.rint((a[:, 0] - SAMPLE_X[0]) / 0.1).astype(int)
-        j = np.rint((a[:, 1] - SAMPLE_Y[0]) / 0.1).astype(int)
-        u = np.full((ny, nx), np.nan, np.float32)
-        v = np.full((ny, nx), np.nan, np.float32)
-        u[j, i] = a[:, 3]
-        v[j, i] = a[:, 4]
-        times.append(t)
-        us.append(u)
-        vs.append(v)
-    ds = xr.Dataset(
-        {"u": (("time", "y", "x"), np.stack(us), {"units": "m s-1",
-                                                   "long_name": "x velocity"}),
-         "v": (("time", "y", "x"), np.stack(vs), {"units": "m s-1",
-                                                   "long_name": "y velocity"})},
-        coords={"time": ("time", np.asarray(times), {"units": "s"}),
-                "y": ("y", SAMPLE_Y, {"units": "m"}), "x": ("x", SAMPLE_X, {"units": "m"})},
-        attrs={"title": "Instantaneous U of a 2-D URANS cylinder wake at Re = 3e4",
-               "source": "OpenFOAM v1912 pimpleFoam, k-omega SST, "
-                         "scripts/openfoam_turbulent_wake.py",
-               "comment": "cylinder of D = 1 m at the origin, U = 1 m/s along +x"})
-    enc = {k: {"zlib": True, "complevel": 1} for k in ("u", "v")}
-    ds.to_netcdf(out, encoding=enc)
-    return len(times)
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--name", default="fine")
@@ -305,7 +235,10 @@ def main() -> None:
         t0 = time.time()
         run(case, "pimpleFoam")
         print(f"pimpleFoam: {time.time() - t0:.0f} s wall for t = 0 .. {end:g}", flush=True)
-    n = collect_series(case, args.workdir / f"{args.name}_series.nc", args.sample_interval)
+    n = collect_series(case, args.workdir / f"{args.name}_series.nc", args.sample_interval,
+                       "Instantaneous U of a 2-D URANS cylinder wake at Re = 3e4",
+                       "OpenFOAM v1912 pimpleFoam, k-omega SST, "
+                       "scripts/openfoam_turbulent_wake.py")
     print(f"wrote {args.workdir / f'{args.name}_series.nc'} ({n} snapshots)")
 
 

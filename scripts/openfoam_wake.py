@@ -14,6 +14,7 @@ and exports:
 Needs Debian's ``openfoam`` package (``scripts/install_openfoam.sh``). Run:
 
     python scripts/openfoam_wake.py [--end-time 340] [--average-from 70] [--workdir DIR]
+                                    [--snapshots 0.2]
 
 The data in data/ were made with the defaults; about an hour on one core.
 """
@@ -27,6 +28,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
+
 ROOT = Path(__file__).resolve().parents[1]
 BASHRC = "/usr/share/openfoam/etc/bashrc"
 
@@ -35,6 +38,9 @@ NT, NR = 40, 30            # cells along a square side / radially in the O-grid
 NX0, NX2, NY0 = 20, 233, 24
 NU = 0.01                  # Re = 100
 
+#: the sampling cloud [D]: x = 2…25, y = −5…5 at 0.1 D
+SAMPLE_X = np.round(np.arange(2.0, 25.0 + 1e-9, 0.1), 6)
+SAMPLE_Y = np.round(np.arange(-5.0, 5.0 + 1e-9, 0.1), 6)
 HEADER = """FoamFile
 {{
     version 2.0;
@@ -126,11 +132,83 @@ def sample_points() -> list[tuple[float, float]]:
     return pts
 
 
-def write_case(case: Path, end_time: float, average_from: float) -> None:
+def snapshots_dict(average_from: float, sample_interval: float) -> str:
+    pts = "\n".join(f"            ({x:.4f} {y:.4f} 0.5)" for y in SAMPLE_Y for x in SAMPLE_X)
+    return f"""snapshots
+{{
+    type sets;
+    libs ("libsampling.so");
+    timeStart {average_from:g};
+    writeControl adjustableRunTime;
+    writeInterval {sample_interval:g};
+    interpolationScheme cellPoint;
+    setFormat raw;
+    fields (U);
+    sets
+    (
+        grid
+        {{
+            type cloud;
+            axis xyz;
+            points
+            (
+{pts}
+            );
+        }}
+    );
+}}
+"""
+
+
+def collect_series(case: Path, out: Path, interval: float, title: str, source: str) -> int:
+    """The sampled snapshots of ``case`` as one netCDF time series at ``out``."""
+    import pandas as pd
+    import xarray as xr
+
+    folders = sorted(((float(p.name), p) for p in (case / "postProcessing" / "snapshots")
+                      .iterdir() if p.is_dir()), key=lambda t: t[0])
+    # the function object also fires on the step before timeStart: keep the uniform samples
+    steps = np.array([t for t, _ in folders]) / interval
+    folders = [f for f, s in zip(folders, steps, strict=True) if abs(s - round(s)) < 1e-3]
+    nx, ny = SAMPLE_X.size, SAMPLE_Y.size
+    times, us, vs = [], [], []
+    for t, folder in folders:
+        f = folder / "grid_U.xy"
+        if not f.exists():
+            continue
+        a = pd.read_csv(f, sep=r"\s+", header=None, comment="#").to_numpy()
+        if a.shape[0] != nx * ny:
+            sys.exit(f"{f}: expected {nx * ny} sample points, found {a.shape[0]}")
+        i = np.rint((a[:, 0] - SAMPLE_X[0]) / 0.1).astype(int)
+        j = np.rint((a[:, 1] - SAMPLE_Y[0]) / 0.1).astype(int)
+        u = np.full((ny, nx), np.nan, np.float32)
+        v = np.full((ny, nx), np.nan, np.float32)
+        u[j, i] = a[:, 3]
+        v[j, i] = a[:, 4]
+        times.append(t)
+        us.append(u)
+        vs.append(v)
+    ds = xr.Dataset(
+        {"u": (("time", "y", "x"), np.stack(us), {"units": "m s-1",
+                                                   "long_name": "x velocity"}),
+         "v": (("time", "y", "x"), np.stack(vs), {"units": "m s-1",
+                                                   "long_name": "y velocity"})},
+        coords={"time": ("time", np.asarray(times), {"units": "s"}),
+                "y": ("y", SAMPLE_Y, {"units": "m"}), "x": ("x", SAMPLE_X, {"units": "m"})},
+        attrs={"title": title, "source": source,
+               "comment": "cylinder of D = 1 m at the origin, U = 1 m/s along +x"})
+    enc = {k: {"zlib": True, "complevel": 1} for k in ("u", "v")}
+    ds.to_netcdf(out, encoding=enc)
+    return len(times)
+
+
+def write_case(case: Path, end_time: float, average_from: float,
+               snapshots: float | None = None) -> None:
     (case / "system").mkdir(parents=True, exist_ok=True)
     (case / "constant").mkdir(exist_ok=True)
     (case / "0").mkdir(exist_ok=True)
     (case / "system" / "blockMeshDict").write_text(block_mesh_dict())
+    include = '    #include "snapshots"\n' if snapshots else ""
     (case / "system" / "controlDict").write_text(
         HEADER.format(cls="dictionary", obj="controlDict") + f"""
 application pimpleFoam;
@@ -158,8 +236,10 @@ functions
         writeControl writeTime;
         fields ( U {{ mean on; prime2Mean off; base time; }} );
     }}
-}}
+{include}}}
 """)
+    if snapshots:
+        (case / "system" / "snapshots").write_text(snapshots_dict(average_from, snapshots))
     (case / "system" / "fvSchemes").write_text(
         HEADER.format(cls="dictionary", obj="fvSchemes") + """
 ddtSchemes { default backward; }
@@ -255,18 +335,28 @@ def main() -> None:
     ap.add_argument("--workdir", type=Path, default=Path("/tmp/wakeflutter-openfoam"))
     ap.add_argument("--data-dir", type=Path, default=ROOT / "data",
                     help="where to write the exported data (default data/)")
+    ap.add_argument("--snapshots", type=float, metavar="DT",
+                    help="also sample U every DT [D/U] over the averaging window on the 0.1 D "
+                         "cloud and write WORKDIR/cylinder_re100_series.nc (the series "
+                         "'field import --time-mean' needs for the half-window means); "
+                         "nothing in data/ changes")
     args = ap.parse_args()
     if not Path(BASHRC).exists():
         sys.exit("OpenFOAM not found; run scripts/install_openfoam.sh first")
     case = args.workdir / "cylinder_re100"
     if case.exists():
         shutil.rmtree(case)
-    write_case(case, args.end_time, args.average_from)
+    write_case(case, args.end_time, args.average_from, args.snapshots)
     run(case, "blockMesh")
     run(case, "checkMesh")
     run(case, "pimpleFoam")
     run(case, "postProcess", "-func", "writeCellCentres", "-latestTime")
     run(case, "postProcess", "-func", "sampleGrid", "-latestTime")
+    if args.snapshots:
+        n = collect_series(case, args.workdir / "cylinder_re100_series.nc", args.snapshots,
+                           "Instantaneous U of a 2-D laminar cylinder wake at Re = 100",
+                           "OpenFOAM v1912 pimpleFoam, laminar, scripts/openfoam_wake.py")
+        print(f"wrote {args.workdir / 'cylinder_re100_series.nc'} ({n} snapshots)")
     export(case, args)
 
 
