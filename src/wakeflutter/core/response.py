@@ -43,10 +43,11 @@ def force_psd(gains, turbulence_psd, coherence, dynamic_pressure_speed: float):
     """
     out = None
     for g, s, coh in zip(gains, turbulence_psd, coherence, strict=True):
+        g = np.asarray(g)
         if coh is None:
-            term = np.einsum("ip,jp->ij", g, g)[None] * s[:, None, None]
-        else:
-            term = np.einsum("ip,fpq,jq->fij", g, coh, g) * s[:, None, None]
+            term = (g @ g.T)[None] * s[:, None, None]
+        else:                       # G Coh Gᵀ as two matrix products (BLAS), per f
+            term = (g @ coh @ g.T) * s[:, None, None]
         out = term if out is None else out + term
     return dynamic_pressure_speed**2 * out
 
@@ -86,17 +87,18 @@ def force_psd_local(gains, spectral_matrix, coherence, dynamic_pressure_speed: f
                g_v[None] * l22[:, None, :]]
     out = None
     for a, coh in zip(factors, coherence, strict=True):
+        a_h = np.swapaxes(a.conj(), -1, -2)                                  # (F, P, n)
         if coh is None:
-            term = np.einsum("fip,fjp->fij", a, a.conj())
-        else:
-            term = np.einsum("fip,fpq,fjq->fij", a, coh, a.conj())
+            term = a @ a_h
+        else:                       # Coh is real: two real products, not one complex
+            term = ((a.real @ coh) + 1j * (a.imag @ coh)) @ a_h
         out = term if out is None else out + term
     return dynamic_pressure_speed**2 * out
 
 
 def response_psd(transfer, forces):
     """S_a = H S_Q Hᴴ, shape (F, n, n) [m2 Hz-1]."""
-    return np.einsum("fik,fkl,fjl->fij", transfer, forces, transfer.conj())
+    return transfer @ forces @ np.swapaxes(transfer.conj(), -1, -2)
 
 
 def resonance_quadrature(eigenvalues, frequency_max: float, frequency_low: float,
@@ -122,7 +124,7 @@ def resonance_quadrature(eigenvalues, frequency_max: float, frequency_low: float
     u_of, du_df = _resonance_map(eigenvalues, frequency_max, frequency_low, base_share)
     points = points + (1 - points % 2)
     u = np.linspace(0.0, 1.0, points)
-    f = _invert(u_of, u, frequency_max)
+    f = _invert(u_of, u, frequency_max, du_df)
     f[0], f[-1] = 0.0, frequency_max
     h = 1.0 / (points - 1)
     simpson = np.ones(points)
@@ -164,7 +166,7 @@ def breakpoint_quadrature(eigenvalues, frequency_max: float, frequency_low: floa
     half = 0.5 * np.diff(edges)
     u = (mid[:, None] + half[:, None] * xi).ravel()
     w_u = (half[:, None] * wi).ravel()
-    f = _invert(u_of, u, frequency_max)
+    f = _invert(u_of, u, frequency_max, du_df)
     return f, w_u / du_df(f)
 
 
@@ -198,16 +200,59 @@ def _resonance_map(eigenvalues, frequency_max, frequency_low, base_share):
             out = out + (1 - s) / n_res * np.sum(lor, axis=-1)
         return out
 
+    def table():
+        """Frequencies [Hz] on which u is sampled evenly in each of its parts (log
+        spaced, and f_r + σ_r tan θ at even θ around each peak): brackets for _invert."""
+        parts = [np.concatenate([[0.0], frequency_low * np.expm1(
+            np.linspace(0.0, log_norm, 129)[1:])])]
+        if n_res:
+            theta = np.linspace(-0.5 * np.pi, 0.5 * np.pi, 131)[1:-1]
+            parts.append((f_r[:, None] + sig[:, None] * np.tan(theta)).ravel())
+        t = np.concatenate(parts)
+        return np.unique(np.clip(t, 0.0, frequency_max))
+
+    u_of.table = table
     return u_of, du_df
 
 
-def _invert(u_of, u, frequency_max):
-    """f with u_of(f) = u on [0, fmax], by vectorised bisection."""
-    lo = np.zeros(u.size)
-    hi = np.full(u.size, float(frequency_max))
-    for _ in range(64):               # bisection to 2⁻⁶⁴ fmax: below rounding
-        mid = 0.5 * (lo + hi)
-        below = u_of(mid) < u
-        lo = np.where(below, mid, lo)
-        hi = np.where(below, hi, mid)
-    return 0.5 * (lo + hi)
+def _invert(u_of, u, frequency_max, du_df):
+    """f with u_of(f) = u on [0, fmax]: safeguarded Newton's method, vectorised.
+
+    u is increasing. Its values on ``u_of.table()`` (a few hundred frequencies where each
+    part of u is evenly sampled) bracket every root in one cell [lo, hi] and give a first
+    guess by linear interpolation; then Newton steps with the derivative du_df, a step
+    that leaves the bracket replaced by a bisection, until every step is below 1e-13 f
+    (3–5 steps; the 64-step bisection this replaces gave the same f to rounding).
+    """
+    grid = u_of.table()
+    grid = grid[grid <= frequency_max]
+    if grid[-1] < frequency_max:
+        grid = np.append(grid, float(frequency_max))
+    ug = u_of(grid)
+    ug = np.maximum.accumulate(ug)          # monotone to rounding
+    j = np.clip(np.searchsorted(ug, u, side="right") - 1, 0, grid.size - 2)
+    lo, hi = grid[j].copy(), grid[j + 1].copy()
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.clip((u - ug[j]) / (ug[j + 1] - ug[j]), 0.0, 1.0)
+    f = np.where(np.isfinite(t), lo + t * (hi - lo), 0.5 * (lo + hi))
+    f[u <= 0] = 0.0                   # u(0) = 0 exactly
+    active = np.flatnonzero(u > 0)
+    for _ in range(200):              # each pass is a Newton step or halves the bracket
+        fa, ua = f[active], u[active]
+        g = u_of(fa) - ua
+        below = g < 0
+        lo[active] = np.where(below, fa, lo[active])
+        hi[active] = np.where(below, hi[active], fa)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            new = fa - g / du_df(fa)
+        la, ha = lo[active], hi[active]
+        outside = ~((new >= la) & (new <= ha))
+        new = np.where(outside, 0.5 * (la + ha), new)
+        f[active] = new
+        # quadratic convergence: after a step of 1e-13 f the error is at rounding (a
+        # stricter test would chase the rounding noise of u_of)
+        done = (np.abs(new - fa) <= 1e-13 * np.abs(fa)) | (ha - la <= 4 * np.spacing(ha))
+        active = active[~done]
+        if active.size == 0:
+            break
+    return f

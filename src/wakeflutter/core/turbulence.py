@@ -96,7 +96,9 @@ def reduced_psd(frequency, speed, diameter, reduced_frequency, values):
 def davenport_coherence(frequency, separation, speed, decay: float):
     """Root-coherence exp(−c f Δz / V) [-] of a component at points Δz [m] apart."""
     f = np.asarray(frequency, dtype=float)
-    return np.exp(-decay * f[..., None, None] * np.abs(separation) / speed)
+    arg = -decay * f[..., None, None] * np.abs(separation)
+    arg /= speed
+    return np.exp(arg, out=arg)     # in place: one (F, P, P) array, not three
 
 
 def synthesize(psd_values, frequency_step: float, times_count: int, time_step: float,
