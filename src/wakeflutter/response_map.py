@@ -15,9 +15,10 @@ import xarray as xr
 from ._version import __version__
 from .core import stability
 from .engine import evaluate
+from .engine.span import strip_positions
 from .errors import CaseError, DataError, FieldError
 from .io.cf import history_line, label_coordinate, write_cf
-from .io.wake_spectra import read_statistics
+from .io.wake_spectra import local_spectra_rows, read_statistics
 from .limits import MAX_MAP_POSITIONS, check_size
 from .maps import grid_axis, map_positions, position_coords
 from .model import build_model
@@ -78,7 +79,8 @@ class ResponseMapper:
                                 "field = \"statistics.nc\"")
             # the file's variables checked once, here: a position outside its grid is then
             # that position's no-data, never a file error swallowed
-            read_statistics(case.resolve(name), np.zeros(1), np.zeros(1))
+            self.statistics = case.resolve(name)
+            read_statistics(self.statistics, np.zeros(1), np.zeros(1))
         self.components = [COMPONENT_NAMES[d] for d in self.model.structure.dofs]
 
     def check_size(self, xs, ys) -> None:
@@ -99,12 +101,17 @@ class ResponseMapper:
         n_s, n_c, n_p = self.speeds.size, len(self.components), fx.size
         rms = np.full((n_s, n_c, n_p), np.nan)
         stable = np.full((n_s, n_p), 2, dtype=np.int8)
+        spectra = [self.spectra] * n_p
+        if self.field:              # the statistics of all the chunk's points, read once
+            sx, sy = (fx[:, None], fy[:, None]) if self.model.span is None else \
+                strip_positions(self.model.span, fx, fy)
+            spectra = local_spectra_rows(self.statistics, sx, sy, self.model.wake_diameter)
         for p in range(n_p):        # per position: its own resonances set its nodes
-            if onset.instability[p] == stability.NO_DATA:
+            if onset.instability[p] == stability.NO_DATA or spectra[p] is None:
                 continue
             try:
                 r = position_response(self.model, fx[p], fy[p], self.speeds,
-                                       spectra=self.spectra, with_spectra=False)
+                                       spectra=spectra[p], with_spectra=False)
             except (DataError, FieldError):   # no flow data or no statistics here
                 continue
             rms[:, :, p] = r.rms

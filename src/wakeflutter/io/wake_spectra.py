@@ -155,18 +155,44 @@ def local_spectra(path, x, y, diameter: float) -> LocalSpectra:
     yp = np.atleast_1d(np.asarray(y, dtype=float)).ravel()
     at = read_statistics(path, xp, yp)
     gx, gy = at["x"], at["y"]
-    cross = at["csd_uv"]
-    bad = ~np.all(np.isfinite(at["psd_u"]) & np.isfinite(at["psd_v"]), axis=0)
-    if cross is not None:
-        bad |= ~np.all(np.isfinite(cross), axis=0)
+    bad = _missing(at)
     if np.any(bad):
         p = int(np.flatnonzero(bad)[0])
         raise FieldError(f"{path}: no fluctuation statistics at x = {xp[p]:g}, y = {yp[p]:g} D"
                          f" (the grid covers x = {gx[0]:g}…{gx[-1]:g}, y = {gy[0]:g}…"
                          f"{gy[-1]:g} D; NaN is a masked point)")
+    return _local(at, slice(None), path, diameter)
+
+
+def local_spectra_rows(path, x, y, diameter: float) -> list[LocalSpectra | None]:
+    """:func:`local_spectra` of many positions read at once: for points (x, y) of shape
+    (N, P) [D] (N positions of P strips each), one :class:`LocalSpectra` per position,
+    None where a point has no statistics (outside the grid or masked). The values are
+    those :func:`local_spectra` gives for each row alone (the same interpolation, point
+    by point)."""
+    xp = np.asarray(x, dtype=float)
+    yp = np.asarray(y, dtype=float)
+    n, p = xp.shape
+    at = read_statistics(path, xp.ravel(), yp.ravel())
+    bad = _missing(at).reshape(n, p).any(axis=1)
+    return [None if bad[i] else _local(at, slice(i * p, (i + 1) * p), path, diameter)
+            for i in range(n)]
+
+
+def _missing(at: dict) -> np.ndarray:
+    """Points (P,) where the interpolated statistics are not all finite."""
+    bad = ~np.all(np.isfinite(at["psd_u"]) & np.isfinite(at["psd_v"]), axis=0)
+    if at["csd_uv"] is not None:
+        bad |= ~np.all(np.isfinite(at["csd_uv"]), axis=0)
+    return bad
+
+
+def _local(at: dict, cols: slice, path, diameter: float) -> LocalSpectra:
+    cross = at["csd_uv"]
+    psd_u = at["psd_u"][:, cols]
     return LocalSpectra(
-        reduced_frequency=at[FREQUENCY], psd_u=at["psd_u"], psd_v=at["psd_v"],
-        csd_uv=np.zeros_like(at["psd_u"], dtype=complex) if cross is None else cross,
+        reduced_frequency=at[FREQUENCY], psd_u=psd_u, psd_v=at["psd_v"][:, cols],
+        csd_uv=np.zeros_like(psd_u, dtype=complex) if cross is None else cross[:, cols],
         diameter=float(diameter), source=str(path), has_cross_spectrum=cross is not None)
 
 
