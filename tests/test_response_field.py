@@ -344,7 +344,7 @@ def test_field_spectrum_errors(tmp_path):
     from wakeflutter.case import load_case
     from wakeflutter.response import turbulence_spectra
 
-    with pytest.raises(CaseError, match="time-domain"):
+    with pytest.raises(CaseError, match="varies with the position"):
         turbulence_spectra(load_case(case))
 
 

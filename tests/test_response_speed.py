@@ -52,10 +52,11 @@ SPEEDS = [5.0, 10.0, 20.0]
 FIELD_SPEEDS = [0.15, 0.6, 3.0]
 
 
-def smooth_statistics(path):
+def smooth_statistics(path, scale=1.0):
     """A wake statistics file with smooth spectra (deterministic): a Gaussian v′ peak at
     n = 0.2 of relative width 0.1 on a broadband floor, a weaker u′ peak at 0.4, and a
-    cross-spectrum of half the largest coherent amplitude with a phase varying in x."""
+    cross-spectrum of half the largest coherent amplitude with a phase varying in x; all
+    spectra times ``scale`` (rms w′/V0 ≈ 0.05 √scale)."""
     from wakeflutter.fields import field_from_config
     from wakeflutter.io.fields import canonical_field
 
@@ -69,8 +70,8 @@ def smooth_statistics(path):
     peak_v = np.exp(-0.5 * ((n - 0.2) / 0.02) ** 2)[:, None, None]
     peak_u = np.exp(-0.5 * ((n - 0.4) / 0.04) ** 2)[:, None, None]
     floor = (0.02 / (1 + (n / 0.3) ** 2))[:, None, None]
-    psd_v = 0.05 * env * peak_v + 0.002 * floor
-    psd_u = 0.01 * env * peak_u + 0.004 * floor
+    psd_v = scale * (0.05 * env * peak_v + 0.002 * floor)
+    psd_u = scale * (0.01 * env * peak_u + 0.004 * floor)
     cross = 0.5 * np.sqrt(psd_u * psd_v) * np.exp(1j * 0.3 * xx[None])
     dims = ("reduced_frequency", "y", "x")
     ds = ds.assign_coords(reduced_frequency=("reduced_frequency", n, {"units": "1"}))

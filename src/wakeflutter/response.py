@@ -40,8 +40,8 @@ def turbulence_spectra(case):
     t = case["turbulence"]
     if t["spectrum"] == "field":
         raise CaseError(f"{case.source}: [turbulence] spectrum = \"field\" varies with the "
-                        "position; only the spectral response takes it (a time-domain "
-                        "simulation needs a free-stream spectrum or a table)")
+                        "position: its spectra are the field's statistics there "
+                        "(field_spectra), not a free-stream function of frequency")
     if t["spectrum"] == "table":
         data, _ = read_turbulence_table(case.resolve(t["table"]))
 
@@ -334,8 +334,10 @@ def _modal_psd(system, c, k, gains, z_strips, t, spectra, f, v, q):
         coh = [None, None]
     else:
         dz = z_strips[:, None] - z_strips[None, :]
-        coh = [davenport_coherence(f, dz, v, t[f"coherence_decay_{comp}"])
-               for comp in ("u", "v")]
+        decay_u, decay_v = t["coherence_decay_u"], t["coherence_decay_v"]
+        coh_u = davenport_coherence(f, dz, v, decay_u)
+        # the same decay (the default 10 for both): the same matrices, computed once
+        coh = [coh_u, coh_u if decay_v == decay_u else davenport_coherence(f, dz, v, decay_v)]
     if hasattr(spectra, "matrix"):          # local spectra of a field, u′v′ correlated
         s_q = core_response.force_psd_local(gains, spectra.matrix(f, v), coh, q * v)
     else:

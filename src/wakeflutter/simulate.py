@@ -21,7 +21,7 @@ import xarray as xr
 from ._version import __version__
 from .core import aero, delay, stability
 from .core.structure import DOF_INDEX
-from .core.turbulence import davenport_coherence, synthesize
+from .core.turbulence import davenport_coherence, synthesize, synthesize_correlated
 from .engine import NoData, no_data_name, position_system, screen_flow
 from .engine.section import section_lag, section_system
 from .engine.span import span_system, strip_positions
@@ -29,7 +29,7 @@ from .errors import CaseError, ComputationError, DataError, UsageError
 from .io.cf import cf_globals, write_cf
 from .limits import MAX_TIME_SAMPLES, check_size
 from .model import build_model
-from .response import turbulence_spectra
+from .response import field_spectra, turbulence_spectra
 
 # elapsed time, not a calendar time: no standard_name "time" (that needs "s since <date>")
 TIME_ATTRS = {"units": "s", "long_name": "time since the start of the simulation"}
@@ -378,6 +378,13 @@ def simulate_buffeting(case, x: float, y: float, speed: float, duration: float, 
     per period of the highest natural frequency (its numerical damping, ~(ωh)⁶/144 per
     step, is below 1e-6 of critical); the turbulence is sampled at half steps.
 
+    With ``[turbulence] spectrum = "field"`` the turbulence is the wake's own: u′ and v′
+    at the section (or at every strip of the span's rest profile) with the stored auto-
+    and cross-spectra of the field's statistics, coupled between strips by the Davenport
+    root-coherence of each Cholesky column (docs/theory.md (13.5)), synthesised by
+    :func:`~wakeflutter.core.turbulence.synthesize_correlated`; each frequency line
+    carries the exact integral of the stored spectra over its cell.
+
     Parameters
     ----------
     case : path, mapping or Case
@@ -395,7 +402,9 @@ def simulate_buffeting(case, x: float, y: float, speed: float, duration: float, 
     transient : float, optional
         Discarded start [s]; default 5 / (ζ_min ω) of the least damped mode.
     frequency_cut : float, optional
-        Highest synthesised frequency [Hz]; default 5 × the highest natural frequency.
+        Highest synthesised frequency [Hz]; default 5 × the highest natural frequency
+        (with ``spectrum = "field"`` at least 2 × the v′ peak's frequency St V0 / D, the
+        time step then also resolving that peak with ``steps_per_period`` steps).
 
     Returns
     -------
@@ -413,6 +422,13 @@ def simulate_buffeting(case, x: float, y: float, speed: float, duration: float, 
                         "time_lag > 0 is not implemented; expected time_lag = 0")
     strips = _strip_model(model, x, y)
     h, f_top = _time_step(strips, steps_per_period)
+    field = case["turbulence"]["spectrum"] == "field"
+    if field:
+        # the wake's own spectra at the section or along the span's strips; the shedding
+        # peak St V0/D may lie above the modes: resolved like a mode, kept in the band
+        local = field_spectra(model, x, y)
+        f_peak = local.peak_frequency(speed)
+        h = min(h, 1.0 / (steps_per_period * max(f_top, f_peak)))
     if transient is None:
         lam = _coupled_eigenvalues(model, x, y, speed)
         decay = np.min(-lam.real)
@@ -424,18 +440,26 @@ def simulate_buffeting(case, x: float, y: float, speed: float, duration: float, 
     n_t = 2 * steps + 2
     dt_s = 0.5 * h
     df = 1.0 / (n_t * dt_s)
-    f_cut = 5 * f_top if frequency_cut is None else frequency_cut
+    f_cut = (max(5 * f_top, 2 * f_peak) if field else 5 * f_top) if frequency_cut is None \
+        else frequency_cut
     k_count = min(int(f_cut / df), n_t // 2 - 1)
     fk = df * np.arange(1, k_count + 1)
-    s_u, s_v = turbulence_spectra(case)(fk, speed)
     rng = np.random.default_rng(seed)
     t = case["turbulence"]
     z = strips["z"]
     coh = [None, None] if z is None else [
         davenport_coherence(fk, z[:, None] - z[None, :], speed, t[f"coherence_decay_{c}"])
         for c in ("u", "v")]
-    turb_u = synthesize(s_u, df, n_t, dt_s, rng, coherence=coh[0], members=members)
-    turb_v = synthesize(s_v, df, n_t, dt_s, rng, coherence=coh[1], members=members)
+    if field:
+        # each line carries the variance of its cell [f_k - Δf/2, f_k + Δf/2] exactly (a
+        # narrow band of the statistics is kept whole), u′ and v′ correlated as stored
+        cells = local.cell_covariance(df * (np.arange(k_count + 1) + 0.5), speed)
+        turb_u, turb_v = np.moveaxis(synthesize_correlated(
+            cells, df, n_t, dt_s, rng, coherence=coh, members=members), 1, 0)
+    else:
+        s_u, s_v = turbulence_spectra(case)(fk, speed)
+        turb_u = synthesize(s_u, df, n_t, dt_s, rng, coherence=coh[0], members=members)
+        turb_v = synthesize(s_v, df, n_t, dt_s, rng, coherence=coh[1], members=members)
     nd = strips["mass"].shape[0]
     first = int(math.ceil(transient / h))
     record = _integrate(model, strips, speed, h, steps, np.zeros((members, nd)),
@@ -457,7 +481,14 @@ def simulate_buffeting(case, x: float, y: float, speed: float, duration: float, 
     ds.attrs.update({"title": f"buffeting simulation at x = {x:g} D, y = {y:g} D, "
                               f"V0 = {speed:g} m/s", "source": f"wakeflutter {__version__}",
                      "time_step": h, "transient": float(transient),
-                     "frequency_band": [float(fk[0]), float(fk[-1])], "seed": int(seed)})
+                     "frequency_band": [float(fk[0]), float(fk[-1])], "seed": int(seed),
+                     "frequency_step": float(df), "frequency_step_units": "Hz",
+                     "turbulence_spectrum": t["spectrum"],
+                     "synthesis": "spectral representation (Shinozuka-Deodatis): random "
+                                  "phases, Cholesky factors of the u'v' spectral matrix "
+                                  "and of the spanwise coherence per frequency"})
+    if field:
+        ds.attrs["turbulence_field"] = local.source
     return ds
 
 

@@ -7,11 +7,13 @@ from pathlib import Path
 from ..errors import UsageError
 from ..io.atomic import run_outputs
 from ..plot.maps import plot_simulation
-from ..simulate import simulate, write_simulation
+from ..simulate import simulate, simulate_buffeting, write_simulation
 from .common import RAW, add_debug, case_inputs, finite_float, warn_if_sweep
 
-EXAMPLE = ("example:\n  wakeflutter simulate examples/gaussian.toml --x 10 --y -1 "
-           "--speed 8.8 --duration 200 --plot out/sim.png")
+EXAMPLE = ("examples:\n  wakeflutter simulate examples/gaussian.toml --x 10 --y -1 "
+           "--speed 8.8 --duration 200 --plot out/sim.png\n"
+           "  wakeflutter simulate examples/subspan.toml --x 6 --y -0.5 --speed 4 "
+           "--duration 300 --buffeting --members 32 -o out/buffeting.nc")
 
 
 def add_command(sub) -> None:
@@ -28,6 +30,15 @@ def add_command(sub) -> None:
                     help="simulated time [s]")
     sm.add_argument("--amplitude", type=finite_float, default=1e-3,
                     help="initial perturbation along the least stable mode [D]")
+    sm.add_argument("--buffeting", action="store_true",
+                    help="instead: the Monte-Carlo buffeting check, the nonlinear response "
+                    "to synthetic turbulence of the case's [turbulence] (free-stream, a "
+                    "table, or the wake's own spectra with spectrum = \"field\"); "
+                    "--duration is the recorded time after the transient")
+    sm.add_argument("--members", type=int, default=16,
+                    help="with --buffeting: independent realisations (default 16)")
+    sm.add_argument("--seed", type=int, default=0,
+                    help="with --buffeting: seed of the random phases (default 0)")
     sm.add_argument("-o", "--output", help="netCDF output (none unless given)")
     sm.add_argument("--plot", metavar="PNG", help="draw the orbit and histories to this PNG")
     add_debug(sm)
@@ -37,6 +48,8 @@ def add_command(sub) -> None:
 def cmd_simulate(args) -> int:
     if args.duration <= 0 or args.speed <= 0:
         raise UsageError("simulate: --speed and --duration must be > 0")
+    if args.buffeting:
+        return _cmd_buffeting(args)
     with run_outputs({"-o": args.output, "--plot": args.plot}, case_inputs(args.case)):
         warn_if_sweep(args.case, "simulate")
         ds = simulate(args.case, args.x, args.y, args.speed, args.duration,
@@ -56,3 +69,30 @@ def cmd_simulate(args) -> int:
             print(f"{what:21s} {Path(path).resolve()}")
     return 0
 
+
+
+def _cmd_buffeting(args) -> int:
+    if args.plot:
+        raise UsageError("simulate --buffeting: --plot draws a flutter simulation; write "
+                         "the histories with -o instead")
+    if args.members < 2:
+        raise UsageError(f"simulate --buffeting: --members must be at least 2 (a standard "
+                         f"error needs two), found {args.members}")
+    with run_outputs({"-o": args.output}, case_inputs(args.case)):
+        warn_if_sweep(args.case, "simulate")
+        ds = simulate_buffeting(args.case, args.x, args.y, args.speed, args.duration,
+                                members=args.members, seed=args.seed)
+        if args.output:
+            write_simulation(ds, args.output)
+    a = ds.attrs
+    for comp in ("u", "v", "theta"):
+        if f"variance_{comp}" in a:
+            unit = "rad" if comp == "theta" else "m"
+            var, se = a[f"variance_{comp}"], a[f"variance_{comp}_standard_error"]
+            print(f"RMS {comp:5s}             {var ** 0.5:.5g} {unit} (variance {var:.5g} "
+                  f"± {se:.2g}, {args.members} members)")
+    print(f"turbulence            {a['turbulence_spectrum']}, synthesised "
+          f"{a['frequency_band'][0]:.3g}-{a['frequency_band'][1]:.3g} Hz")
+    if args.output:
+        print(f"{'output':21s} {Path(args.output).resolve()}")
+    return 0

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core.turbulence import reduced_psd
+from ..core.turbulence import reduced_cell_variance, reduced_psd
 from ..errors import FieldError
 
 REQUIRED = ("psd_u", "psd_v")
@@ -51,6 +51,17 @@ class LocalSpectra:
         s_vu = reduced_psd(frequency, *args, self.csd_uv)
         return np.stack([np.stack([s_u + 0j, s_vu.conj()], axis=-1),
                          np.stack([s_vu, s_v + 0j], axis=-1)], axis=-2)
+
+    def cell_covariance(self, edges, speed: float) -> np.ndarray:
+        """The spectral matrix integrated over frequency cells at V0: shape (K, P, 2, 2)
+        [m2 s-2] for K + 1 edges [Hz] (exactly, :func:`reduced_cell_variance`); entries
+        as :meth:`matrix`."""
+        args = (speed, self.diameter, self.reduced_frequency)
+        v_u = reduced_cell_variance(edges, *args, self.psd_u)
+        v_v = reduced_cell_variance(edges, *args, self.psd_v)
+        v_vu = reduced_cell_variance(edges, *args, self.csd_uv)
+        return np.stack([np.stack([v_u + 0j, v_vu.conj()], axis=-1),
+                         np.stack([v_vu, v_v + 0j], axis=-1)], axis=-2)
 
     def breakpoints(self, speed: float) -> np.ndarray:
         """The stored frequencies at V0 [Hz]: kinks of the interpolated spectra."""
