@@ -114,7 +114,7 @@ def resonance_quadrature(eigenvalues, frequency_max: float, frequency_low: float
     distributed like its Lorentzian peak. In u the integrand S / u' is smooth however
     sharp the peaks are (a Lorentzian becomes a constant), so Simpson's rule on a uniform
     u grid converges at its O(h⁴) rate near the critical speed too. u(f) is inverted by
-    vectorised bisection.
+    safeguarded Newton steps from a table bracket (:func:`_invert`).
 
     Returns
     -------

@@ -94,11 +94,17 @@ def reduced_psd(frequency, speed, diameter, reduced_frequency, values):
 
 
 def davenport_coherence(frequency, separation, speed, decay: float):
-    """Root-coherence exp(−c f Δz / V) [-] of a component at points Δz [m] apart."""
+    """Root-coherence exp(−c f Δz / V) [-] of a component at points Δz [m] apart, shape
+    frequency.shape + separation.shape."""
     f = np.asarray(frequency, dtype=float)
-    arg = -decay * f[..., None, None] * np.abs(separation)
+    sep = np.abs(np.asarray(separation, dtype=float))
+    # exp of each distinct separation once (strips at Gauss points repeat each |Δz|
+    # about four times), the same arithmetic element by element, then gathered
+    distinct, where = np.unique(sep, return_inverse=True)
+    arg = -decay * f[..., None] * distinct
     arg /= speed
-    return np.exp(arg, out=arg)     # in place: one (F, P, P) array, not three
+    np.exp(arg, out=arg)
+    return np.take(arg, where.reshape(sep.shape), axis=-1)
 
 
 def synthesize(psd_values, frequency_step: float, times_count: int, time_step: float,
