@@ -378,12 +378,9 @@ def simulate_buffeting(case, x: float, y: float, speed: float, duration: float, 
     per period of the highest natural frequency (its numerical damping, ~(ωh)⁶/144 per
     step, is below 1e-6 of critical); the turbulence is sampled at half steps.
 
-    With ``[turbulence] spectrum = "field"`` the turbulence is the wake's own: u′ and v′
-    at the section (or at every strip of the span's rest profile) with the stored auto-
-    and cross-spectra of the field's statistics, coupled between strips by the Davenport
-    root-coherence of each Cholesky column (docs/theory.md (13.5)), synthesised by
-    :func:`~wakeflutter.core.turbulence.synthesize_correlated`; each frequency line
-    carries the exact integral of the stored spectra over its cell.
+    ``spectrum = "field"``: the wake's own u′, v′ at the section or the span's strips, with
+    the stored auto- and cross-spectra (:func:`~wakeflutter.core.turbulence.
+    synthesize_correlated`, docs/theory.md §13.1).
 
     Parameters
     ----------
@@ -403,8 +400,7 @@ def simulate_buffeting(case, x: float, y: float, speed: float, duration: float, 
         Discarded start [s]; default 5 / (ζ_min ω) of the least damped mode.
     frequency_cut : float, optional
         Highest synthesised frequency [Hz]; default 5 × the highest natural frequency
-        (with ``spectrum = "field"`` at least 2 × the v′ peak's frequency St V0 / D, the
-        time step then also resolving that peak with ``steps_per_period`` steps).
+        (``spectrum = "field"``: ≥ 2 × St V0/D, the step resolving St V0/D too).
 
     Returns
     -------
@@ -422,13 +418,12 @@ def simulate_buffeting(case, x: float, y: float, speed: float, duration: float, 
                         "time_lag > 0 is not implemented; expected time_lag = 0")
     strips = _strip_model(model, x, y)
     h, f_top = _time_step(strips, steps_per_period)
-    field = case["turbulence"]["spectrum"] == "field"
-    if field:
-        # the wake's own spectra at the section or along the span's strips; the shedding
-        # peak St V0/D may lie above the modes: resolved like a mode, kept in the band
+    field, f_band = case["turbulence"]["spectrum"] == "field", 5 * f_top
+    if field:   # the shedding peak St V0/D may lie above the modes: resolved, in the band
         local = field_spectra(model, x, y)
         f_peak = local.peak_frequency(speed)
         h = min(h, 1.0 / (steps_per_period * max(f_top, f_peak)))
+        f_band = max(f_band, 2 * f_peak)
     if transient is None:
         lam = _coupled_eigenvalues(model, x, y, speed)
         decay = np.min(-lam.real)
@@ -440,8 +435,7 @@ def simulate_buffeting(case, x: float, y: float, speed: float, duration: float, 
     n_t = 2 * steps + 2
     dt_s = 0.5 * h
     df = 1.0 / (n_t * dt_s)
-    f_cut = (max(5 * f_top, 2 * f_peak) if field else 5 * f_top) if frequency_cut is None \
-        else frequency_cut
+    f_cut = f_band if frequency_cut is None else frequency_cut
     k_count = min(int(f_cut / df), n_t // 2 - 1)
     fk = df * np.arange(1, k_count + 1)
     rng = np.random.default_rng(seed)
@@ -484,9 +478,8 @@ def simulate_buffeting(case, x: float, y: float, speed: float, duration: float, 
                      "frequency_band": [float(fk[0]), float(fk[-1])], "seed": int(seed),
                      "frequency_step": float(df), "frequency_step_units": "Hz",
                      "turbulence_spectrum": t["spectrum"],
-                     "synthesis": "spectral representation (Shinozuka-Deodatis): random "
-                                  "phases, Cholesky factors of the u'v' spectral matrix "
-                                  "and of the spanwise coherence per frequency"})
+                     "synthesis": "spectral representation (Shinozuka-Deodatis), random "
+                                  "phases"})
     if field:
         ds.attrs["turbulence_field"] = local.source
     return ds
