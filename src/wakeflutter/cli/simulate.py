@@ -10,7 +10,7 @@ from ..plot.maps import plot_simulation
 from ..simulate import simulate, simulate_buffeting, write_simulation
 from .common import RAW, add_debug, case_inputs, finite_float, warn_if_sweep
 
-EXAMPLE = ("examples:\n  wakeflutter simulate examples/gaussian.toml --x 10 --y -1 "
+EXAMPLE = ("example:\n  wakeflutter simulate examples/gaussian.toml --x 10 --y -1 "
            "--speed 8.8 --duration 200 --plot out/sim.png\n"
            "  wakeflutter simulate examples/subspan.toml --x 6 --y -0.5 --speed 4 "
            "--duration 300 --buffeting --members 32 -o out/buffeting.nc")
