@@ -22,7 +22,7 @@ from ._version import __version__
 from .core import aero, delay, stability
 from .core.delay_ode import hermite, integrate_delayed
 from .core.structure import DOF_INDEX
-from .core.turbulence import davenport_coherence, synthesize
+from .core.turbulence import davenport_coherence, synthesize, synthesize_correlated
 from .engine import NoData, no_data_name, position_system, screen_flow, windward_position
 from .engine.forces import free_stream_forces, plus_wake_lift
 from .engine.forces import section_forces as _forces
@@ -32,7 +32,7 @@ from .errors import CaseError, ComputationError, DataError, UsageError
 from .io.cf import cf_globals, write_cf
 from .limits import MAX_TIME_SAMPLES, check_size
 from .model import build_model
-from .response import turbulence_spectra
+from .response import field_spectra, turbulence_spectra
 
 # elapsed time, not a calendar time: no standard_name "time" (that needs "s since <date>")
 TIME_ATTRS = {"units": "s", "long_name": "time since the start of the simulation"}
@@ -390,6 +390,10 @@ def simulate_buffeting(case, x: float, y: float, speed: float, duration: float, 
     per period of the highest natural frequency (its numerical damping, ~(ωh)⁶/144 per
     step, is below 1e-6 of critical); the turbulence is sampled at half steps.
 
+    ``spectrum = "field"``: the wake's own u′, v′ at the section or the span's strips, with
+    the stored auto- and cross-spectra (:func:`~wakeflutter.core.turbulence.
+    synthesize_correlated`, docs/theory.md §13.1).
+
     Parameters
     ----------
     case : path, mapping or Case
@@ -407,7 +411,8 @@ def simulate_buffeting(case, x: float, y: float, speed: float, duration: float, 
     transient : float, optional
         Discarded start [s]; default 5 / (ζ_min ω) of the least damped mode.
     frequency_cut : float, optional
-        Highest synthesised frequency [Hz]; default 5 × the highest natural frequency.
+        Highest synthesised frequency [Hz]; default 5 × the highest natural frequency
+        (``spectrum = "field"``: ≥ 2 × St V0/D, the step resolving St V0/D too).
 
     Returns
     -------
@@ -428,6 +433,12 @@ def simulate_buffeting(case, x: float, y: float, speed: float, duration: float, 
                         "is not implemented; expected no [windward] table")
     strips = _strip_model(model, x, y)
     h, f_top = _time_step(strips, steps_per_period)
+    field, f_band = case["turbulence"]["spectrum"] == "field", 5 * f_top
+    if field:   # the shedding peak St V0/D may lie above the modes: resolved, in the band
+        local = field_spectra(model, x, y)
+        f_peak = local.peak_frequency(speed)
+        h = min(h, 1.0 / (steps_per_period * max(f_top, f_peak)))
+        f_band = max(f_band, 2 * f_peak)
     if transient is None:
         lam = _coupled_eigenvalues(model, x, y, speed)
         decay = np.min(-lam.real)
@@ -439,18 +450,25 @@ def simulate_buffeting(case, x: float, y: float, speed: float, duration: float, 
     n_t = 2 * steps + 2
     dt_s = 0.5 * h
     df = 1.0 / (n_t * dt_s)
-    f_cut = 5 * f_top if frequency_cut is None else frequency_cut
+    f_cut = f_band if frequency_cut is None else frequency_cut
     k_count = min(int(f_cut / df), n_t // 2 - 1)
     fk = df * np.arange(1, k_count + 1)
-    s_u, s_v = turbulence_spectra(case)(fk, speed)
     rng = np.random.default_rng(seed)
     t = case["turbulence"]
     z = strips["z"]
     coh = [None, None] if z is None else [
         davenport_coherence(fk, z[:, None] - z[None, :], speed, t[f"coherence_decay_{c}"])
         for c in ("u", "v")]
-    turb_u = synthesize(s_u, df, n_t, dt_s, rng, coherence=coh[0], members=members)
-    turb_v = synthesize(s_v, df, n_t, dt_s, rng, coherence=coh[1], members=members)
+    if field:
+        # each line carries the variance of its cell [f_k - Δf/2, f_k + Δf/2] exactly (a
+        # narrow band of the statistics is kept whole), u′ and v′ correlated as stored
+        cells = local.cell_covariance(df * (np.arange(k_count + 1) + 0.5), speed)
+        turb_u, turb_v = np.moveaxis(synthesize_correlated(
+            cells, df, n_t, dt_s, rng, coherence=coh, members=members), 1, 0)
+    else:
+        s_u, s_v = turbulence_spectra(case)(fk, speed)
+        turb_u = synthesize(s_u, df, n_t, dt_s, rng, coherence=coh[0], members=members)
+        turb_v = synthesize(s_v, df, n_t, dt_s, rng, coherence=coh[1], members=members)
     nd = strips["mass"].shape[0]
     first = int(math.ceil(transient / h))
     record = _integrate(model, strips, speed, h, steps, np.zeros((members, nd)),
@@ -472,7 +490,13 @@ def simulate_buffeting(case, x: float, y: float, speed: float, duration: float, 
     ds.attrs.update({"title": f"buffeting simulation at x = {x:g} D, y = {y:g} D, "
                               f"V0 = {speed:g} m/s", "source": f"wakeflutter {__version__}",
                      "time_step": h, "transient": float(transient),
-                     "frequency_band": [float(fk[0]), float(fk[-1])], "seed": int(seed)})
+                     "frequency_band": [float(fk[0]), float(fk[-1])], "seed": int(seed),
+                     "frequency_step": float(df), "frequency_step_units": "Hz",
+                     "turbulence_spectrum": t["spectrum"],
+                     "synthesis": "spectral representation (Shinozuka-Deodatis), random "
+                                  "phases"})
+    if field:
+        ds.attrs["turbulence_field"] = local.source
     return ds
 
 
