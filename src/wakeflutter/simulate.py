@@ -19,15 +19,16 @@ import numpy as np
 import xarray as xr
 
 from ._version import __version__
-from .core import aero, delay, stability
+from .core import delay, stability
 from .core.delay_ode import hermite, integrate_delayed
-from .core.structure import DOF_INDEX
 from .core.turbulence import davenport_coherence, synthesize, synthesize_correlated
 from .engine import NoData, no_data_name, position_system, screen_flow, windward_position
-from .engine.forces import free_stream_forces, plus_wake_lift
+from .engine.forces import free_stream_forces
 from .engine.forces import section_forces as _forces
 from .engine.section import section_lag, section_system
-from .engine.span import span_system, strip_positions
+from .engine.span import span_system
+from .engine.strips import integrate_strips, strip_model, time_step
+from .engine.strips import strip_forces as _strip_forces  # noqa: F401 (the old name)
 from .errors import CaseError, ComputationError, DataError, UsageError
 from .io.cf import cf_globals, write_cf
 from .limits import MAX_TIME_SAMPLES, check_size
@@ -359,22 +360,6 @@ def measured_growth_rate(ds: xr.Dataset, frequency: float, small: float,
 
 # --- buffeting in the time domain: the Monte-Carlo check of the spectral method ---------
 
-def _strip_forces(model, xs, ys, disp, rates, speed):
-    """Nonlinear quasi-static forces (fx, fy, moment) at strips (any broadcast shape)."""
-    if model.route == "force-field":
-        return aero.force_field_forces(
-            model.field, model.forces, xs, ys, disp, rates, speed, density=model.density,
-            diameter=model.conductor_diameter, wake_diameter=model.wake_diameter,
-            frame=model.force_frame)
-    f = aero.quasi_static_forces(
-        model.field, model.section, xs, ys, disp, rates, speed, density=model.density,
-        diameter=model.conductor_diameter, wake_diameter=model.wake_diameter,
-        orientation=model.orientation, rotation_radius=model.rotation_radius)
-    if model.wake_lift is not None:
-        f = plus_wake_lift(model, f, xs, ys, disp, rates, speed)
-    return f
-
-
 def simulate_buffeting(case, x: float, y: float, speed: float, duration: float, *,
                        members: int = 16, seed: int = 0, transient: float | None = None,
                        steps_per_period: int = 40, frequency_cut: float | None = None
@@ -431,8 +416,8 @@ def simulate_buffeting(case, x: float, y: float, speed: float, duration: float, 
     if model.windward is not None:
         raise CaseError(f"{case.source}: the buffeting simulation with a [windward] table "
                         "is not implemented; expected no [windward] table")
-    strips = _strip_model(model, x, y)
-    h, f_top = _time_step(strips, steps_per_period)
+    strips = strip_model(model, x, y, model.case.option("response", "z"))
+    h, f_top = time_step(strips, steps_per_period)
     field, f_band = case["turbulence"]["spectrum"] == "field", 5 * f_top
     if field:   # the shedding peak St V0/D may lie above the modes: resolved, in the band
         local = field_spectra(model, x, y)
@@ -471,7 +456,7 @@ def simulate_buffeting(case, x: float, y: float, speed: float, duration: float, 
         turb_v = synthesize(s_v, df, n_t, dt_s, rng, coherence=coh[1], members=members)
     nd = strips["mass"].shape[0]
     first = int(math.ceil(transient / h))
-    record = _integrate(model, strips, speed, h, steps, np.zeros((members, nd)),
+    record = integrate_strips(model, strips, speed, h, steps, np.zeros((members, nd)),
                         np.zeros((members, nd)), turb_u, turb_v, first)
     dofs = strips["dofs"]
     names = {"x": "u", "y": "v", "t": "theta"}
@@ -506,89 +491,6 @@ def _coupled_eigenvalues(model, x, y, speed):
     return stability.eigenvalues(system.select(0), np.array([float(speed)]))[0]
 
 
-def _strip_model(model, x, y) -> dict:
-    """Strips, modal basis and modal M, C, K of a section (one strip, Φ = I) or a span."""
-
-    if model.span is None:
-        n = model.structure.n
-        st = model.structure
-        return {"basis": np.eye(n)[None], "weights": np.ones(1),
-                "xs": np.array([float(x)]), "ys": np.array([float(y)]),
-                "mass": st.mass_matrix, "damping": st.damping_matrix,
-                "stiffness": st.stiffness_matrix, "out_map": np.eye(n), "z": None,
-                "dofs": st.dofs}
-    sp = model.span
-    zr = model.case.option("response", "z") * sp.modes.length
-    xs, ys = (a[0] for a in strip_positions(sp, [x], [y]))
-    return {"basis": sp.basis, "weights": sp.weights, "xs": xs, "ys": ys,
-            "mass": sp.mass_matrix, "damping": sp.damping_matrix,
-            "stiffness": sp.stiffness_matrix,
-            "out_map": sp.basis_at(zr)[0],
-            "z": sp.z, "dofs": sp.dofs}
-
-
-def _time_step(strips, steps_per_period):
-    w2 = np.linalg.eigvals(np.linalg.solve(strips["mass"], strips["stiffness"]))
-    f_top = float(np.sqrt(np.max(w2.real))) / (2 * math.pi)
-    return 1.0 / (steps_per_period * f_top), f_top
-
-
-def _integrate(model, strips, speed, h, steps, a, da, turb_u, turb_v, first):
-    """RK4 of M ä + C ȧ + K a = Q(a, ȧ, w′) − Q(0, 0, 0) for a batch of members.
-
-    Q are the generalised nonlinear strip forces; w′ (members, P, 2 steps + 1) sampled at
-    half steps (None: no turbulence). Returns the output displacements (steps − first,
-    members, components) after step ``first``.
-    """
-    basis, weights = strips["basis"], strips["weights"]
-    xs, ys = strips["xs"], strips["ys"]
-    damp, stiff = strips["damping"], strips["stiffness"]
-    minv = np.linalg.inv(strips["mass"])
-    out_map = strips["out_map"]
-    members = a.shape[0]
-    p = xs.size
-    comp_index = [DOF_INDEX[d] for d in strips["dofs"]]
-
-    def to_dof(q):          # (R, nd) → three (R, P) arrays u, v, θ
-        disp = np.einsum("pik,rk->rpi", basis, q)
-        full = [np.zeros((members, p))] * 3
-        for j, ci in enumerate(comp_index):
-            full[ci] = disp[..., j]
-        return full
-
-    def generalised(fx, fy, mz):
-        f = (fx, fy, mz)
-        fd = np.stack([np.broadcast_to(f[ci], (members, p)) for ci in comp_index], axis=-1)
-        return np.einsum("p,pik,rpi->rk", weights, basis, fd)
-
-    zero = [np.zeros((members, p))] * 3
-    q0 = generalised(*_strip_forces(model, xs, ys, zero, zero, speed))
-
-    def rhs(q, dq, j):
-        disp = to_dof(q)
-        vel = to_dof(dq)
-        if turb_u is not None:
-            vel[0] = vel[0] - turb_u[:, :, j]
-            vel[1] = vel[1] - turb_v[:, :, j]
-        force = generalised(*_strip_forces(model, xs, ys, tuple(disp), tuple(vel), speed))
-        return dq, (force - q0 - dq @ damp.T - q @ stiff.T) @ minv.T
-
-    record = np.empty((steps - first, members, out_map.shape[0]))
-    for step in range(steps):
-        j = 2 * step
-        k1a, k1v = rhs(a, da, j)
-        k2a, k2v = rhs(a + 0.5 * h * k1a, da + 0.5 * h * k1v, j + 1)
-        k3a, k3v = rhs(a + 0.5 * h * k2a, da + 0.5 * h * k2v, j + 1)
-        k4a, k4v = rhs(a + h * k3a, da + h * k3v, j + 2)
-        a = a + h / 6 * (k1a + 2 * k2a + 2 * k3a + k4a)
-        da = da + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
-        if step + 1 > first:
-            record[step - first] = a @ out_map.T
-        if not np.all(np.isfinite(a)):
-            raise ComputationError(f"time integration diverged at t = {step * h:g} s")
-    return record
-
-
 def _check_samples(n: float, duration: float) -> None:
     check_size(f"simulate --duration {duration:g} s", n, MAX_TIME_SAMPLES, "samples",
                "simulate a shorter time (the growth rate needs a few dozen periods)",
@@ -597,8 +499,8 @@ def _check_samples(n: float, duration: float) -> None:
 
 def _simulate_span(model, x, y, speed, duration, amplitude, steps_per_period=40):
     """Flutter check of a span: the nonlinear strip forces from a small perturbation."""
-    strips = _strip_model(model, x, y)
-    h, _ = _time_step(strips, steps_per_period)
+    strips = strip_model(model, x, y, model.case.option("response", "z"))
+    h, _ = time_step(strips, steps_per_period)
     system, reason, _, _ = span_system(model, np.array([float(x)]), np.array([float(y)]))
     if reason[0]:
         raise ComputationError(f"no flow data along the span at x = {x:g}, y = {y:g} D")
@@ -609,7 +511,7 @@ def _simulate_span(model, x, y, speed, duration, amplitude, steps_per_period=40)
     da0 = (amplitude * model.conductor_diameter * mode[n:])[None]
     _check_samples(duration / h, duration)
     steps = int(math.ceil(duration / h))
-    record = _integrate(model, strips, speed, h, steps, a0, da0, None, None, 0)
+    record = integrate_strips(model, strips, speed, h, steps, a0, da0, None, None, 0)
     names = {"x": ("u", "displacement along x at the response point"),
              "y": ("v", "displacement along y at the response point")}
     ds = xr.Dataset(coords={"time": ("time", h * np.arange(1, steps + 1), TIME_ATTRS)})
