@@ -1,8 +1,17 @@
 #!/usr/bin/env python3
-"""Strong scaling of a map on a local Dask cluster: the same map with 1 and 2 worker
-processes (and serially), wall time and speed-up; prints one JSON line each.
+"""Strong scaling of a map on a local Dask cluster: the same map serially and with 1 and 2
+worker processes, wall time and speed-up; prints one JSON line each.
 
-    python scripts/scaling.py [--positions 1000000]
+    python scripts/scaling.py [--positions 1000000] [--workers 1,2] [--overhead]
+
+The serial map is timed with the compiled kernel's threads as configured (``threads``: all
+cores by default) and, with ``--serial-one-thread``, on one thread too (what a single
+worker process runs). The Dask maps run on the same local cluster as ``wakeflutter map
+--workers N`` (one single-threaded worker process per core); every worker is warmed (the
+kernel loaded) before the timing. ``--overhead`` measures the scheduler's cost per task
+on one worker: tasks of one 16384-position chunk, the wall time against the compute time
+inside the tasks, and the pieces (an empty task's round trip, scattering the model, the
+result's size).
 """
 
 from __future__ import annotations
@@ -10,6 +19,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import pickle
 import sys
 import time
 from pathlib import Path
@@ -17,13 +27,70 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
-from wakeflutter.maps import stability_map  # noqa: E402
-from wakeflutter.parallel import dask_client  # noqa: E402
+import numpy as np  # noqa: E402
+
+from wakeflutter.maps import DEFAULT_CHUNK, stability_map  # noqa: E402
+from wakeflutter.model import build_model  # noqa: E402
+from wakeflutter.parallel import compute_chunk, dask_client, scatter_model  # noqa: E402
+
+
+def _warm(case):
+    stability_map(case, x=[5.0, 6.0], y=[0.0])      # loads the compiled kernel
+    return True
+
+
+def _timed_chunk(model, xs, ys, j0, j1):
+    t0 = time.perf_counter()
+    res = compute_chunk(model, xs, ys, j0, j1)
+    return time.perf_counter() - t0, res
+
+
+def _noop():
+    return None
+
+
+def _same(a, b) -> bool:
+    return all(bool(((a[v] == b[v]) | (a[v].isnull() & b[v].isnull())).all())
+               for v in b.data_vars)
+
+
+def overhead(case, xs, ys):
+    """Per-task cost on one worker, for tasks of one DEFAULT_CHUNK-position chunk."""
+    model = build_model(case)
+    rows = max(1, DEFAULT_CHUNK // xs.size)
+    bounds = [(j, min(j + rows, ys.size)) for j in range(0, ys.size, rows)]
+    with dask_client(workers=1) as client:
+        client.run(_warm, case)
+        t0 = time.perf_counter()
+        client.gather([client.submit(_noop, pure=False) for _ in range(200)])
+        noop = (time.perf_counter() - t0) / 200
+        t0 = time.perf_counter()
+        remote = scatter_model(client, model)
+        scatter = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        out = client.gather([client.submit(_timed_chunk, remote, xs, ys, *b, pure=False)
+                             for b in bounds])
+        wall = time.perf_counter() - t0
+    compute = sum(t for t, _ in out)
+    result_bytes = len(pickle.dumps(out[0][1], protocol=5))
+    print(json.dumps({
+        "mode": "overhead", "tasks": len(bounds), "positions_per_task": rows * xs.size,
+        "wall_seconds": round(wall, 3), "compute_seconds_in_tasks": round(compute, 3),
+        "overhead_ms_per_task": round(1e3 * (wall - compute) / len(bounds), 2),
+        "compute_ms_per_task": round(1e3 * compute / len(bounds), 2),
+        "empty_task_round_trip_ms": round(1e3 * noop, 2),
+        "model_pickle_bytes": len(pickle.dumps(model, protocol=5)),
+        "scatter_model_ms": round(1e3 * scatter, 2),
+        "result_bytes_per_task": result_bytes}), flush=True)
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--positions", type=int, default=1_000_000)
+    ap.add_argument("--positions", type=float, default=1e6)
+    ap.add_argument("--workers", default="1,2", help="comma-separated worker counts")
+    ap.add_argument("--serial-one-thread", action="store_true",
+                    help="also time the serial map with the kernel on one thread")
+    ap.add_argument("--overhead", action="store_true", help="measure the per-task cost")
     args = ap.parse_args()
     n = int(math.sqrt(args.positions))
     from bench import BASE  # the benchmark's own case (scripts/ is on the path)
@@ -31,23 +98,38 @@ def main():
     case = {**BASE, "title": "scaling",
             "map": {**BASE["map"], "x": {"start": 3, "stop": 25, "num": n},
                     "y": {"start": -3, "stop": 3, "num": n}}}
-    t0 = time.perf_counter()
-    ref = stability_map(case)
-    serial = time.perf_counter() - t0
-    print(json.dumps({"mode": "serial", "positions": n * n, "seconds": round(serial, 3)}))
-    for workers in (1, 2):
-        # the same local cluster as `wakeflutter map --workers N` (runner.dask_client)
+    if args.overhead:
+        overhead(case, np.linspace(3, 25, n), np.linspace(-3, 3, n))
+    import numba
+
+    _warm(case)
+    serial_runs = [numba.get_num_threads()]
+    if args.serial_one_thread:
+        serial_runs.append(1)
+    ref = serial = None
+    for threads in serial_runs:
+        numba.set_num_threads(threads)
+        t0 = time.perf_counter()
+        ds = stability_map(case)
+        dt = time.perf_counter() - t0
+        if ref is None:
+            ref, serial = ds, dt
+        print(json.dumps({"mode": "serial", "kernel_threads": threads, "positions": n * n,
+                          "seconds": round(dt, 3)}), flush=True)
+        del ds
+    numba.set_num_threads(serial_runs[0])
+    for workers in (int(w) for w in args.workers.split(",")):
         with dask_client(workers=workers) as client:
+            client.run(_warm, case)                     # every worker loads the kernel
             address = client.scheduler.address
-            stability_map(case, x=[5.0], y=[0.0], scheduler=address)  # warm the workers
             t0 = time.perf_counter()
             ds = stability_map(case, scheduler=address)
             dt = time.perf_counter() - t0
-        same = all(bool(((ds[v] == ref[v]) | (ds[v].isnull() & ref[v].isnull())).all())
-                   for v in ref.data_vars)
         print(json.dumps({"mode": "dask", "workers": workers, "positions": n * n,
-                          "seconds": round(dt, 3), "speedup_vs_serial": round(serial / dt, 2),
-                          "identical_to_serial": same}))
+                          "seconds": round(dt, 3),
+                          "speedup_vs_serial": round(serial / dt, 2),
+                          "identical_to_serial": _same(ds, ref)}), flush=True)
+        del ds
 
 
 if __name__ == "__main__":

@@ -12,6 +12,7 @@ from __future__ import annotations
 import itertools
 import json
 import sys
+from dataclasses import dataclass, replace
 
 import numpy as np
 import xarray as xr
@@ -23,17 +24,97 @@ from .engine import (
     CONFIDENCE_MEANINGS,
     NO_DATA_MEANINGS,
     QUASI_STEADY_MEANINGS,
+    RESULT_VARS,
+    VARIABLE_DTYPES,
     QuasiSteady,
     map_arrays,
     quasi_steady_flags,
+    shares_linearisation,
 )
 from .errors import CaseError
 from .io.cf import REFERENCES, history_line, institution, write_cf
 from .model import Model, build_model
-from .parallel import dask_client, dask_map_arrays
+from .model.build import build_structure
+from .parallel import (
+    STRUCTURE_KEYS,
+    TASK_EVALUATIONS,
+    compute_block,
+    dask_client,
+    dask_map_arrays,
+    group_tasks,
+    row_chunks,
+    scatter_model,
+    stream_on_client,
+)
 
 DEFAULT_CHUNK = 16384  # positions per chunk: the working set stays in cache (measured fastest)
 STATIC_CHUNK = 2048    # with static equilibrium: Newton's batches stay small
+#: evaluations (structures x positions) of one block of a sweep of structures, in chunks
+#: of DEFAULT_CHUNK positions: about 35 MB of system matrices (2 DOFs)
+SWEEP_BLOCK = 16 * DEFAULT_CHUNK
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """The combinations of a case's ``[sweep]`` (outer product, the last key fastest).
+
+    Attributes
+    ----------
+    names : list of str
+        The swept keys, in order.
+    combos : list of tuple
+        The values of each combination.
+    base : Model or None
+        When every swept key changes only the structure of a section linearised at rest
+        (:data:`~wakeflutter.parallel.STRUCTURE_KEYS`,
+        :func:`~wakeflutter.engine.shares_linearisation`): the case's model, whose flow
+        linearisation every combination shares; else None (one model per combination).
+    structures : list or None
+        With ``base``: the structure of each combination.
+    """
+
+    names: list
+    combos: list
+    base: Model | None
+    structures: list | None
+    case: Case
+
+    def sub_case(self, c: int) -> Case:
+        """The case of combination ``c`` (the sweep's values applied, validated)."""
+        return self.case.with_updates(dict(zip(self.names, self.combos[c], strict=True)))
+
+    def model(self, c: int, sub: Case | None = None) -> Model:
+        """The model of combination ``c`` (with ``base``: its structure swapped in, the
+        field not rebuilt)."""
+        sub = self.sub_case(c) if sub is None else sub
+        if self.base is None:
+            return build_model(sub)
+        return replace(self.base, case=sub, structure=self.structures[c])
+
+    def blocks(self, ny: int, nx: int, chunk_size: int) -> list[tuple[int, int, int, int]]:
+        """The chunks ``(c0, c1, j0, j1)``: combinations [c0, c1) × rows [j0, j1), rows of
+        about ``chunk_size`` positions; with ``base``, blocks of combinations of about
+        :data:`SWEEP_BLOCK` evaluations, else one combination each."""
+        rows = row_chunks(ny, nx, chunk_size)
+        per_row_chunk = max(1, (rows[0][1] - rows[0][0]) * nx)
+        width = max(1, SWEEP_BLOCK // per_row_chunk) if self.base is not None else 1
+        return [(c, min(c + width, len(self.combos)), j0, j1)
+                for c in range(0, len(self.combos), width) for j0, j1 in rows]
+
+
+def sweep_of(case: Case) -> Sweep:
+    """The :class:`Sweep` of a case with ``[sweep]``."""
+    sweep = case.data["sweep"]
+    names = list(sweep)
+    combos = list(itertools.product(*(sweep[k] for k in names)))
+    base = structures = None
+    if set(names) <= STRUCTURE_KEYS and not case["span"]:
+        model = build_model(case)
+        if shares_linearisation(model):
+            base = model
+            structures = [build_structure(case.with_updates(dict(zip(names, v, strict=True))))
+                          for v in combos]
+    return Sweep(names, combos, base, structures, case)
 
 
 def grid_axis(spec, name: str) -> np.ndarray:
@@ -96,16 +177,50 @@ def stability_map(case, x=None, y=None, *, chunk_size: int = DEFAULT_CHUNK,
     sweep = case.data.get("sweep") or {}
     if not sweep:
         return _single_map(case, xs, ys, chunk_size, progress)
-    names = list(sweep)
-    combos = list(itertools.product(*(sweep[k] for k in names)))
+    sw = sweep_of(case)
+    if sw.base is not None:
+        return _structure_sweep_map(sw, xs, ys, chunk_size, progress)
     maps = []
-    bar = _progress(progress, len(combos) * xs.size * ys.size, len(combos) * 8)
-    for values in combos:
-        sub = case.with_updates(dict(zip(names, values, strict=True)))
+    bar = _progress(progress, len(sw.combos) * xs.size * ys.size, len(sw.combos) * 8)
+    for values in sw.combos:
+        sub = case.with_updates(dict(zip(sw.names, values, strict=True)))
         maps.append(_single_map(sub, xs, ys, chunk_size, False, bar=bar))
     if bar is not None:
         bar.close()
-    return stack_sweep(maps, sweep, names)
+    return stack_sweep(maps, sweep, sw.names)
+
+
+def _structure_sweep_map(sw: Sweep, xs, ys, chunk_size, progress, client=None):
+    """A sweep of structures (``sw.base``) in blocks of combinations × rows, the flow
+    linearised once per block (serially, or on ``client`` in tasks of several blocks)."""
+    blocks = sw.blocks(ys.size, xs.size, chunk_size)
+    shape = (len(sw.combos), ys.size, xs.size)
+    arrays = {k: np.empty(shape, dtype=VARIABLE_DTYPES[k]) for k in RESULT_VARS}
+    bar = _progress(progress, int(np.prod(shape)), len(blocks))
+
+    def units(b):
+        c0, c1, j0, j1 = blocks[b]
+        return (sw.structures[c0:c1], xs, ys, j0, j1)
+
+    if client is None:
+        results = ((b, compute_block(sw.base, *units(b))) for b in range(len(blocks)))
+    else:
+        remote = scatter_model(client, sw.base)
+        sizes = [(c1 - c0) * (j1 - j0) * xs.size for c0, c1, j0, j1 in blocks]
+        results = stream_on_client(client, (
+            (g, compute_block, remote, [units(b) for b in g])
+            for g in group_tasks(sizes, TASK_EVALUATIONS)))
+    for b, res in results:
+        c0, c1, j0, j1 = blocks[b]
+        for k in RESULT_VARS:
+            arrays[k][c0:c1, j0:j1] = res[k]
+        if bar is not None:
+            bar.update((c1 - c0) * (j1 - j0) * xs.size)
+    if bar is not None:
+        bar.close()
+    maps_ = [map_dataset(sw.model(c), xs, ys, {k: v[c] for k, v in arrays.items()})
+             for c in range(len(sw.combos))]
+    return stack_sweep(maps_, sw.case.data["sweep"], sw.names)
 
 
 def stack_sweep(maps: list, sweep: dict, names: list) -> xr.Dataset:
@@ -138,8 +253,15 @@ def _sweep_units(key: str) -> str:
 
 
 def _dask_map(case: Case, xs, ys, chunk_size: int) -> xr.Dataset:
-    """The map computed on the active Dask client, one model per sweep combination."""
+    """The map computed on the active Dask client: a sweep of structures in blocks of
+    combinations (:func:`_structure_sweep_map`), else one model per sweep combination."""
+    from dask.distributed import get_client
+
     sweep = case.data.get("sweep") or {}
+    if sweep:
+        sw = sweep_of(case)
+        if sw.base is not None:
+            return _structure_sweep_map(sw, xs, ys, chunk_size, False, client=get_client())
     names = list(sweep)
     models = {}
     for values in itertools.product(*(sweep[k] for k in names)):

@@ -1,18 +1,39 @@
 """Dask: a client on a local cluster or an existing scheduler, and maps computed on it.
 
-Every block of positions is one call of :func:`wakeflutter.engine.evaluate`, the same as
-a serial run's chunk, so that a map is the same bit for bit whatever the workers.
+Every chunk of positions is one call of :func:`wakeflutter.engine.map_arrays` (or, for a
+sweep of structures, of :func:`wakeflutter.engine.map_arrays_structures`), the same as a
+serial run's chunk, so that a map is the same bit for bit whatever the workers.
+
+A Dask task is not one chunk but a run of consecutive chunks of about
+:data:`TASK_EVALUATIONS` evaluations (~0.5 s of work): the scheduler costs a few ms per
+task (messages, (de)serialisation, the worker's bookkeeping), which a 16384-position chunk
+(~16 ms) did not amortise. The model is scattered to the workers once, never pickled into
+each task, and at most a few tasks per worker thread are in flight, so that the results
+waiting to be written stay bounded (docs/scaling.md).
 """
 
 from __future__ import annotations
 
 import contextlib
+import os
 import re
 
-import xarray as xr
+import numpy as np
 
-from .engine import VARIABLE_DTYPES, map_arrays, map_variables
+from .engine import VARIABLE_DTYPES, map_arrays, map_arrays_structures, map_variables
 from .errors import DataError, UsageError
+
+#: Evaluations (positions x structures) per Dask task: ~0.5 s at ~1 us each, so the
+#: scheduler's few ms per task are ~1 % (measured, docs/scaling.md).
+TASK_EVALUATIONS = 2**19
+
+#: [sweep] keys that change only the structure (M, C, K) of a section: such a sweep is
+#: evaluated with the flow linearised once per position for all its combinations
+#: (:func:`wakeflutter.engine.evaluate_structures`).
+STRUCTURE_KEYS = frozenset({
+    "conductor.damping_ratio", "conductor.frequency_ratio", "conductor.axis_angle",
+    "conductor.mass", "conductor.inertia", "conductor.torsion_frequency",
+    "conductor.torsion_damping_ratio"})
 
 
 def check_scheduler_address(address: str) -> str:
@@ -59,9 +80,22 @@ def dask_client(workers=None, scheduler=None, timeout: float = 5.0):
     # A 64 MiB mmap threshold restores the in-process speed (docs/scaling.md).
     environ = dict(dask.config.get("distributed.nanny.pre-spawn-environ", {}))
     environ.setdefault("MALLOC_MMAP_THRESHOLD_", str(64 * 2**20))
-    with dask.config.set({"distributed.nanny.pre-spawn-environ": environ}):
-        cluster = LocalCluster(n_workers=int(workers), threads_per_worker=1, processes=True,
-                               host="127.0.0.1", dashboard_address=None)
+    # one worker process per core: the compiled kernel's own threads (numba prange) would
+    # only oversubscribe the cores (its OpenMP threads spin between calls)
+    environ.setdefault("NUMBA_NUM_THREADS", "1")
+    saved = {k: os.environ.get(k) for k in environ}
+    try:
+        with dask.config.set({"distributed.nanny.pre-spawn-environ": environ}):
+            cluster = LocalCluster(n_workers=int(workers), threads_per_worker=1,
+                                   processes=True, host="127.0.0.1", dashboard_address=None)
+    finally:
+        # the nanny sets these in this process's own environment to spawn its workers:
+        # put them back (NUMBA_NUM_THREADS=1 would leave a later serial map one thread)
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
     client = Client(cluster)
     try:
         yield client
@@ -70,34 +104,115 @@ def dask_client(workers=None, scheduler=None, timeout: float = 5.0):
         cluster.close()
 
 
+def compute_chunk(model, xs, ys, j0, j1) -> dict:
+    """Results of rows j0..j1 of the map (a pure function: same inputs, same bits)."""
+    gx, gy = np.meshgrid(xs, ys[j0:j1])
+    res = map_arrays(model, gx.ravel(), gy.ravel())
+    return {k: v.reshape(gx.shape) for k, v in res.items()}
+
+
+def compute_block(model, structures, xs, ys, j0, j1) -> dict:
+    """Results of rows j0..j1 of the map for each structure of ``structures``, the flow
+    linearised once: arrays of shape (len(structures), j1 - j0, xs.size)."""
+    gx, gy = np.meshgrid(xs, ys[j0:j1])
+    res = map_arrays_structures(model, structures, gx.ravel(), gy.ravel())
+    return {k: v.reshape((len(structures),) + gx.shape) for k, v in res.items()}
+
+
+def run_units(fn, model, units) -> list:
+    """``[fn(model, *u) for u in units]``: one Dask task of several chunks."""
+    return [fn(model, *u) for u in units]
+
+
+def group_tasks(sizes, target: int = TASK_EVALUATIONS) -> list[list[int]]:
+    """Consecutive indices of ``sizes`` (evaluations of each chunk) grouped into tasks of
+    at least ``target`` evaluations each (the last may be smaller)."""
+    tasks, current, total = [], [], 0
+    for i, size in enumerate(sizes):
+        current.append(i)
+        total += int(size)
+        if total >= target:
+            tasks.append(current)
+            current, total = [], 0
+    if current:
+        tasks.append(current)
+    return tasks
+
+
+def stream_on_client(client, tasks, window: int | None = None):
+    """Run ``tasks`` on the client and yield ``(id, result)`` of each chunk as its task
+    completes.
+
+    ``tasks`` is an iterable of ``(ids, fn, model, units)``: the task computes
+    ``fn(model, *u)`` for each ``u`` of ``units``, the results belonging to ``ids`` in
+    order. ``model`` should be a future of a scattered model (:func:`scatter_model`). At
+    most ``window`` tasks (default two per worker thread, plus two) are in flight.
+    """
+    from dask.distributed import as_completed
+
+    if window is None:
+        threads = sum(client.nthreads().values()) or 1
+        window = 2 * threads + 2
+    tasks = iter(tasks)
+    pending = as_completed()
+    ids_of = {}
+
+    def submit_next() -> bool:
+        try:
+            ids, fn, model, units = next(tasks)
+        except StopIteration:
+            return False
+        fut = client.submit(run_units, fn, model, list(units), pure=False)
+        ids_of[fut] = list(ids)
+        pending.add(fut)
+        return True
+
+    for _ in range(window):
+        if not submit_next():
+            break
+    for fut in pending:
+        results = fut.result()
+        yield from zip(ids_of.pop(fut), results, strict=True)
+        submit_next()
+
+
+def scatter_model(client, model):
+    """The model on every worker, once (a future to pass to tasks)."""
+    return client.scatter(model, broadcast=True, hash=False)
+
+
+def row_chunks(ny: int, nx: int, chunk_size: int) -> list[tuple[int, int]]:
+    """Row ranges [j0, j1) of about ``chunk_size`` positions each."""
+    rows = max(1, chunk_size // max(nx, 1))
+    return [(j, min(j + rows, ny)) for j in range(0, ny, rows)]
+
 
 def dask_map_arrays(models: dict, xs, ys, chunk_size: int) -> dict:
     """The map arrays (each (y, x)) of every model of ``models`` (a dict by any key),
-    computed over blocks of rows on the active Dask client (apply_ufunc,
-    dask="parallelized"); a dict by the same keys."""
-    import dask
-    import dask.array as da
+    computed on the active Dask client in tasks of several chunks of whole rows; a dict
+    by the same keys."""
+    from dask.distributed import get_client
 
-    rows = max(1, chunk_size // xs.size)
-    # coordinates built lazily from the 1-D axes: the graph carries no full-size arrays
-    gx, gy = da.meshgrid(da.from_array(xs, chunks=-1), da.from_array(ys, chunks=rows))
-    X = xr.DataArray(gx, dims=("y", "x"))
-    Y = xr.DataArray(gy, dims=("y", "x"))
-    def block(xb, yb, key, names_out):
-        res = map_arrays(models[key], xb.ravel(), yb.ravel())
-        return tuple(res[k].reshape(xb.shape) for k in names_out)
-
+    client = get_client()
+    chunks = row_chunks(ys.size, xs.size, chunk_size)
+    groups = group_tasks([(j1 - j0) * xs.size for j0, j1 in chunks])
     out = {}
     for key, model in models.items():
         # each combination by its own model: a sweep may switch static equilibrium
-        names_out = map_variables(model.static_equilibrium, model.span is not None,
-                                  bool(model.sub_average_fields))
-        outs = xr.apply_ufunc(block, X, Y, kwargs={"key": key, "names_out": names_out},
-                              dask="parallelized",
-                              output_dtypes=[VARIABLE_DTYPES[k] for k in names_out],
-                              output_core_dims=[[]] * len(names_out))
-        # one compute for all outputs: they share each block's task (separate calls
-        # would run every block once per output)
-        computed = dask.compute(*(o.data for o in outs))
-        out[key] = dict(zip(names_out, computed, strict=True))
+        names = map_variables(model.static_equilibrium, model.span is not None,
+                              bool(model.sub_average_fields))
+        out[key] = {k: np.empty((ys.size, xs.size), dtype=VARIABLE_DTYPES[k]) for k in names}
+
+    def tasks():
+        # one stream over every model's tasks: the workers stay busy across combinations
+        for key, model in models.items():
+            remote = scatter_model(client, model)
+            for g in groups:
+                yield [(key, i) for i in g], compute_chunk, remote, [
+                    (xs, ys, *chunks[i]) for i in g]
+
+    for (key, i), res in stream_on_client(client, tasks()):
+        j0, j1 = chunks[i]
+        for k, arr in out[key].items():
+            arr[j0:j1] = res[k]
     return out

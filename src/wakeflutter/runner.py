@@ -40,7 +40,7 @@ import xarray as xr
 from ._version import __version__
 from .case import case_files, load_case
 from .core import stability
-from .engine import NOT_DONE, VARIABLE_DTYPES, map_arrays, map_variables
+from .engine import NOT_DONE, VARIABLE_DTYPES, map_variables
 from .errors import DataError, UsageError
 from .io.atomic import (
     COMPANION_SUFFIX,
@@ -57,10 +57,19 @@ from .maps import (
     map_positions,
     stability_map,
     stack_sweep,
+    sweep_of,
     write_map,
 )
 from .model import build_model
-from .parallel import dask_client
+from .parallel import (
+    compute_block,
+    compute_chunk,
+    dask_client,
+    group_tasks,
+    row_chunks,
+    scatter_model,
+    stream_on_client,
+)
 from .response_map import (
     RESPONSE_MAP_CHUNK,
     ResponseMapper,
@@ -72,15 +81,7 @@ from .response_map import (
 
 def chunk_plan(ny: int, nx: int, chunk_size: int) -> list[tuple[int, int]]:
     """Row ranges [j0, j1) of about ``chunk_size`` positions each."""
-    rows = max(1, chunk_size // max(nx, 1))
-    return [(j, min(j + rows, ny)) for j in range(0, ny, rows)]
-
-
-def compute_chunk(model, xs, ys, j0, j1) -> dict:
-    """Results of rows j0..j1 of the map (a pure function: same inputs, same bits)."""
-    gx, gy = np.meshgrid(xs, ys[j0:j1])
-    res = map_arrays(model, gx.ravel(), gy.ravel())
-    return {k: v.reshape(gx.shape) for k, v in res.items()}
+    return row_chunks(ny, nx, chunk_size)
 
 
 def result_vars(case) -> tuple[str, ...]:
@@ -210,8 +211,14 @@ def run_map(case, output, *, x=None, y=None, chunk_size: int = DEFAULT_CHUNK,
                 if client is None:
                     results = ((i, compute_chunk(model, xs, ys, *plan[i])) for i in todo)
                 else:
-                    results = _on_client(client, model, todo, lambda m, i: (
-                        compute_chunk, m, xs, ys, *plan[i]))
+                    # tasks of several consecutive chunks; each chunk is still written
+                    # (and recorded done) on its own
+                    remote = scatter_model(client, model)
+                    sizes = [(plan[i][1] - plan[i][0]) * xs.size for i in todo]
+                    results = stream_on_client(client, (
+                        ([todo[k] for k in g], compute_chunk, remote,
+                         [(xs, ys, *plan[todo[k]]) for k in g])
+                        for g in group_tasks(sizes)))
                 _stream(nc, part, state_path, fingerprint, parts, done, results, write, bar,
                         lambda i: (plan[i][1] - plan[i][0]) * xs.size)
         if bar is not None:
@@ -224,20 +231,6 @@ def run_map(case, output, *, x=None, y=None, chunk_size: int = DEFAULT_CHUNK,
         ds = map_dataset(model, xs, ys, arrays)
         _publish(ds, output, part, state_path)
     return ds
-
-
-def _on_client(client, model, todo, task):
-    """(chunk, result) pairs as the Dask client completes them; ``task(m, i)`` gives the
-    function and arguments of chunk i, ``m`` the model scattered to every worker."""
-    from dask.distributed import as_completed
-
-    m = client.scatter(model, broadcast=True)
-    futures = {}
-    for i in todo:
-        fn, *args = task(m, i)
-        futures[client.submit(fn, *args, pure=False)] = i
-    for fut in as_completed(futures):
-        yield futures[fut], fut.result()
 
 
 def _stream(nc, part: Path, state_path: Path, fingerprint: str, parts: dict, done: set,
@@ -356,25 +349,28 @@ def _combinations(case) -> tuple[list[str], list[tuple]]:
 
 def _run_sweep(case, output, part, state_path, xs, ys, chunk_size, workers, scheduler,
                scheduler_timeout, resume, progress, stop_after):
-    """A ``[sweep]`` streamed like a single map: chunks of (combination, rows) into a part
-    file with a leading combination dimension, with progress and ``--resume``. The
-    finished map is the same, bit for bit, as :func:`maps.stability_map`'s."""
-    names, combos = _combinations(case)
-
-    def sub_case(c):
-        return case.with_updates(dict(zip(names, combos[c], strict=True)))
-
-    rows = chunk_plan(ys.size, xs.size, chunk_size)
-    plan = [(c, j0, j1) for c in range(len(combos)) for j0, j1 in rows]
+    """A ``[sweep]`` streamed like a single map: chunks of (combinations, rows) into a part
+    file with a leading combination dimension, with progress and ``--resume``. A sweep
+    of structures (damping, detuning, tilt, ...: :class:`maps.Sweep` ``base``) has chunks
+    of several combinations, the flow linearised once per chunk; on Dask, tasks of
+    several chunks. The finished map is the same, bit for bit, as
+    :func:`maps.stability_map`'s."""
+    sw = sweep_of(case)
+    plan = sw.blocks(ys.size, xs.size, chunk_size)
     parts = fingerprint_parts(case, xs, ys, chunk_size)
     fingerprint = hashlib.sha256(json.dumps(parts, sort_keys=True).encode()).hexdigest()
-    shape = (len(combos), ys.size, xs.size)
+    shape = (len(sw.combos), ys.size, xs.size)
+
+    def evaluations(i):
+        c0, c1, j0, j1 = plan[i]
+        return (c1 - c0) * (j1 - j0) * xs.size
+
     with dask_client(workers, scheduler, scheduler_timeout) as client:
         done, todo, nc = _open_part(
             output, part, state_path, parts, fingerprint, len(plan), resume, stop_after,
             create=lambda: _create_sweep_part(part, case, shape))
-        bar = _bar(progress, len(combos) * xs.size * ys.size, len(plan), done,
-                   [(j0, j1) for _, j0, j1 in plan], xs.size)
+        bar = _bar(progress, int(np.prod(shape)), len(plan), done,
+                   [(0, evaluations(i) // xs.size) for i in range(len(plan))], xs.size)
         with nc:
             nc.set_auto_mask(False)
             for k in _sweep_vars(case):
@@ -383,37 +379,53 @@ def _run_sweep(case, output, part, state_path, xs, ys, chunk_size, workers, sche
                                     "the wrong shape); rerun without --resume to start over")
 
             def write(i, res):
-                c, j0, j1 = plan[i]
+                c0, c1, j0, j1 = plan[i]
                 for k, v in res.items():
-                    nc.variables[k][c, j0:j1, :] = v
+                    nc.variables[k][c0:c1, j0:j1, :] = v.reshape((c1 - c0, j1 - j0, xs.size))
+
+            def unit(i):
+                c0, c1, j0, j1 = plan[i]
+                if sw.base is not None:
+                    return compute_block, (sw.structures[c0:c1], xs, ys, j0, j1)
+                return compute_chunk, (xs, ys, j0, j1)
 
             def serial():
                 cached: dict[int, object] = {}
                 for i in todo:
-                    c, j0, j1 = plan[i]
+                    fn, args = unit(i)
+                    if sw.base is not None:
+                        yield i, fn(sw.base, *args)
+                        continue
+                    c = plan[i][0]
                     if c not in cached:
                         cached.clear()          # one combination's model at a time
-                        cached[c] = build_model(sub_case(c))
-                    yield i, compute_chunk(cached[c], xs, ys, j0, j1)
+                        cached[c] = build_model(sw.sub_case(c))
+                    yield i, fn(cached[c], *args)
 
             def on_client():
-                from dask.distributed import as_completed
+                # a task holds chunks of one model: the base, or one combination's
+                remote = {}
 
-                scattered = {}
-                futures = {}
-                for i in todo:
-                    c, j0, j1 = plan[i]
-                    if c not in scattered:
-                        scattered[c] = client.scatter(build_model(sub_case(c)),
-                                                      broadcast=True)
-                    futures[client.submit(compute_chunk, scattered[c], xs, ys, j0, j1,
-                                          pure=False)] = i
-                for fut in as_completed(futures):
-                    yield futures[fut], fut.result()
+                def model_of(c):
+                    if sw.base is not None:
+                        c = -1
+                    if c not in remote:
+                        remote.clear()
+                        remote[c] = scatter_model(client, sw.base if c < 0 else
+                                                  build_model(sw.sub_case(c)))
+                    return remote[c]
 
-            _stream(nc, part, state_path, fingerprint, parts, done,
-                    serial() if client is None else on_client(), write, bar,
-                    lambda i: (plan[i][2] - plan[i][1]) * xs.size)
+                runs = [list(g) for _, g in itertools.groupby(
+                    todo, key=lambda i: 0 if sw.base is not None else plan[i][0])]
+                for run in runs:
+                    for g in group_tasks([evaluations(i) for i in run]):
+                        ids = [run[k] for k in g]
+                        yield ids, unit(ids[0])[0], model_of(plan[ids[0]][0]), [
+                            unit(i)[1] for i in ids]
+
+            results = serial() if client is None else stream_on_client(client, on_client())
+            _stream(nc, part, state_path, fingerprint, parts, done, results, write, bar,
+                    evaluations)
     if bar is not None:
         bar.close()
     if len(done) < len(plan):
@@ -421,11 +433,11 @@ def _run_sweep(case, output, part, state_path, xs, ys, chunk_size, workers, sche
     maps_ = []
     with netCDF4.Dataset(part) as nc:
         nc.set_auto_mask(False)
-        for c in range(len(combos)):
-            sub = sub_case(c)
+        for c in range(len(sw.combos)):
+            sub = sw.sub_case(c)
             arrays = {k: np.array(nc.variables[k][c]) for k in result_vars(sub)}
-            maps_.append(map_dataset(build_model(sub), xs, ys, arrays))
-    ds = stack_sweep(maps_, case.data["sweep"], names)
+            maps_.append(map_dataset(sw.model(c, sub), xs, ys, arrays))
+    ds = stack_sweep(maps_, case.data["sweep"], sw.names)
     _publish(ds, output, part, state_path)
     return ds
 

@@ -23,16 +23,21 @@ from .reasons import (
     QuasiSteady,
     no_data_name,
 )
-from .results import NOT_DONE, VARIABLE_DTYPES, Evaluation, map_variables
-from .section import evaluate_sections, evaluate_sections_static, section_system
+from .results import NOT_DONE, RESULT_VARS, VARIABLE_DTYPES, Evaluation, map_variables
+from .section import (
+    evaluate_sections,
+    evaluate_sections_static,
+    evaluate_sections_structures,
+    section_system,
+)
 from .span import evaluate_spans, evaluate_spans_static, span_system
 
 __all__ = [
     "CONFIDENCE_MEANINGS", "Evaluation", "Linearised", "NOT_DONE", "NO_DATA_MEANINGS", "NoData",
-    "QUASI_STEADY_MEANINGS", "QuasiSteady", "VARIABLE_DTYPES", "evaluate", "linear_system",
-    "linearise_model",
-    "map_arrays", "map_variables", "no_data_name", "position_system", "quasi_steady_flags",
-    "screen_flow",
+    "QUASI_STEADY_MEANINGS", "QuasiSteady", "RESULT_VARS", "VARIABLE_DTYPES", "evaluate",
+    "evaluate_structures", "linear_system", "linearise_model", "map_arrays",
+    "map_arrays_structures", "map_variables", "no_data_name", "position_system",
+    "quasi_steady_flags", "screen_flow", "shares_linearisation",
 ]
 
 
@@ -70,6 +75,41 @@ def map_arrays(model: Model, x, y) -> dict[str, np.ndarray]:
                                 strict=True)]
         out.update(field_confidence_arrays(subs, model.confidence_threshold))
     return out
+
+
+def shares_linearisation(model: Model) -> bool:
+    """Whether structures can be swapped under one linearisation of the model's flow
+    (:func:`evaluate_structures`): a section linearised at rest, quasi-static, without
+    sub-average fields. (A span's modal structure, a static equilibrium, which depends on
+    the stiffness, and the flow lag are evaluated one structure at a time.)"""
+    return (model.span is None and not model.static_equilibrium and model.time_lag == 0
+            and not model.sub_average_fields)
+
+
+def evaluate_structures(model: Model, structures, x, y) -> Evaluation:
+    """:func:`evaluate` of ``replace(model, structure=s)`` for every ``s`` of
+    ``structures`` at the flat positions ``x``, ``y`` [D], with the flow linearised once
+    per position (:func:`~wakeflutter.engine.section.evaluate_sections_structures`;
+    :func:`shares_linearisation` must hold). Rows are structure-major
+    (``len(structures) * x.size``); the values equal the per-structure evaluation bit for
+    bit."""
+    if not shares_linearisation(model):
+        raise ValueError("evaluate_structures: the model's structure cannot be swapped "
+                         "under one linearisation (a span, static equilibrium, flow lag or "
+                         "sub-average fields); evaluate one model per structure")
+    structures = list(structures)
+    res = evaluate_sections_structures(model, structures, x, y)
+    return res.labelled(structures[0].dofs)
+
+
+def map_arrays_structures(model: Model, structures, x, y) -> dict[str, np.ndarray]:
+    """:func:`map_arrays` of every structure of ``structures`` at flat positions ``x``,
+    ``y`` [D], each array of shape (len(structures), x.size) (see
+    :func:`evaluate_structures`)."""
+    structures = list(structures)
+    n_pos = np.asarray(x).size
+    out = evaluate_structures(model, structures, x, y).map_arrays()
+    return {k: v.reshape(len(structures), n_pos) for k, v in out.items()}
 
 
 def linear_system(model: Model, x, y) -> Linearised:

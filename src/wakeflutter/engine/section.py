@@ -57,6 +57,79 @@ def evaluate_sections(model: Model, x: np.ndarray, y: np.ndarray) -> Evaluation:
     return Evaluation(vc, kind.astype(np.int8), freq, reason)
 
 
+def evaluate_sections_structures(model: Model, structures, x: np.ndarray,
+                                 y: np.ndarray) -> Evaluation:
+    """:func:`evaluate_sections` for several structures at once, the flow linearised once.
+
+    The flow, its screening and the aerodynamic linearisation depend on the position, not
+    on the structure, so they are computed once for the batch of positions and paired
+    with every structure of ``structures`` (each a
+    :class:`~wakeflutter.core.structure.Structure` of the model's DOFs, e.g. one per
+    ``[sweep]`` combination of damping, detuning and tilt). Every (structure, position)
+    pair is then one row of a single call of the exact solver: no Python loop over the
+    structures. Each value is the same, bit for bit, as :func:`evaluate_sections` of
+    ``replace(model, structure=s)`` (rows are independent; ``tests/test_scale.py``).
+
+    Returns
+    -------
+    Evaluation
+        Of ``len(structures) * x.size`` rows, structure-major: row ``c * x.size + p`` is
+        structure c at position p.
+    """
+    x = np.asarray(x, dtype=float).ravel()
+    y = np.asarray(y, dtype=float).ravel()
+    structures = list(structures)
+    n_pos, n_str = x.size, len(structures)
+    if model.time_lag > 0:
+        raise CaseError(f"{model.case.source}: several structures per linearisation are "
+                        "implemented for the quasi-static model only (time_lag = 0)")
+    flow = model.field.evaluate(x, y)
+    reason, safe = screen_flow(model, flow)
+    ok = reason == NoData.NONE
+    lin = linearise_model(model, safe, x, y)
+    aero = stability.assemble(structures[0], lin, model.density, model.conductor_diameter)
+    n = aero.mass.shape[0]
+    cv = np.broadcast_to(aero.damping_per_speed, (n_pos, n, n))
+    kv = np.broadcast_to(aero.stiffness_per_speed2, (n_pos, n, n))
+    valid = np.tile(ok & lin.valid, n_str)
+    vc = np.empty(n_str * n_pos)
+    kind = np.empty(n_str * n_pos, dtype=np.int8)
+    freq = np.empty(n_str * n_pos)
+    # the solver scales by one mass matrix and one reference frequency: a group each
+    groups: dict[tuple, list[int]] = {}
+    for c, s in enumerate(structures):
+        if s.dofs != structures[0].dofs:
+            raise CaseError(f"{model.case.source}: structures of one batch must share their "
+                            f"degrees of freedom; expected '{structures[0].dofs}', found "
+                            f"'{s.dofs}'")
+        key = (np.asarray(s.mass_matrix, dtype=float).tobytes(), float(s.reference_frequency))
+        groups.setdefault(key, []).append(c)
+    for members in groups.values():
+        first = structures[members[0]]
+        rows = (np.asarray(members)[:, None] * n_pos + np.arange(n_pos)).ravel()
+        g = len(members)
+        system = stability.SystemMatrices(
+            mass=first.mass_matrix,
+            damping0=np.repeat(np.stack([structures[c].damping_matrix for c in members]),
+                               n_pos, axis=0),
+            damping_per_speed=np.tile(cv, (g, 1, 1)),
+            stiffness0=np.repeat(np.stack([structures[c].stiffness_matrix for c in members]),
+                                 n_pos, axis=0),
+            stiffness_per_speed2=np.tile(kv, (g, 1, 1)))
+        onset = stability.critical_speed(system, model.speed_max,
+                                         2 * np.pi * first.reference_frequency,
+                                         valid=valid[rows])
+        vc[rows], kind[rows], freq[rows] = (onset.critical_speed, onset.instability,
+                                            onset.frequency)
+    ok_all = np.tile(ok, n_str)
+    kind[~ok_all] = stability.NO_DATA
+    vc = np.where(ok_all, vc, np.nan)
+    freq = np.where(ok_all, freq, np.nan)
+    reason = np.tile(reason, n_str)
+    reason[(kind == stability.NO_DATA) & (reason == NoData.NONE)] = NoData.OUTSIDE
+    return Evaluation(vc, kind, freq, reason)
+
+
 def deflected_state(model: Model, x, y, q):
     """Position [D] and twist [rad] of sections at rest positions (x, y) displaced by q.
 
