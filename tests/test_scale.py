@@ -192,3 +192,109 @@ def test_runner_sweep_on_cluster_equals_serial(cluster, tmp_path):
     a = run_map(case, tmp_path / "a.nc", chunk_size=700)
     b = run_map(case, tmp_path / "b.nc", chunk_size=700, scheduler=cluster.scheduler_address)
     _equal(a, b)
+
+
+# --- sweeps of structures: the flow linearised once for every combination ---------------
+
+STRUCTURE_SWEEP = {"conductor.axis_angle": [0.0, 15.0], "conductor.frequency_ratio": [1.0, 1.2],
+                   "conductor.damping_ratio": [0.0, 0.01]}
+
+
+def _one_map_per_combination(case, sweep, **grid):
+    """The independent reference: a plain map (no [sweep]) of each combination, with the
+    combination's values written into [conductor] by hand, stacked in sweep order."""
+    f1 = case["conductor"]["frequencies"][0]
+    maps_ = []
+    for angle in sweep["conductor.axis_angle"]:
+        for ratio in sweep["conductor.frequency_ratio"]:
+            for zeta in sweep["conductor.damping_ratio"]:
+                conductor = {**case["conductor"], "axis_angle": angle,
+                             "frequencies": [f1, f1 * ratio], "damping_ratios": [zeta, zeta]}
+                maps_.append(stability_map({**case, "conductor": conductor}, **grid))
+    return maps_
+
+
+def _equal_to_stack(ds, maps_, sweep):
+    dims = [k.rpartition(".")[2] for k in sweep]
+    flat = ds.transpose(*dims, "y", "x")
+    for c, ref in enumerate(maps_):
+        idx = np.unravel_index(c, [len(v) for v in sweep.values()])
+        one = flat.isel(dict(zip(dims, idx, strict=True)))
+        for v in ref.data_vars:
+            np.testing.assert_array_equal(one[v].values, ref[v].values, err_msg=f"{c} {v}")
+
+
+@pytest.mark.parametrize("kernel", [True, False])
+def test_structure_sweep_equals_one_map_per_combination(monkeypatch, kernel):
+    """A sweep of damping (an undamped structure included), detuning and tilt (0°: exact
+    zeros off the diagonal of K) takes the path that linearises the flow once for all
+    combinations, and gives each combination's own map bit for bit, with the compiled
+    kernel and with the numpy reference solver."""
+    from wakeflutter.case import load_case
+    from wakeflutter.core import stability
+    from wakeflutter.maps import sweep_of
+
+    monkeypatch.setattr(stability, "USE_KERNEL", kernel)
+    case = {**CASE, "sweep": STRUCTURE_SWEEP}
+    assert sweep_of(load_case(case)).base is not None          # the shared-flow path
+    ds = stability_map(case)
+    _equal_to_stack(ds, _one_map_per_combination(CASE, STRUCTURE_SWEEP), STRUCTURE_SWEEP)
+    assert int((ds["instability"] == stability.FLUTTER).sum()) > 100   # not all stable
+
+
+def test_structure_sweep_blocks_stream_and_resume(tmp_path, monkeypatch):
+    """Streamed in blocks of 3 combinations × 5 rows (the last block of 2), stopped and
+    resumed, the sweep equals the per-combination maps."""
+    from wakeflutter import maps
+
+    monkeypatch.setattr(maps, "SWEEP_BLOCK", 3 * 5 * 61)
+    case = {**CASE, "sweep": STRUCTURE_SWEEP}
+    out = tmp_path / "s.nc"
+    assert run_map(case, out, chunk_size=5 * 61, stop_after=4) is None
+    ds = run_map(case, out, chunk_size=5 * 61, resume=True)
+    ref = _one_map_per_combination(CASE, STRUCTURE_SWEEP)
+    _equal_to_stack(ds, ref, STRUCTURE_SWEEP)
+    _equal_to_stack(xr.open_dataset(out), ref, STRUCTURE_SWEEP)
+
+
+def test_sweep_of_other_keys_keeps_one_model_per_combination():
+    from wakeflutter.case import load_case
+    from wakeflutter.maps import sweep_of
+
+    assert sweep_of(load_case({**CASE, "sweep": {"map.speed_max": [40.0, 60.0]}})).base is None
+    static = {**CASE, "map": {**CASE["map"], "static_equilibrium": True},
+              "sweep": {"conductor.damping_ratio": [0.005, 0.01]}}
+    assert sweep_of(load_case(static)).base is None
+
+
+def test_group_tasks():
+    from wakeflutter.parallel import group_tasks
+
+    assert group_tasks([3, 3, 3, 3, 3], 5) == [[0, 1], [2, 3], [4]]
+    assert group_tasks([10, 1, 1], 5) == [[0], [1, 2]]
+    assert group_tasks([], 5) == []
+
+
+def test_structure_sweep_on_cluster_in_several_tasks(cluster, tmp_path, monkeypatch):
+    """On the LocalCluster, in tasks of a few blocks each (so results arrive out of order,
+    several per task), the map and the streamed run equal the serial sweep bit for bit."""
+    from wakeflutter import maps, parallel
+
+    monkeypatch.setattr(parallel, "TASK_EVALUATIONS", 4000)
+    monkeypatch.setattr(maps, "SWEEP_BLOCK", 3 * 5 * 61)
+    case = {**CASE, "sweep": STRUCTURE_SWEEP}
+    serial = stability_map(case, chunk_size=5 * 61)
+    _equal(serial, stability_map(case, chunk_size=5 * 61,
+                                 scheduler=cluster.scheduler_address))
+    _equal(serial, run_map(case, tmp_path / "c.nc", chunk_size=5 * 61,
+                           scheduler=cluster.scheduler_address))
+
+
+def test_map_on_cluster_in_several_tasks(cluster, tmp_path, monkeypatch):
+    from wakeflutter import parallel
+
+    monkeypatch.setattr(parallel, "TASK_EVALUATIONS", 1000)
+    serial = stability_map(CASE)
+    _equal(serial, stability_map(CASE, chunk_size=300, scheduler=cluster.scheduler_address))
+    _equal(serial, run_map(CASE, tmp_path / "m.nc", chunk_size=300,
+                           scheduler=cluster.scheduler_address))

@@ -37,7 +37,6 @@ from .model import Model, build_model
 from .model.build import build_structure
 from .parallel import (
     STRUCTURE_KEYS,
-    TASK_EVALUATIONS,
     compute_block,
     dask_client,
     dask_map_arrays,
@@ -209,7 +208,7 @@ def _structure_sweep_map(sw: Sweep, xs, ys, chunk_size, progress, client=None):
         sizes = [(c1 - c0) * (j1 - j0) * xs.size for c0, c1, j0, j1 in blocks]
         results = stream_on_client(client, (
             (g, compute_block, remote, [units(b) for b in g])
-            for g in group_tasks(sizes, TASK_EVALUATIONS)))
+            for g in group_tasks(sizes)))
     for b, res in results:
         c0, c1, j0, j1 = blocks[b]
         for k in RESULT_VARS:

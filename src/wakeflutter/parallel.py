@@ -124,9 +124,11 @@ def run_units(fn, model, units) -> list:
     return [fn(model, *u) for u in units]
 
 
-def group_tasks(sizes, target: int = TASK_EVALUATIONS) -> list[list[int]]:
+def group_tasks(sizes, target: int | None = None) -> list[list[int]]:
     """Consecutive indices of ``sizes`` (evaluations of each chunk) grouped into tasks of
-    at least ``target`` evaluations each (the last may be smaller)."""
+    at least ``target`` (default :data:`TASK_EVALUATIONS`) evaluations each (the last may
+    be smaller)."""
+    target = TASK_EVALUATIONS if target is None else int(target)
     tasks, current, total = [], [], 0
     for i, size in enumerate(sizes):
         current.append(i)
