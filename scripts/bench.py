@@ -14,6 +14,13 @@ Each row also times the same engine with the numpy reference of the exact solver
 of the compiled kernel (``kernel_gain``) and their largest difference.
 
     python scripts/bench.py [--positions 1000000] [--naive 300] [--scaling] [--cases wake]
+    python scripts/bench.py --sweep-scale 10000 [--sweep-positions 10000]
+
+``--sweep-scale C`` runs only the sweep row: C combinations of damping, detuning and tilt
+× the positions of a grid, evaluated in blocks with the flow linearised once per block
+(the runner's path for a sweep of structures) and streamed to a classic-netCDF file, with
+the time per evaluation, the peak RSS, the same combinations by the per-combination path
+(one model each) on a sample, and the naive loop on random (combination, position) pairs.
 """
 
 from __future__ import annotations
@@ -289,6 +296,110 @@ def scaling(rng, sizes):
                           "peak_rss_mib": round(peak_rss_mib(), 1)}), flush=True)
 
 
+def sweep_combinations(n_combos: int):
+    """About ``n_combos`` combinations (damping ratio, f2/f1, tilt [deg]): an outer
+    product of 0.25, 0.25 and 0.5 of the decades (e.g. 10 x 10 x 100 for 10^4)."""
+    n_z = max(1, round(n_combos ** 0.25))
+    n_f = max(1, round(n_combos ** 0.25))
+    n_a = max(1, round(n_combos / (n_z * n_f)))
+    return {"conductor.damping_ratio": list(np.linspace(0.0025, 0.05, n_z)),
+            "conductor.frequency_ratio": list(np.linspace(1.0, 1.3, n_f)),
+            "conductor.axis_angle": list(np.linspace(-30.0, 30.0, n_a))}
+
+
+def sweep_scale(n_combos: int, n_positions: int, n_naive: int, tmp: Path, rng):
+    """The sweep row: blocks of (combinations x rows) by maps.Sweep.blocks and
+    parallel.compute_block into a part file, as runner._run_sweep streams them."""
+    import itertools
+
+    import netCDF4
+
+    from wakeflutter.case import load_case
+    from wakeflutter.maps import Sweep
+    from wakeflutter.model.build import build_structure
+    from wakeflutter.parallel import compute_block
+
+    side = int(round(math.sqrt(n_positions)))
+    xs, ys = np.linspace(3.0, 25.0, side), np.linspace(-3.0, 3.0, side)
+    case = load_case(BASE)
+    sweep = sweep_combinations(n_combos)
+    names = list(sweep)
+    combos = list(itertools.product(*(sweep[k] for k in names)))
+    t0 = time.perf_counter()
+    model = build_model(case)
+    structures = [build_structure(case.with_updates(dict(zip(names, v, strict=True))))
+                  for v in combos]
+    t_setup = time.perf_counter() - t0
+    sw = Sweep(names, combos, model, structures, case)
+    blocks = sw.blocks(ys.size, xs.size, maps.DEFAULT_CHUNK)
+    compute_block(model, structures[:2], xs, ys, 0, 1)            # warm-up (kernel load)
+    path = tmp / "sweep.part.nc"
+    shape = (len(combos), ys.size, xs.size)
+    t0, cpu0 = time.perf_counter(), time.process_time()
+    with netCDF4.Dataset(path, "w", format="NETCDF3_64BIT_OFFSET") as nc:
+        for dim, size in zip(("combination", "y", "x"), shape, strict=True):
+            nc.createDimension(dim, size)
+        variables = {k: nc.createVariable(k, dtype, ("combination", "y", "x"))
+                     for k, dtype in (("critical_speed", "f8"), ("instability", "i1"),
+                                      ("onset_frequency", "f8"), ("no_data_reason", "i1"))}
+        for c0, c1, j0, j1 in blocks:
+            res = compute_block(model, structures[c0:c1], xs, ys, j0, j1)
+            for k, var in variables.items():
+                var[c0:c1, j0:j1, :] = res[k]
+            nc.sync()
+    t_run, cpu_run = time.perf_counter() - t0, time.process_time() - cpu0
+    evaluations = int(np.prod(shape))
+    # the per-combination path (one model per combination, the flow linearised for each)
+    # on a sample of combinations: bit for bit, and its time per evaluation
+    sample = rng.choice(len(combos), size=min(len(combos), 20), replace=False)
+    gx, gy = np.meshgrid(xs, ys)
+    identical = True
+    t_per = 0.0
+    with netCDF4.Dataset(path) as nc:
+        nc.set_auto_mask(False)
+        for c in sample:
+            t1 = time.perf_counter()
+            one = evaluate(build_model(sw.sub_case(int(c))), gx.ravel(), gy.ravel())
+            t_per += time.perf_counter() - t1
+            for k in ("critical_speed", "instability", "onset_frequency", "no_data_reason"):
+                identical &= np.array_equal(np.asarray(nc.variables[k][c]).ravel(),
+                                            getattr(one, k), equal_nan=True)
+        # the naive loop on random (combination, position) pairs
+        pairs = [(int(rng.integers(len(combos))), int(rng.integers(ys.size)),
+                  int(rng.integers(xs.size))) for _ in range(n_naive)]
+        engine_vc = np.array([nc.variables["critical_speed"][c, j, i] for c, j, i in pairs])
+        engine_kind = np.array([nc.variables["instability"][c, j, i] for c, j, i in pairs])
+    engine_vc = np.where(np.isin(engine_kind, stability.UNSTABLE_KINDS), engine_vc, np.nan)
+    t1 = time.perf_counter()
+    naive_vc = np.empty(len(pairs))
+    for p, (c, j, i) in enumerate(pairs):
+        one_model = sw.model(c, case)
+        naive_vc[p] = naive(one_model, xs[i:i + 1], ys[j:j + 1])[0][0]
+    t_naive = time.perf_counter() - t1
+    rel, missed, spurious = compare(engine_vc, naive_vc)
+    per_eval = t_run / evaluations
+    per_combination = t_per / (len(sample) * xs.size * ys.size)
+    line = {"case": "sweep of structures: damping x detuning x tilt, streamed",
+            "combinations": len(combos), "positions": int(xs.size * ys.size),
+            "evaluations": evaluations, "seconds": round(t_run, 2),
+            "setup_seconds": round(t_setup, 2),
+            "microseconds_per_evaluation": round(1e6 * per_eval, 3),
+            "cpu_seconds": round(cpu_run, 2),
+            "cpu_microseconds_per_evaluation": round(1e6 * cpu_run / evaluations, 3),
+            "per_combination_path_microseconds_per_evaluation":
+                round(1e6 * per_combination, 3),
+            "shared_flow_gain": round(per_combination / per_eval, 2),
+            "identical_to_per_combination_path": bool(identical),
+            "naive_evaluations_per_second": round(len(pairs) / t_naive, 2),
+            "speedup": round(t_naive / len(pairs) / per_eval, 1),
+            "max_rel_diff_critical_speed": rel, "onsets_missed_by_naive": missed,
+            "onsets_only_naive": spurious, "peak_rss_mib": round(peak_rss_mib(), 1),
+            "file_mib": round(path.stat().st_size / 2**20, 1),
+            "projected_hours_1e9_here": round(1e9 * per_eval / 3600, 2)}
+    print(json.dumps(line), flush=True)
+    return line
+
+
 def main():
     import tempfile
 
@@ -300,7 +411,17 @@ def main():
     ap.add_argument("--cases", default="all",
                     help="comma-separated subset: wake, grid, force, static, torsion, sag, "
                          "straight, lag")
+    ap.add_argument("--sweep-scale", type=int, default=0, metavar="C",
+                    help="only the sweep row: C combinations x --sweep-positions")
+    ap.add_argument("--sweep-positions", type=int, default=10_000)
     args = ap.parse_args()
+    if args.sweep_scale:
+        import tempfile
+
+        with tempfile.TemporaryDirectory() as tmpd:
+            sweep_scale(args.sweep_scale, args.sweep_positions, args.naive, Path(tmpd),
+                        np.random.default_rng(2026))
+        return
     wanted = set(args.cases.split(",")) if args.cases != "all" else None
 
     def run(key, *a, **k):
