@@ -106,14 +106,16 @@ def main():
     serial_runs = [numba.get_num_threads()]
     if args.serial_one_thread:
         serial_runs.append(1)
-    ref = serial = None
+    ref = None
+    serial = {}
     for threads in serial_runs:
         numba.set_num_threads(threads)
         t0 = time.perf_counter()
         ds = stability_map(case)
         dt = time.perf_counter() - t0
         if ref is None:
-            ref, serial = ds, dt
+            ref = ds
+        serial[threads] = dt
         print(json.dumps({"mode": "serial", "kernel_threads": threads, "positions": n * n,
                           "seconds": round(dt, 3)}), flush=True)
         del ds
@@ -127,7 +129,9 @@ def main():
             dt = time.perf_counter() - t0
         print(json.dumps({"mode": "dask", "workers": workers, "positions": n * n,
                           "seconds": round(dt, 3),
-                          "speedup_vs_serial": round(serial / dt, 2),
+                          "speedup_vs_serial": round(serial[serial_runs[0]] / dt, 2),
+                          **({"speedup_vs_serial_one_thread": round(serial[1] / dt, 2)}
+                             if 1 in serial else {}),
                           "identical_to_serial": _same(ds, ref)}), flush=True)
         del ds
 

@@ -80,6 +80,10 @@ def dask_client(workers=None, scheduler=None, timeout: float = 5.0):
     # A 64 MiB mmap threshold restores the in-process speed (docs/scaling.md).
     environ = dict(dask.config.get("distributed.nanny.pre-spawn-environ", {}))
     environ.setdefault("MALLOC_MMAP_THRESHOLD_", str(64 * 2**20))
+    # and Dask's own 64 KiB trim threshold gives the heap back after every chunk, to be
+    # page-faulted in again by the next (a chunk ~20 % slower, measured): keep 256 MiB
+    if str(environ.get("MALLOC_TRIM_THRESHOLD_", "65536")) == "65536":
+        environ["MALLOC_TRIM_THRESHOLD_"] = str(256 * 2**20)
     # one worker process per core: the compiled kernel's own threads (numba prange) would
     # only oversubscribe the cores (its OpenMP threads spin between calls)
     environ.setdefault("NUMBA_NUM_THREADS", "1")
