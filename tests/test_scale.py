@@ -298,3 +298,32 @@ def test_map_on_cluster_in_several_tasks(cluster, tmp_path, monkeypatch):
     _equal(serial, stability_map(CASE, chunk_size=300, scheduler=cluster.scheduler_address))
     _equal(serial, run_map(CASE, tmp_path / "m.nc", chunk_size=300,
                            scheduler=cluster.scheduler_address))
+
+
+def test_structure_sweep_dataset_is_the_stacked_one():
+    """The sweep of structures is packaged at once (structure_sweep_dataset), not one
+    dataset per combination; it is identical — variables, dtypes, coordinates, attributes,
+    quasi-steady flags (near-wake positions included) — to stacking one plain map per
+    combination with stack_sweep."""
+    from wakeflutter.case import load_case
+    from wakeflutter.maps import _single_map, map_positions, stack_sweep, sweep_of
+
+    base = drake_case("pack", f1=1.0, f2=1.1, nx=31, ny=27, x=(2, 24))
+    # a high quasi-steady minimum, so that some onsets are flagged as below it
+    base["map"] = {**base["map"], "quasi_steady_min_reduced_velocity": 400.0}
+    case = load_case({**base,
+                      "sweep": {"conductor.axis_angle": [0.0, 15.0],
+                                "conductor.frequency_ratio": [1.0, 1.2, 1.3],
+                                "conductor.damping_ratio": [0.0, 0.01]}})
+    sw = sweep_of(case)
+    xs, ys = map_positions(case)
+    new = stability_map(case)
+    old = stack_sweep([_single_map(sw.sub_case(c), xs, ys, 16384, False)
+                       for c in range(len(sw.combos))], case.data["sweep"], sw.names)
+    new.attrs.pop("history")
+    old.attrs.pop("history")
+    xr.testing.assert_identical(new, old)
+    for v in old.variables:
+        assert new[v].dtype == old[v].dtype, v
+    assert int((old["quasi_steady_flags"] & 2).sum()) > 0     # near-wake flags exercised
+    assert int((old["quasi_steady_flags"] & 1).sum()) > 0     # low reduced velocity too

@@ -217,9 +217,37 @@ def _structure_sweep_map(sw: Sweep, xs, ys, chunk_size, progress, client=None):
             bar.update((c1 - c0) * (j1 - j0) * xs.size)
     if bar is not None:
         bar.close()
-    maps_ = [map_dataset(sw.model(c), xs, ys, {k: v[c] for k, v in arrays.items()})
-             for c in range(len(sw.combos))]
-    return stack_sweep(maps_, sw.case.data["sweep"], sw.names)
+    return structure_sweep_dataset(sw, xs, ys, arrays)
+
+
+def structure_sweep_dataset(sw: Sweep, xs, ys, arrays: dict) -> xr.Dataset:
+    """The sweep map of a sweep of structures from its arrays (each (combination, y, x)):
+    the same dataset as :func:`stack_sweep` of one :func:`map_dataset` per combination,
+    built at once (per-combination datasets cost ~14 ms each: minutes for 10⁴)."""
+    first = map_dataset(sw.model(0), xs, ys, {k: v[0] for k, v in arrays.items()})
+    sweep = sw.case.data["sweep"]
+    dims = [sweep_dim(k) for k in sw.names]
+    shape = [len(sweep[k]) for k in sw.names]
+    f1 = np.array([s.reference_frequency for s in sw.structures])[:, None, None]
+    vc = arrays["critical_speed"]
+    rv = vc / (f1 * sw.base.conductor_diameter)
+    gx, gy = np.meshgrid(np.asarray(xs, float), np.asarray(ys, float))
+    near = quasi_steady_flags(sw.base, gx, gy, np.full(gx.shape, np.nan))
+    with np.errstate(invalid="ignore"):
+        low = np.isfinite(rv) & (rv < sw.base.quasi_steady_min_reduced_velocity)
+    flags = (near[None] | np.where(low, np.int8(QuasiSteady.LOW_REDUCED_VELOCITY),
+                                   np.int8(0))).astype(np.int8)
+    full = {**{k: np.asarray(arrays[k]).astype(first[k].dtype, copy=False)
+               for k in arrays}, "reduced_velocity": rv, "quasi_steady_flags": flags}
+    out = xr.Dataset(
+        {v: ((*dims, "y", "x"), full[v].reshape((*shape, ys.size, xs.size)),
+             dict(first[v].attrs)) for v in first.data_vars},
+        coords={c: first.coords[c] for c in first.coords}, attrs=dict(first.attrs))
+    for d, k in zip(dims, sw.names, strict=True):
+        out = out.assign_coords({d: (d, np.asarray(sweep[k]), {
+            "long_name": k, "units": _sweep_units(k)})})
+    out.attrs["sweep"] = ", ".join(sw.names)
+    return out
 
 
 def stack_sweep(maps: list, sweep: dict, names: list) -> xr.Dataset:

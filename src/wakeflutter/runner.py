@@ -57,6 +57,7 @@ from .maps import (
     map_positions,
     stability_map,
     stack_sweep,
+    structure_sweep_dataset,
     sweep_of,
     write_map,
 )
@@ -430,14 +431,18 @@ def _run_sweep(case, output, part, state_path, xs, ys, chunk_size, workers, sche
         bar.close()
     if len(done) < len(plan):
         return None
-    maps_ = []
     with netCDF4.Dataset(part) as nc:
         nc.set_auto_mask(False)
-        for c in range(len(sw.combos)):
-            sub = sw.sub_case(c)
-            arrays = {k: np.array(nc.variables[k][c]) for k in result_vars(sub)}
-            maps_.append(map_dataset(sw.model(c, sub), xs, ys, arrays))
-    ds = stack_sweep(maps_, case.data["sweep"], sw.names)
+        if sw.base is not None:
+            ds = structure_sweep_dataset(sw, xs, ys, {k: np.array(nc.variables[k][:])
+                                                      for k in result_vars(case)})
+        else:
+            maps_ = []
+            for c in range(len(sw.combos)):
+                sub = sw.sub_case(c)
+                arrays = {k: np.array(nc.variables[k][c]) for k in result_vars(sub)}
+                maps_.append(map_dataset(sw.model(c, sub), xs, ys, arrays))
+            ds = stack_sweep(maps_, case.data["sweep"], sw.names)
     _publish(ds, output, part, state_path)
     return ds
 
