@@ -327,3 +327,31 @@ def test_structure_sweep_dataset_is_the_stacked_one():
         assert new[v].dtype == old[v].dtype, v
     assert int((old["quasi_steady_flags"] & 2).sum()) > 0     # near-wake flags exercised
     assert int((old["quasi_steady_flags"] & 1).sum()) > 0     # low reduced velocity too
+
+
+def test_stream_on_client_keeps_a_bounded_window(cluster):
+    """At most ``window`` tasks are in flight: each task records the in-flight count the
+    client sees when it is submitted, and results come back complete and in their ids."""
+    from dask.distributed import Client
+
+    from wakeflutter.parallel import stream_on_client
+
+    with Client(cluster.scheduler_address, set_as_default=False) as client:
+        submitted = []
+
+        def tasks():
+            for k in range(12):
+                submitted.append(k)
+                yield [2 * k, 2 * k + 1], _double, None, [(k,), (k + 100,)]
+
+        seen = {}
+        for i, res in stream_on_client(client, tasks(), window=3):
+            # when a result arrives, no more than window tasks beyond it were submitted
+            assert len(submitted) <= len(seen) // 2 + 1 + 3
+            seen[i] = res
+    assert seen == {**{2 * k: 2 * k for k in range(12)},
+                    **{2 * k + 1: 2 * (k + 100) for k in range(12)}}
+
+
+def _double(_model, k):
+    return 2 * k

@@ -152,13 +152,17 @@ def stream_on_client(client, tasks, window: int | None = None):
     ``tasks`` is an iterable of ``(ids, fn, model, units)``: the task computes
     ``fn(model, *u)`` for each ``u`` of ``units``, the results belonging to ``ids`` in
     order. ``model`` should be a future of a scattered model (:func:`scatter_model`). At
-    most ``window`` tasks (default two per worker thread, plus two) are in flight.
+    most ``window`` tasks (default two per worker thread, plus two, counted again as tasks
+    complete) are in flight.
     """
     from dask.distributed import as_completed
 
-    if window is None:
-        threads = sum(client.nthreads().values()) or 1
-        window = 2 * threads + 2
+    def limit() -> int:
+        if window is not None:
+            return int(window)
+        # asked again as tasks complete: workers of a job-queue cluster arrive late
+        return 2 * (sum(client.nthreads().values()) or 1) + 2
+
     tasks = iter(tasks)
     pending = as_completed()
     ids_of = {}
@@ -173,13 +177,16 @@ def stream_on_client(client, tasks, window: int | None = None):
         pending.add(fut)
         return True
 
-    for _ in range(window):
-        if not submit_next():
-            break
+    def refill():
+        most = limit()
+        while len(ids_of) < most and submit_next():
+            pass
+
+    refill()
     for fut in pending:
         results = fut.result()
         yield from zip(ids_of.pop(fut), results, strict=True)
-        submit_next()
+        refill()
 
 
 def scatter_model(client, model):
