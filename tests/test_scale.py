@@ -355,3 +355,19 @@ def test_stream_on_client_keeps_a_bounded_window(cluster):
 
 def _double(_model, k):
     return 2 * k
+
+
+def test_sweep_resume_refuses_a_part_cut_differently(tmp_path, monkeypatch):
+    """The part state numbers the chunks: a resume whose sweep would be cut into other
+    blocks (another block size; or a part of the older one-combination-per-chunk plan,
+    which lacks the item) is refused, not read with the chunk numbers meaning others."""
+    from wakeflutter import maps
+    from wakeflutter.errors import UsageError
+
+    case = {**CASE, "sweep": STRUCTURE_SWEEP}
+    out = tmp_path / "s.nc"
+    monkeypatch.setattr(maps, "SWEEP_BLOCK", 3 * 5 * 61)
+    run_map(case, out, chunk_size=5 * 61, stop_after=2)
+    monkeypatch.setattr(maps, "SWEEP_BLOCK", 2 * 5 * 61)
+    with pytest.raises(UsageError, match="sweep chunks"):
+        run_map(case, out, chunk_size=5 * 61, resume=True)

@@ -359,6 +359,9 @@ def _run_sweep(case, output, part, state_path, xs, ys, chunk_size, workers, sche
     sw = sweep_of(case)
     plan = sw.blocks(ys.size, xs.size, chunk_size)
     parts = fingerprint_parts(case, xs, ys, chunk_size)
+    # the chunks are numbered in the part state: a resume must cut the sweep the same way
+    # (blocks of several combinations since issue 17; a part without this item is refused)
+    parts["sweep chunks"] = hashlib.sha256(json.dumps(plan).encode()).hexdigest()
     fingerprint = hashlib.sha256(json.dumps(parts, sort_keys=True).encode()).hexdigest()
     shape = (len(sw.combos), ys.size, xs.size)
 
