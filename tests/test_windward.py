@@ -394,3 +394,24 @@ def test_a_validated_case_validated_again_has_no_windward_conductor():
 
     assert build_model(again(_case())).windward is None
     assert build_model(again(_case({"wake_convection": 1.0}))).windward is not None
+
+
+def test_a_swept_windward_case_equals_one_map_per_combination():
+    """A [sweep] of the conductor's damping with a [windward] twin: the twin's damping
+    follows [conductor] in each combination's own model, so the sweep must not take the
+    path that swaps only the leeward structure under one linearisation. Reference: a
+    plain map of each combination, its damping written into [conductor] by hand."""
+    from wakeflutter.maps import stability_map, sweep_of
+
+    base = _case({"coupling_stiffness": [40.0, 40.0]})
+    zetas = [0.002, 0.03]
+    swept = {**base, "sweep": {"conductor.damping_ratio": zetas}}
+    assert sweep_of(load_case(swept)).base is None
+    ds = stability_map(swept)
+    for k, zeta in enumerate(zetas):
+        one = {**base, "conductor": {**base["conductor"], "damping_ratios": [zeta, zeta]}}
+        ref = stability_map(one)
+        np.testing.assert_array_equal(ds["critical_speed"].isel(damping_ratio=k).values,
+                                      ref["critical_speed"].values)
+    assert not np.array_equal(ds["critical_speed"].isel(damping_ratio=0).values,
+                              ds["critical_speed"].isel(damping_ratio=1).values)
