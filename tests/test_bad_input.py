@@ -79,6 +79,21 @@ def _socket(path):
     s.close()
 
 
+def _overclaimed_state(d):
+    """A resumable run whose state then claims chunks done that the part never got (a
+    crash between the two writes, or a hand edit): the resume published them as no-data
+    with no reason, exit 0."""
+    import json
+
+    from wakeflutter.runner import run_map
+
+    _case_file(d)
+    run_map(d / "case.toml", d / "m.nc", chunk_size=3, stop_after=1)
+    state = json.loads((d / ".m.nc.part.json").read_text())
+    state["done"] = [0, 1]
+    (d / ".m.nc.part.json").write_text(json.dumps(state))
+
+
 def _damaged_part(d):
     """A resumable run whose part file was then overwritten with junk."""
     from wakeflutter.runner import run_map
@@ -465,6 +480,9 @@ ROWS = [
         (d / ".m.nc.part.json").write_text('{"fingerprint": "abc"}')),
      ["map", "{d}/case.toml", "-o", "{d}/m.nc", "--resume"], 1,
      [".m.nc.part.json", "expected a JSON object with 'done'", "without --resume"]),
+    ("a part state that claims chunks the part does not hold", _overclaimed_state,
+     ["map", "{d}/case.toml", "-o", "{d}/m.nc", "--resume", "--chunk-size", "3"], 1,
+     [".m.nc.part", "records as done hold no result", "without --resume"]),
     ("damaged .part on --resume", _damaged_part,
      ["map", "{d}/case.toml", "-o", "{d}/m.nc", "--resume", "--chunk-size", "3"], 1,
      [".m.nc.part", "damaged", "without --resume"]),

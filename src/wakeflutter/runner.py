@@ -203,6 +203,7 @@ def run_map(case, output, *, x=None, y=None, chunk_size: int = DEFAULT_CHUNK,
             with nc:
                 nc.set_auto_mask(False)
                 _check_part_shape(nc, part, case, ys.size, xs.size)
+                _check_done_rows(nc, part, state_path, [plan[i] for i in sorted(done)])
 
                 def write(i, res):
                     j0, j1 = plan[i]
@@ -476,7 +477,36 @@ def _publish(ds, output, part: Path, state_path: Path, writer=write_map) -> None
     """Write the finished map by ``writer``; its part files go once it is in place (inside
     a CLI run the map is published together with the plot, so the parts are kept till
     then)."""
+    _check_complete(ds, part, state_path)
     writer(ds, output)
+
+
+def _check_done_rows(nc, part: Path, state_path: Path, rows) -> None:
+    """Refuse to resume when rows the state records as done still hold the part's 'not
+    done' fill (no data for no reason), before anything more is computed."""
+    for j0, j1 in rows:
+        kind = np.asarray(nc.variables["instability"][j0:j1, :])
+        reason = np.asarray(nc.variables["no_data_reason"][j0:j1, :])
+        n = int(((kind == NOT_DONE["instability"])
+                 & (reason == NOT_DONE["no_data_reason"])).sum())
+        if n:
+            raise DataError(f"{part}: damaged part file: {n} position(s) that "
+                            f"{state_path.name} records as done hold no result; rerun "
+                            "without --resume to start over")
+
+
+def _check_complete(ds, part: Path, state_path: Path) -> None:
+    """Refuse a map with positions still holding the part file's 'not done' fill (no
+    data for no reason): the state recorded chunks done that the part does not hold."""
+    if "no_data_reason" not in ds or "instability" not in ds:
+        return
+    blank = (ds["instability"] == NOT_DONE["instability"]) & (
+        ds["no_data_reason"] == NOT_DONE["no_data_reason"])
+    n = int(blank.sum())
+    if n:
+        raise DataError(f"{part}: damaged part file: {n} position(s) that {state_path.name} "
+                        "records as done hold no result; rerun without --resume to start "
+                        "over")
 
     def remove_parts():
         for p in (part, state_path):

@@ -46,7 +46,7 @@ def positive_float(text: str) -> float:
     """An argparse type: a finite number > 0."""
     v = finite_float(text)
     if v <= 0:
-        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}")
+        raise argparse.ArgumentTypeError(f"expected a positive number (> 0), got {text!r}")
     return v
 
 
