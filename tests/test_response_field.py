@@ -492,3 +492,21 @@ def test_force_psd_local_model():
     expected = 4.0 * np.einsum("ia,fab,jb->fij", gg, big, gg)
     np.testing.assert_allclose(core.force_psd_local(g, mat, coh, 2.0), expected, rtol=1e-10,
                                atol=1e-14)
+
+
+def test_natural_frequencies_above_the_stored_spectra_are_named(tmp_path):
+    """Below V0 = f1 D / n_top the lowest natural frequency lies above the file's last
+    reduced frequency (n_top = 4 St here): the forcing there is zero and the RMS silently
+    fell (a careless user's trial: three-fold at one speed). Now a warning says so; on the
+    resonance (0.1405 m/s, well inside the stored range) nothing is said."""
+    import warnings
+
+    case = _field_case(tmp_path)
+    d = SECTION["conductor"]["diameter"]
+    f1 = min(SECTION["conductor"]["frequencies"])
+    v_limit = f1 * d / (4 * STROUHAL)
+    with pytest.warns(UserWarning, match=r"lies above the stored spectra.*end at f D/V0 = 0\.8"):
+        buffeting_response(case, X, Y, speeds=[0.5 * v_limit])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", UserWarning)
+        buffeting_response(case, X, Y, speeds=[0.1405])

@@ -9,6 +9,7 @@ position (where the RMS grows without bound).
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -205,6 +206,7 @@ def position_response(model, x, y, speeds, *, defaulted=False, critical=None,
                 natural, spectra, model.speed_max if critical is None else critical))
         # the wake's own peak St V0/D can lie above the resonances: keep it in the range
         f_default = max(4.0 * natural.max(), 2.0 * spectra.peak_frequency(speeds.max()))
+        _warn_beyond_stored(natural.min(), spectra, speeds)
     else:
         if spectra is None:
             spectra = turbulence_spectra(case)
@@ -307,6 +309,23 @@ def field_spectra(model, x: float, y: float):
     if model.span is not None:
         xs, ys = strip_positions(model.span, xs, ys)
     return local_spectra(case.resolve(name), xs.ravel(), ys.ravel(), model.wake_diameter)
+
+
+def _warn_beyond_stored(f_natural: float, spectra, speeds) -> None:
+    """Say where the lowest natural frequency lies above the stored spectra's end
+    (f D/V0 beyond the field's reduced frequencies): the forcing there is taken as zero,
+    so the response at those speeds is underestimated, not computed."""
+    n_top = float(np.max(spectra.reduced_frequency))
+    v_limit = f_natural * spectra.diameter / n_top
+    low = np.asarray(speeds)[np.asarray(speeds) < v_limit]
+    if low.size:
+        warnings.warn(
+            f"[turbulence] spectrum = \"field\": below V0 = {v_limit:.4g} m/s the lowest "
+            f"natural frequency {f_natural:.4g} Hz lies above the stored spectra, which end "
+            f"at f D/V0 = {n_top:.4g}; the forcing there is taken as zero, so the response "
+            f"at {low.size} of the speeds ({low.min():.4g} ... {low.max():.4g} m/s) is "
+            "underestimated (import the sequence without --max-reduced-frequency, or "
+            "sample it faster)", UserWarning, stacklevel=3)
 
 
 def vortex_resonance_speeds(natural, spectra, top: float, points: int = 21) -> np.ndarray:

@@ -480,6 +480,13 @@ def _publish(ds, output, part: Path, state_path: Path, writer=write_map) -> None
     _check_complete(ds, part, state_path)
     writer(ds, output)
 
+    def remove_parts():
+        for p in (part, state_path):
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(p)
+
+    when_published(remove_parts)
+
 
 def _check_done_rows(nc, part: Path, state_path: Path, rows) -> None:
     """Refuse to resume when rows the state records as done still hold the part's 'not
@@ -507,13 +514,6 @@ def _check_complete(ds, part: Path, state_path: Path) -> None:
         raise DataError(f"{part}: damaged part file: {n} position(s) that {state_path.name} "
                         "records as done hold no result; rerun without --resume to start "
                         "over")
-
-    def remove_parts():
-        for p in (part, state_path):
-            with contextlib.suppress(FileNotFoundError):
-                os.unlink(p)
-
-    when_published(remove_parts)
 
 
 def _sweep_vars(case) -> dict[str, type]:
