@@ -132,7 +132,7 @@ def grid_axis(where, value):
         missing = [k for k in allowed if k not in value]
         if missing:
             raise CaseError(f"{where}: missing {', '.join(missing)} "
-                            "(expected {{ start = ..., stop = ..., num = ... }})")
+                            "(expected { start = ..., stop = ..., num = ... })")
         start = number()(f"{where}.start", value["start"])
         stop = number()(f"{where}.stop", value["stop"])
         num = integer(1)(f"{where}.num", value["num"])

@@ -20,7 +20,8 @@ class Parser(argparse.ArgumentParser):
     """An argument parser whose usage errors are one line and exit status 2."""
 
     def error(self, message):
-        raise UsageError(f"{self.prog}: {message}")
+        # the top-level parser's name is already the message's prefix ("wakeflutter: ")
+        raise UsageError(message if self.prog == "wakeflutter" else f"{self.prog}: {message}")
 
 
 def add_debug(parser: argparse.ArgumentParser) -> None:

@@ -215,6 +215,12 @@ def _import_sequence(args, opts: dict) -> int:
 
 
 def cmd_field_info(args) -> int:
+    if isinstance(args.source, str) and any(c in args.source for c in "*?[") \
+            and not Path(args.source).exists():
+        raise UsageError(f"{args.source}: a pattern of snapshot files; `field info` reads one "
+                         "field: import the sequence first (wakeflutter field import "
+                         f"'{args.source}' -o OUT.nc --time-mean --sampling-interval DT) and "
+                         "ask about OUT.nc, or name one snapshot")
     report = field_report(_read(args), source=args.source)
     stats = statistics_info(args.source)
     if args.json:

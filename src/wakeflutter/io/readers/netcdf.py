@@ -177,8 +177,8 @@ def _reduce_dims(a, xdim, ydim, time_mean, where):
             a = a.mean(d, skipna=True, keep_attrs=True)
         else:
             raise FieldError(f"{where}: variable {a.name} has dimension '{d}' of length "
-                             f"{a.sizes[d]} besides {ydim}, {xdim}; pass time_mean=True to "
-                             "average over it (or select one slice first)")
+                             f"{a.sizes[d]} besides {ydim}, {xdim}; average over it with "
+                             "time_mean=True (CLI: --time-mean), or select one slice first")
     return a
 
 
