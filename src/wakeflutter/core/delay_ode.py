@@ -42,6 +42,10 @@ def integrate_delayed(acceleration, q0, dq0, h: float, steps: int, delays, histo
                 out.append(stage_q)
                 continue
             p = (t - tau) / h
+            if abs(p - round(p)) < 1e-9 * max(1.0, abs(p)):
+                # on a stored step to rounding (τ a multiple of h): take that sample; a
+                # fraction of 1e-16 past it would weigh in q[j + 1], not yet computed
+                p = float(round(p))
             if p <= 0:
                 out.append(history(t - tau))
                 continue
