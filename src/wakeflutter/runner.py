@@ -24,12 +24,9 @@ of every file the case names.
 
 from __future__ import annotations
 
-import contextlib
 import hashlib
 import itertools
 import json
-import os
-import stat
 import sys
 from pathlib import Path
 
@@ -40,7 +37,7 @@ import xarray as xr
 from ._version import __version__
 from .case import case_files, load_case
 from .core import stability
-from .engine import NOT_DONE, VARIABLE_DTYPES, map_variables
+from .engine import VARIABLE_DTYPES, map_variables
 from .errors import DataError, UsageError
 from .io.atomic import (
     COMPANION_SUFFIX,
@@ -48,8 +45,6 @@ from .io.atomic import (
     is_discard,
     named_write_errors,
     output_lock,
-    private_temp,
-    when_published,
 )
 from .maps import (
     DEFAULT_CHUNK,
@@ -71,6 +66,17 @@ from .parallel import (
     scatter_model,
     stream_on_client,
 )
+from .partfiles import (
+    _check_done_rows,
+    _check_part_shape,
+    _create_part,
+    _create_plain_part,
+    _create_sweep_part,
+    _open_part,
+    _publish,
+    _write_state,
+    result_vars,
+)
 from .response_map import (
     RESPONSE_MAP_CHUNK,
     ResponseMapper,
@@ -83,12 +89,6 @@ from .response_map import (
 def chunk_plan(ny: int, nx: int, chunk_size: int) -> list[tuple[int, int]]:
     """Row ranges [j0, j1) of about ``chunk_size`` positions each."""
     return row_chunks(ny, nx, chunk_size)
-
-
-def result_vars(case) -> tuple[str, ...]:
-    """The computed map variables of a case (without a sweep)."""
-    return map_variables(bool(case["map"]["static_equilibrium"]), bool(case["span"]),
-                         bool(case["map"]["field_confidence"]))
 
 
 def file_digest(path) -> str:
@@ -373,7 +373,7 @@ def _run_sweep(case, output, part, state_path, xs, ys, chunk_size, workers, sche
     with dask_client(workers, scheduler, scheduler_timeout) as client:
         done, todo, nc = _open_part(
             output, part, state_path, parts, fingerprint, len(plan), resume, stop_after,
-            create=lambda: _create_sweep_part(part, case, shape))
+            create=lambda: _create_sweep_part(part, _sweep_vars(case), shape))
         bar = _bar(progress, int(np.prod(shape)), len(plan), done,
                    [(0, evaluations(i) // xs.size) for i in range(len(plan))], xs.size)
         with nc:
@@ -451,71 +451,6 @@ def _run_sweep(case, output, part, state_path, xs, ys, chunk_size, workers, sche
     return ds
 
 
-def _open_part(output, part: Path, state_path: Path, parts, fingerprint, n_chunks: int,
-               resume: bool, stop_after, create):
-    """The chunks already done (from a resumable part, else a new part made by ``create``),
-    the chunks still to do, and the part file open for writing."""
-    done: set[int] = set()
-    if resume and part.exists() and state_path.exists():
-        done = _resume_state(output, part, state_path, parts, fingerprint, n_chunks)
-    else:
-        with named_write_errors(part):
-            create()
-            _write_state(state_path, fingerprint, done, parts)
-    todo = [i for i in range(n_chunks) if i not in done]
-    if stop_after is not None:
-        todo = todo[:stop_after]
-    try:
-        nc = netCDF4.Dataset(part, "r+")
-    except (OSError, RuntimeError) as exc:
-        raise DataError(f"{part}: damaged part file ({exc}); rerun without --resume "
-                        "to start over") from None
-    return done, todo, nc
-
-
-def _publish(ds, output, part: Path, state_path: Path, writer=write_map) -> None:
-    """Write the finished map by ``writer``; its part files go once it is in place (inside
-    a CLI run the map is published together with the plot, so the parts are kept till
-    then)."""
-    _check_complete(ds, part, state_path)
-    writer(ds, output)
-
-    def remove_parts():
-        for p in (part, state_path):
-            with contextlib.suppress(FileNotFoundError):
-                os.unlink(p)
-
-    when_published(remove_parts)
-
-
-def _check_done_rows(nc, part: Path, state_path: Path, rows) -> None:
-    """Refuse to resume when rows the state records as done still hold the part's 'not
-    done' fill (no data for no reason), before anything more is computed."""
-    for j0, j1 in rows:
-        kind = np.asarray(nc.variables["instability"][j0:j1, :])
-        reason = np.asarray(nc.variables["no_data_reason"][j0:j1, :])
-        n = int(((kind == NOT_DONE["instability"])
-                 & (reason == NOT_DONE["no_data_reason"])).sum())
-        if n:
-            raise DataError(f"{part}: damaged part file: {n} position(s) that "
-                            f"{state_path.name} records as done hold no result; rerun "
-                            "without --resume to start over")
-
-
-def _check_complete(ds, part: Path, state_path: Path) -> None:
-    """Refuse a map with positions still holding the part file's 'not done' fill (no
-    data for no reason): the state recorded chunks done that the part does not hold."""
-    if "no_data_reason" not in ds or "instability" not in ds:
-        return
-    blank = (ds["instability"] == NOT_DONE["instability"]) & (
-        ds["no_data_reason"] == NOT_DONE["no_data_reason"])
-    n = int(blank.sum())
-    if n:
-        raise DataError(f"{part}: damaged part file: {n} position(s) that {state_path.name} "
-                        "records as done hold no result; rerun without --resume to start "
-                        "over")
-
-
 def _sweep_vars(case) -> dict[str, type]:
     """Every variable some combination of the sweep computes, with its dtype."""
     names, combos = _combinations(case)
@@ -527,109 +462,6 @@ def _sweep_vars(case) -> dict[str, type]:
         confidence = set(case.data["sweep"]["map.field_confidence"])
     return {k: VARIABLE_DTYPES[k]
             for k in map_variables(True in static, bool(case["span"]), True in confidence)}
-
-
-def _create_sweep_part(part: Path, case, shape) -> None:
-    """A classic-netCDF part (combination, y, x), every value 'not done'."""
-    dims = ("combination", "y", "x")
-    _create_plain_part(part, dict(zip(dims, shape, strict=True)),
-                       {k: (dtype, dims, NOT_DONE.get(k, np.nan))
-                        for k, dtype in _sweep_vars(case).items()})
-
-
-def _create_plain_part(part: Path, dims: dict, variables: dict) -> None:
-    """A classic-netCDF part file of ``dims`` {name: size} and ``variables`` {name:
-    (dtype, dims, fill)}, every value its fill ('not done'), written one slice of the first
-    dimension at a time (bounded memory), made privately and renamed into place."""
-    tmp = private_temp(part.parent, part.name)
-    try:
-        with netCDF4.Dataset(tmp, "w", format="NETCDF3_64BIT_OFFSET") as nc:
-            for dim, n in dims.items():
-                nc.createDimension(dim, n)
-            for k, (dtype, vdims, fill) in variables.items():
-                var = nc.createVariable(k, dtype, vdims, fill_value=False)
-                shape = tuple(dims[d] for d in vdims)
-                for c in range(shape[0]):
-                    var[c] = np.full(shape[1:], fill, dtype=dtype)
-        os.replace(tmp, part)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
-
-
-def _resume_state(output, part: Path, state_path: Path, parts: dict, fingerprint: str,
-                  n_chunks: int) -> set[int]:
-    """The chunks done by an interrupted run, after checking it is the same run."""
-    for p in (part, state_path):
-        st = os.lstat(p)
-        if not stat.S_ISREG(st.st_mode) or st.st_uid != os.geteuid():
-            raise DataError(f"{p}: not a regular file of this user (a link or someone "
-                            "else's file); remove it and rerun without --resume")
-    try:
-        state = json.loads(state_path.read_text())
-    except (OSError, ValueError) as exc:
-        why = "not JSON" if isinstance(exc, ValueError) else (exc.strerror or "unreadable")
-        raise DataError(f"{state_path}: damaged part state ({why}); rerun without --resume "
-                        "to start over") from None
-    try:
-        done = {int(i) for i in state["done"]}
-        old_fp = str(state["fingerprint"])
-    except (KeyError, TypeError, ValueError):
-        raise DataError(f"{state_path}: damaged part state (expected a JSON object with "
-                        "'done', a list of chunk numbers, and 'fingerprint'); rerun without "
-                        "--resume to start over") from None
-    if old_fp != fingerprint:
-        old = state.get("parts") if isinstance(state.get("parts"), dict) else {}
-        changed = sorted(k for k in set(old) | set(parts) if old.get(k) != parts.get(k))
-        what = ", ".join(changed) if old else "the case, its files or the package version"
-        raise UsageError(f"{output}: --resume found a partial run of a different case, grid "
-                         f"or input ({what} changed since {part} was started); rerun without "
-                         "--resume to start over")
-    if any(i < 0 or i >= n_chunks for i in done):
-        raise DataError(f"{state_path}: damaged part state (chunk numbers outside the plan); "
-                        "rerun without --resume to start over")
-    return done
-
-
-def _check_part_shape(nc, part: Path, case, ny: int, nx: int) -> None:
-    for k in result_vars(case):
-        if k not in nc.variables or nc.variables[k].shape != (ny, nx):
-            raise DataError(f"{part}: damaged part file (variable {k} missing or of the wrong "
-                            "shape); rerun without --resume to start over")
-
-
-def _create_part(part: Path, case, model, xs, ys, static: bool) -> None:
-    """A classic-netCDF file with every variable of the final map, filled as 'not done'."""
-    shape = (ys.size, xs.size)
-    names = map_variables(static, bool(case["span"]), bool(case["map"]["field_confidence"]))
-    arrays = {k: np.full(shape, NOT_DONE.get(k, np.nan), dtype=VARIABLE_DTYPES[k])
-              for k in names}
-    ds = map_dataset(model, xs, ys, arrays)
-    # reduced_velocity follows from critical_speed at the end; keep it out of the slabs
-    ds = ds.drop_vars("reduced_velocity")
-    enc = {k: {"_FillValue": None} for k in ds.variables}
-    tmp = private_temp(part.parent, part.name)
-    try:
-        ds.to_netcdf(tmp, format="NETCDF3_64BIT", engine="netcdf4", encoding=enc)
-        os.replace(tmp, part)     # replaces a link planted at the name, never follows it
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
-
-
-def _write_state(path: Path, fingerprint: str, done, parts: dict | None = None) -> None:
-    tmp = private_temp(path.parent, path.name)
-    try:
-        with open(tmp, "w") as fh:
-            json.dump({"fingerprint": fingerprint, "parts": parts or {},
-                       "done": sorted(done)}, fh)
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
 
 
 def _bar(progress, total, n_chunks, done, plan, nx, desc="map"):
