@@ -7,6 +7,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..core import stability
+from .reasons import NoData
 
 #: the variables every map has (``reduced_velocity`` and the flags are derived from them)
 RESULT_VARS = ("critical_speed", "instability", "onset_frequency", "no_data_reason")
@@ -82,3 +83,15 @@ class Evaluation:
         if self.mode is not None:
             out["mode"] = self.mode
         return out
+
+
+def onset_evaluation(onset, ok: np.ndarray, reason: np.ndarray) -> Evaluation:
+    """The :class:`Evaluation` of an onset search (``critical_speed``, ``instability``,
+    ``frequency`` per row) where rows ``ok`` had flow data; a row the search itself found
+    without data is outside the field (``reason`` is updated in place)."""
+    kind = onset.instability.copy()
+    kind[~ok] = stability.NO_DATA
+    vc = np.where(ok, onset.critical_speed, np.nan)
+    freq = np.where(ok, onset.frequency, np.nan)
+    reason[(kind == stability.NO_DATA) & (reason == NoData.NONE)] = NoData.OUTSIDE
+    return Evaluation(vc, kind.astype(np.int8), freq, reason)

@@ -9,7 +9,7 @@ from ..errors import CaseError
 from ..model import Model
 from .linear import Linearised, linearise_model, screen_flow
 from .reasons import NoData
-from .results import Evaluation
+from .results import Evaluation, onset_evaluation
 from .static import StaticProblem, characteristic_at, newton_solve, static_continuation
 
 
@@ -49,12 +49,7 @@ def evaluate_sections(model: Model, x: np.ndarray, y: np.ndarray) -> Evaluation:
     else:
         onset = stability.critical_speed(system, model.speed_max, model.omega_ref,
                                          valid=ok & lin.valid)
-    kind = onset.instability.copy()
-    kind[~ok] = stability.NO_DATA
-    vc = np.where(ok, onset.critical_speed, np.nan)
-    freq = np.where(ok, onset.frequency, np.nan)
-    reason[(kind == stability.NO_DATA) & (reason == NoData.NONE)] = NoData.OUTSIDE
-    return Evaluation(vc, kind.astype(np.int8), freq, reason)
+    return onset_evaluation(onset, ok, reason)
 
 
 def evaluate_sections_structures(model: Model, structures, x: np.ndarray,

@@ -16,7 +16,7 @@ from ..core import aero, delay, stability
 from ..model import Model
 from .linear import linearise_model, screen_flow
 from .reasons import NoData
-from .results import Evaluation
+from .results import Evaluation, onset_evaluation
 
 #: names of the windward conductor's DOFs (mode shapes, time series)
 WINDWARD_DOFS = ("x_windward", "y_windward")
@@ -116,9 +116,4 @@ def evaluate_windward(model: Model, x: np.ndarray, y: np.ndarray) -> Evaluation:
     ok = reason == NoData.NONE
     onset = delay.critical_speed(system, delays, model.speed_max, model.omega_ref,
                                  valid=ok & lin.valid)
-    kind = onset.instability.copy()
-    kind[~ok] = stability.NO_DATA
-    vc = np.where(ok, onset.critical_speed, np.nan)
-    freq = np.where(ok, onset.frequency, np.nan)
-    reason[(kind == stability.NO_DATA) & (reason == NoData.NONE)] = NoData.OUTSIDE
-    return Evaluation(vc, kind.astype(np.int8), freq, reason)
+    return onset_evaluation(onset, ok, reason)
