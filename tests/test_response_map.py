@@ -222,6 +222,10 @@ def test_wake_spectra_map_is_the_harmonic_response_at_each_position(tmp_path):
                 m.displacement_rms.sel(x=x, y=y, speed=speed).values, expected, rtol=1e-6)
     assert (m.stable.sel(x=9.5).values == 2).all()
     assert np.isnan(m.displacement_rms.sel(x=9.5).values).all()
+    # the provenance `response` writes for the same spectra (the map had none)
+    one = wf.buffeting_response(case, xs[0], ys[0], speeds=[speed])
+    for key in ("turbulence_field", "turbulence_diameter", "turbulence_cross_spectrum"):
+        assert m.attrs[key] == one.attrs[key], key
 
 
 def test_progress_bar(capsys):

@@ -80,7 +80,8 @@ class ResponseMapper:
             # the file's variables checked once, here: a position outside its grid is then
             # that position's no-data, never a file error swallowed
             self.statistics = case.resolve(name)
-            read_statistics(self.statistics, np.zeros(1), np.zeros(1))
+            probe = read_statistics(self.statistics, np.zeros(1), np.zeros(1))
+            self.cross_spectrum = probe["csd_uv"] is not None
         self.components = [COMPONENT_NAMES[d] for d in self.model.structure.dofs]
 
     def check_size(self, xs, ys) -> None:
@@ -227,6 +228,11 @@ def response_map_dataset(mapper: ResponseMapper, xs, ys, arrays: dict) -> xr.Dat
         ds.attrs["response_z"] = float(case.option("response", "z") * model.span.modes.length)
         ds.attrs["response_z_units"] = "m"
         ds.attrs["position_meaning"] = "x, y are the spacer-end (span-end) positions"
+    if mapper.field:        # the provenance `response` writes for the same spectra
+        ds.attrs["turbulence_field"] = str(mapper.statistics)
+        ds.attrs["turbulence_diameter"] = float(model.wake_diameter)
+        ds.attrs["turbulence_diameter_units"] = "m"
+        ds.attrs["turbulence_cross_spectrum"] = int(mapper.cross_spectrum)
     for key in ("intensity_u", "intensity_v", "length_scale_u", "length_scale_v",
                 "coherence_decay_u", "coherence_decay_v"):
         if key in t:
