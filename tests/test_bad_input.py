@@ -1057,3 +1057,13 @@ def test_killed_holder_leaves_no_stale_lock(tmp_path):
     r = _cli("map", tmp_path / "case.toml", "-o", out)
     assert r.returncode == 0, r.stderr
     assert not lock.exists()
+
+
+def test_simulate_too_short_to_measure_says_so(tmp_path, capsys):
+    """A run shorter than the 20 + 5 periods the envelope fit needs printed
+    'measured growth rate +nan 1/s'; it now says why and how long to simulate."""
+    _case_file(tmp_path)
+    assert main(["simulate", str(tmp_path / "case.toml"), "--x", "5", "--y", "0",
+                 "--speed", "10", "--duration", "2"]) == 0
+    out = capsys.readouterr().out
+    assert "nan" not in out and "not measurable" in out and "simulate at least" in out

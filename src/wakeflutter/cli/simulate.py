@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 from ..errors import UsageError
@@ -61,7 +62,14 @@ def cmd_simulate(args) -> int:
     a = ds.attrs
     print(f"linear growth rate    {a['linear_growth_rate']:+.6g} 1/s "
           f"({a['linear_frequency']:.5g} Hz)")
-    print(f"measured growth rate  {a['measured_growth_rate']:+.6g} 1/s (small amplitude)")
+    measured = a["measured_growth_rate"]
+    if math.isfinite(measured):
+        print(f"measured growth rate  {measured:+.6g} 1/s (small amplitude)")
+    else:
+        f = a["linear_frequency"]
+        print("measured growth rate  not measurable: the envelope is fitted after 20 periods "
+              "and over at least 5 more in the linear regime"
+              + (f" (simulate at least {25 / f:.3g} s at {f:.3g} Hz)" if f > 0 else ""))
     print(f"final amplitude       {a['final_amplitude']:.4g} m "
           f"({a['final_amplitude'] / a['diameter']:.3g} D)")
     for what, path in (("output", args.output), ("plot", args.plot)):
