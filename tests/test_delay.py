@@ -57,17 +57,25 @@ def random_system(rng, n=2, zeta=(0.02, 0.1), ratio=(0.8, 1.3)):
 
 
 def brute_force_crossing(sysm, s, speed_max, n_v=500, n_w=500, w_max=None):
-    """Lowest V of a zero of F(iω, V) on (0, speed_max] × (0, w_max], by cell winding numbers.
+    """Lowest V of a zero of F(iω, V) on (0, speed_max] × (0, w_max] (F of one delay s)."""
+    return winding_search(lambda lam, v: _det2(lam, v, sysm, s), sysm, speed_max, n_v, n_w,
+                          w_max)
+
+
+def winding_search(det, sysm, speed_max, n_v, n_w, w_max=None, candidates=6):
+    """Lowest V of a zero of ``det(iω, V)`` on (0, speed_max] × (0, w_max], by cell winding
+    numbers.
 
     Every cell of the grid whose corner values of F wind around 0 holds a zero; the lowest
-    such cell is refined by 2-D Newton (scipy fsolve) on (Re F, Im F). Divergence (ω = 0)
-    is the first sign change of det(K0 + V² Kv), by brentq. Returns (V, kind, frequency).
+    ``candidates`` such cells are refined by 2-D Newton (scipy fsolve) on (Re F, Im F).
+    Divergence (ω = 0) is the first sign change of det(K0 + V² Kv), by brentq. Returns
+    (V, kind, frequency).
     """
     k0 = np.asarray(sysm.stiffness0, float)
     w_max = w_max or 3 * math.sqrt(np.linalg.eigvalsh(k0).max())
     vs = np.linspace(speed_max / n_v, speed_max, n_v)
     ws = np.linspace(1e-6, w_max, n_w)
-    f = _det2(1j * ws[None, :], vs[:, None], sysm, s)
+    f = det(1j * ws[None, :], vs[:, None])
     ang = np.angle(f)
 
     def wrap(a):
@@ -77,20 +85,18 @@ def brute_force_crossing(sysm, s, speed_max, n_v=500, n_w=500, w_max=None):
             + wrap(ang[1:, :-1] - ang[1:, 1:]) + wrap(ang[:-1, :-1] - ang[1:, :-1]))
     cells = np.argwhere(np.abs(wind) > np.pi)
     best = (np.nan, stability.STABLE, np.nan)
-    if cells.size:
-        found = []
-        for i, j in cells[np.argsort(cells[:, 0])][:6]:
-            def eqs(p):
-                val = _det2(1j * p[1], p[0], sysm, s)
-                return [val.real, val.imag]
-            sol = fsolve(eqs, [0.5 * (vs[i] + vs[i + 1]), 0.5 * (ws[j] + ws[j + 1])],
-                         xtol=1e-13)
-            corner = np.abs(f[i:i + 2, j:j + 2]).max()
-            if sol[0] > 0 and abs(_det2(1j * sol[1], sol[0], sysm, s)) <= 1e-9 * corner:
-                found.append(sol)
-        if found:
-            v, w = min(found, key=lambda p: p[0])
-            best = (v, stability.FLUTTER, abs(w) / (2 * np.pi))
+    found = []
+    for i, j in cells[np.argsort(cells[:, 0])][:candidates]:
+        def eqs(p):
+            val = det(1j * p[1], p[0])
+            return [val.real, val.imag]
+        sol = fsolve(eqs, [0.5 * (vs[i] + vs[i + 1]), 0.5 * (ws[j] + ws[j + 1])], xtol=1e-13)
+        corner = np.abs(f[i:i + 2, j:j + 2]).max()
+        if sol[0] > 0 and abs(det(1j * sol[1], sol[0])) <= 1e-9 * corner:
+            found.append(sol)
+    if found:
+        v, w = min(found, key=lambda p: p[0])
+        best = (v, stability.FLUTTER, abs(w) / (2 * np.pi))
     kv = np.asarray(sysm.stiffness_per_speed2, float).reshape(k0.shape)
     d = np.linalg.det(k0[None] + (vs**2)[:, None, None] * kv[None])
     ch = np.flatnonzero(np.sign(d[1:]) != np.sign(d[:-1]))

@@ -13,7 +13,6 @@ import re
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
-from scipy.optimize import brentq, fsolve
 
 from wakeflutter.case import load_case
 from wakeflutter.core import delay, stability
@@ -27,6 +26,7 @@ from wakeflutter.response import check_response_case
 from wakeflutter.simulate import simulate
 
 from .helpers import drake_case
+from .test_delay import winding_search
 
 
 def _det(lam, v, sysm, parts, lags):
@@ -64,41 +64,8 @@ def random_delay_system(rng, n=4):
 def brute_force(sysm, parts, lags, speed_max, n_v=400, n_w=600):
     """Lowest zero of F(iω, V) on (0, V_max] × (0, 3 ω_max] by cell winding numbers, each
     candidate refined by fsolve; divergence (ω = 0) by brentq on det(K0 + V² Kv)."""
-    k0 = np.asarray(sysm.stiffness0, float)
-    w_max = 3 * math.sqrt(np.linalg.eigvalsh(k0).max())
-    vs = np.linspace(speed_max / n_v, speed_max, n_v)
-    ws = np.linspace(1e-6, w_max, n_w)
-    f = _det(1j * ws[None, :], vs[:, None], sysm, parts, lags)
-    ang = np.angle(f)
-
-    def wrap(a):
-        return (a + np.pi) % (2 * np.pi) - np.pi
-
-    wind = (wrap(ang[:-1, 1:] - ang[:-1, :-1]) + wrap(ang[1:, 1:] - ang[:-1, 1:])
-            + wrap(ang[1:, :-1] - ang[1:, 1:]) + wrap(ang[:-1, :-1] - ang[1:, :-1]))
-    cells = np.argwhere(np.abs(wind) > np.pi)
-    best = (np.nan, stability.STABLE, np.nan)
-    found = []
-    for i, j in cells[np.argsort(cells[:, 0])][:8]:
-        def eqs(p):
-            val = _det(1j * p[1], p[0], sysm, parts, lags)
-            return [val.real, val.imag]
-        sol = fsolve(eqs, [0.5 * (vs[i] + vs[i + 1]), 0.5 * (ws[j] + ws[j + 1])], xtol=1e-13)
-        corner = np.abs(f[i:i + 2, j:j + 2]).max()
-        if sol[0] > 0 and abs(_det(1j * sol[1], sol[0], sysm, parts, lags)) <= 1e-9 * corner:
-            found.append(sol)
-    if found:
-        v, w = min(found, key=lambda p: p[0])
-        best = (v, stability.FLUTTER, abs(w) / (2 * np.pi))
-    kv = np.asarray(sysm.stiffness_per_speed2, float).reshape(k0.shape)
-    d = np.linalg.det(k0[None] + (vs**2)[:, None, None] * kv[None])
-    ch = np.flatnonzero(np.sign(d[1:]) != np.sign(d[:-1]))
-    if ch.size:
-        i = ch[0]
-        vd = brentq(lambda v: np.linalg.det(k0 + v * v * kv), vs[i], vs[i + 1], xtol=1e-14)
-        if not vd >= best[0]:
-            best = (vd, stability.DIVERGENCE, 0.0)
-    return best
+    return winding_search(lambda lam, v: _det(lam, v, sysm, parts, lags), sysm, speed_max,
+                          n_v, n_w, candidates=8)
 
 
 @pytest.mark.parametrize("seed", range(8))
