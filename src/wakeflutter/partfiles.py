@@ -200,3 +200,10 @@ def _write_state(path: Path, fingerprint: str, done, parts: dict | None = None) 
         with contextlib.suppress(OSError):
             os.unlink(tmp)
         raise
+
+
+def read_part(part: Path, names) -> dict[str, np.ndarray]:
+    """The variables ``names`` of a finished part file, whole, as arrays."""
+    with netCDF4.Dataset(part) as nc:
+        nc.set_auto_mask(False)
+        return {k: np.array(nc.variables[k][:]) for k in names}

@@ -75,6 +75,7 @@ from .partfiles import (
     _open_part,
     _publish,
     _write_state,
+    read_part,
     result_vars,
 )
 from .response_map import (
@@ -227,10 +228,7 @@ def run_map(case, output, *, x=None, y=None, chunk_size: int = DEFAULT_CHUNK,
             bar.close()
         if len(done) < len(plan):
             return None
-        with netCDF4.Dataset(part) as nc:
-            nc.set_auto_mask(False)
-            arrays = {k: np.array(nc.variables[k][:]) for k in result_vars(case)}
-        ds = map_dataset(model, xs, ys, arrays)
+        ds = map_dataset(model, xs, ys, read_part(part, result_vars(case)))
         _publish(ds, output, part, state_path)
     return ds
 
@@ -335,10 +333,7 @@ def run_response_map(case, output, speeds=None, *, x=None, y=None,
             bar.close()
         if len(done) < len(plan):
             return None
-        with netCDF4.Dataset(part) as nc:
-            nc.set_auto_mask(False)
-            arrays = {k: np.array(nc.variables[k][:]) for k in variables}
-        ds = response_map_dataset(mapper, xs, ys, arrays)
+        ds = response_map_dataset(mapper, xs, ys, read_part(part, variables))
         _publish(ds, output, part, state_path, writer=write_response_map)
     return ds
 

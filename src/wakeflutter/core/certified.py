@@ -29,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import certified_kernel, stability
+from .batches import batch_matrices
 
 EPS = np.finfo(float).eps
 GAMMA = 4.0              # products' rounding: γ = GAMMA m ε (γ_2m of Higham, complex, margin)
@@ -272,16 +273,8 @@ def critical_speed(system: stability.SystemMatrices, speed_max: float,
         As :func:`~wakeflutter.core.stability.scan_critical_speed` (:func:`march` alone
         also gives the steps each position took).
     """
-    minv = np.linalg.inv(system.mass)
+    minv, n_pos, ok, (c0, cv, k0, kv) = batch_matrices(system, valid)
     n = minv.shape[0]
-    c0, cv, k0, kv = (np.asarray(a, dtype=float) for a in (
-        system.damping0, system.damping_per_speed, system.stiffness0,
-        system.stiffness_per_speed2))
-    n_pos = max(a.shape[0] if a.ndim == 3 else 1 for a in (c0, cv, k0, kv))
-    ok = np.ones(n_pos, dtype=bool) if valid is None else np.asarray(valid, bool).ravel()
-    for a in (c0, cv, k0, kv):
-        if a.ndim == 3:
-            ok &= np.isfinite(a).all(axis=(1, 2))
     full = stability.SystemMatrices(
         system.mass, *(np.broadcast_to(np.where(np.isfinite(a), a, 0.0), (n_pos, n, n))
                        for a in (c0, cv, k0, kv)))

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .batches import batch_matrices
 from .polynomials import (
     first_root_in_unit_interval,
     polyadd,
@@ -523,16 +524,8 @@ def scan_critical_speed(system: SystemMatrices, speed_max: float,
         As :func:`critical_speed`, plus ``vector`` (N, n) complex displacement amplitudes
         of the growing mode at onset (largest entry 1; NaN where stable or no data).
     """
-    minv = np.linalg.inv(system.mass)
+    minv, n_pos, ok, (c0, cv, k0, kv) = batch_matrices(system, valid)
     n = minv.shape[0]
-    c0, cv, k0, kv = (np.asarray(a, dtype=float) for a in (
-        system.damping0, system.damping_per_speed, system.stiffness0,
-        system.stiffness_per_speed2))
-    n_pos = max(a.shape[0] if a.ndim == 3 else 1 for a in (c0, cv, k0, kv))
-    ok = np.ones(n_pos, dtype=bool) if valid is None else np.asarray(valid, bool).ravel()
-    for a in (c0, cv, k0, kv):
-        if a.ndim == 3:
-            ok &= np.isfinite(a).all(axis=(1, 2))
 
     def unstable(rows, speed):
         sub = system.subset(rows)
