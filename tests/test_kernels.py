@@ -15,7 +15,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from wakeflutter.core import kernels, stability
+from wakeflutter.core import kernels, kernels_n2, stability
 
 from .helpers import reference_critical_speed, single
 
@@ -191,3 +191,80 @@ def test_switch_forces_the_reference(monkeypatch):
     monkeypatch.setattr(stability, "USE_KERNEL", False)
     stability.critical_speed(system, 40.0, 2 * math.pi)
     assert not called
+
+
+def _unrolled_and_general(system, valid=None):
+    fast = kernels.critical_speed(system, SPEED_MAX, OMEGA, valid, unrolled=True)
+    loops = kernels.critical_speed(system, SPEED_MAX, OMEGA, valid, unrolled=False)
+    return fast, loops
+
+
+@given(seed=st.integers(0, 2**32 - 1), undamped=st.booleans(),
+       aero_scale=st.sampled_from([0.01, 0.3, 1.0, 3.0]), coupled_mass=st.booleans())
+def test_unrolled_two_dof_pass_gives_the_general_loops_bits(seed, undamped, aero_scale,
+                                                             coupled_mass):
+    """The 2-DOF pass (kernels_n2.py, written by scripts/generate_kernels.py from a trace
+    of the general loops) performs the same floating-point operations in the same order,
+    so speeds, kinds and frequencies are equal bit for bit — also on undamped axes (the
+    rows that go back to the general code for their noise drop), with a non-diagonal mass
+    matrix (the unrolled entries read every element) and on non-finite rows."""
+    rng = np.random.default_rng(seed)
+    system = random_systems(rng, 2, 64, undamped_axis=undamped, aero_scale=aero_scale)
+    if coupled_mass:
+        m = system.mass.copy()
+        m[0, 1] = m[1, 0] = 0.3 * np.sqrt(m[0, 0] * m[1, 1])
+        system = stability.SystemMatrices(m, system.damping0, system.damping_per_speed,
+                                          system.stiffness0, system.stiffness_per_speed2)
+    kv = system.stiffness_per_speed2.copy()
+    kv[3, 0, 1] = np.inf
+    kv[5, 1, 1] = np.nan
+    system = stability.SystemMatrices(system.mass, system.damping0,
+                                      system.damping_per_speed, system.stiffness0, kv)
+    valid = np.ones(64, dtype=bool)
+    valid[7] = False
+    fast, loops = _unrolled_and_general(system, valid)
+    for a, b in zip(fast, loops, strict=True):
+        np.testing.assert_array_equal(a, b)
+    assert fast[1][3] == fast[1][5] == fast[1][7] == stability.NO_DATA
+
+
+@given(seed=st.integers(0, 2**32 - 1), undamped=st.booleans(), coupled_mass=st.booleans())
+def test_unrolled_coefficients_are_the_general_loops_bits(seed, undamped, coupled_mass):
+    """Coefficient level (sensitive to one ulp, unlike the onsets, which Newton often
+    brings back to the same double): a_k(t) and Δ3(t) of kernels_n2.form against the
+    general _entries/_char_poly/_hurwitz, element by element."""
+    rng = np.random.default_rng(seed)
+    s = random_systems(rng, 2, 8, undamped_axis=undamped, aero_scale=1.0)
+    m = s.mass.copy()
+    if coupled_mass:
+        m[0, 1] = m[1, 0] = 0.3 * np.sqrt(m[0, 0] * m[1, 1])
+    row = 1.0 / (np.diag(m) * OMEGA**2)
+    row_s = np.ascontiguousarray(np.stack([row, row * SPEED_MAX**2, row * OMEGA,
+                                           row * OMEGA * SPEED_MAX], axis=1))
+    mass_s = np.ascontiguousarray(m * row[:, None] * OMEGA**2)
+    c0, cv, k0, kv = (np.ascontiguousarray(x) for x in (
+        s.damping0, s.damping_per_speed, s.stiffness0, s.stiffness_per_speed2))
+    h_w, h_idx = kernels.H_LAST[2]
+    for p in range(8):
+        e, minor = np.zeros((3, 3, 3, 3)), np.zeros((5, 5))
+        a_loops, last_loops, buf = np.zeros((7, 7)), np.zeros(16), np.zeros((2, 16))
+        kernels._entries(e, 2, mass_s, row_s, c0, cv, k0, kv, p, False)
+        kernels._char_poly(e, 2, -1.0, minor, a_loops)
+        length = kernels._hurwitz(a_loops, 4, h_w, h_idx, False, last_loops, buf)
+        a_fast, last_fast = np.zeros((7, 7)), np.zeros(16)
+        assert kernels_n2.form(mass_s, row_s, c0, cv, k0, kv, p, a_fast, last_fast)
+        assert length == kernels_n2.HURWITZ_LENGTH
+        np.testing.assert_array_equal(a_fast[:5, :5], a_loops[:5, :5])
+        np.testing.assert_array_equal(last_fast[:length], last_loops[:length])
+
+
+def test_unrolled_pass_is_generated_from_the_current_script():
+    """kernels_n2.py is the output of scripts/generate_kernels.py as it stands."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "scripts" / "generate_kernels.py"
+    spec = importlib.util.spec_from_file_location("generate_kernels", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    assert module.TARGET.read_text(encoding="utf-8") == module.module()
