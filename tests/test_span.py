@@ -542,3 +542,14 @@ def test_coupled_span_batch_with_no_onset():
     res = evaluate_spans(model, np.array([10.0, 12.0]), np.array([3.4, 3.4]))
     assert (res.instability == stability.STABLE).all() and (res.mode == 0).all()
     assert np.isnan(res.vector).all()
+
+
+def test_uncoupled_modes_reads_per_position_structural_matrices():
+    """A structural matrix given per position (N, d, d) is judged position by position:
+    with as many positions as DOFs the old code indexed the batch axis with the DOF mask
+    and called both positions coupled."""
+    eye = np.eye(2)
+    damping0 = np.stack([np.diag([0.1, 0.2]), np.array([[0.1, 0.05], [0.05, 0.2]])])
+    diag = np.stack([np.diag([1.0, 2.0])] * 2)
+    system = stability.SystemMatrices(eye, damping0, diag, 3.0 * eye, diag)
+    np.testing.assert_array_equal(uncoupled_modes(system, n_planes=1), [True, False])

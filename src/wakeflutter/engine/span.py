@@ -176,11 +176,10 @@ def uncoupled_modes(system, n_planes: int) -> np.ndarray:
     mode_of = np.tile(np.arange(n_modes), n_planes)
     cross = mode_of[:, None] != mode_of[None, :]
     out = np.ones(np.shape(system.damping_per_speed)[0], dtype=bool)
-    for mat, shared in ((system.mass, True), (system.damping0, True),
-                        (system.stiffness0, True), (system.damping_per_speed, False),
-                        (system.stiffness_per_speed2, False)):
+    for mat in (system.mass, system.damping0, system.stiffness0, system.damping_per_speed,
+                system.stiffness_per_speed2):
         a = np.abs(np.asarray(mat))
-        if shared:
+        if a.ndim == 2:     # shared by the batch
             if a[cross].max(initial=0.0) > UNCOUPLED_TOL * a.max():
                 return np.zeros_like(out)
             continue
