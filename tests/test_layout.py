@@ -6,8 +6,8 @@ import ast
 from pathlib import Path
 
 SRC = Path(__file__).parents[1] / "src" / "wakeflutter"
-# the one deferred import: core/kernels.py loads numba (optional, slow) on first use
-ALLOWED = {("core/stability.py", "kernels")}
+# the deferred imports: the compiled kernels load numba (optional, slow) on first use
+ALLOWED = {("core/stability.py", "kernels"), ("core/aero.py", "aero_kernel")}
 MAX_LINES = 620     # "no source file over ~600 lines" (issue #13)
 
 

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import compiled
 from .fields import Field
 from .sections import Section
 
@@ -154,6 +155,9 @@ def linearise(
     dcd, dcl, dcm = coef["dcd"], coef["dcl"], coef["dcm"]
     b = diameter
     shape = w.shape
+    if USE_KERNEL and w.size >= KERNEL_MIN_SIZE and compiled.enabled():
+        return _linearise_compiled(flow, coef, w, c, s, valid, alpha, b, wake_diameter,
+                                   rotation_radius)
     # J = ∂F/∂(Wx, Wy) / (q V0): rows Fx, Fy, M
     j = np.empty(shape + (3, 2))
     j[..., 0, 0] = w * (cd * (c * c + 1) - cl * s * c + s * c * dcd - s * s * dcl)
@@ -184,6 +188,32 @@ def linearise(
         b_mat[nan] = np.nan
         mean[nan] = np.nan
     return LinearAero(mean=mean, A=a_mat, B=b_mat, valid=valid, alpha=alpha)
+
+
+#: Use the compiled arithmetic (core/aero_kernel.py) when numba is available and the batch
+#: has at least :data:`KERNEL_MIN_SIZE` positions; ``False`` (or ``WAKEFLUTTER_KERNEL=0``)
+#: keeps the numpy expressions above, which the tests compare it with bit for bit.
+USE_KERNEL = True
+KERNEL_MIN_SIZE = 256
+
+
+def _linearise_compiled(flow, coef, w, c, s, valid, alpha, b, wake_diameter,
+                        rotation_radius) -> LinearAero:
+    """The arithmetic of :func:`linearise` in one compiled pass (same operations)."""
+    from . import aero_kernel  # here: it imports numba (optional, slow) on first use
+
+    shape = w.shape
+    flat = [np.ascontiguousarray(np.broadcast_to(np.asarray(v, dtype=float), shape))
+            .reshape(-1) for v in (w, c, s, coef["cd"], coef["cl"], coef["cm"], coef["dcd"],
+                                   coef["dcl"], coef["dcm"], flow["dphi_x_dx"],
+                                   flow["dphi_x_dy"], flow["dphi_y_dx"], flow["dphi_y_dy"])]
+    n = w.size
+    mean, a_mat, b_mat = np.empty((n, 3)), np.empty((n, 3, 3)), np.empty((n, 3, 3))
+    aero_kernel.fill_linear(*flat[:3], np.ascontiguousarray(valid).reshape(-1), *flat[3:],
+                            float(b), 1.0 / wake_diameter, float(rotation_radius), mean,
+                            a_mat, b_mat)
+    return LinearAero(mean=mean.reshape(shape + (3,)), A=a_mat.reshape(shape + (3, 3)),
+                      B=b_mat.reshape(shape + (3, 3)), valid=valid, alpha=alpha)
 
 
 def add_linear(first: LinearAero, second: LinearAero) -> LinearAero:

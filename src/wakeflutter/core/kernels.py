@@ -19,12 +19,11 @@ per environment, ~0.5 s to load in every later process (docs/performance.md).
 
 from __future__ import annotations
 
-import os
-
 import numpy as np
 
 from . import kernels_n2
 from .compiled import HAVE_NUMBA, jit
+from .compiled import enabled as enabled  # re-exported: stability reads kernels.enabled()
 from .kernel_roots import (
     BERN,
     MAX_DEPTH,
@@ -46,16 +45,6 @@ NOISE = 64 * np.finfo(float).eps
 SUSPECT = 1e-8
 
 STABLE, FLUTTER, DIVERGENCE, NO_DATA = 0, 1, 2, 3
-
-
-def enabled() -> bool:
-    """Whether the compiled kernel is used: numba importable and not switched off.
-
-    Set the environment variable ``WAKEFLUTTER_KERNEL=0`` (or ``numpy``) to force the
-    numpy reference path everywhere (read at each call, so tests can switch it).
-    """
-    flag = os.environ.get("WAKEFLUTTER_KERNEL", "1").strip().lower()
-    return HAVE_NUMBA and flag not in ("0", "numpy", "off", "false", "no")
 
 
 # Hurwitz determinants as (weight, indices of a_k), padded with -1 (see stability.py).
