@@ -40,7 +40,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
 from wakeflutter import build_model, maps  # noqa: E402
-from wakeflutter.core import delay, stability  # noqa: E402
+from wakeflutter.core import aero, delay, stability  # noqa: E402
 from wakeflutter.core.fields import CircularForceField, GaussianWake  # noqa: E402
 from wakeflutter.engine import evaluate, linear_system  # noqa: E402
 from wakeflutter.engine.section import section_lag  # noqa: E402
@@ -255,18 +255,23 @@ def span_case(straight=False):
     return data
 
 
-def run_case(name, case, n_engine, n_naive, rng, static=False):
+def run_case(name, case, n_engine, n_naive, rng, static=False, exact_solver=True):
+    """One row; ``exact_solver=False`` for the coupled span (the certified march, not the
+    exact solver: no numpy-path comparison, the kernel fields are null)."""
     model = build_model(case)
     x, y = positions(n_engine, rng)
     engine(model, x[:1000], y[:1000], static)            # warm-up (imports, caches)
     vc_e, t_e = engine(model, x, y, static)
-    # the same engine with the numpy reference of the exact solver (no compiled kernel)
-    stability.USE_KERNEL = False
-    try:
-        vc_r, t_r = engine(model, x, y, static)
-    finally:
-        stability.USE_KERNEL = True
-    rel_ref, _, _ = compare(vc_e, vc_r)
+    t_r = rel_ref = None
+    if exact_solver:
+        # the same engine with the numpy references of the exact solver and of the
+        # linearisation (no compiled kernel)
+        stability.USE_KERNEL = aero.USE_KERNEL = False
+        try:
+            vc_r, t_r = engine(model, x, y, static)
+        finally:
+            stability.USE_KERNEL = aero.USE_KERNEL = True
+        rel_ref, _, _ = compare(vc_e, vc_r)
     xs, ys = x[:n_naive], y[:n_naive]
     vc_n, t_n = naive(model, xs, ys, static)
     rel, missed, spurious = compare(vc_e[:n_naive], vc_n)
@@ -275,7 +280,8 @@ def run_case(name, case, n_engine, n_naive, rng, static=False):
             "engine_positions_per_second": round(pps_e, 1),
             "naive_positions": n_naive, "naive_positions_per_second": round(pps_n, 2),
             "speedup": round(pps_e / pps_n, 1), "peak_rss_mib": round(peak_rss_mib(), 1),
-            "numpy_path_seconds": round(t_r, 3), "kernel_gain": round(t_r / t_e, 2),
+            "numpy_path_seconds": None if t_r is None else round(t_r, 3),
+            "kernel_gain": None if t_r is None else round(t_r / t_e, 2),
             "max_rel_diff_kernel_vs_numpy": rel_ref,
             "max_rel_diff_critical_speed": rel, "onsets_missed_by_naive": missed,
             "onsets_only_naive": spurious}
@@ -440,7 +446,7 @@ def main():
                  max(m // 10, 10), rng, static=True)
         run("torsion", "gaussian-wake 3-DOF torsion", torsion_case(), max(n // 10, 2000), m, rng)
         run("sag", "subspan 3 modes x 2 planes, 24 strips, sagging profile (coupled)",
-                 span_case(), max(n // 100, 2000), max(m // 3, 10), rng)
+                 span_case(), max(n // 100, 2000), max(m // 3, 10), rng, exact_solver=False)
         run("straight", "subspan 3 modes x 2 planes, 24 strips, straight (uncoupled)",
                  span_case(straight=True), max(n // 10, 2000), max(m // 3, 10), rng)
     if wanted is None or "lag" in wanted:
