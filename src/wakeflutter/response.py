@@ -18,7 +18,7 @@ import xarray as xr
 from ._version import __version__
 from .core import response as core_response
 from .core import stability
-from .core.turbulence import PSD_MODELS, davenport_coherence, table_psd
+from .core.turbulence import PSD_MODELS, table_psd
 from .engine import evaluate
 from .engine.section import section_system
 from .engine.span import span_system, strip_positions
@@ -190,9 +190,12 @@ def position_response(model, x, y, speeds, *, defaulted=False, critical=None,
     ``spectra``: the input spectra when already at hand (a free-stream model or table, or
     a field's :class:`LocalSpectra` at this position), else formed here; ``defaulted``
     adds the vortex resonance speeds below ``critical`` (``spectrum = "field"``);
-    ``with_spectra`` False skips the response spectra on the base grid (a map needs
-    only the RMS); ``progress`` a bar over the speeds. A loop over the speeds, each
-    vectorised over frequencies.
+    ``with_spectra`` False skips the response spectra on the base grid and the RMS
+    along a span (a map needs only the RMS at the response point); ``progress`` a bar
+    over the speeds. The eigenvalues of all speeds are one batch; each stable speed's
+    resonances place its own quadrature nodes; the spectra at the nodes of all the
+    speeds are batches of ~10⁴ nodes, projected on the outputs before the spanwise
+    coherence is applied (k outputs, not n generalised coordinates).
     """
     case = model.case
     t = case["turbulence"]
@@ -220,40 +223,43 @@ def position_response(model, x, y, speeds, *, defaulted=False, critical=None,
     out_xy = out_map            # (components, n): generalised coordinates → u, v (, θ)
     rms = np.full((speeds.size, len(comps)), np.nan)
     psd = np.full((speeds.size, f_base.size, len(comps)), np.nan) if with_spectra else None
-    zeta_min = np.full(speeds.size, np.nan)
-    stable = np.zeros(speeds.size, dtype=np.int8)
     z_out = along = None
     if model.span is not None:
         z_out = np.linspace(0.0, model.span.modes.length, SPAN_PROFILE_POINTS)
         along = np.full((speeds.size, z_out.size, len(comps)), np.nan)
         shapes_out = model.span.basis_at(z_out)
     minv = np.linalg.inv(system.mass)
+    c_all, k_all = system.at_speed(speeds)                                # (S, n, n)
+    lam_all = np.linalg.eigvals(stability.state_matrix(system.mass, c_all, k_all))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        zeta_min = np.min(-lam_all.real / np.abs(lam_all), axis=-1)
+    stable = (~stability.growth_is_positive(minv, c_all, k_all)
+              & np.all(lam_all.real < 0, axis=-1)).astype(np.int8)
+    ok = np.flatnonzero(stable == 1)
     bar = _speed_bar(progress, speeds.size)
-    for i, v in enumerate(speeds):      # a few tens of speeds, each fully vectorised
+    quads = []
+    for i in ok:        # each speed's resonances place its nodes (a few ms per speed)
+        quads.append(_quadrature(spectra, lam_all[i], f_max, f_base[1], n_base, speeds[i]))
         if bar is not None:
             bar.update(1)
-        c, k = system.at_speed(np.array([v]))
-        c, k = c.reshape(n, n), k.reshape(n, n)
-        lam = np.linalg.eigvals(stability.state_matrix(system.mass, c, k))
-        with np.errstate(divide="ignore", invalid="ignore"):
-            zeta_min[i] = np.min(-lam.real / np.abs(lam))
-        if not stability.growth_is_positive(minv, c[None], k[None])[0] and \
-                np.all(lam.real < 0):
-            stable[i] = 1
-        else:
-            continue
-        nodes, weights = _quadrature(spectra, lam, f_max, f_base[1], n_base, v)
-        s_nodes = _modal_psd(system, c, k, gains, z_strips, t, spectra, nodes, v, q)
-        cov = np.einsum("f,fij->ij", weights, s_nodes)          # covariance of a (n, n)
-        if with_spectra:
-            s_base = _modal_psd(system, c, k, gains, z_strips, t, spectra, f_base, v, q)
-            psd[i] = np.einsum("ki,fij,kj->fk", out_xy, s_base, out_xy.conj()).real
-        rms[i] = np.sqrt(np.maximum(np.einsum("ki,ij,kj->k", out_xy, cov, out_xy).real, 0))
-        if model.span is not None:
-            var = np.einsum("zki,ij,zkj->zk", shapes_out, cov, shapes_out).real
-            along[i] = np.sqrt(np.maximum(var, 0.0))
     if bar is not None:
+        bar.update(speeds.size - ok.size)
         bar.close()
+    # every stable speed's nodes in batches of whole speeds: R S_a Rᴴ, Σ w per speed
+    var = _covariance(system, gains, z_strips, t, spectra, quads, speeds[ok], q, out_xy)
+    rms[ok] = np.sqrt(np.maximum(np.diagonal(var, axis1=-2, axis2=-1).real, 0.0))
+    if with_spectra:
+        for group in _node_groups([f_base.size] * ok.size):
+            s_base = _node_psd(system, gains, z_strips, t, spectra,
+                               np.tile(f_base, len(group)),
+                               np.repeat(speeds[ok[group]], f_base.size), q, out_xy)
+            psd[ok[group]] = np.diagonal(s_base, axis1=-2, axis2=-1).real.reshape(
+                len(group), f_base.size, -1)
+        if model.span is not None:      # the whole covariance of a, for the span profile
+            cov = _covariance(system, gains, z_strips, t, spectra, quads, speeds[ok], q,
+                              np.eye(n))
+            var = np.einsum("zki,sij,zkj->szk", shapes_out, cov, shapes_out).real
+            along[ok] = np.sqrt(np.maximum(var, 0.0))
     return PositionResponse(speeds, f_base, comps, rms, psd, zeta_min, stable, spectra,
                              f_max, z_out, along)
 
@@ -350,22 +356,55 @@ def _quadrature(spectra, lam, f_max, f_low, n_base, speed):
     return core_response.breakpoint_quadrature(lam, f_max, f_low, breaks(speed), n_base)
 
 
-def _modal_psd(system, c, k, gains, z_strips, t, spectra, f, v, q):
-    """S_a(f) (F, n, n) at one speed."""
-    if z_strips is None:
-        coh = [None, None]
+#: frequency nodes per batch of :func:`_node_psd` (whole speeds; ~20 MB per array)
+NODE_BATCH = 8192
+
+
+def _covariance(system, gains, z_strips, t, spectra, quads, speeds, q, outputs):
+    """Σ_f w R S_a(f) Rᴴ at each speed (S, k, k) on its quadrature (nodes, weights)."""
+    cov = np.zeros((len(quads), outputs.shape[0], outputs.shape[0]), dtype=complex)
+    for group in _node_groups([f.size for f, _ in quads]):
+        sizes = [quads[g][0].size for g in group]
+        s_nodes = _node_psd(system, gains, z_strips, t, spectra,
+                            np.concatenate([quads[g][0] for g in group]),
+                            np.repeat(speeds[group], sizes), q, outputs)
+        w = np.concatenate([quads[g][1] for g in group])
+        starts = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+        cov[group] = np.add.reduceat(w[:, None, None] * s_nodes, starts, axis=0)
+    return cov
+
+
+def _node_groups(sizes):
+    """Consecutive indices of ``sizes`` in groups of at most NODE_BATCH nodes (at least
+    one index per group)."""
+    groups, current, total = [], [], 0
+    for i, size in enumerate(sizes):
+        if current and total + size > NODE_BATCH:
+            groups.append(current)
+            current, total = [], 0
+        current.append(i)
+        total += size
+    if current:
+        groups.append(current)
+    return [np.array(g) for g in groups]
+
+
+def _node_psd(system, gains, z_strips, t, spectra, f, v, q, outputs):
+    """R S_a Rᴴ (N, k, k) of the outputs R (k, n) at N frequency nodes f [Hz], each at its
+    own V0 v [m s-1]."""
+    c, k = system.at_speed(v)                                             # (N, n, n)
+    rh = core_response.output_transfer(system.mass, c, k, f, outputs)     # (N, k, n)
+    # N small products: one (N k, n) @ (n, P) is BLAS-threaded, and much slower on a
+    # loaded machine
+    z_u, z_v = (rh @ np.asarray(g) for g in gains)                        # (N, k, P)
+    if hasattr(spectra, "cholesky"):      # local spectra of a field, u′v′ correlated
+        l11, l21, l22 = (a[:, None, :] for a in spectra.cholesky(f, v))   # (N, 1, P)
+        factors, scales = [z_u * l11 + z_v * l21, z_v * l22], [None, None]
     else:
-        dz = z_strips[:, None] - z_strips[None, :]
-        decay_u, decay_v = t["coherence_decay_u"], t["coherence_decay_v"]
-        coh_u = davenport_coherence(f, dz, v, decay_u)
-        # the same decay (the default 10 for both): the same matrices, computed once
-        coh = [coh_u, coh_u if decay_v == decay_u else davenport_coherence(f, dz, v, decay_v)]
-    if hasattr(spectra, "matrix"):          # local spectra of a field, u′v′ correlated
-        s_q = core_response.force_psd_local(gains, spectra.matrix(f, v), coh, q * v)
-    else:
-        s_q = core_response.force_psd(gains, list(spectra(f, v)), coh, q * v)
-    h = core_response.frequency_response(system.mass, c, k, f)
-    return core_response.response_psd(h, s_q)
+        factors, scales = [z_u, z_v], list(spectra(f, v))
+    rates = [None, None] if z_strips is None else \
+        [t[f"coherence_decay_{c}"] * f / v for c in ("u", "v")]
+    return core_response.output_psd_nodes(factors, scales, z_strips, rates, q * v)
 
 
 def _natural_frequencies(system) -> np.ndarray:

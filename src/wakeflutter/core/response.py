@@ -96,6 +96,118 @@ def force_psd_local(gains, spectral_matrix, coherence, dynamic_pressure_speed: f
     return dynamic_pressure_speed**2 * out
 
 
+def exponential_coherence_product(x, z, rate):
+    """x Coh for the root-coherence Coh[p, q] = exp(−r |z_p − z_q|), without forming Coh.
+
+    Y[..., q] = Σ_p x[..., p] exp(−r |z_p − z_q|). Along the sorted strips the kernel
+    factors over the gaps, exp(−r (z_q − z_p)) = Π_{p<k≤q} exp(−r d_k), so Y is a forward
+    and a backward recursion, Y = x + F + B with F_q = e_q (F_{q−1} + x_{q−1}) and
+    B_q = e_{q+1} (B_{q+1} + x_{q+1}): P − 1 exponentials per node instead of P², and
+    2P multiply-adds per row instead of P² (Davenport's coherence is this kernel with
+    r = c f / V0).
+
+    Parameters
+    ----------
+    x : ndarray, shape (N, ..., P)
+        Strips last; real or complex.
+    z : ndarray, shape (P,)
+        Strip positions [m].
+    rate : ndarray, shape (N,)
+        r [m-1] of each of the N nodes.
+
+    Returns
+    -------
+    ndarray, shape (N, ..., P)
+    """
+    x = np.asarray(x)
+    z = np.asarray(z, dtype=float)
+    order = np.argsort(z, kind="stable")
+    complex_x = np.iscomplexobj(x)
+    # strips first, nodes last (the decay broadcasts along the contiguous axis); the
+    # kernel is real, so a complex x is carried as its real and imaginary parts
+    parts = np.stack([x.real, x.imag]) if complex_x else x[None]
+    if np.any(np.diff(order) != 1):
+        parts = parts[..., order]
+    xs = np.moveaxis(parts, (-1, 1), (0, -1))                            # (P, 2, ..., N)
+    xs = np.ascontiguousarray(xs).reshape(z.size, -1, x.shape[0])
+    gaps = np.diff(z[order])                                            # (P − 1,)
+    decay = np.exp(-gaps[:, None] * np.asarray(rate, dtype=float)[None, :])    # (P − 1, N)
+    y = xs.copy()
+    carry = np.zeros_like(xs[0])
+    for q in range(1, z.size):              # a loop over the strips, vectorised over nodes
+        np.add(carry, xs[q - 1], out=carry)
+        np.multiply(carry, decay[q - 1], out=carry)
+        y[q] += carry
+    carry[...] = 0.0
+    for q in range(z.size - 2, -1, -1):
+        np.add(carry, xs[q + 1], out=carry)
+        np.multiply(carry, decay[q], out=carry)
+        y[q] += carry
+    y = np.moveaxis(y.reshape((z.size,) + parts.shape[:1] + x.shape[1:-1] + x.shape[:1]),
+                    (0, -1), (-1, 1))                                  # (2, N, ..., P)
+    y = y[0] + 1j * y[1] if complex_x else y[0]
+    if np.all(np.diff(order) == 1):
+        return y
+    out = np.empty_like(y)
+    out[..., order] = y
+    return out
+
+
+def output_transfer(mass, damping, stiffness, frequency, outputs) -> np.ndarray:
+    """R H(ω) at N nodes, each with its own C and K, shape (N, k, n): the k outputs
+    R (k, n) of the displacement per generalised force, H = (−ω²M + iωC + K)⁻¹, by one
+    solve with the k outputs as right-hand sides (Hᵀ Rᵀ), not an inverse.
+
+    Parameters
+    ----------
+    mass : ndarray, shape (n, n)
+    damping, stiffness : ndarray, shape (N, n, n)
+    frequency : ndarray, shape (N,)
+        f [Hz].
+    outputs : ndarray, shape (k, n)
+        R, real.
+    """
+    w = 2 * np.pi * np.asarray(frequency, dtype=float)[:, None, None]
+    dyn_t = np.swapaxes(-w * w * mass + 1j * w * damping + stiffness, -1, -2)
+    r_t = np.broadcast_to(np.asarray(outputs, dtype=float).T, dyn_t.shape[:-1]
+                          + (np.shape(outputs)[0],))
+    return np.swapaxes(np.linalg.solve(dyn_t, r_t), -1, -2)
+
+
+def output_psd_nodes(factors, scales, z, rates, dynamic_pressure_speed):
+    """Cross-spectral matrix of k outputs at N nodes, shape (N, k, k):
+    R S_a Rᴴ = (½ρb V0)² Σ_e s_e Z_e Coh_e Z_eᴴ with Z_e = R H A_e.
+
+    The batched form, projected on the outputs, of :func:`response_psd` of
+    :func:`force_psd` (A_e = G_e, s_e = S_e(f)) and of :func:`force_psd_local` (A_e the
+    strips' Cholesky factors times the gains, s_e = 1): the Davenport root-coherence
+    exp(−r_e |Δz|) acts on the strips' axis, so it is applied to Z_e (k rows, not n) by
+    :func:`exponential_coherence_product`.
+
+    Parameters
+    ----------
+    factors : sequence of ndarray, shape (N, k, P)
+        Z_e per turbulence column e.
+    scales : sequence of (ndarray, shape (N,), or None)
+        s_e [m2 s-2 Hz-1]; None: 1.
+    z : ndarray, shape (P,), or None
+        Strip positions [m]; None for one point (a section: Coh = 1).
+    rates : sequence of ndarray, shape (N,)
+        r_e = c_e f / V0 [m-1] (unused for a section).
+    dynamic_pressure_speed : ndarray, shape (N,)
+        ½ρb V0 [kg m-2].
+    """
+    out = None
+    for zf, s, r in zip(factors, scales, rates, strict=True):
+        y = zf if z is None else exponential_coherence_product(zf, z, r)
+        term = y @ np.swapaxes(zf.conj(), -1, -2)
+        if s is not None:
+            term = term * np.asarray(s)[:, None, None]
+        out = term if out is None else out + term
+    qv = np.asarray(dynamic_pressure_speed, dtype=float)[:, None, None]
+    return qv * qv * out
+
+
 def response_psd(transfer, forces):
     """S_a = H S_Q Hᴴ, shape (F, n, n) [m2 Hz-1]."""
     return transfer @ forces @ np.swapaxes(transfer.conj(), -1, -2)

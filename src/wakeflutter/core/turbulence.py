@@ -72,8 +72,10 @@ def reduced_psd(frequency, speed, diameter, reduced_frequency, values):
     ----------
     frequency : ndarray, shape (F,)
         f [Hz].
-    speed, diameter : float
-        V0 [m s-1], D [m].
+    speed : float or ndarray, shape (F,)
+        V0 [m s-1] (one per frequency: nodes of several speeds at once).
+    diameter : float
+        D [m].
     reduced_frequency : ndarray, shape (K,)
     values : ndarray, shape (K, ...)
         Real or complex.
@@ -90,7 +92,8 @@ def reduced_psd(frequency, speed, diameter, reduced_frequency, values):
     t = t.reshape(t.shape + (1,) * (vals.ndim - 1))
     out = (1 - t) * vals[i] + t * vals[i + 1]
     out = np.where((n > nk[-1]).reshape(t.shape), 0.0, out)
-    return speed * diameter * out
+    scale = np.asarray(speed, dtype=float) * diameter
+    return scale.reshape(scale.shape + (1,) * (vals.ndim - 1)) * out
 
 
 def davenport_coherence(frequency, separation, speed, decay: float):

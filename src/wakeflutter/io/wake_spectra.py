@@ -52,6 +52,21 @@ class LocalSpectra:
         return np.stack([np.stack([s_u + 0j, s_vu.conj()], axis=-1),
                          np.stack([s_vu, s_v + 0j], axis=-1)], axis=-2)
 
+    def cholesky(self, frequency, speed):
+        """The factor L_p of S_p(f) = L_p L_pᴴ at nodes f [Hz], each at its own V0
+        [m s-1] (arrays of shape (N,)): l11, l21 (complex), l22, each (N, P)
+        [m s-1 Hz-1/2], the factor of
+        :func:`~wakeflutter.core.response.force_psd_local` of :meth:`matrix`, with the
+        three spectra interpolated in one pass."""
+        parts = np.stack([self.psd_u, self.psd_v, self.csd_uv.real, self.csd_uv.imag], -1)
+        s = reduced_psd(frequency, speed, self.diameter, self.reduced_frequency, parts)
+        l11 = np.sqrt(np.maximum(s[..., 0], 0.0))
+        s_vu = s[..., 2] + 1j * s[..., 3]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            l21 = np.where(l11 > 0, s_vu / l11, 0.0)
+        l22 = np.sqrt(np.maximum(s[..., 1] - np.abs(l21) ** 2, 0.0))
+        return l11, l21, l22
+
     def cell_covariance(self, edges, speed: float) -> np.ndarray:
         """The spectral matrix integrated over frequency cells at V0: shape (K, P, 2, 2)
         [m2 s-2] for K + 1 edges [Hz] (exactly, :func:`reduced_cell_variance`); entries
