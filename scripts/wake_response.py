@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """Figures of docs/validation.md §13: the response to the wake's own fluctuations.
 
-    python scripts/wake_response.py [--field WAKE.nc] [--out docs/figures] [--quick]
+    python scripts/wake_response.py [--field WAKE.nc] [--out docs/figures] [--prefix NAME_]
+                                    [--quick]
 
 Without ``--field`` the wake is SYNTHETIC: a vortex street written here as a sequence of
 snapshots (u, v on (time, y, x), a netCDF with a time dimension) and imported with
@@ -146,7 +147,8 @@ def figure_monte_carlo(case, speeds, members, duration, seed=3):
     return rows
 
 
-def draw(out: Path, label: str, rmap, resonance, v_r, strouhal, mc) -> None:
+def draw(out: Path, label: str, rmap, resonance, v_r, strouhal, mc,
+         prefix: str = "wake_") -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -162,7 +164,7 @@ def draw(out: Path, label: str, rmap, resonance, v_r, strouhal, mc) -> None:
         fig.colorbar(pc, ax=ax, label="RMS v / b")
         ax.set(title=f"V0 = {v:.3g} m/s", xlabel="x [D]", ylabel="y [D]")
     fig.suptitle(f"RMS response across the wake — {label}")
-    fig.savefig(out / "wake_response_map.png", dpi=110)
+    fig.savefig(out / f"{prefix}response_map.png", dpi=110)
     plt.close(fig)
 
     ds = resonance
@@ -182,7 +184,7 @@ def draw(out: Path, label: str, rmap, resonance, v_r, strouhal, mc) -> None:
     h1, l1 = ax.get_legend_handles_labels()
     h2, l2 = ax2.get_legend_handles_labels()
     ax.legend(h1 + h2, l1 + l2, loc="upper left", fontsize=8)
-    fig.savefig(out / "wake_vortex_resonance.png", dpi=110)
+    fig.savefig(out / f"{prefix}vortex_resonance.png", dpi=110)
     plt.close(fig)
 
     fig, axes = plt.subplots(1, 2, figsize=(9, 3.8), constrained_layout=True)
@@ -198,7 +200,7 @@ def draw(out: Path, label: str, rmap, resonance, v_r, strouhal, mc) -> None:
                title=f"{c}: nonlinear time domain vs spectral")
         ax.legend(fontsize=8)
     fig.suptitle(f"Monte Carlo with the stored spectra — {label}")
-    fig.savefig(out / "wake_monte_carlo.png", dpi=110)
+    fig.savefig(out / f"{prefix}monte_carlo.png", dpi=110)
     plt.close(fig)
 
 
@@ -210,6 +212,8 @@ def main() -> None:
     ap.add_argument("--members", type=int, default=16)
     ap.add_argument("--duration", type=float, default=300.0)
     ap.add_argument("--quick", action="store_true", help="coarse map, few MC members")
+    ap.add_argument("--prefix", default="wake_", help="file-name prefix of the three "
+                    "figures (default wake_: wake_response_map.png, ...)")
     args = ap.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory() as tmp:
@@ -231,7 +235,7 @@ def main() -> None:
         mc_speeds = [0.97 * v_r[0], v_r[0], 0.5 * (v_r[0] + v_r[1])]
         mc = figure_monte_carlo(case, mc_speeds, 4 if args.quick else args.members,
                                 60.0 if args.quick else args.duration)
-        draw(args.out, label, rmap, resonance, v_r, st, mc)
+        draw(args.out, label, rmap, resonance, v_r, st, mc, prefix=args.prefix)
     rms = resonance["displacement_rms"].values
     var = np.sum(rms**2, axis=1)
     i = int(np.nanargmax(var))
@@ -251,8 +255,8 @@ def main() -> None:
         print(f"map V0 = {v:g} m/s: RMS v max {np.nanmax(r):.3e} m at "
               f"{np.unravel_index(np.nanargmax(r), r.shape)} (y, x index), min "
               f"{np.nanmin(r):.3e} m")
-    print(f"figures in {args.out}: wake_response_map.png, wake_vortex_resonance.png, "
-          "wake_monte_carlo.png")
+    print(f"figures in {args.out}: " + ", ".join(
+        f"{args.prefix}{a}.png" for a in ("response_map", "vortex_resonance", "monte_carlo")))
 
 
 if __name__ == "__main__":

@@ -29,7 +29,7 @@ from .response import (
     turbulence_spectra,
 )
 
-#: positions per chunk of a response map (each position is a loop over its speeds)
+#: positions per chunk of a response map
 RESPONSE_MAP_CHUNK = 64
 
 
@@ -58,10 +58,11 @@ class ResponseMapper:
     """The RMS response of a case at fixed speeds, rows of a map at a time.
 
     Holds what every position shares (the model, the free-stream spectra, read once);
-    :meth:`rows` is a pure function of the rows (chunk independence). Each position is a
-    loop over the speeds of :func:`buffeting_response`'s own computation: the frequency
-    nodes follow the eigenvalues of that position and speed (the resonances), so the
-    positions of a chunk are not one vectorised batch; only the onset is.
+    :meth:`rows` is a pure function of the rows (chunk independence). Each position is
+    :func:`buffeting_response`'s own computation (its speeds batched): the frequency
+    nodes follow the eigenvalues of that position and speed (the resonances), so a
+    position's ~10⁴ nodes are its batch, and the loop over a chunk's positions stays
+    (a few ms of its ~0.1 s per position are Python); the onset is one batch.
     """
 
     def __init__(self, case, speeds):
