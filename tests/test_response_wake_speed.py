@@ -11,7 +11,7 @@ the force spectra, Monte Carlo) are in tests/test_response_field.py and
 tests/test_simulate_field.py, which must still pass. The speed-up reorders sums (the
 Davenport coherence applied by a recursion along the span instead of as a matrix, all
 speeds of a position in one batch), so the numbers agree to rounding: 1e-10 relative is
-asserted (the observed agreement is ~1e-13).
+asserted (observed: at most 4e-15).
 """
 
 from __future__ import annotations
