@@ -510,3 +510,47 @@ def test_natural_frequencies_above_the_stored_spectra_are_named(tmp_path):
     with warnings.catch_warnings():
         warnings.simplefilter("error", UserWarning)
         buffeting_response(case, X, Y, speeds=[0.1405])
+
+
+def test_strong_wake_fluctuations_are_named(tmp_path):
+    """rms(v′)/V0 = sqrt(∫ psd_v dn) = sqrt(k a_v² / 2) at (X, Y) (closed form of the
+    stored box band): 0.0141 unscaled (no warning), 0.283 with the spectra ×400, above
+    the 0.2 limit of the linear response (a warning naming v′ and 0.28)."""
+    import warnings
+
+    import xarray as xr
+
+    case = _field_case(tmp_path)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", UserWarning)
+        buffeting_response(case, X, Y, speeds=[0.3])
+    path = tmp_path / "strong.nc"
+    with xr.open_dataset(case["turbulence"]["field"]) as ds:
+        strong = ds.load()
+    for key in ("psd_u", "psd_v", "csd_uv_real", "csd_uv_imag"):
+        strong[key] = strong[key] * 400.0
+    strong.to_netcdf(path)
+    case["turbulence"]["field"] = str(path)
+    with pytest.warns(UserWarning, match=r"rms v′ ≈ 0\.28 V0 here \(over 0\.2 V0\)"):
+        buffeting_response(case, X, Y, speeds=[0.3])
+
+
+def test_a_map_on_the_turbulent_wake_warns_once_of_strong_fluctuations():
+    """The shipped URANS wake reaches rms v′/V0 ≈ 0.46 near its axis: a response map says
+    so in one warning, not one per position."""
+    import warnings
+    from pathlib import Path
+
+    from wakeflutter.response_map import response_map
+
+    wake = Path(__file__).parents[1] / "data" / "cylinder_wake_urans_re3e4.nc"
+    case = {"conductor": {"diameter": 0.0281, "mass": 1.628, "frequencies": [1.0, 1.1],
+                          "damping_ratios": [0.005, 0.005], "drag_coefficient": 1.0},
+            "field": {"file": str(wake), "smoothing": 0.005}, "map": {"speed_max": 60.0},
+            "turbulence": {"spectrum": "field"}}
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("default")
+        response_map(case, speeds=[5.0], x=[8.0, 9.0], y=[0.25, 0.5])
+    texts = [str(w.message) for w in caught if "exceed rms 0.2 V0" in str(w.message)]
+    assert len(texts) == 1
+    assert not any("here (over" in str(w.message) for w in caught)

@@ -183,8 +183,8 @@ class PositionResponse:
 
 
 def position_response(model, x, y, speeds, *, defaulted=False, critical=None,
-                       spectra=None, with_spectra=True,
-                       progress: bool | None = False) -> PositionResponse:
+                       spectra=None, with_spectra=True, progress: bool | None = False,
+                       warn_fluctuations: bool = True) -> PositionResponse:
     """RMS (and spectra) at one rest position (x, y) [D] and the given speeds [m s-1].
 
     ``spectra``: the input spectra when already at hand (a free-stream model or table, or
@@ -192,8 +192,10 @@ def position_response(model, x, y, speeds, *, defaulted=False, critical=None,
     adds the vortex resonance speeds below ``critical`` (``spectrum = "field"``);
     ``with_spectra`` False skips the response spectra on the base grid and the RMS
     along a span (a map needs only the RMS at the response point); ``progress`` a bar
-    over the speeds. The eigenvalues of all speeds are one batch; each stable speed's
-    resonances place its own quadrature nodes; the spectra at the nodes of all the
+    over the speeds; ``warn_fluctuations`` False leaves the strong-fluctuation warning
+    to the caller (a map says it once, see :func:`strong_fluctuations`). The
+    eigenvalues of all speeds are one batch; each stable speed's resonances place its own
+    quadrature nodes; the spectra at the nodes of all the
     speeds are batches of ~10⁴ nodes, projected on the outputs before the spanwise
     coherence is applied (k outputs, not n generalised coordinates).
     """
@@ -210,6 +212,8 @@ def position_response(model, x, y, speeds, *, defaulted=False, critical=None,
         # the wake's own peak St V0/D can lie above the resonances: keep it in the range
         f_default = max(4.0 * natural.max(), 2.0 * spectra.peak_frequency(speeds.max()))
         _warn_beyond_stored(natural.min(), spectra, speeds)
+        if warn_fluctuations:
+            _warn_strong_fluctuations(spectra)
     else:
         if spectra is None:
             spectra = turbulence_spectra(case)
@@ -332,6 +336,48 @@ def _warn_beyond_stored(f_natural: float, spectra, speeds) -> None:
             f"at {low.size} of the speeds ({low.min():.4g} ... {low.max():.4g} m/s) is "
             "underestimated (import the sequence without --max-reduced-frequency, or "
             "sample it faster)", UserWarning, stacklevel=3)
+
+
+#: rms(w′)/V0 above which a field-spectra response warns that it is linear in w′. The
+#: Monte Carlo checks with the nonlinear strip forces (docs/validation.md §13) found the
+#: variance 1–5 % above the linear one at 0.07 and 61–66 % at 0.46 (the URANS wake at
+#: (8, 0.5) D); scaling as (rms/V0)² that is ~10 % in variance (~5 % in RMS) at 0.2.
+FLUCTUATION_LIMIT = 0.2
+
+
+def fluctuation_rms(spectra) -> tuple[float, float]:
+    """Largest rms(u′)/V0 and rms(v′)/V0 [1] over the points of ``spectra``."""
+    n = spectra.reduced_frequency
+    return tuple(float(np.sqrt(np.max(np.trapezoid(np.maximum(psd, 0.0), n, axis=0))))
+                 for psd in (spectra.psd_u, spectra.psd_v))
+
+
+_LINEAR_IN_FLUCTUATIONS = (
+    "the response is linear in them and underestimates the nonlinear one (its variance "
+    "by ~60 % at 0.46 V0, docs/validation.md §13): check it with `wakeflutter simulate "
+    "--buffeting`")
+
+
+def _warn_strong_fluctuations(spectra) -> None:
+    """Say when the stored fluctuations are too strong for the linear response."""
+    for name, rms in zip("uv", fluctuation_rms(spectra), strict=True):
+        if rms > FLUCTUATION_LIMIT:
+            warnings.warn(
+                f"[turbulence] spectrum = \"field\": the wake's fluctuations reach rms "
+                f"{name}′ ≈ {rms:.2g} V0 here (over {FLUCTUATION_LIMIT:g} V0); "
+                + _LINEAR_IN_FLUCTUATIONS, UserWarning, stacklevel=3)
+
+
+def strong_fluctuations(spectra_list) -> None:
+    """One warning (the same text for every chunk of a map, so it is shown once) when any
+    of the positions' spectra exceed :data:`FLUCTUATION_LIMIT`."""
+    if any(s is not None and max(fluctuation_rms(s)) > FLUCTUATION_LIMIT
+           for s in spectra_list):
+        warnings.warn(
+            "[turbulence] spectrum = \"field\": at some positions of this map the wake's "
+            f"fluctuations exceed rms {FLUCTUATION_LIMIT:g} V0 (`wakeflutter response` "
+            "at a position gives the value); " + _LINEAR_IN_FLUCTUATIONS, UserWarning,
+            stacklevel=3)
 
 
 def vortex_resonance_speeds(natural, spectra, top: float, points: int = 21) -> np.ndarray:

@@ -26,6 +26,7 @@ from .response import (
     COMPONENT_NAMES,
     check_response_case,
     position_response,
+    strong_fluctuations,
     turbulence_spectra,
 )
 
@@ -108,12 +109,14 @@ class ResponseMapper:
             sx, sy = (fx[:, None], fy[:, None]) if self.model.span is None else \
                 strip_positions(self.model.span, fx, fy)
             spectra = local_spectra_rows(self.statistics, sx, sy, self.model.wake_diameter)
+            strong_fluctuations(spectra)
         for p in range(n_p):        # per position: its own resonances set its nodes
             if onset.instability[p] == stability.NO_DATA or spectra[p] is None:
                 continue
             try:
                 r = position_response(self.model, fx[p], fy[p], self.speeds,
-                                       spectra=spectra[p], with_spectra=False)
+                                       spectra=spectra[p], with_spectra=False,
+                                       warn_fluctuations=False)
             except (DataError, FieldError):   # no flow data or no statistics here
                 continue
             rms[:, :, p] = r.rms
