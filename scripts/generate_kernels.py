@@ -153,15 +153,20 @@ def module() -> str:
         '    """a[k, j] (k, j ≤ 4) and Δ3 into last[:HURWITZ_LENGTH] for position p.',
         "",
         "    Returns False when an input entry is not finite (the position has no data).",
+        "    A matrix batch of one row (1, 2, 2) is shared by every position.",
         '    """',
+        "    pk0 = p if k0.shape[0] > 1 else 0",
+        "    pkv = p if kv.shape[0] > 1 else 0",
+        "    pc0 = p if c0.shape[0] > 1 else 0",
+        "    pcv = p if cv.shape[0] > 1 else 0",
     ]
     for r in range(2):
         for c in range(2):
             body += [
-                f"    k{r}{c} = k0[p, {r}, {c}] * row_s[{r}, 0]",
-                f"    q{r}{c} = kv[p, {r}, {c}] * row_s[{r}, 1]",
-                f"    c{r}{c} = c0[p, {r}, {c}] * row_s[{r}, 2]",
-                f"    d{r}{c} = cv[p, {r}, {c}] * row_s[{r}, 3]",
+                f"    k{r}{c} = k0[pk0, {r}, {c}] * row_s[{r}, 0]",
+                f"    q{r}{c} = kv[pkv, {r}, {c}] * row_s[{r}, 1]",
+                f"    c{r}{c} = c0[pc0, {r}, {c}] * row_s[{r}, 2]",
+                f"    d{r}{c} = cv[pcv, {r}, {c}] * row_s[{r}, 3]",
                 f"    m{r}{c} = mass_s[{r}, {c}]",
             ]
     body += [sum_line("check", [("+", f"{x}{r}{c} * 0.0") for r in range(2)

@@ -73,6 +73,13 @@ H_D3 = _table(_H6_D3)
 _jit = jit
 
 
+@_jit(inline="always")
+def _row(matrices, p):
+    """Position p's row of a batch of matrices (N, n, n), or row 0 when one (1, n, n) is
+    shared by the batch (the structure's C0 and K0: no copy per position)."""
+    return p if matrices.shape[0] > 1 else 0
+
+
 # --- the characteristic polynomial and the Hurwitz conditions -----------------------------
 
 @_jit(inline="always")
@@ -83,10 +90,10 @@ def _entries(e, n, mass_s, row_s, c0, cv, k0, kv, p, absval):
             for i in range(3):
                 for j in range(3):
                     e[r, c, i, j] = 0.0
-            v00 = k0[p, r, c] * row_s[r, 0]
-            v02 = kv[p, r, c] * row_s[r, 1]
-            v10 = c0[p, r, c] * row_s[r, 2]
-            v11 = cv[p, r, c] * row_s[r, 3]
+            v00 = k0[_row(k0, p), r, c] * row_s[r, 0]
+            v02 = kv[_row(kv, p), r, c] * row_s[r, 1]
+            v10 = c0[_row(c0, p), r, c] * row_s[r, 2]
+            v11 = cv[_row(cv, p), r, c] * row_s[r, 3]
             v20 = mass_s[r, c]
             if absval:
                 v00, v02, v10, v11, v20 = abs(v00), abs(v02), abs(v10), abs(v11), abs(v20)
@@ -402,7 +409,9 @@ def critical_speed(system, speed_max: float, omega_ref: float, valid=None,
                                                    system.stiffness_per_speed2)]
     batch = np.broadcast_shapes(*(x.shape[:-2] for x in arrays))
     n_pos = int(np.prod(batch)) if batch else 1
-    c0, cv, k0, kv = (np.ascontiguousarray(np.broadcast_to(x, batch + (n, n))
+    # a matrix shared by the batch stays one (1, n, n) array (the kernels read row 0)
+    c0, cv, k0, kv = (np.ascontiguousarray(x.reshape(1, n, n)) if x.ndim == 2 else
+                      np.ascontiguousarray(np.broadcast_to(x, batch + (n, n))
                                            .reshape(n_pos, n, n)) for x in arrays)
     row = 1.0 / (np.diag(m) * omega_ref**2)
     row_s = np.ascontiguousarray(np.stack([row, row * speed_max**2, row * omega_ref,
@@ -419,7 +428,7 @@ def critical_speed(system, speed_max: float, omega_ref: float, valid=None,
         _solve_2dof(mass_s, row_s, c0, cv, k0, kv, ok, h_w, h_idx, BERN, t, kind, w)
         rare = np.flatnonzero(kind < 0)
         if rare.size:       # near-zero t⁰ coefficients: the general loops' noise drop
-            sub = (c0[rare], cv[rare], k0[rare], kv[rare])
+            sub = tuple(x[rare] if x.shape[0] > 1 else x for x in (c0, cv, k0, kv))
             t_r, kind_r, w_r = np.empty(rare.size), np.empty(rare.size, np.int8), \
                 np.empty(rare.size)
             _solve(n, mass_s, row_s, *sub, np.ones(rare.size, np.bool_), h_w, h_idx, d3_w,

@@ -19,26 +19,31 @@ def form(mass_s, row_s, c0, cv, k0, kv, p, a, last):
     """a[k, j] (k, j ≤ 4) and Δ3 into last[:HURWITZ_LENGTH] for position p.
 
     Returns False when an input entry is not finite (the position has no data).
+    A matrix batch of one row (1, 2, 2) is shared by every position.
     """
-    k00 = k0[p, 0, 0] * row_s[0, 0]
-    q00 = kv[p, 0, 0] * row_s[0, 1]
-    c00 = c0[p, 0, 0] * row_s[0, 2]
-    d00 = cv[p, 0, 0] * row_s[0, 3]
+    pk0 = p if k0.shape[0] > 1 else 0
+    pkv = p if kv.shape[0] > 1 else 0
+    pc0 = p if c0.shape[0] > 1 else 0
+    pcv = p if cv.shape[0] > 1 else 0
+    k00 = k0[pk0, 0, 0] * row_s[0, 0]
+    q00 = kv[pkv, 0, 0] * row_s[0, 1]
+    c00 = c0[pc0, 0, 0] * row_s[0, 2]
+    d00 = cv[pcv, 0, 0] * row_s[0, 3]
     m00 = mass_s[0, 0]
-    k01 = k0[p, 0, 1] * row_s[0, 0]
-    q01 = kv[p, 0, 1] * row_s[0, 1]
-    c01 = c0[p, 0, 1] * row_s[0, 2]
-    d01 = cv[p, 0, 1] * row_s[0, 3]
+    k01 = k0[pk0, 0, 1] * row_s[0, 0]
+    q01 = kv[pkv, 0, 1] * row_s[0, 1]
+    c01 = c0[pc0, 0, 1] * row_s[0, 2]
+    d01 = cv[pcv, 0, 1] * row_s[0, 3]
     m01 = mass_s[0, 1]
-    k10 = k0[p, 1, 0] * row_s[1, 0]
-    q10 = kv[p, 1, 0] * row_s[1, 1]
-    c10 = c0[p, 1, 0] * row_s[1, 2]
-    d10 = cv[p, 1, 0] * row_s[1, 3]
+    k10 = k0[pk0, 1, 0] * row_s[1, 0]
+    q10 = kv[pkv, 1, 0] * row_s[1, 1]
+    c10 = c0[pc0, 1, 0] * row_s[1, 2]
+    d10 = cv[pcv, 1, 0] * row_s[1, 3]
     m10 = mass_s[1, 0]
-    k11 = k0[p, 1, 1] * row_s[1, 0]
-    q11 = kv[p, 1, 1] * row_s[1, 1]
-    c11 = c0[p, 1, 1] * row_s[1, 2]
-    d11 = cv[p, 1, 1] * row_s[1, 3]
+    k11 = k0[pk0, 1, 1] * row_s[1, 0]
+    q11 = kv[pkv, 1, 1] * row_s[1, 1]
+    c11 = c0[pc0, 1, 1] * row_s[1, 2]
+    d11 = cv[pcv, 1, 1] * row_s[1, 3]
     m11 = mass_s[1, 1]
     check = (k00 * 0.0 + q00 * 0.0 + c00 * 0.0 + d00 * 0.0 + m00 * 0.0 + k01 * 0.0 + q01 * 0.0
              + c01 * 0.0 + d01 * 0.0 + m01 * 0.0 + k10 * 0.0 + q10 * 0.0 + c10 * 0.0 + d10 * 0.0
