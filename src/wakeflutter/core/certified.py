@@ -24,11 +24,11 @@ convergence from the stable side, like Newton's method). Rounding is bounded ent
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
-from . import certified_kernel, stability
+from . import certified_kernel, eigen_kernel, stability
 from .batches import batch_matrices
 
 EPS = np.finfo(float).eps
@@ -236,19 +236,43 @@ def certified_step(ex: Expansion, limit: np.ndarray) -> np.ndarray:
     return lo
 
 
+def backward(ex: Expansion) -> Expansion:
+    """The expansion for s → −s: E(−t) = E0 − t E1 + t² E2 has the same |E1| (and the same
+    centres' motion), the diagonal derivative negated; :func:`certified` of it at t certifies
+    [V0 − t, V0]."""
+    return replace(ex, d1=-ex.d1)
+
+
 def step_search(state: StateMatrices, speed: np.ndarray, limit: np.ndarray,
-                guess: np.ndarray, floor: float):
+                guess: np.ndarray, floor: float, back: np.ndarray | None = None):
     """Longest certified steps from ``speed`` and the max Re λ there: the compiled
-    expansion and search when numba is there, else the numpy ones."""
-    a, lam, x, y = decompose(state, speed)
-    deriv = state.a1 + 2 * np.asarray(speed)[:, None, None] * state.a2
+    expansion and search when numba is there, else the numpy ones.
+
+    Where ``back`` > 0, the step is −1 unless [speed − back, speed] is certified too (one
+    decomposition certifies on both sides of its speed).
+    """
+    speed = np.asarray(speed, dtype=float)
+    back = np.zeros(speed.shape) if back is None else np.asarray(back, dtype=float)
+    fast = eigen_kernel.decompose(state.a0, state.a1, state.a2, speed)
+    if fast is None:
+        a, lam, x, y = decompose(state, speed)
+        deriv = state.a1 + 2 * speed[:, None, None] * state.a2
+    else:
+        a, deriv, lam, x, y = fast
     out = certified_kernel.fused_steps(a, deriv, state.a2, x, y, lam, limit, guess, floor,
-                                       gamma=GAMMA)
+                                       gamma=GAMMA, back=back)
     if out is None:
-        out = certified_step(expand(state, speed, limit), limit)
+        ex = expand(state, speed, np.maximum(limit, back))
+        out = certified_step(ex, limit)
+        behind = back > 0
+        if behind.any():
+            out = np.where(behind & ~certified(backward(ex), back), -1.0, out)
     return out, lam.real.max(axis=-1)
 
 
+AHEAD = 0.4              # the next decomposition this fraction of the last step ahead,
+PREDICT = 0.3            # and at most this fraction of the way to a predicted crossing
+COLLAPSE = 0.0625        # a step below this fraction of its guess: a crossing ahead
 MAX_STEPS = 400          # march steps per position before the conservative fallback
 PROBE = 1e-9             # past a stall, instability is probed at V0 + PROBE V_max
 NOISE = 64 * EPS         # max Re λ above NOISE max |λ| at a probe is growth
@@ -311,18 +335,34 @@ def march(system: stability.SystemMatrices, speed_max: float, active: np.ndarray
                              system.stiffness0, system.stiffness_per_speed2)
     v = np.zeros(n_pos)
     guess = np.full(n_pos, 0.125 * speed_max)
+    ahead = np.full(n_pos, AHEAD * 0.125 * speed_max)
+    g_last = np.full(n_pos, np.nan)          # max Re λ at the last decomposition, and where
+    at_last = np.full(n_pos, np.nan)
     steps = np.zeros(n_pos, dtype=int)
     onset = np.full(n_pos, np.nan)
     left = np.full(n_pos, np.nan)
     rows = np.flatnonzero(active)
     while rows.size:
-        h, g_now = step_search(state.subset(rows), v[rows], speed_max - v[rows], guess[rows],
-                                STALL * speed_max)
+        # decompose ahead of the certified speed v and certify back to v and forward
+        centre = np.minimum(v[rows] + ahead[rows], speed_max)
+        h, g_now = step_search(state.subset(rows), centre, speed_max - centre, guess[rows],
+                               STALL * speed_max, back=centre - v[rows])
         steps[rows] += 1
-        v[rows] = np.minimum(v[rows] + h, speed_max)
+        behind = h < 0          # [v, centre] not certified: nothing gained, one-sided next
+        h = np.where(behind, 0.0, h)
+        v[rows] = np.where(behind, v[rows], np.minimum(centre + h, speed_max))
+        collapse = h < COLLAPSE * guess[rows]       # a crossing ahead: one-sided steps
+        # not past a crossing predicted from max Re λ at the last two decompositions
+        # (a heuristic: where the next decomposition goes only costs or saves steps)
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            slope = (g_now - g_last[rows]) / (centre - at_last[rows])
+            room = np.where(slope > 0, centre - g_now / slope - v[rows], np.inf)
+            cap = np.where(np.isfinite(room), PREDICT * np.maximum(room, 0.0), np.inf)
+        ahead[rows] = np.where(behind | collapse, 0.0, np.minimum(AHEAD * h, cap))
+        g_last[rows], at_last[rows] = g_now, centre
         guess[rows] = np.where(h > 0, 1.25 * h, guess[rows])
         done = v[rows] >= speed_max
-        stall = ~done & (h < STALL * speed_max)
+        stall = ~done & ~behind & (h < STALL * speed_max)
         if stall.any():
             at = rows[stall]
             probe = np.minimum(v[at] + PROBE * speed_max, speed_max)

@@ -211,9 +211,12 @@ def _search(args, top, guess, rtol, floor, e, rows):
     return lo
 
 
-def _fused(a, dv, a2, x, y, lam, limit, guess, rtol, floor, gamma_factor):
+def _fused(a, dv, a2, x, y, lam, limit, back, guess, rtol, floor, gamma_factor):
     """Expansion and step search in one pass per position: the bounds of
     :func:`wakeflutter.core.certified.expand`, the same formulas.
+
+    Where ``back`` > 0 the interval [V0 − back, V0] is checked first (the same certificate
+    with E1 → −E1: s → −s); where it fails the result is −1 and no forward step is searched.
 
     Uses the state matrices' structure: the first half of the rows of A' and A2 is zero
     (only −M⁻¹C and −M⁻¹K depend on the speed), so E1 = Y[:, n:] (A'[n:] X).
@@ -236,6 +239,7 @@ def _fused(a, dv, a2, x, y, lam, limit, guess, rtol, floor, gamma_factor):
     b0 = np.empty((m, m))
     d1 = np.empty(m, dtype=np.complex128)
     d2 = np.empty(m, dtype=np.complex128)
+    d1n = np.empty(m, dtype=np.complex128)
     dist = np.empty((m, m))
     move1 = np.empty((m, m))
     move2 = np.empty((m, m))
@@ -329,7 +333,7 @@ def _fused(a, dv, a2, x, y, lam, limit, guess, rtol, floor, gamma_factor):
                 v2 = abs(mats[1, i, j]) + pm[1, i, j]
                 ne1 += v1 * v1
                 ne2 += v2 * v2
-        lim = min(limit[p], 1e300)
+        lim = min(max(limit[p], back[p]), 1e300)
         norm_e = math.sqrt(nb0) + lim * math.sqrt(ne1) + lim * lim * math.sqrt(ne2)
         pad = fn / (1.0 - fn) * (lam_max + norm_e) if fn < 0.5 else np.inf
         for i in range(m):
@@ -362,6 +366,13 @@ def _fused(a, dv, a2, x, y, lam, limit, guess, rtol, floor, gamma_factor):
             r1[i] = s1
             r2[i] = s2
         _part(dist, partner)
+        if back[p] > 0.0:
+            for i in range(m):
+                d1n[i] = -d1[i]
+            if not _one(e0, e1, e2, d1n, d2, pad, dist, move1, move2, base, r0, r1, r2,
+                        partner, back[p], e, rows):
+                out[p] = -1.0
+                continue
         args = (e0, e1, e2, d1, d2, pad, dist, move1, move2, base, r0, r1, r2, partner)
         out[p] = _search_c(args, limit[p], guess[p], rtol, floor, e, rows)
     return out
@@ -406,11 +417,14 @@ def certified_steps(ex, limit, guess, floor: float, rtol: float = STEP_RTOL):
 
 
 def fused_steps(a, dv, a2, x, y, lam, limit, guess, floor: float,
-                rtol: float = STEP_RTOL, gamma: float = 4.0):
+                rtol: float = STEP_RTOL, gamma: float = 4.0, back=None):
     """Compiled expansion + step search from A(V0), A'(V0), A2 and the eigen-decomposition
-    (x, y = x⁻¹, lam); None when numba is not available."""
+    (x, y = x⁻¹, lam); −1 where [V0 − back, V0] is not certified; None when numba is not
+    available."""
     if compiled() is None:
         return None
-    return _COMPILED["fused"](a, dv, a2, x, y, lam, np.asarray(limit, float),
+    limit = np.asarray(limit, float)
+    back = np.zeros(limit.shape) if back is None else np.asarray(back, float)
+    return _COMPILED["fused"](a, dv, a2, x, y, lam, limit, back,
                               np.asarray(guess, float), float(rtol), float(floor),
                               float(gamma))

@@ -1,0 +1,150 @@
+"""Compiled batched eigen-decomposition for the certified march (:mod:`wakeflutter.core.certified`).
+
+A(V0) = A0 + V0 (A1 + V0 A2) and A'(V0) = A1 + 2 V0 A2 are formed, A(V0) is decomposed by
+LAPACK ``dgeev`` (the routine ``numpy.linalg.eig`` calls, here through scipy's LAPACK
+bindings, one matrix at a time without numpy's per-call conversions), and X⁻¹ is built from
+the inverse of the *real* eigenvector matrix (``dgetrf``/``dgetri``): a complex pair
+x_k, x_k+1 = v_k ± i v_k+1 is X = V T with T's block [[1, 1], [i, −i]], so X⁻¹ = T⁻¹ V⁻¹,
+rows y_k, y_k+1 = (w_k ∓ i w_k+1) / 2 of W = V⁻¹ (exact scalings). The certificate needs
+no particular accuracy of X or X⁻¹: it bounds the residual A X − X Λ and F = X⁻¹ X − I that
+it computes itself (docs/theory.md §14). A failed or non-finite decomposition gives X = I,
+Λ = diag A (as :func:`wakeflutter.core.certified.decompose`): a valid, useless basis.
+
+numba is optional (as core/kernels.py); :func:`decompose` returns None without it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .certified_kernel import enabled
+
+_COMPILED = {}
+
+
+def _decompose(a0, a1, a2, speed, a, dv, lam, x, y):
+    n, m = lam.shape
+    buf = np.empty((m, m))
+    wr = np.empty(m)
+    wi = np.empty(m)
+    vr = np.empty((m, m))
+    w = np.empty((m, m))
+    work = np.empty(16 * m)
+    ipiv = np.empty(m, dtype=np.int32)
+    # m, 1, lwork, info (dgeev), info (dgetrf), info (dgetri)
+    ints = np.empty(6, dtype=np.int32)
+    chars = np.empty(2, dtype=np.uint8)
+    chars[0] = 78     # 'N': no left eigenvectors
+    chars[1] = 86     # 'V': right eigenvectors
+    for p in range(n):
+        v = speed[p]
+        fine = True
+        for i in range(m):
+            for j in range(m):
+                aij = a0[p, i, j] + v * (a1[p, i, j] + v * a2[p, i, j])
+                a[p, i, j] = aij
+                dv[p, i, j] = a1[p, i, j] + 2.0 * v * a2[p, i, j]
+                buf[j, i] = aij           # column-major for LAPACK
+                if not np.isfinite(aij):
+                    fine = False
+        if fine:
+            ints[0] = m
+            ints[1] = 1
+            ints[2] = work.size
+            ints[3] = 0
+            _geev(chars[0:].ctypes, chars[1:].ctypes, ints[0:].ctypes, buf.ctypes,
+                  ints[0:].ctypes, wr.ctypes, wi.ctypes, vr.ctypes, ints[1:].ctypes,
+                  vr.ctypes, ints[0:].ctypes, work.ctypes, ints[2:].ctypes, ints[3:].ctypes)
+            fine = ints[3] == 0
+            for k in range(m):
+                if not (np.isfinite(wr[k]) and np.isfinite(wi[k])):
+                    fine = False
+        if fine:
+            # vr[k, :] is column k of V (column-major); W = V⁻¹ in place of a copy
+            for k in range(m):
+                for i in range(m):
+                    w[k, i] = vr[k, i]
+            ints[4] = 0
+            ints[5] = 0
+            _getrf(ints[0:].ctypes, ints[0:].ctypes, w.ctypes, ints[0:].ctypes, ipiv.ctypes,
+                   ints[4:].ctypes)
+            if ints[4] == 0:
+                _getri(ints[0:].ctypes, w.ctypes, ints[0:].ctypes, ipiv.ctypes, work.ctypes,
+                       ints[2:].ctypes, ints[5:].ctypes)
+            fine = ints[4] == 0 and ints[5] == 0
+            for k in range(m):
+                for i in range(m):
+                    if not np.isfinite(w[k, i]):
+                        fine = False
+        if not fine:
+            for i in range(m):
+                lam[p, i] = a[p, i, i]
+                for j in range(m):
+                    x[p, i, j] = 1.0 if i == j else 0.0
+                    y[p, i, j] = 1.0 if i == j else 0.0
+            continue
+        # W column-major: W[i, j] = w[j, i]
+        k = 0
+        while k < m:
+            if wi[k] == 0.0 or k + 1 == m:
+                lam[p, k] = wr[k]
+                for i in range(m):
+                    x[p, i, k] = vr[k, i]
+                    y[p, k, i] = w[i, k]
+                k += 1
+            else:
+                lam[p, k] = complex(wr[k], wi[k])
+                lam[p, k + 1] = complex(wr[k + 1], wi[k + 1])
+                for i in range(m):
+                    x[p, i, k] = complex(vr[k, i], vr[k + 1, i])
+                    x[p, i, k + 1] = complex(vr[k, i], -vr[k + 1, i])
+                    y[p, k, i] = complex(0.5 * w[i, k], -0.5 * w[i, k + 1])
+                    y[p, k + 1, i] = complex(0.5 * w[i, k], 0.5 * w[i, k + 1])
+                k += 2
+
+
+_geev = None
+_getrf = None
+_getri = None
+
+
+def compiled():
+    """The jitted decomposition, or None without numba (compiled once per process: a
+    function that calls LAPACK through ctypes pointers cannot be cached on disk)."""
+    global _geev, _getrf, _getri
+    if not enabled():
+        return None
+    if "decompose" not in _COMPILED:
+        import ctypes  # imported where used, with the optional numba
+
+        from numba import njit
+        from numba.extending import get_cython_function_address
+
+        def bind(name, n_args):
+            addr = get_cython_function_address("scipy.linalg.cython_lapack", name)
+            return ctypes.CFUNCTYPE(None, *([ctypes.c_void_p] * n_args))(addr)
+
+        _geev, _getrf, _getri = bind("dgeev", 14), bind("dgetrf", 6), bind("dgetri", 7)
+        _COMPILED["decompose"] = njit(_decompose)
+    return _COMPILED["decompose"]
+
+
+def decompose(a0, a1, a2, speed):
+    """A(V0), A'(V0), Λ, X and X⁻¹ for a batch (a0, a1, a2 (N, m, m) or (m, m), speed (N,)
+    [m s-1]); None without numba."""
+    fn = compiled()
+    if fn is None:
+        return None
+    speed = np.ascontiguousarray(speed, dtype=float)
+    n = speed.size
+    a0, a1, a2 = (np.ascontiguousarray(np.broadcast_to(np.asarray(t, float),
+                                                       (n,) + np.shape(t)[-2:]))
+                  for t in (a0, a1, a2))
+    m = a0.shape[-1]
+    a = np.empty((n, m, m))
+    dv = np.empty((n, m, m))
+    lam = np.empty((n, m), dtype=complex)
+    x = np.empty((n, m, m), dtype=complex)
+    y = np.empty((n, m, m), dtype=complex)
+    fn(a0, a1, a2, speed, a, dv, lam, x, y)
+    return a, dv, lam, x, y
