@@ -53,21 +53,31 @@ def _cluster(k0, k1, e0, e1, e2, d1, d2, pad, dist, move1, move2, base, r0, r1, 
     m = base.shape[0]
     size = 1 if k1 < 0 else 2
     eps = 0.0
+    # rows[m:3m] keep g of each outer disc (for k0, k1) and rows[3m:4m] its c, for the
+    # second pass
     for t in range(size):
         k = k0 if t == 0 else k1
         inside = 0.0 if k1 < 0 else e[k, k1 if t == 0 else k0]
         out = rows[k] - inside
+        four_out = 4.0 * out
         for l in range(m):
             if l == k0 or l == k1:
                 continue
             c = e[l, k0] + (0.0 if k1 < 0 else e[l, k1])
             g = dist[k, l] - h * (move1[k, l] + h * move2[k, l]) - inside - rows[l] + c
-            disc = g * g - 4.0 * out * c
-            if g <= 0.0 or disc <= 0.0:
+            if g <= 0.0:
                 return False
-            low = 2.0 * c / (g + math.sqrt(disc))
-            if low > eps:
-                eps = low
+            disc = g * g - four_out * c
+            if disc <= 0.0:
+                return False
+            rows[(t + 1) * m + l] = g
+            if t == 0:
+                rows[3 * m + l] = c
+            # the lower root 2c / (g + √disc) ≤ 2c / g: no larger than eps unless 2c > eps g
+            if 2.0 * c > eps * g:
+                low = 2.0 * c / (g + math.sqrt(disc))
+                if low > eps:
+                    eps = low
     eps = max(eps * (1.0 + 1e-6), 1e-300)
     if eps > 1.0:
         return False
@@ -79,9 +89,7 @@ def _cluster(k0, k1, e0, e1, e2, d1, d2, pad, dist, move1, move2, base, r0, r1, 
         for l in range(m):
             if l == k0 or l == k1:
                 continue
-            c = e[l, k0] + (0.0 if k1 < 0 else e[l, k1])
-            g = dist[k, l] - h * (move1[k, l] + h * move2[k, l]) - inside - rows[l] + c
-            if not eps * out + c / eps < g:
+            if not eps * out + rows[3 * m + l] / eps < rows[(t + 1) * m + l]:
                 return False
         in0 = 0.0 if other < 0 else e0[k, other] + pad
         in1 = 0.0 if other < 0 else e1[k, other]
@@ -153,7 +161,7 @@ def _steps(e0, e1, e2, d1, d2, pad, dist, move1, move2, base, r0, r1, r2, limit,
     n, m = base.shape
     out = np.zeros(n)
     e = np.empty((m, m))
-    rows = np.empty(m)
+    rows = np.empty(4 * m)       # row sums, then the clusters' work (_cluster)
     partner = np.empty(m, dtype=np.int64)
     for p in range(n):
         _part(dist[p], partner)
@@ -225,7 +233,7 @@ def _fused(a, dv, a2, x, y, lam, limit, back, guess, rtol, floor, gamma_factor):
     half = m // 2
     out = np.zeros(n_pos)
     e = np.empty((m, m))
-    rows = np.empty(m)
+    rows = np.empty(4 * m)       # row sums, then the clusters' work (_cluster)
     gamma = gamma_factor * m * np.finfo(np.float64).eps
     t = np.empty((half, m), dtype=np.complex128)
     ta = np.empty((half, m))
