@@ -49,16 +49,18 @@ def test_backward_certificate_holds_against_dense_eigenvalues(seed, v0):
         assert _dense_max_growth(state, v0 - t_np, v0) < 0
     if certified_kernel.compiled() is None:
         return
-    a, lam, x, y = certified.decompose(state, speed)
-    deriv = state.a1 + 2 * v0 * state.a2
-    for t in {t_np, 0.5 * v0, v0}:
+    # just inside the numpy bound's step (the two expansions differ in their rounding
+    # terms, ~1e-14 of the bounds; the numpy step's bracket is 2⁻²⁰ wide)
+    t_in = t_np * (1 - 1e-6)
+    for t in {t_in, 0.5 * v0, v0}:
         if t <= 0:
             continue
-        h = certified_kernel.fused_steps(a, deriv, state.a2, x, y, lam, np.array([0.0]),
-                                         np.array([1.0]), 1e-12, back=np.array([t]))[0]
+        # the march's own call (compiled decomposition and real-arithmetic expansion)
+        h = certified.step_search(state, speed, np.array([0.0]), np.array([1.0]), 1e-12,
+                                  back=np.array([t]))[0][0]
         if h >= 0:                          # certified back to V0 − t
             assert _dense_max_growth(state, v0 - t, v0) < 0
-        if t == t_np:                       # singletons or pairs: at least the numpy bound
+        if t == t_in:                       # singletons or pairs: at least the numpy bound
             assert h >= 0
 
 
@@ -98,7 +100,7 @@ def test_compiled_decomposition_against_numpy_eig(seed, m):
     rng = np.random.default_rng(seed)
     a0, a1, a2 = rng.standard_normal((3, 4, m, m))
     speed = rng.uniform(0.0, 3.0, 4)
-    a, dv, lam, x, y = eigen_kernel.decompose(a0, a1, a2, speed)
+    a, dv, lam, x, y, v_real, w_real, kind = eigen_kernel.decompose(a0, a1, a2, speed)
     v = speed[:, None, None]
     np.testing.assert_allclose(a, a0 + v * (a1 + v * a2), rtol=0, atol=1e-13 * np.abs(a).max())
     np.testing.assert_allclose(dv, a1 + 2 * v * a2, rtol=0, atol=1e-13 * np.abs(dv).max())
@@ -111,6 +113,13 @@ def test_compiled_decomposition_against_numpy_eig(seed, m):
         assert d.min(axis=0).max() < 1e-10 * scale
     np.testing.assert_allclose(a @ x, x * lam[:, None, :], atol=1e-11 * scale)
     np.testing.assert_allclose(y @ x, np.broadcast_to(np.eye(m), x.shape), atol=1e-9)
+    # the real basis: W V ≈ I, X = V T, each pair exactly conjugate
+    np.testing.assert_allclose(w_real @ v_real, np.broadcast_to(np.eye(m), x.shape), atol=1e-9)
+    for p, k in zip(*np.nonzero(kind == 1), strict=True):
+        assert kind[p, k + 1] == 2 and lam[p, k + 1] == np.conj(lam[p, k])
+        np.testing.assert_array_equal(x[p, :, k], v_real[p, :, k] + 1j * v_real[p, :, k + 1])
+    real_columns = np.swapaxes(x, 1, 2)[kind == 0]
+    np.testing.assert_array_equal(real_columns.imag, np.zeros(real_columns.shape))
 
 
 def test_compiled_decomposition_of_a_non_finite_matrix_is_the_identity_basis():
@@ -118,7 +127,7 @@ def test_compiled_decomposition_of_a_non_finite_matrix_is_the_identity_basis():
         pytest.skip("numba not installed")
     a0 = np.tile(np.diag([-1.0, -2.0, -3.0]), (2, 1, 1))
     a0[1, 0, 1] = np.nan
-    a, dv, lam, x, y = eigen_kernel.decompose(a0, np.zeros((3, 3)), np.zeros((3, 3)),
+    a, dv, lam, x, y, *_ = eigen_kernel.decompose(a0, np.zeros((3, 3)), np.zeros((3, 3)),
                                               np.zeros(2))
     np.testing.assert_array_equal(x[1], np.eye(3))
     np.testing.assert_array_equal(y[1], np.eye(3))

@@ -28,7 +28,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from . import certified_kernel, eigen_kernel, stability
+from . import certified_real, eigen_kernel, stability
 from .batches import batch_matrices
 
 EPS = np.finfo(float).eps
@@ -246,7 +246,8 @@ def backward(ex: Expansion) -> Expansion:
 def step_search(state: StateMatrices, speed: np.ndarray, limit: np.ndarray,
                 guess: np.ndarray, floor: float, back: np.ndarray | None = None):
     """Longest certified steps from ``speed`` and the max Re λ there: the compiled
-    expansion and search when numba is there, else the numpy ones.
+    decomposition, expansion (real products, core/certified_real.py) and search when numba
+    is there, else the numpy ones.
 
     Where ``back`` > 0, the step is −1 unless [speed − back, speed] is certified too (one
     decomposition certifies on both sides of its speed).
@@ -254,20 +255,16 @@ def step_search(state: StateMatrices, speed: np.ndarray, limit: np.ndarray,
     speed = np.asarray(speed, dtype=float)
     back = np.zeros(speed.shape) if back is None else np.asarray(back, dtype=float)
     fast = eigen_kernel.decompose(state.a0, state.a1, state.a2, speed)
-    if fast is None:
-        a, lam, x, y = decompose(state, speed)
-        deriv = state.a1 + 2 * speed[:, None, None] * state.a2
-    else:
-        a, deriv, lam, x, y = fast
-    out = certified_kernel.fused_steps(a, deriv, state.a2, x, y, lam, limit, guess, floor,
-                                       gamma=GAMMA, back=back)
-    if out is None:
-        ex = expand(state, speed, np.maximum(limit, back))
-        out = certified_step(ex, limit)
-        behind = back > 0
-        if behind.any():
-            out = np.where(behind & ~certified(backward(ex), back), -1.0, out)
-    return out, lam.real.max(axis=-1)
+    if fast is not None:
+        out = certified_real.fused_steps(fast, state.a2, limit, back, guess, floor,
+                                         gamma=GAMMA)
+        return out, fast[2].real.max(axis=-1)
+    ex = expand(state, speed, np.maximum(limit, back))
+    out = certified_step(ex, limit)
+    behind = back > 0
+    if behind.any():
+        out = np.where(behind & ~certified(backward(ex), back), -1.0, out)
+    return out, ex.lam.real.max(axis=-1)
 
 
 AHEAD = 0.4              # the next decomposition this fraction of the last step ahead,

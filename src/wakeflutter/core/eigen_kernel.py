@@ -22,7 +22,7 @@ from .certified_kernel import enabled
 _COMPILED = {}
 
 
-def _decompose(a0, a1, a2, speed, a, dv, lam, x, y):
+def _decompose(a0, a1, a2, speed, a, dv, lam, x, y, vv, ww, kind):
     n, m = lam.shape
     buf = np.empty((m, m))
     wr = np.empty(m)
@@ -79,22 +79,33 @@ def _decompose(a0, a1, a2, speed, a, dv, lam, x, y):
         if not fine:
             for i in range(m):
                 lam[p, i] = a[p, i, i]
+                kind[p, i] = 0
                 for j in range(m):
                     x[p, i, j] = 1.0 if i == j else 0.0
                     y[p, i, j] = 1.0 if i == j else 0.0
+                    vv[p, i, j] = 1.0 if i == j else 0.0
+                    ww[p, i, j] = 1.0 if i == j else 0.0
             continue
-        # W column-major: W[i, j] = w[j, i]
+        # V and W column-major: V[i, k] = vr[k, i], W[i, j] = w[j, i]
+        for i in range(m):
+            for j in range(m):
+                vv[p, i, j] = vr[j, i]
+                ww[p, i, j] = w[j, i]
         k = 0
         while k < m:
             if wi[k] == 0.0 or k + 1 == m:
                 lam[p, k] = wr[k]
+                kind[p, k] = 0
                 for i in range(m):
                     x[p, i, k] = vr[k, i]
                     y[p, k, i] = w[i, k]
                 k += 1
             else:
+                # the pair exactly conjugate: X Λ = V Λ_r T holds exactly
                 lam[p, k] = complex(wr[k], wi[k])
-                lam[p, k + 1] = complex(wr[k + 1], wi[k + 1])
+                lam[p, k + 1] = complex(wr[k], -wi[k])
+                kind[p, k] = 1
+                kind[p, k + 1] = 2
                 for i in range(m):
                     x[p, i, k] = complex(vr[k, i], vr[k + 1, i])
                     x[p, i, k + 1] = complex(vr[k, i], -vr[k + 1, i])
@@ -131,7 +142,8 @@ def compiled():
 
 def decompose(a0, a1, a2, speed):
     """A(V0), A'(V0), Λ, X and X⁻¹ for a batch (a0, a1, a2 (N, m, m) or (m, m), speed (N,)
-    [m s-1]); None without numba."""
+    [m s-1]), and the real V, W ≈ V⁻¹ and each root's kind (0 real, 1 and 2 the first and
+    second of a complex pair: X = V T, X⁻¹ = T⁻¹ W); None without numba."""
     fn = compiled()
     if fn is None:
         return None
@@ -146,5 +158,8 @@ def decompose(a0, a1, a2, speed):
     lam = np.empty((n, m), dtype=complex)
     x = np.empty((n, m, m), dtype=complex)
     y = np.empty((n, m, m), dtype=complex)
-    fn(a0, a1, a2, speed, a, dv, lam, x, y)
-    return a, dv, lam, x, y
+    v = np.empty((n, m, m))
+    w = np.empty((n, m, m))
+    kind = np.empty((n, m), dtype=np.int8)
+    fn(a0, a1, a2, speed, a, dv, lam, x, y, v, w, kind)
+    return a, dv, lam, x, y, v, w, kind
