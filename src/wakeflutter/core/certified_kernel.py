@@ -54,7 +54,7 @@ def _cluster(k0, k1, e0, e1, e2, d1, d2, pad, dist, move1, move2, base, r0, r1, 
     size = 1 if k1 < 0 else 2
     eps = 0.0
     # rows[m:3m] keep g of each outer disc (for k0, k1) and rows[3m:4m] its c, for the
-    # second pass
+    # second pass; rows[4m + k m + l]: the centres' distance less R_l (_certified_one)
     for t in range(size):
         k = k0 if t == 0 else k1
         inside = 0.0 if k1 < 0 else e[k, k1 if t == 0 else k0]
@@ -64,7 +64,7 @@ def _cluster(k0, k1, e0, e1, e2, d1, d2, pad, dist, move1, move2, base, r0, r1, 
             if l == k0 or l == k1:
                 continue
             c = e[l, k0] + (0.0 if k1 < 0 else e[l, k1])
-            g = dist[k, l] - h * (move1[k, l] + h * move2[k, l]) - inside - rows[l] + c
+            g = rows[4 * m + k * m + l] - inside + c
             if g <= 0.0:
                 return False
             disc = g * g - four_out * c
@@ -128,14 +128,22 @@ def _certified_one(e0, e1, e2, d1, d2, pad, dist, move1, move2, base, r0, r1, r2
             break
     if plain:
         return True
+    # the centres' distance at h less the outer disc's radius, once per trial
+    for k in range(m):
+        for l in range(m):
+            rows[4 * m + k * m + l] = dist[k, l] - h * (move1[k, l] + h * move2[k, l]) - rows[l]
     args = (e0, e1, e2, d1, d2, pad, dist, move1, move2, base, r0, r1, r2, h, e, rows)
-    for i in range(m):
+    # from the cluster that failed last (where a failing trial fails fastest)
+    start = int(rows[4 * m + m * m])
+    for step in range(m):
+        i = (start + step) % m
         j = partner[i]
         if j >= 0 and j < i:
             continue
         if _clus(i, -1, *args) and (j < 0 or _clus(j, -1, *args)):
             continue
         if j < 0 or not _clus(i, j, *args):
+            rows[4 * m + m * m] = i
             return False
     return True
 
@@ -161,7 +169,7 @@ def _steps(e0, e1, e2, d1, d2, pad, dist, move1, move2, base, r0, r1, r2, limit,
     n, m = base.shape
     out = np.zeros(n)
     e = np.empty((m, m))
-    rows = np.empty(4 * m)       # row sums, then the clusters' work (_cluster)
+    rows = np.zeros(4 * m + m * m + 1)     # row sums, then the clusters' work
     partner = np.empty(m, dtype=np.int64)
     for p in range(n):
         _part(dist[p], partner)

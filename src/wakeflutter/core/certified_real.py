@@ -84,7 +84,7 @@ def _fused_real(a, dv, a2, v, w, kind, x, y, lam, limit, back, guess, rtol, floo
     half = m // 2
     out = np.zeros(n_pos)
     e = np.empty((m, m))
-    rows = np.empty(4 * m)
+    rows = np.zeros(4 * m + m * m + 1)     # the search's work (certified_kernel._search)
     gamma = gamma_factor * m * EPS
     tr = np.empty((half, m))
     ta = np.empty((half, m))
