@@ -28,7 +28,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from . import certified_real, eigen_kernel, stability
+from . import certified_kernel, eigen_kernel, stability
 from .batches import batch_matrices
 
 EPS = np.finfo(float).eps
@@ -246,7 +246,7 @@ def backward(ex: Expansion) -> Expansion:
 def step_search(state: StateMatrices, speed: np.ndarray, limit: np.ndarray,
                 guess: np.ndarray, floor: float, back: np.ndarray | None = None):
     """Longest certified steps from ``speed`` and the max Re λ there: the compiled
-    decomposition, expansion (real products, core/certified_real.py) and search when numba
+    decomposition, expansion (real products, core/certified_kernel.py) and search when numba
     is there, else the numpy ones.
 
     Where ``back`` > 0, the step is −1 unless [speed − back, speed] is certified too (one
@@ -256,8 +256,8 @@ def step_search(state: StateMatrices, speed: np.ndarray, limit: np.ndarray,
     back = np.zeros(speed.shape) if back is None else np.asarray(back, dtype=float)
     fast = eigen_kernel.decompose(state.a0, state.a1, state.a2, speed)
     if fast is not None:
-        out = certified_real.fused_steps(fast, state.a2, limit, back, guess, floor,
-                                         gamma=GAMMA)
+        out = certified_kernel.fused_steps(fast, state.a2, limit, back, guess, floor,
+                                           gamma=GAMMA)
         return out, fast[2].real.max(axis=-1)
     ex = expand(state, speed, np.maximum(limit, back))
     out = certified_step(ex, limit)
