@@ -203,7 +203,9 @@ def certified(ex: Expansion, h: np.ndarray) -> np.ndarray:
         eps = np.maximum(low.max(axis=2) * (1 + 1e-6), 1e-300)
         fits = (eps <= 1.0) & ((eps[:, :, None] * r + col / eps[:, :, None] < g)
                                | eye).all(axis=2)
-    edge = base + eps * r0 + _max_quadratic(ex.d1.real + eps * r1, ex.d2.real + eps * r2, hv)
+    with np.errstate(invalid="ignore"):      # eps = inf (no isolation) against r0 = 0
+        edge = base + eps * r0 + _max_quadratic(ex.d1.real + eps * r1, ex.d2.real + eps * r2,
+                                                hv)
     isolated = (fits & (edge < 0)).all(axis=1)
     return plain | isolated
 

@@ -353,8 +353,8 @@ def _fused_real(a, dv, a2, v, w, kind, x, y, lam, limit, back, guess, rtol, floo
                 av[i, j] = abs(v[p, i, j])
                 aw[i, j] = abs(w[p, i, j])
         for i in range(m):
-            for j in range(m):
-                ay[i, j] = _mod(y[p, i, j])
+            for j in range(m):      # the second row of a pair: the first's conjugate
+                ay[i, j] = ay[i - 1, j] if kd[i] == 2 else _mod(y[p, i, j])
         for i in range(m):
             for j in range(m):
                 if kd[j] == 0:
@@ -480,9 +480,17 @@ def _fused_real(a, dv, a2, v, w, kind, x, y, lam, limit, back, guess, rtol, floo
                     move2[i, j] = 0.0
                 else:
                     e0[i, j] = b0[i, j]
-                    dist[i, j] = _mod(lam[p, i] - lam[p, j]) - b0[i, i] - b0[j, j] - 2.0 * pad
-                    move1[i, j] = _mod(mats[0, i, i] - mats[0, j, j]) + pm[0, i, i] + pm[0, j, j]
-                    move2[i, j] = _mod(mats[1, i, i] - mats[1, j, j]) + pm[1, i, i] + pm[1, j, j]
+                    if j < i:       # symmetric in i, j
+                        dist[i, j] = dist[j, i]
+                        move1[i, j] = move1[j, i]
+                        move2[i, j] = move2[j, i]
+                    else:
+                        dist[i, j] = (_mod(lam[p, i] - lam[p, j]) - b0[i, i] - b0[j, j]
+                                      - 2.0 * pad)
+                        move1[i, j] = (_mod(mats[0, i, i] - mats[0, j, j]) + pm[0, i, i]
+                                       + pm[0, j, j])
+                        move2[i, j] = (_mod(mats[1, i, i] - mats[1, j, j]) + pm[1, i, i]
+                                       + pm[1, j, j])
                 s0 += e0[i, j]
                 s1 += e1[i, j]
                 s2 += e2[i, j]
