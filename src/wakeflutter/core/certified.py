@@ -34,7 +34,7 @@ from .batches import batch_matrices
 EPS = np.finfo(float).eps
 GAMMA = 4.0              # products' rounding: γ = GAMMA m ε (γ_2m of Higham, complex, margin)
 STEP_SEARCH = 48         # numpy search: halvings (28) and bisections (20) of the step
-STALL = 1e-12            # a certified step below STALL V_max: the march is at a crossing
+STALL = 1e-10            # a certified step below STALL V_max: the march is at a crossing
 
 
 @dataclass(frozen=True)
