@@ -10,7 +10,8 @@ no particular accuracy of X or X⁻¹: it bounds the residual A X − X Λ and F
 it computes itself (docs/theory.md §14). A failed or non-finite decomposition gives X = I,
 Λ = diag A (as :func:`wakeflutter.core.certified.decompose`): a valid, useless basis.
 
-numba is optional (as core/kernels.py); :func:`decompose` returns None without it.
+numba is optional (as core/kernels.py); :func:`decompose` returns None without it (the
+march then uses ``numpy.linalg.eig`` and the numpy bounds).
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from .certified_kernel import enabled
 _COMPILED = {}
 
 
-def _decompose(a0, a1, a2, speed, a, dv, lam, x, y, vv, ww, kind):
+def _decompose(geev, getrf, getri, a0, a1, a2, speed, a, dv, lam, x, y, vv, ww, kind):
     n, m = lam.shape
     buf = np.empty((m, m))
     wr = np.empty(m)
@@ -52,7 +53,7 @@ def _decompose(a0, a1, a2, speed, a, dv, lam, x, y, vv, ww, kind):
             ints[1] = 1
             ints[2] = work.size
             ints[3] = 0
-            _geev(chars[0:].ctypes, chars[1:].ctypes, ints[0:].ctypes, buf.ctypes,
+            geev(chars[0:].ctypes, chars[1:].ctypes, ints[0:].ctypes, buf.ctypes,
                   ints[0:].ctypes, wr.ctypes, wi.ctypes, vr.ctypes, ints[1:].ctypes,
                   vr.ctypes, ints[0:].ctypes, work.ctypes, ints[2:].ctypes, ints[3:].ctypes)
             fine = ints[3] == 0
@@ -66,10 +67,10 @@ def _decompose(a0, a1, a2, speed, a, dv, lam, x, y, vv, ww, kind):
                     w[k, i] = vr[k, i]
             ints[4] = 0
             ints[5] = 0
-            _getrf(ints[0:].ctypes, ints[0:].ctypes, w.ctypes, ints[0:].ctypes, ipiv.ctypes,
+            getrf(ints[0:].ctypes, ints[0:].ctypes, w.ctypes, ints[0:].ctypes, ipiv.ctypes,
                    ints[4:].ctypes)
             if ints[4] == 0:
-                _getri(ints[0:].ctypes, w.ctypes, ints[0:].ctypes, ipiv.ctypes, work.ctypes,
+                getri(ints[0:].ctypes, w.ctypes, ints[0:].ctypes, ipiv.ctypes, work.ctypes,
                        ints[2:].ctypes, ints[5:].ctypes)
             fine = ints[4] == 0 and ints[5] == 0
             for k in range(m):
@@ -114,15 +115,9 @@ def _decompose(a0, a1, a2, speed, a, dv, lam, x, y, vv, ww, kind):
                 k += 2
 
 
-_geev = None
-_getrf = None
-_getri = None
-
-
 def compiled():
-    """The jitted decomposition, or None without numba (compiled once per process: a
-    function that calls LAPACK through ctypes pointers cannot be cached on disk)."""
-    global _geev, _getrf, _getri
+    """The jitted decomposition and the LAPACK routines it calls, or None without numba
+    (cached on disk: the routines are passed as arguments, so no address is compiled in)."""
     if not enabled():
         return None
     if "decompose" not in _COMPILED:
@@ -135,8 +130,8 @@ def compiled():
             addr = get_cython_function_address("scipy.linalg.cython_lapack", name)
             return ctypes.CFUNCTYPE(None, *([ctypes.c_void_p] * n_args))(addr)
 
-        _geev, _getrf, _getri = bind("dgeev", 14), bind("dgetrf", 6), bind("dgetri", 7)
-        _COMPILED["decompose"] = njit(_decompose)
+        _COMPILED["lapack"] = (bind("dgeev", 14), bind("dgetrf", 6), bind("dgetri", 7))
+        _COMPILED["decompose"] = njit(cache=True)(_decompose)
     return _COMPILED["decompose"]
 
 
@@ -161,5 +156,5 @@ def decompose(a0, a1, a2, speed):
     v = np.empty((n, m, m))
     w = np.empty((n, m, m))
     kind = np.empty((n, m), dtype=np.int8)
-    fn(a0, a1, a2, speed, a, dv, lam, x, y, v, w, kind)
+    fn(*_COMPILED["lapack"], a0, a1, a2, speed, a, dv, lam, x, y, v, w, kind)
     return a, dv, lam, x, y, v, w, kind
