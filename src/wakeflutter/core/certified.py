@@ -18,8 +18,11 @@ change of the real part (Re E1_ii, the eigenvalue derivative) is therefore exact
 frequency shifts (imaginary E_ii) cost nothing. The march takes the longest step h that
 keeps every bound below zero: long where the roots are far from the axis, and near a
 simple crossing each step closes the remaining distance to second order (quadratic
-convergence from the stable side, like Newton's method). Rounding is bounded entry by entry
-(:func:`expand`). docs/theory.md §14 derives it.
+convergence from the stable side, like Newton's method). The expansion holds for s < 0 too
+(E1 → −E1, :func:`backward`), so one decomposition certifies both sides of its speed: the
+march decomposes ahead of the speed it has certified and claims the interval back to it only
+where the backward certificate holds. Rounding is bounded entry by entry (:func:`expand`).
+docs/theory.md §14 derives it.
 """
 
 from __future__ import annotations
