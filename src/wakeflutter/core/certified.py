@@ -18,23 +18,26 @@ change of the real part (Re E1_ii, the eigenvalue derivative) is therefore exact
 frequency shifts (imaginary E_ii) cost nothing. The march takes the longest step h that
 keeps every bound below zero: long where the roots are far from the axis, and near a
 simple crossing each step closes the remaining distance to second order (quadratic
-convergence from the stable side, like Newton's method). Rounding is bounded entry by entry
-(:func:`expand`). docs/theory.md §14 derives it.
+convergence from the stable side, like Newton's method). The expansion holds for s < 0 too
+(E1 → −E1, :func:`backward`), so one decomposition certifies both sides of its speed: the
+march decomposes ahead of the speed it has certified and claims the interval back to it only
+where the backward certificate holds. Rounding is bounded entry by entry (:func:`expand`).
+docs/theory.md §14 derives it.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
-from . import certified_kernel, stability
+from . import certified_kernel, eigen_kernel, stability
 from .batches import batch_matrices
 
 EPS = np.finfo(float).eps
 GAMMA = 4.0              # products' rounding: γ = GAMMA m ε (γ_2m of Higham, complex, margin)
 STEP_SEARCH = 48         # numpy search: halvings (28) and bisections (20) of the step
-STALL = 1e-12            # a certified step below STALL V_max: the march is at a crossing
+STALL = 1e-10            # a certified step below STALL V_max: the march is at a crossing
 
 
 @dataclass(frozen=True)
@@ -203,7 +206,9 @@ def certified(ex: Expansion, h: np.ndarray) -> np.ndarray:
         eps = np.maximum(low.max(axis=2) * (1 + 1e-6), 1e-300)
         fits = (eps <= 1.0) & ((eps[:, :, None] * r + col / eps[:, :, None] < g)
                                | eye).all(axis=2)
-    edge = base + eps * r0 + _max_quadratic(ex.d1.real + eps * r1, ex.d2.real + eps * r2, hv)
+    with np.errstate(invalid="ignore"):      # eps = inf (no isolation) against r0 = 0
+        edge = base + eps * r0 + _max_quadratic(ex.d1.real + eps * r1, ex.d2.real + eps * r2,
+                                                hv)
     isolated = (fits & (edge < 0)).all(axis=1)
     return plain | isolated
 
@@ -236,19 +241,40 @@ def certified_step(ex: Expansion, limit: np.ndarray) -> np.ndarray:
     return lo
 
 
+def backward(ex: Expansion) -> Expansion:
+    """The expansion for s → −s: E(−t) = E0 − t E1 + t² E2 has the same |E1| (and the same
+    centres' motion), the diagonal derivative negated; :func:`certified` of it at t certifies
+    [V0 − t, V0]."""
+    return replace(ex, d1=-ex.d1)
+
+
 def step_search(state: StateMatrices, speed: np.ndarray, limit: np.ndarray,
-                guess: np.ndarray, floor: float):
+                guess: np.ndarray, floor: float, back: np.ndarray | None = None):
     """Longest certified steps from ``speed`` and the max Re λ there: the compiled
-    expansion and search when numba is there, else the numpy ones."""
-    a, lam, x, y = decompose(state, speed)
-    deriv = state.a1 + 2 * np.asarray(speed)[:, None, None] * state.a2
-    out = certified_kernel.fused_steps(a, deriv, state.a2, x, y, lam, limit, guess, floor,
-                                       gamma=GAMMA)
-    if out is None:
-        out = certified_step(expand(state, speed, limit), limit)
-    return out, lam.real.max(axis=-1)
+    decomposition, expansion (real products, core/certified_kernel.py) and search when numba
+    is there, else the numpy ones.
+
+    Where ``back`` > 0, the step is −1 unless [speed − back, speed] is certified too (one
+    decomposition certifies on both sides of its speed).
+    """
+    speed = np.asarray(speed, dtype=float)
+    back = np.zeros(speed.shape) if back is None else np.asarray(back, dtype=float)
+    fast = eigen_kernel.decompose(state.a0, state.a1, state.a2, speed)
+    if fast is not None:
+        out = certified_kernel.fused_steps(fast, state.a2, limit, back, guess, floor,
+                                           gamma=GAMMA)
+        return out, fast[2].real.max(axis=-1)
+    ex = expand(state, speed, np.maximum(limit, back))
+    out = certified_step(ex, limit)
+    behind = back > 0
+    if behind.any():
+        out = np.where(behind & ~certified(backward(ex), back), -1.0, out)
+    return out, ex.lam.real.max(axis=-1)
 
 
+AHEAD = 0.4              # the next decomposition this fraction of the last step ahead,
+PREDICT = 0.3            # and at most this fraction of the way to a predicted crossing
+COLLAPSE = 0.0625        # a step below this fraction of its guess: a crossing ahead
 MAX_STEPS = 400          # march steps per position before the conservative fallback
 PROBE = 1e-9             # past a stall, instability is probed at V0 + PROBE V_max
 NOISE = 64 * EPS         # max Re λ above NOISE max |λ| at a probe is growth
@@ -311,18 +337,34 @@ def march(system: stability.SystemMatrices, speed_max: float, active: np.ndarray
                              system.stiffness0, system.stiffness_per_speed2)
     v = np.zeros(n_pos)
     guess = np.full(n_pos, 0.125 * speed_max)
+    ahead = np.full(n_pos, AHEAD * 0.125 * speed_max)
+    g_last = np.full(n_pos, np.nan)          # max Re λ at the last decomposition, and where
+    at_last = np.full(n_pos, np.nan)
     steps = np.zeros(n_pos, dtype=int)
     onset = np.full(n_pos, np.nan)
     left = np.full(n_pos, np.nan)
     rows = np.flatnonzero(active)
     while rows.size:
-        h, g_now = step_search(state.subset(rows), v[rows], speed_max - v[rows], guess[rows],
-                                STALL * speed_max)
+        # decompose ahead of the certified speed v and certify back to v and forward
+        centre = np.minimum(v[rows] + ahead[rows], speed_max)
+        h, g_now = step_search(state.subset(rows), centre, speed_max - centre, guess[rows],
+                               STALL * speed_max, back=centre - v[rows])
         steps[rows] += 1
-        v[rows] = np.minimum(v[rows] + h, speed_max)
+        behind = h < 0          # [v, centre] not certified: nothing gained, one-sided next
+        h = np.where(behind, 0.0, h)
+        v[rows] = np.where(behind, v[rows], np.minimum(centre + h, speed_max))
+        collapse = h < COLLAPSE * guess[rows]       # a crossing ahead: one-sided steps
+        # not past a crossing predicted from max Re λ at the last two decompositions
+        # (a heuristic: where the next decomposition goes only costs or saves steps)
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            slope = (g_now - g_last[rows]) / (centre - at_last[rows])
+            room = np.where(slope > 0, centre - g_now / slope - v[rows], np.inf)
+            cap = np.where(np.isfinite(room), PREDICT * np.maximum(room, 0.0), np.inf)
+        ahead[rows] = np.where(behind | collapse, 0.0, np.minimum(AHEAD * h, cap))
+        g_last[rows], at_last[rows] = g_now, centre
         guess[rows] = np.where(h > 0, 1.25 * h, guess[rows])
         done = v[rows] >= speed_max
-        stall = ~done & (h < STALL * speed_max)
+        stall = ~done & ~behind & (h < STALL * speed_max)
         if stall.any():
             at = rows[stall]
             probe = np.minimum(v[at] + PROBE * speed_max, speed_max)
