@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 
 from wakeflutter import analyze_point, build_model, stability_map
-from wakeflutter.case import load_case
+from wakeflutter.case import load_case, validate
 from wakeflutter.engine.span import evaluate_spans, span_system
 from wakeflutter.errors import CaseError
 
@@ -88,6 +88,9 @@ def test_an_isotropic_span_does_not_feel_the_twist():
     twisted = copy.deepcopy(base)
     twisted["span"]["axis_angle_profile"] = {"z": [0.0, 0.3, 1.0], "angle": [0.0, 50.0, 80.0],
                                              "interpolation": "cubic"}
+    with pytest.raises(CaseError, match="axis_angle_profile has no effect"):
+        load_case(twisted)                   # a case file saying so is refused, so the
+    twisted = validate(twisted, refuse_unused=False)  # engine is reached past that check
     a, b = _onsets(base), _onsets(twisted)
     np.testing.assert_allclose(build_model(twisted).span.stiffness_matrix,
                                build_model(base).span.stiffness_matrix, rtol=0, atol=1e-9)

@@ -20,10 +20,12 @@ from ..errors import CaseError, DataError
 from .keys import Key, suggest_key
 from .rules import (
     check_conductor,
+    check_in_effect,
     check_sizes,
     check_span,
     check_sweep,
     check_turbulence,
+    check_twist,
     check_wake_lift,
 )
 from .schema import EMPTY_MEANS_ABSENT, OPTIONAL_TABLES, SCHEMA, check_field
@@ -105,7 +107,10 @@ class Case:
             table, _, key = dotted.rpartition(".")
             target = data.setdefault(table, {}) if table else data
             target[key] = value
-        return validate(data, source=self.source, base_dir=self.base_dir, text=self.text)
+        # the case itself was checked, its sweep included: a combination that switches a
+        # given key off (a swept field_confidence = false) drops it without refusing
+        return validate(data, source=self.source, base_dir=self.base_dir, text=self.text,
+                        refuse_unused=False)
 
 
 # keys whose value names an input file, resolved relative to the case file
@@ -191,8 +196,12 @@ def load_case(path_or_mapping) -> Case:
 
 
 def validate(data: dict, source: str = "<mapping>", base_dir: Path | None = None,
-             text: str = "") -> Case:
-    """Check every table and key of a parsed case and fill in defaults."""
+             text: str = "", refuse_unused: bool = True) -> Case:
+    """Check every table and key of a parsed case and fill in defaults.
+
+    ``refuse_unused``: refuse a key given where another key switches its use off
+    (:data:`~wakeflutter.case.schema.IN_EFFECT_ONLY`); False drops it instead.
+    """
     where0 = source
     out: dict[str, Any] = {}
     for key in data:
@@ -236,5 +245,8 @@ def validate(data: dict, source: str = "<mapping>", base_dir: Path | None = None
                         "\"forces.nc\" (gridded drag_coefficient, lift_coefficient)")
     if "sweep" in data:
         out["sweep"] = check_sweep(where0, data["sweep"], out)
+    check_in_effect(where0, data, out, strict=refuse_unused)
+    if refuse_unused and out["span"]:
+        check_twist(where0, out)
     check_sizes(where0, out)
     return Case(data=out, source=source, base_dir=base_dir or Path.cwd(), text=text)

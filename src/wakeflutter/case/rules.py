@@ -11,7 +11,7 @@ from .. import limits
 from ..errors import CaseError
 from ..limits import check_size
 from .keys import Key, damping, positive, suggest_key
-from .schema import SCHEMA
+from .schema import IN_EFFECT_ONLY, SCHEMA
 
 
 def check_conductor(where, c, span=False):
@@ -179,6 +179,47 @@ def check_turbulence(where, t):
                 raise CaseError(f"{where}: [turbulence] missing 'length_scale' [m] (or "
                                 f"{key})")
             t[key] = t["length_scale"]
+
+
+def check_in_effect(where, data, out, strict=True):
+    """Refuse a key given where another key switches its use off (``IN_EFFECT_ONLY``), and
+    drop the defaults of such keys there, so that a validated case holds no key without
+    effect (validating its tables again then finds none either).
+
+    A key is in effect if its table's controlling key, or one of that key's ``[sweep]``
+    values, turns it on. ``strict=False`` (one combination of a checked sweep) only drops.
+    """
+    sweep = out.get("sweep") or {}
+    for (name, key), (control, active, when, fix) in IN_EFFECT_ONLY.items():
+        table = out.get(name)
+        if not table or active(table) or any(
+                active({**table, control: v}) for v in sweep.get(f"{name}.{control}", ())):
+            continue
+        raw = data.get(name)
+        given = isinstance(raw, Mapping) and key in raw
+        if strict and (given or f"{name}.{key}" in sweep):
+            label = f"[{name}] {key}" if given else f"[sweep] {name}.{key}"
+            raise CaseError(f"{where}: {label} has no effect {when}; {fix} or remove the "
+                            "key")
+        table.pop(key, None)
+
+
+def check_twist(where, out):
+    """Refuse ``[span] axis_angle_profile`` where it cannot change anything: the two planes
+    alike (frequency_ratio = 1, the default, and equal damping) have no principal axes to
+    turn, and the twisted span would be the untwisted one, silently."""
+    sp, c = out["span"], out["conductor"]
+    twist = sp.get("axis_angle_profile")
+    if not twist or not any(twist["angle"]) or "axial_stiffness" in sp:
+        return
+    swept = set(out.get("sweep") or ()) & {"span.frequency_ratio", "conductor.frequency_ratio",
+                                            "conductor.damping_ratios"}
+    same_damping = "mode_damping_ratios" in sp or len(set(c["damping_ratios"][:2])) == 1
+    if sp["frequency_ratio"] == 1.0 and same_damping and not swept:
+        raise CaseError(f"{where}: [span] axis_angle_profile has no effect with "
+                        "frequency_ratio = 1 (the default) and equal damping in both planes: "
+                        "alike planes have no principal axes to turn; set frequency_ratio "
+                        "(plane-2 over plane-1 frequencies) or remove the key")
 
 
 # derived sweep parameters: not case keys themselves, they set others

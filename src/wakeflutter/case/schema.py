@@ -4,7 +4,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 
 from ..errors import CaseError
 from .keys import (
@@ -195,6 +195,50 @@ OPTIONAL_TABLES = ("span", "turbulence", "response", "windward")
 # table as {}, and validating that case's tables again must not fill in the defaults of a
 # table that was never given (an explicit twin windward conductor: wake_convection = 1)
 EMPTY_MEANS_ABSENT = ("windward",)
+
+
+def _torsion(c: Mapping) -> bool:
+    return "t" in c["degrees_of_freedom"] and "mass_matrix" not in c
+
+
+def _with_coefficients(c: Mapping) -> bool:
+    return "coefficients" in c
+
+
+def _force_field_route(m: Mapping) -> bool:
+    return m["route"] == "force-field"
+
+
+_TORSION = ("degrees_of_freedom", _torsion,
+            "without a torsional degree of freedom (or with mass_matrix, which holds the "
+            "torsion itself)", "set degrees_of_freedom with \"t\" (e.g. \"xyt\")")
+_COEFFICIENTS = ("coefficients", _with_coefficients, "without a coefficient table",
+                 "set coefficients = \"table.csv\"")
+_FORCE_FIELD = ("route", _force_field_route, "without route = \"force-field\"",
+                "set route = \"force-field\"")
+
+#: keys read only where another key of their table has a given value: (that key, whether
+#: this one is in effect, when it is not, what to set). Given where they have no effect
+#: they are refused (a silently ignored input is a wrong result); their defaults are
+#: dropped there (:func:`wakeflutter.case.rules.check_in_effect`).
+IN_EFFECT_ONLY: dict[tuple[str, str], tuple[str, Callable[[Mapping], bool], str, str]] = {
+    ("map", "confidence_threshold"): (
+        "field_confidence", lambda m: m["field_confidence"] is True,
+        "without field_confidence = true", "set field_confidence = true"),
+    ("conductor", "wake_lift_points"): (
+        "wake_lift", lambda c: c["wake_lift"] == "diameter-average",
+        "without wake_lift = \"diameter-average\"", "set wake_lift = \"diameter-average\""),
+    ("conductor", "coefficient_frame"): _COEFFICIENTS,
+    ("conductor", "extrapolate"): _COEFFICIENTS,
+    ("conductor", "inertia"): _TORSION,
+    ("conductor", "torsion_frequency"): _TORSION,
+    ("conductor", "torsion_damping_ratio"): _TORSION,
+    ("map", "force_field"): _FORCE_FIELD,
+    ("map", "force_frame"): _FORCE_FIELD,
+    ("span", "boundary"): (
+        "modes_file", lambda s: "modes_file" not in s,
+        "with modes_file (the file's shapes hold the end conditions)", "remove modes_file"),
+}
 
 
 FIELD_MODEL_KEYS = {

@@ -173,7 +173,7 @@ def _structure(case: Case) -> Structure:
         mass=c["mass"], frequencies=c["frequencies"], damping_ratios=c["damping_ratios"],
         axis_angle=c["axis_angle"], dofs=c["degrees_of_freedom"],
         inertia=c.get("inertia"), torsion_frequency=c.get("torsion_frequency"),
-        torsion_damping_ratio=c["torsion_damping_ratio"],
+        torsion_damping_ratio=case.option("conductor", "torsion_damping_ratio"),
     )
 
 
@@ -183,7 +183,7 @@ def build_section(case: Case) -> Section:
     if "coefficients" in c:
         return read_coefficients(case.resolve(c["coefficients"]),
                                  frame=c.get("coefficient_frame"),
-                                 extrapolate=c["extrapolate"])
+                                 extrapolate=case.option("conductor", "extrapolate"))
     if c["section"] == "circular":
         return Circular(c["drag_coefficient"])
     cls = SECTION_MODELS[c["section"]]
@@ -305,14 +305,15 @@ def build_model(case) -> Model:
         wake_diameter=wake_d, conductor_diameter=c["diameter"], density=case.density,
         speed_max=case.speed_max, orientation=math.radians(c["orientation"]),
         rotation_radius=c["rotation_radius"], route=route, forces=forces,
-        force_frame=m["force_frame"], span=build_span(case) if case["span"] else None,
+        force_frame=case.option("map", "force_frame"),
+        span=build_span(case) if case["span"] else None,
         static_equilibrium=bool(m["static_equilibrium"]),
         wake_bodies=tuple(wake_bodies(case)),
         quasi_steady_min_reduced_velocity=float(m["quasi_steady_min_reduced_velocity"]),
         near_wake_distance=float(m["near_wake_distance"]), wake_lift=wake_lift,
         sub_average_fields=tuple(f for f, _ in subs),
         sub_average_wake_lifts=tuple(w for _, w in subs),
-        confidence_threshold=float(m["confidence_threshold"]),
+        confidence_threshold=float(case.option("map", "confidence_threshold")),
         time_lag=time_lag, windward=windward,
     )
 
