@@ -12,6 +12,8 @@ import xarray as xr
 
 from ..case import case_files, load_case
 from ..errors import UsageError, WakeflutterError
+from ..io.atomic import is_discard
+from ..plot.files import figure_format
 
 RAW = argparse.RawDescriptionHelpFormatter
 
@@ -72,6 +74,33 @@ def count_of_at_least(minimum: int):
                                              f"got {text!r}")
         return v
     return parse
+
+
+#: the suffixes of a netCDF output: those the readers take for netCDF (docs/inputs.md)
+NETCDF_SUFFIXES = (".nc", ".nc4", ".netcdf", ".cdf")
+
+
+def netcdf_output(path, label: str = "-o"):
+    """``path`` if its name says netCDF (or it is the null device), else a usage error: a
+    netCDF file named ``x.png`` is found by no reader and opened by no viewer."""
+    if path is not None and not is_discard(path):
+        suffix = Path(path).suffix
+        if suffix.lower() not in NETCDF_SUFFIXES:
+            found = f"'{suffix}'" if suffix else "no suffix"
+            raise UsageError(f"{label} {path}: writes netCDF, but the name has {found}; "
+                             "expected a name ending in .nc (or .nc4, .netcdf, .cdf)")
+    return path
+
+
+def figure_output(path, label: str = "--plot", formats: tuple[str, ...] | None = None):
+    """``path`` if matplotlib writes the format its suffix names (``formats``: only
+    those), else a usage error before any computation."""
+    if path is not None and not is_discard(path):
+        fmt = figure_format(path, label)
+        if formats is not None and fmt not in formats:
+            raise UsageError(f"{label} {path}: expected a name ending in "
+                             f"{' or '.join('.' + f for f in formats)}, found '.{fmt}'")
+    return path
 
 
 def warn_if_sweep(case, command: str) -> None:

@@ -16,7 +16,16 @@ from ..io.report import field_report, format_report
 from ..io.sequence import is_sequence, sequence_inputs
 from ..io.statistics import import_sequence, statistics_info
 from ..plot.maps import plot_field
-from .common import RAW, Parser, add_debug, count_of_at_least, finite_float, positive_float
+from .common import (
+    RAW,
+    Parser,
+    add_debug,
+    count_of_at_least,
+    figure_output,
+    finite_float,
+    netcdf_output,
+    positive_float,
+)
 
 FORMATS = """input formats:
   netCDF (NETCDF3 or NETCDF4)  phi_x/phi_y or velocity components on a (y, x) grid, or
@@ -143,6 +152,7 @@ def _read(args):
 
 
 def cmd_field_import(args) -> int:
+    netcdf_output(args.output)
     opts = _options(args)
     if is_sequence(args.source, **opts):
         return _import_sequence(args, opts)
@@ -232,6 +242,7 @@ def cmd_field_info(args) -> int:
 
 
 def cmd_field_plot(args) -> int:
+    figure_output(args.output, "-o")
     with run_outputs({"-o": args.output}, [args.source]):
         plot_field(_read(args), args.output)
     print(f"wrote {args.output}")

@@ -12,7 +12,7 @@ from ..maps import DEFAULT_CHUNK, format_summary, map_positions, summarize
 from ..parallel import check_scheduler_address
 from ..plot.maps import check_plottable, plot_map
 from ..runner import run_map
-from .common import RAW, add_debug, case_inputs, finite_float
+from .common import RAW, add_debug, case_inputs, figure_output, finite_float, netcdf_output
 
 EXAMPLE = "example:\n  wakeflutter map examples/gaussian.toml -o out/map.nc --plot out/map.png"
 
@@ -67,6 +67,8 @@ def cmd_map(args) -> int:
     png, pngs = None, []
     if not args.no_plot and (args.plot or not args.case):
         png = args.plot or "map.png"
+    netcdf_output(args.output)
+    figure_output(png)
     if png:
         xs, ys = map_positions(case)
         check_plottable(_Sizes(xs.size, ys.size))

@@ -11,7 +11,15 @@ import numpy as np
 from ..io.atomic import run_outputs
 from ..plot.response import plot_response
 from ..response import buffeting_response, write_response
-from .common import RAW, add_debug, case_inputs, finite_float, wind_speed
+from .common import (
+    RAW,
+    add_debug,
+    case_inputs,
+    figure_output,
+    finite_float,
+    netcdf_output,
+    wind_speed,
+)
 
 EXAMPLE = ("example:\n  wakeflutter response examples/subspan.toml --x 6 --y -0.5 "
            "-o out/response.nc --plot out/response.png")
@@ -40,6 +48,8 @@ def add_command(sub) -> None:
 
 
 def cmd_response(args) -> int:
+    netcdf_output(args.output)
+    figure_output(args.plot)
     with run_outputs({"-o": args.output, "--plot": args.plot}, case_inputs(args.case)):
         ds = buffeting_response(args.case, args.x, args.y, speeds=args.speeds,
                                 progress=False if args.no_progress else None)

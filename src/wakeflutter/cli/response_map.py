@@ -16,7 +16,7 @@ from ..plot.maps import check_plottable
 from ..plot.response import plot_response_map
 from ..response_map import RESPONSE_MAP_CHUNK
 from ..runner import run_response_map
-from .common import RAW, add_debug, case_inputs, wind_speed
+from .common import RAW, add_debug, case_inputs, figure_output, netcdf_output, wind_speed
 
 EXAMPLE = ("example:\n  wakeflutter response-map examples/subspan.toml --speeds 5 10 "
            "-o out/rms.nc --plot out/rms.png")
@@ -59,6 +59,8 @@ def cmd_response_map(args) -> int:
                              f"({' '.join(f'{v:g}' for v in args.speeds)})")
     if not args.case.strip():
         raise UsageError("wakeflutter response-map: empty case path; give a case file")
+    netcdf_output(args.output)
+    figure_output(args.plot)
     if args.plot:
         xs, ys = map_positions(args.case)
         check_plottable(_Sizes(xs.size, ys.size))

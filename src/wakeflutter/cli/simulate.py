@@ -9,7 +9,15 @@ from ..errors import UsageError
 from ..io.atomic import run_outputs
 from ..plot.maps import plot_simulation
 from ..simulate import simulate, simulate_buffeting, write_simulation
-from .common import RAW, add_debug, case_inputs, finite_float, warn_if_sweep
+from .common import (
+    RAW,
+    add_debug,
+    case_inputs,
+    figure_output,
+    finite_float,
+    netcdf_output,
+    warn_if_sweep,
+)
 
 EXAMPLE = ("example:\n  wakeflutter simulate examples/gaussian.toml --x 10 --y -1 "
            "--speed 8.8 --duration 200 --plot out/sim.png\n"
@@ -49,6 +57,8 @@ def add_command(sub) -> None:
 def cmd_simulate(args) -> int:
     if args.duration <= 0 or args.speed <= 0:
         raise UsageError("simulate: --speed and --duration must be > 0")
+    netcdf_output(args.output)
+    figure_output(args.plot)
     if args.buffeting:
         return _cmd_buffeting(args)
     with run_outputs({"-o": args.output, "--plot": args.plot}, case_inputs(args.case)):

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..io.atomic import atomic_path
+from .files import save_figure
 from .maps import draw_bodies, nice_levels, pyplot, sweep_dims
 
 
@@ -72,9 +72,7 @@ def plot_comparison(cmp, path, title=None) -> list:
     head = title or f"B: {a.get('map_b', '')}\nagainst A: {a.get('map_a', '')}"
     fig.suptitle(head + where + "\n" + low + "\n" +
                  textwrap.fill(str(a["comparison_note"]), 110), fontsize=8)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=150, format="png")
-    plt.close(fig)
+    save_figure(fig, path)
     return [str(path)]
 
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..io.atomic import atomic_path
+from .files import save_figure
 
 
 def track_branches(eigenvalues: np.ndarray) -> np.ndarray:
@@ -66,6 +66,4 @@ def plot_root_locus(locus, path, critical_speed=None) -> None:
     if colour <= 10:
         ax2.legend(fontsize=7, ncols=2)
     ax1.set_title(f"Root locus at x = {locus.attrs['x']:g} D, y = {locus.attrs['y']:g} D")
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=150, format="png")
-    plt.close(fig)
+    save_figure(fig, path)

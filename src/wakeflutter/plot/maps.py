@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import UsageError
-from ..io.atomic import atomic_path
 from ..io.mapfile import NO_DATA_NAME, STABLE_NAME, flag_codes
+from .files import save_figure
 
 OUTLINE_COLOURS = ("r", "tab:orange", "tab:purple", "tab:brown", "tab:pink", "tab:olive")
 MODE_HATCHES = ("////", "\\\\\\\\", "xxx", "+++", "ooo", "---")
@@ -276,11 +276,9 @@ def check_plottable(ds) -> None:
 
 
 def save_png(fig, path, dpi=150) -> None:
-    """Write a figure to a PNG atomically and close it."""
-    plt = pyplot()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=dpi, format="png")
-    plt.close(fig)
+    """Write a figure atomically in the format of its name (PNG for ``.png``) and close it."""
+    pyplot()
+    save_figure(fig, path, dpi=dpi)
 
 
 def map_figure(ds, contours=None, title=None):
@@ -499,9 +497,7 @@ def plot_field(ds, path, title=None, arrows=24) -> None:
     ax.set_xlabel("x / D")
     ax.set_ylabel("y / D")
     ax.set_title(title or ds.attrs.get("title", "flow field"))
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=150, format="png")
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def plot_simulation(ds, path) -> None:
@@ -528,6 +524,4 @@ def plot_simulation(ds, path) -> None:
     a = ds.attrs
     fig.suptitle(f"{a.get('title', '')}\nlinear growth {a.get('linear_growth_rate', np.nan):.4g}"
                  f" 1/s, measured {a.get('measured_growth_rate', np.nan):.4g} 1/s", fontsize=9)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=150, format="png")
-    plt.close(fig)
+    save_figure(fig, path)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..io.atomic import atomic_path
+from .files import save_figure
 from .maps import NODATA_GREY, draw_bodies, pyplot, save_png
 
 
@@ -59,9 +59,7 @@ def plot_response(ds, path, title=None) -> None:
         ax.legend(fontsize=8)
     fig.suptitle(title or ds.attrs.get("title", "buffeting response") +
                  f"\nx = {ds.attrs['x']:g} D, y = {ds.attrs['y']:g} D", fontsize=10)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=150, format="png")
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def plot_response_map(ds, path, title=None) -> None:
