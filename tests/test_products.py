@@ -97,11 +97,11 @@ def test_contour_labels_do_not_overlap(tmp_path):
 
 
 def test_colour_bar_is_the_height_of_the_map(tmp_path):
-    from wakeflutter.plot import maps
+    from wakeflutter.plot import files, maps
 
     ds = synthetic_map()
     captured = {}
-    orig = maps.atomic_path
+    orig = files.atomic_path         # where every figure is written (plot/files.py)
 
     def spy(path):
         import matplotlib.pyplot as plt
@@ -113,11 +113,11 @@ def test_colour_bar_is_the_height_of_the_map(tmp_path):
         captured["cbar"] = cax.get_position().height
         return orig(path)
 
-    maps.atomic_path = spy
+    files.atomic_path = spy
     try:
         maps.plot_map(ds, tmp_path / "m.png")
     finally:
-        maps.atomic_path = orig
+        files.atomic_path = orig
     assert captured["cbar"] == pytest.approx(captured["main"], rel=0.01)
 
 

@@ -33,6 +33,7 @@ from .engine import (
 )
 from .errors import CaseError
 from .io.cf import REFERENCES, history_line, institution, write_cf
+from .io.mapfile import confidence_counts
 from .model import Model, build_model
 from .model.build import build_structure
 from .parallel import (
@@ -262,6 +263,9 @@ def stack_sweep(maps: list, sweep: dict, names: list) -> xr.Dataset:
             "long_name": k, "units": _sweep_units(k)})})
     out = out.drop_vars("_combo", errors="ignore")
     out.attrs["sweep"] = ", ".join(names)
+    if "map.confidence_threshold" in names:   # not the first combination's: the coordinate
+        for at in (out.attrs, out["field_confidence"].attrs):
+            at["confidence_threshold"] = "per combination: the confidence_threshold coordinate"
     return out.transpose(*dims, "y", "x")
 
 
@@ -513,11 +517,12 @@ def summarize(ds: xr.Dataset) -> dict:
             out["lowest_critical_speed"]["quasi_steady_flags"] = int(flags[idx])
             out["unstable_outside_quasi_steady_range"] = int(((flags != 0) & has).sum())
     if "field_confidence" in ds:
-        flags = ds["field_confidence"].values
+        combos = confidence_counts(ds)       # a swept threshold differs between them
         names = ds["field_confidence"].attrs["flag_meanings"].split()
-        out["field_confidence"] = {
-            "threshold": float(ds["field_confidence"].attrs["confidence_threshold"]),
-            **{name: int((flags == code).sum()) for code, name in enumerate(names)}}
+        one = len({c["threshold"] for c in combos}) == 1
+        out["field_confidence"] = {"threshold": combos[0]["threshold"] if one else None,
+                                   **{n: sum(c[n] for c in combos) for n in names},
+                                   **({"combinations": combos} if len(combos) > 1 else {})}
     return out
 
 
@@ -553,11 +558,13 @@ def format_summary(summary: dict) -> str:
                      "unstable positions flagged outside the theory's range "
                      "(quasi_steady_flags)")
     conf = summary.get("field_confidence")
-    if conf:
-        lines.append(f"field confidence {conf['converged']} converged between the averaging "
-                     f"window's halves; critical speed changed by > "
-                     f"{100 * conf['threshold']:g} %: {conf['critical_speed_changed']}, kind "
-                     f"changed: {conf['kind_changed']} (field_confidence)")
+    for c in ([] if not conf else [conf] if conf["threshold"] is not None
+              else conf["combinations"]):
+        at = ", ".join(f"{k} = {v:g}" for k, v in c.get("at", {}).items())
+        lines.append(f"field confidence {at + ': ' if at else ''}{c['converged']} converged "
+                     f"between the averaging window's halves; critical speed changed by > "
+                     f"{100 * c['threshold']:g} %: {c['critical_speed_changed']}, kind "
+                     f"changed: {c['kind_changed']} (field_confidence)")
     return "\n".join(lines)
 
 

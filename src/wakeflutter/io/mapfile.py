@@ -3,6 +3,7 @@ shares, and the flag codes of its ``instability`` variable."""
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -46,3 +47,30 @@ def flag_codes(da) -> dict:
     if not names or len(names) != len(values):
         return dict(DEFAULT_FLAGS)
     return {n: int(v) for n, v in zip(names, values, strict=True)}
+
+
+def confidence_threshold(ds) -> float:
+    """``confidence_threshold`` of a map (or of one combination of a sweep map): the swept
+    coordinate where it is one (a sweep of ``map.confidence_threshold``), else the
+    attribute; NaN where a selection still holds several values."""
+    if "confidence_threshold" in ds.coords:
+        value = np.asarray(ds.coords["confidence_threshold"].values, dtype=float)
+        return float(value) if value.ndim == 0 else math.nan
+    return float(ds["field_confidence"].attrs.get("confidence_threshold", math.nan))
+
+
+def confidence_counts(ds) -> list[dict]:
+    """The ``field_confidence`` flag counts of each combination of a (sweep) map: a list of
+    ``{"at": {dim: value}, "threshold": t, <flag meaning>: count, ...}``, one entry for
+    a plain map (``at`` empty)."""
+    da = ds["field_confidence"]
+    names = da.attrs["flag_meanings"].split()
+    dims = [d for d in da.dims if d not in ("y", "x")]
+    out = []
+    for index in np.ndindex(*(da.sizes[d] for d in dims)):
+        sel = ds.isel(dict(zip(dims, index, strict=True)))
+        flags = sel["field_confidence"].values
+        out.append({"at": {d: float(sel[d].values) for d in dims},
+                    "threshold": confidence_threshold(sel),
+                    **{name: int((flags == code).sum()) for code, name in enumerate(names)}})
+    return out

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import UsageError
-from ..io.mapfile import NO_DATA_NAME, STABLE_NAME, flag_codes
+from ..io.mapfile import NO_DATA_NAME, STABLE_NAME, confidence_threshold, flag_codes
 from .files import save_figure
 
 OUTLINE_COLOURS = ("r", "tab:orange", "tab:purple", "tab:brown", "tab:pink", "tab:olive")
@@ -191,17 +191,22 @@ def draw_confidence(ax, ds2d) -> None:
                     mfc="none", mew=0.8, zorder=6)
 
 
+def _no_t(label: str) -> str:
+    return label.replace("{t:g} %", "confidence_threshold")
+
+
 def _confidence_handles(ds) -> list:
     from matplotlib.lines import Line2D
 
     if "field_confidence" not in getattr(ds, "data_vars", {}):
         return []
-    t = 100 * float(ds["field_confidence"].attrs.get("confidence_threshold", np.nan))
+    t = 100 * confidence_threshold(ds)       # NaN over several swept thresholds
     flags = ds["field_confidence"].values
     out = []
     for code, (marker, colour, label) in CONFIDENCE_MARKERS.items():
         out.append(Line2D([], [], ls="none", marker=marker, ms=6, mec=colour, mfc="none",
-                          label=f"averaging halves change {label.format(t=t)} "
+                          label=f"averaging halves change "
+                                f"{label.format(t=t) if t == t else _no_t(label)} "
                                 f"({int((flags == code).sum())})"))
     return out
 
