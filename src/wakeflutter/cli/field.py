@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import glob
 import json
 import warnings
 from pathlib import Path
@@ -12,6 +13,7 @@ import xarray as xr
 from ..errors import UsageError
 from ..io.atomic import run_outputs
 from ..io.fields import read_field, write_field
+from ..io.frames import named_times
 from ..io.report import field_report, format_report
 from ..io.sequence import is_sequence, sequence_inputs
 from ..io.statistics import import_sequence, statistics_info
@@ -202,14 +204,16 @@ def _import_sequence(args, opts: dict) -> int:
                          "its mean field and fluctuation statistics (docs/inputs.md)")
     files = isinstance(args.source, str) and any(c in args.source for c in "*?[") \
         and not Path(args.source).exists()
-    if files and args.sampling_interval is None:
+    if files and args.sampling_interval is None and not named_times(
+            sorted(glob.glob(args.source))):
         needs = [name for name, val in (("--time-range", args.time_range),
                                         ("--segment-length", args.segment_length),
                                         ("--max-reduced-frequency",
                                          args.max_reduced_frequency)) if val is not None]
         if needs:
             raise UsageError(f"{args.source}: {', '.join(needs)} need(s) the snapshots' "
-                             "times, which files of a pattern do not carry: give "
+                             "times, which these files' names do not carry (as "
+                             "U_0.5.csv, U_1.csv, ... would): give "
                              "--sampling-interval DT [s]")
     with run_outputs({"-o": args.output}, sequence_inputs(args.source), lock=("-o",)):
         ds = import_sequence(args.source, args.output, sampling_interval=args.sampling_interval,

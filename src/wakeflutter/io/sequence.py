@@ -16,10 +16,14 @@ normalise_grid` are called per snapshot). Three sources:
 - a glob pattern (a string with ``*``, ``?`` or ``[``) or a list of files, one snapshot
   each, in any format the single-field readers take, ``sampling_interval`` [s] apart.
   Frame numbers in the names (``B00001.txt`` …) order the files and must be evenly
-  spaced (a missing frame is an error). A list whose names have no such number keeps the
-  given order; a glob whose names cannot be put in frame order (different shapes, such
-  as ``frame_256b.csv`` among ``frame_1.csv`` …, two runs ``runA_*``/``runB_*``, or no
-  number at all) is refused, since its sorted order is not the time order.
+  spaced (a missing frame is an error); a number with a decimal point in some of the
+  names (``U_0.5.csv``, ``U_1.csv``, … or time folders ``0.5/U.csv``, ``1/U.csv``, …) is
+  a time [s] as OpenFOAM names them: it orders the files and gives the sampling
+  interval (a ``sampling_interval`` given must agree) (:mod:`wakeflutter.io.frames`).
+  A list whose names have no such number keeps the given order; a glob whose names
+  cannot be put in frame order (different shapes, such as ``frame_256b.csv`` among
+  ``frame_1.csv`` …, two runs ``runA_*``/``runB_*``, or no number at all) is
+  refused, since its sorted order is not the time order.
 
 The sampling must be uniform (steps within 0.1 % of the median step) and every snapshot
 on the first one's grid; otherwise a :class:`~wakeflutter.errors.FieldError` names the
@@ -34,7 +38,6 @@ from __future__ import annotations
 
 import glob as _glob
 import math
-import re
 import threading
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -46,6 +49,7 @@ import xarray as xr
 from ..errors import FieldError
 from . import readers
 from .cdfheader import check_classic_header
+from .frames import frame_order
 from .gridding import normalise_grid
 from .names import U_NAMES, U_STANDARD, V_NAMES, V_STANDARD, X_NAMES, Y_NAMES
 from .readers import netcdf as _nc
@@ -344,7 +348,7 @@ def _plan(source, opts) -> _Plan:
 def _files_plan(paths: list[Path], *, where: str, listed: bool = False) -> _Plan:
     if not paths:
         raise FieldError(f"{where}: no files given")
-    paths = _frame_order(paths, where, listed=listed)
+    paths, times = frame_order(paths, where, listed=listed)
     serial = readers.choose(paths[0]).name in _VTK_READERS
 
     def load(i, opts):
@@ -353,60 +357,8 @@ def _files_plan(paths: list[Path], *, where: str, listed: bool = False) -> _Plan
                 return readers.read(paths[i], **opts)
         return readers.read(paths[i], **opts)
 
-    return _Plan([str(p) for p in paths], None, "s", load, "snapshot files")
-
-
-def _frame_order(paths: list[Path], where: str, *, listed: bool = False) -> list[Path]:
-    """Order by the one number that differs between the names and check it is evenly
-    spaced. Names without such a number keep their order if they were listed, and are
-    refused if they came from a glob (their sorted order is not a time order)."""
-    parts = [re.split(r"(\d+)", str(p)) for p in paths]
-    same_shape = len({len(p) for p in parts}) == 1 and all(
-        p[0::2] == parts[0][0::2] for p in parts)
-    if len(paths) < 2:
-        return paths
-    varying = []
-    if same_shape and len(parts[0]) >= 2:
-        numbers = np.array([[int(d) for d in p[1::2]] for p in parts])
-        varying = [k for k in range(numbers.shape[1]) if np.unique(numbers[:, k]).size > 1]
-    if len(varying) != 1:
-        if listed:
-            return paths
-        raise FieldError(f"{where}: cannot put the {len(paths)} files in frame order: "
-                         f"{_order_problem(paths, parts, same_shape, varying)}; the "
-                         "pattern must match one run's frames, named alike with one frame "
-                         "number (B00001.txt, B00002.txt, ...), or give the files as a "
-                         "list in time order")
-    frame = numbers[:, varying[0]]
-    order = np.argsort(frame, kind="stable")
-    frame = frame[order]
-    paths = [paths[i] for i in order]
-    steps = np.diff(frame)
-    if (steps == 0).any():
-        i = int(np.flatnonzero(steps == 0)[0])
-        raise FieldError(f"{where}: {paths[i]} and {paths[i + 1]} have the same frame "
-                         f"number {frame[i]}")
-    step = int(np.min(steps))
-    bad = np.flatnonzero(steps != step)
-    if bad.size:
-        i = int(bad[0])
-        raise FieldError(f"{where}: frame numbers not evenly spaced: {paths[i].name} then "
-                         f"{paths[i + 1].name} (a step of {steps[i]}, expected {step}): a "
-                         "missing snapshot? Give the frames at one sampling interval")
-    return paths
-
-
-def _order_problem(paths, parts, same_shape, varying) -> str:
-    """Why names cannot be put in frame order, naming two files."""
-    if not same_shape:
-        first = paths[0].name
-        other = next(p.name for p, q in zip(paths, parts, strict=True)
-                     if len(q) != len(parts[0]) or q[0::2] != parts[0][0::2])
-        return f"{first} and {other} are not named alike (another run or a stray file?)"
-    if not varying:
-        return f"the names ({paths[0].name}, {paths[1].name}, ...) hold no frame number"
-    return (f"more than one number changes between the names ({paths[0].name}, "
-            f"{paths[-1].name})")
+    # times named by the files (U_0.5.csv, 0.5/U.csv): seconds, as OpenFOAM writes them
+    return _Plan([str(p) for p in paths], times, "s", load, "snapshot files")
 
 
 def _foam_plan(case: Path, opts) -> _Plan:
