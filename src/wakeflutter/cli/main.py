@@ -22,7 +22,7 @@ from ..io.atomic import check_text
 from . import compare, field, point, report, response, response_map, simulate
 from . import map as map_command
 from .common import Parser
-from .manners import one_line_warnings
+from .manners import StdoutError, guard_stdout, one_line_warnings
 
 #: the commands in the order ``wakeflutter --help`` lists them
 COMMANDS = (point, map_command, simulate, response, response_map, field, compare, report)
@@ -71,10 +71,16 @@ def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     debug = "--debug" in argv
     restore_warnings = one_line_warnings()
+    restore_stdout = guard_stdout()
+    stdout_failed = False
     try:
         _check_argv(argv)
         parser = build_parser()
-        args = parser.parse_args(argv)
+        try:
+            args = parser.parse_args(argv)
+        except SystemExit:             # --help, --version: their text must reach stdout
+            sys.stdout.flush()
+            raise
         if not getattr(args, "command", None):
             parser.print_help(sys.stderr)
             return 2
@@ -86,6 +92,7 @@ def main(argv=None) -> int:
             os.dup2(null.fileno(), sys.stdout.fileno())
         return 1
     except WakeflutterError as exc:
+        stdout_failed = isinstance(exc, StdoutError)
         if debug:
             raise
         print(f"wakeflutter: error: {exc}", file=sys.stderr)
@@ -113,6 +120,7 @@ def main(argv=None) -> int:
         return 1
     finally:
         restore_warnings()
+        restore_stdout(stdout_failed)
 
 
 def _os_error(exc: OSError) -> str:
