@@ -43,7 +43,7 @@ REFUSED = [
     (["response", "s.toml", *POINT, "-o", "r.nc", "--plot", "r.doc"], "--plot r.doc",
      "figure"),
     (["response-map", "s.toml", "-o", "rm.json"], "-o rm.json", "writes netCDF"),
-    (["response-map", "s.toml", "-o", "rm.nc", "--plot", "rm.nc"], "--plot rm.nc", "figure"),
+    (["response-map", "s.toml", "-o", "rm.nc", "--plot", "rm.hdf"], "--plot rm.hdf", "figure"),
     (["compare", "a.nc", "b.nc", "-o", "c.png"], "-o c.png", "writes netCDF"),
     (["compare", "a.nc", "b.nc", "--plot", "c.h5"], "--plot c.h5", "figure"),
     (["field", "import", FIELD, "-o", "f.png"], "-o f.png", "writes netCDF"),

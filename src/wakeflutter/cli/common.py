@@ -4,6 +4,7 @@ must not overwrite, and the one-position commands' [sweep] warning."""
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import warnings
 from pathlib import Path
@@ -12,7 +13,7 @@ import xarray as xr
 
 from ..case import case_files, load_case
 from ..errors import UsageError, WakeflutterError
-from ..io.atomic import is_discard
+from ..io.atomic import is_discard, run_outputs
 from ..plot.files import figure_format
 
 RAW = argparse.RawDescriptionHelpFormatter
@@ -101,6 +102,22 @@ def figure_output(path, label: str = "--plot", formats: tuple[str, ...] | None =
             raise UsageError(f"{label} {path}: expected a name ending in "
                              f"{' or '.join('.' + f for f in formats)}, found '.{fmt}'")
     return path
+
+
+@contextlib.contextmanager
+def checked_outputs(outputs: dict, inputs=(), lock=(), *, netcdf=(), figures=(), pdf=()):
+    """:func:`~wakeflutter.io.atomic.run_outputs`, and then, still before anything is
+    computed, the outputs labelled in ``netcdf``, ``figures`` and ``pdf`` checked to be
+    named for what they get (:func:`netcdf_output`, :func:`figure_output`); the
+    destination's own problems (an input, a device, a missing folder) are named first."""
+    with run_outputs(outputs, inputs, lock=lock) as run:
+        for label in netcdf:
+            netcdf_output(outputs.get(label), label)
+        for label in figures:
+            figure_output(outputs.get(label), label)
+        for label in pdf:
+            figure_output(outputs.get(label), label, formats=("pdf",))
+        yield run
 
 
 def warn_if_sweep(case, command: str) -> None:

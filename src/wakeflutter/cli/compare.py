@@ -7,10 +7,9 @@ import math
 from pathlib import Path
 
 from ..compare import compare_maps, format_comparison, transitions, write_comparison
-from ..io.atomic import run_outputs
 from ..io.mapfile import read_map
 from ..plot.compare import plot_comparison
-from .common import RAW, add_debug, figure_output, map_inputs, netcdf_output
+from .common import RAW, add_debug, checked_outputs, map_inputs
 
 EXAMPLE = """example:
   wakeflutter map examples/gaussian.toml -o out/a.nc
@@ -38,11 +37,10 @@ def add_command(sub) -> None:
 
 
 def cmd_compare(args) -> int:
-    netcdf_output(args.output)
-    figure_output(args.plot)
     # both maps, their cases and the files those name are inputs no output may replace
     inputs = [*map_inputs(args.map_a), *map_inputs(args.map_b)]
-    with run_outputs({"-o": args.output, "--plot": args.plot}, inputs):
+    with checked_outputs({"-o": args.output, "--plot": args.plot}, inputs,
+                         netcdf=("-o",), figures=("--plot",)):
         a, b = read_map(args.map_a), read_map(args.map_b)
         cmp = compare_maps(a, b)
         if args.output:

@@ -11,7 +11,6 @@ from pathlib import Path
 import xarray as xr
 
 from ..errors import UsageError
-from ..io.atomic import run_outputs
 from ..io.fields import read_field, write_field
 from ..io.frames import named_times
 from ..io.report import field_report, format_report
@@ -22,10 +21,9 @@ from .common import (
     RAW,
     Parser,
     add_debug,
+    checked_outputs,
     count_of_at_least,
-    figure_output,
     finite_float,
-    netcdf_output,
     positive_float,
 )
 
@@ -154,7 +152,6 @@ def _read(args):
 
 
 def cmd_field_import(args) -> int:
-    netcdf_output(args.output)
     opts = _options(args)
     if is_sequence(args.source, **opts):
         return _import_sequence(args, opts)
@@ -167,7 +164,7 @@ def cmd_field_import(args) -> int:
         raise UsageError(f"{args.source}: {', '.join(given)} are for a sequence of snapshots; "
                          "this is one field")
     _warn_if_statistics_dropped(args.source)
-    with run_outputs({"-o": args.output}, [args.source], lock=("-o",)):
+    with checked_outputs({"-o": args.output}, [args.source], lock=("-o",), netcdf=("-o",)):
         ds = _read(args)
         write_field(ds, args.output)
     print(f"wrote {args.output}: {ds.sizes['y']} x {ds.sizes['x']} grid, "
@@ -215,7 +212,8 @@ def _import_sequence(args, opts: dict) -> int:
                              "times, which these files' names do not carry (as "
                              "U_0.5.csv, U_1.csv, ... would): give "
                              "--sampling-interval DT [s]")
-    with run_outputs({"-o": args.output}, sequence_inputs(args.source), lock=("-o",)):
+    with checked_outputs({"-o": args.output}, sequence_inputs(args.source), lock=("-o",),
+                         netcdf=("-o",)):
         ds = import_sequence(args.source, args.output, sampling_interval=args.sampling_interval,
                              time_range=args.time_range, segment_length=args.segment_length,
                              max_reduced_frequency=args.max_reduced_frequency,
@@ -246,8 +244,7 @@ def cmd_field_info(args) -> int:
 
 
 def cmd_field_plot(args) -> int:
-    figure_output(args.output, "-o")
-    with run_outputs({"-o": args.output}, [args.source]):
+    with checked_outputs({"-o": args.output}, [args.source], figures=("-o",)):
         plot_field(_read(args), args.output)
     print(f"wrote {args.output}")
     return 0

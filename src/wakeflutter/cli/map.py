@@ -7,12 +7,11 @@ from pathlib import Path
 
 from ..case import BUILTIN_CASES, default_case_path
 from ..errors import DataError, UsageError
-from ..io.atomic import run_outputs
 from ..maps import DEFAULT_CHUNK, format_summary, map_positions, summarize
 from ..parallel import check_scheduler_address
 from ..plot.maps import check_plottable, plot_map
 from ..runner import run_map
-from .common import RAW, add_debug, case_inputs, figure_output, finite_float, netcdf_output
+from .common import RAW, add_debug, case_inputs, checked_outputs, finite_float
 
 EXAMPLE = "example:\n  wakeflutter map examples/gaussian.toml -o out/map.nc --plot out/map.png"
 
@@ -67,13 +66,12 @@ def cmd_map(args) -> int:
     png, pngs = None, []
     if not args.no_plot and (args.plot or not args.case):
         png = args.plot or "map.png"
-    netcdf_output(args.output)
-    figure_output(png)
     if png:
         xs, ys = map_positions(case)
         check_plottable(_Sizes(xs.size, ys.size))
     # every destination checked before computing; map and plots published together
-    with run_outputs({"-o": args.output, "--plot": png}, case_inputs(case), lock=("-o",)):
+    with checked_outputs({"-o": args.output, "--plot": png}, case_inputs(case), lock=("-o",),
+                         netcdf=("-o",), figures=("--plot",)):
         ds = run_map(case, args.output, workers=args.workers, scheduler=args.scheduler,
                      resume=args.resume, progress=False if args.no_progress else None,
                      chunk_size=args.chunk_size or DEFAULT_CHUNK,

@@ -6,10 +6,9 @@ import json
 import math
 
 from ..errors import DataError
-from ..io.atomic import run_outputs
 from ..plot.locus import plot_root_locus
 from ..point import analyze_point, root_locus
-from .common import RAW, add_debug, case_inputs, figure_output, finite_float, warn_if_sweep
+from .common import RAW, add_debug, case_inputs, checked_outputs, finite_float, warn_if_sweep
 
 
 def add_command(sub) -> None:
@@ -35,8 +34,7 @@ def _fmt(v, unit="", fmt="{:.6g}"):
 
 def cmd_point(args) -> int:
 
-    figure_output(args.plot)
-    with run_outputs({"--plot": args.plot}, case_inputs(args.case)):
+    with checked_outputs({"--plot": args.plot}, case_inputs(args.case), figures=("--plot",)):
         warn_if_sweep(args.case, "point")
         res = analyze_point(args.case, args.x, args.y)
         if args.plot:

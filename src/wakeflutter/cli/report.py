@@ -4,9 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..io.atomic import run_outputs
 from ..report import write_report
-from .common import RAW, add_debug, figure_output, map_inputs
+from .common import RAW, add_debug, checked_outputs, map_inputs
 
 EXAMPLE = """example:
   wakeflutter map examples/sweep.toml -o out/sweep.nc --no-plot
@@ -31,9 +30,8 @@ def add_command(sub) -> None:
 
 
 def cmd_report(args) -> int:
-    figure_output(args.output, "-o", formats=("pdf",))
     inputs = [*map_inputs(args.map), *([args.field] if args.field else [])]
-    with run_outputs({"-o": args.output}, inputs):
+    with checked_outputs({"-o": args.output}, inputs, pdf=("-o",)):
         out = write_report(args.map, args.output, field=args.field)
     low = out["lowest_critical_speed"]
     print(f"report           {Path(args.output).resolve()} ({out['pages']} pages)")

@@ -8,16 +8,14 @@ from pathlib import Path
 
 import numpy as np
 
-from ..io.atomic import run_outputs
 from ..plot.response import plot_response
 from ..response import buffeting_response, write_response
 from .common import (
     RAW,
     add_debug,
     case_inputs,
-    figure_output,
+    checked_outputs,
     finite_float,
-    netcdf_output,
     wind_speed,
 )
 
@@ -48,9 +46,8 @@ def add_command(sub) -> None:
 
 
 def cmd_response(args) -> int:
-    netcdf_output(args.output)
-    figure_output(args.plot)
-    with run_outputs({"-o": args.output, "--plot": args.plot}, case_inputs(args.case)):
+    with checked_outputs({"-o": args.output, "--plot": args.plot}, case_inputs(args.case),
+                         netcdf=("-o",), figures=("--plot",)):
         ds = buffeting_response(args.case, args.x, args.y, speeds=args.speeds,
                                 progress=False if args.no_progress else None)
         write_response(ds, args.output)

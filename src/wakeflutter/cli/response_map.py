@@ -10,13 +10,12 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import UsageError
-from ..io.atomic import run_outputs
 from ..maps import map_positions
 from ..plot.maps import check_plottable
 from ..plot.response import plot_response_map
 from ..response_map import RESPONSE_MAP_CHUNK
 from ..runner import run_response_map
-from .common import RAW, add_debug, case_inputs, figure_output, netcdf_output, wind_speed
+from .common import RAW, add_debug, case_inputs, checked_outputs, wind_speed
 
 EXAMPLE = ("example:\n  wakeflutter response-map examples/subspan.toml --speeds 5 10 "
            "-o out/rms.nc --plot out/rms.png")
@@ -59,13 +58,11 @@ def cmd_response_map(args) -> int:
                              f"({' '.join(f'{v:g}' for v in args.speeds)})")
     if not args.case.strip():
         raise UsageError("wakeflutter response-map: empty case path; give a case file")
-    netcdf_output(args.output)
-    figure_output(args.plot)
     if args.plot:
         xs, ys = map_positions(args.case)
         check_plottable(_Sizes(xs.size, ys.size))
-    with run_outputs({"-o": args.output, "--plot": args.plot}, case_inputs(args.case),
-                     lock=("-o",)):
+    with checked_outputs({"-o": args.output, "--plot": args.plot}, case_inputs(args.case),
+                         lock=("-o",), netcdf=("-o",), figures=("--plot",)):
         ds = run_response_map(args.case, args.output, args.speeds, resume=args.resume,
                               progress=False if args.no_progress else None,
                               chunk_size=args.chunk_size or RESPONSE_MAP_CHUNK)

@@ -6,16 +6,14 @@ import math
 from pathlib import Path
 
 from ..errors import UsageError
-from ..io.atomic import run_outputs
 from ..plot.maps import plot_simulation
 from ..simulate import simulate, simulate_buffeting, write_simulation
 from .common import (
     RAW,
     add_debug,
     case_inputs,
-    figure_output,
+    checked_outputs,
     finite_float,
-    netcdf_output,
     warn_if_sweep,
 )
 
@@ -57,11 +55,10 @@ def add_command(sub) -> None:
 def cmd_simulate(args) -> int:
     if args.duration <= 0 or args.speed <= 0:
         raise UsageError("simulate: --speed and --duration must be > 0")
-    netcdf_output(args.output)
-    figure_output(args.plot)
     if args.buffeting:
         return _cmd_buffeting(args)
-    with run_outputs({"-o": args.output, "--plot": args.plot}, case_inputs(args.case)):
+    with checked_outputs({"-o": args.output, "--plot": args.plot}, case_inputs(args.case),
+                         netcdf=("-o",), figures=("--plot",)):
         warn_if_sweep(args.case, "simulate")
         ds = simulate(args.case, args.x, args.y, args.speed, args.duration,
                       amplitude=args.amplitude)
@@ -96,7 +93,7 @@ def _cmd_buffeting(args) -> int:
     if args.members < 2:
         raise UsageError(f"simulate --buffeting: --members must be at least 2 (a standard "
                          f"error needs two), found {args.members}")
-    with run_outputs({"-o": args.output}, case_inputs(args.case)):
+    with checked_outputs({"-o": args.output}, case_inputs(args.case), netcdf=("-o",)):
         warn_if_sweep(args.case, "simulate")
         ds = simulate_buffeting(args.case, args.x, args.y, args.speed, args.duration,
                                 members=args.members, seed=args.seed)
