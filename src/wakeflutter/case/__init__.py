@@ -128,6 +128,11 @@ def case_files(case: Case) -> dict[str, Path]:
         for i, v in enumerate((case.data.get("sweep") or {}).get(f"{table}.{key}", [])):
             if isinstance(v, str):
                 files[f"[sweep] {table}.{key}[{i}]"] = case.resolve(v)
+    # each [[field.wakes]] entry's own file (missed: an output could replace it, and a
+    # --resume did not see it change)
+    for i, entry in enumerate(case.data.get("field", {}).get("wakes") or ()):
+        if isinstance(entry.get("file"), str):
+            files[f"[[field.wakes]][{i}] file"] = case.resolve(entry["file"])
     return files
 
 

@@ -156,7 +156,10 @@ SCHEMA: dict[str, dict[str, Key] | Key] = {
                             doc="kg, generalised masses of modes_file (default ∫ m φ² dz)"),
         "mode_damping_ratios": Key(number_list(None, damping),
                                    doc="per mode of modes_file (default damping_ratios)"),
-        "points": Key(integer(2), default=24, doc="Gauss strips along the span"),
+        "points": Key(integer(2, 1024, " (strips of a Gauss rule: 1024 resolve mode shapes "
+                                       "far beyond any sensible modes; more only cost "
+                                       "memory, refused before allocating it)"),
+                      default=24, doc="Gauss strips along the span"),
         "frequency_ratio": Key(positive(), default=1.0,
                                doc="plane-2 over plane-1 frequencies of every mode"),
         "axial_stiffness": Key(positive(), doc="EA [N]: plane 2 gets the sagged cable's "

@@ -81,6 +81,8 @@ def read_coefficients(path, *, frame=None, angle_unit=None, extrapolate=False,
     else:
         raise CoefficientError(f"{where}: unknown angle unit '{unit}' (deg or rad)")
     alpha = table.numeric(columns[an][0]) * factor
+    if angle_unit is None and not columns[an][1]:
+        _refuse_radians_as_degrees(where, str(columns[an][0]), alpha / factor)
     wind = find(CD_NAMES), find(CL_NAMES)
     body = find(CX_NAMES), find(CY_NAMES)
     if frame is None:
@@ -140,6 +142,21 @@ def read_coefficients(path, *, frame=None, angle_unit=None, extrapolate=False,
         periodic = True
     return Tabulated(alpha=alpha, cd=cd, cl=cl, cm=cm, periodic=periodic,
                      extrapolate=extrapolate, source=where, smoothing=smoothing)
+
+
+def _refuse_radians_as_degrees(where: str, column: str, raw) -> None:
+    """A column without a unit is in degrees; one spanning π/2, π or 2π "degrees" is a
+    table in radians read 57 times too fine (a silently wrong section): refused."""
+    finite = raw[np.isfinite(raw)]
+    if finite.size < 2:
+        return
+    span = float(np.ptp(finite))
+    for name, ref in (("pi/2", math.pi / 2), ("pi", math.pi), ("2 pi", 2 * math.pi)):
+        if abs(span - ref) <= 1e-3 * ref:
+            raise CoefficientError(
+                f"{where}: the angle column '{column}' has no unit and spans {span:.6g}, "
+                f"{name}: radians? A column without a unit is read in degrees; name the "
+                "unit in its header ('alpha [rad]' or 'alpha [deg]')")
 
 
 def _is_periodic_grid(alpha) -> bool:

@@ -109,6 +109,14 @@ def sample_force_field(forces, x, y, *, diameter: float, source: str = "") -> xr
 
 def _length_scale(unit, *, diameter, where):
     """Factor turning source lengths into D, and the diameter [m] used."""
+    try:
+        d = math.nan if diameter is None else float(diameter)
+    except (TypeError, ValueError):
+        d = -1.0
+    if diameter is not None and not (math.isfinite(d) and d > 0):
+        # a negative D mirrored every coordinate (x/D < 0: the map behind nothing)
+        raise FieldError(f"{where}: diameter must be a finite number > 0 [m], got "
+                         f"{diameter!r}")
     if unit is None:
         unit = "m" if diameter is not None else None
     if unit is None:
