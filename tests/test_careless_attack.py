@@ -117,3 +117,17 @@ def test_span_points_are_bounded_before_allocation():
         load_case({**case, "span": {**case["span"], "points": 10_000_000}})
     res = analyze_point({**case, "span": {**case["span"], "points": 1024}}, 8.0, 0.5)
     assert res.instability in ("stable", "flutter", "divergence")
+
+
+def test_a_length_unit_against_the_files_own_is_refused(tmp_path):
+    """``x [m]`` in the header and length_unit = "D": the option won silently (x/D 30
+    times too small); the docs say the header's unit is used."""
+    src = _csv_field(tmp_path / "f.csv")
+    with pytest.raises(FieldError, match=r"states its coordinates in 'm' but length_unit "
+                                         r"= 'D'"):
+        read_field(src, length_unit="D", reference_speed=10.0)
+    same = read_field(src, length_unit="m", diameter=0.03, reference_speed=10.0)
+    ref = read_field(src, diameter=0.03, reference_speed=10.0)
+    np.testing.assert_array_equal(same.x.values, ref.x.values)
+    with pytest.raises(FieldError, match="states its coordinates in '1'"):
+        read_field(FIELD, length_unit="mm", diameter=0.03)

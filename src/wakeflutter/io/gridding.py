@@ -107,6 +107,19 @@ def sample_force_field(forces, x, y, *, diameter: float, source: str = "") -> xr
 # --- normalisation shared by the readers ---------------------------------------------------
 
 
+def length_unit_of(option, stated, where):
+    """The coordinates' unit: the one the file states, or ``length_unit`` where it states
+    none (or one not known here). Both known and different is an error: one of them
+    would be silently ignored (``x [m]`` read as D)."""
+    if option and stated and str(stated).strip() in LENGTH_UNITS and \
+            str(option).strip() in LENGTH_UNITS and \
+            LENGTH_UNITS[str(option).strip()] != LENGTH_UNITS[str(stated).strip()]:
+        raise FieldError(f"{where}: the file states its coordinates in '{stated}' but "
+                         f"length_unit = '{option}' was given; remove length_unit (the "
+                         "file's unit is used) or correct the file")
+    return option or stated
+
+
 def _length_scale(unit, *, diameter, where):
     """Factor turning source lengths into D, and the diameter [m] used."""
     try:

@@ -18,7 +18,7 @@ import numpy as np
 import xarray as xr
 
 from ...errors import FieldError
-from ..gridding import points_to_field
+from ..gridding import length_unit_of, points_to_field
 
 NAME = "davis"
 EXTENSIONS = (".vc7", ".set")
@@ -88,7 +88,8 @@ def read_davis_field(path, *, diameter=None, origin=None, length_unit=None,
     x = sx.offset + (np.arange(nx) + 0.5) * frame.grid.x * sx.slope
     y = sy.offset + (np.arange(ny) + 0.5) * frame.grid.y * sy.slope
     gx, gy = np.meshgrid(x, y)
-    units = {"length": length_unit or _unit(sx.unit, "position", where),
+    units = {"length": length_unit_of(length_unit, (sx.unit or "").strip(), where)
+             if length_unit else _unit(sx.unit, "position", where),
              "speed": _unit(frame.scales.i.unit, "velocity", where)}
     ds = points_to_field(gx, gy, u, v, where=where, diameter=diameter, origin=origin,
                          length_unit=units["length"], velocity_unit=units["speed"],

@@ -10,7 +10,7 @@ import xarray as xr
 
 from ...errors import FieldError
 from ..cdfheader import check_classic_header
-from ..gridding import normalise_grid
+from ..gridding import length_unit_of, normalise_grid
 from ..names import U_NAMES, U_STANDARD, V_NAMES, V_STANDARD, X_NAMES, Y_NAMES
 
 # --- netCDF -------------------------------------------------------------------------------
@@ -89,7 +89,7 @@ def read_netcdf_field(path, *, diameter=None, origin=None, length_unit=None,
         xv = raw[xs].values.astype(float)
         yv = raw[ys].values.astype(float)
         attrs = dict(raw.attrs)
-        lunit = length_unit or raw[xs].attrs.get("units")
+        lunit = length_unit_of(length_unit, raw[xs].attrs.get("units"), where)
         vunit = ua.attrs.get("units")
         names = (us, vs)
     if lunit in ("1",) and diameter is None:

@@ -15,7 +15,7 @@ import numpy as np
 import xarray as xr
 
 from ...errors import FieldError
-from ..gridding import points_to_field, select_plane
+from ..gridding import length_unit_of, points_to_field, select_plane
 from ..names import find_role, normalise, split_unit
 from ..tables import read_table
 
@@ -92,7 +92,8 @@ def read_text_field(path, *, diameter=None, origin=None, length_unit=None,
     units = {k: split_unit(str(c))[1] for k, c in cols.items()}
     ds = points_to_field(values["x"][keep], values["y"][keep], values["u"][keep],
                          values["v"][keep], where=where, diameter=diameter, origin=origin,
-                         length_unit=length_unit or units["x"], velocity_unit=units["u"],
+                         length_unit=length_unit_of(length_unit, units["x"], where),
+                         velocity_unit=units["u"],
                          names=(split_unit(cols["u"])[0], split_unit(cols["v"])[0]),
                          reference_speed=reference_speed, grid=grid, spacing=spacing,
                          region=region, check=check,
