@@ -107,29 +107,12 @@ def sample_force_field(forces, x, y, *, diameter: float, source: str = "") -> xr
 # --- normalisation shared by the readers ---------------------------------------------------
 
 
-def length_unit_of(option, stated, where):
-    """The coordinates' unit: the one the file states, or ``length_unit`` where it states
-    none (or one not known here). Both known and different is an error: one of them
-    would be silently ignored (``x [m]`` read as D)."""
-    if option and stated and str(stated).strip() in LENGTH_UNITS and \
-            str(option).strip() in LENGTH_UNITS and \
-            LENGTH_UNITS[str(option).strip()] != LENGTH_UNITS[str(stated).strip()]:
-        raise FieldError(f"{where}: the file states its coordinates in '{stated}' but "
-                         f"length_unit = '{option}' was given; remove length_unit (the "
-                         "file's unit is used) or correct the file")
-    return option or stated
-
-
 def _length_scale(unit, *, diameter, where):
     """Factor turning source lengths into D, and the diameter [m] used."""
-    try:
-        d = math.nan if diameter is None else float(diameter)
-    except (TypeError, ValueError):
-        d = -1.0
-    if diameter is not None and not (math.isfinite(d) and d > 0):
+    if diameter is not None and not (isinstance(diameter, int | float | np.number)
+                                     and math.isfinite(diameter) and diameter > 0):
         # a negative D mirrored every coordinate (x/D < 0: the map behind nothing)
-        raise FieldError(f"{where}: diameter must be a finite number > 0 [m], got "
-                         f"{diameter!r}")
+        raise FieldError(f"{where}: diameter must be a finite number > 0 [m], got {diameter!r}")
     if unit is None:
         unit = "m" if diameter is not None else None
     if unit is None:

@@ -18,7 +18,8 @@ import numpy as np
 import xarray as xr
 
 from ...errors import FieldError
-from ..gridding import length_unit_of, points_to_field
+from ..gridding import points_to_field
+from ..units import length_unit_of
 
 NAME = "davis"
 EXTENSIONS = (".vc7", ".set")

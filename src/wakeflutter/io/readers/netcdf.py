@@ -10,8 +10,9 @@ import xarray as xr
 
 from ...errors import FieldError
 from ..cdfheader import check_classic_header
-from ..gridding import length_unit_of, normalise_grid
+from ..gridding import normalise_grid
 from ..names import U_NAMES, U_STANDARD, V_NAMES, V_STANDARD, X_NAMES, Y_NAMES
+from ..units import length_unit_of
 
 # --- netCDF -------------------------------------------------------------------------------
 

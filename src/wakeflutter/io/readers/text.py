@@ -15,9 +15,10 @@ import numpy as np
 import xarray as xr
 
 from ...errors import FieldError
-from ..gridding import length_unit_of, points_to_field, select_plane
+from ..gridding import points_to_field, select_plane
 from ..names import find_role, normalise, split_unit
 from ..tables import read_table
+from ..units import length_unit_of
 
 NAME = "text"
 EXTENSIONS = (".csv", ".tsv", ".txt", ".dat", ".xy", ".asc", ".ascii", "")
