@@ -4,6 +4,7 @@ must not overwrite, and the one-position commands' [sweep] warning."""
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import warnings
 from pathlib import Path
@@ -12,6 +13,8 @@ import xarray as xr
 
 from ..case import case_files, load_case
 from ..errors import UsageError, WakeflutterError
+from ..io.atomic import is_discard, run_outputs
+from ..plot.files import figure_format
 
 RAW = argparse.RawDescriptionHelpFormatter
 
@@ -72,6 +75,49 @@ def count_of_at_least(minimum: int):
                                              f"got {text!r}")
         return v
     return parse
+
+
+#: the suffixes of a netCDF output: those the readers take for netCDF (docs/inputs.md)
+NETCDF_SUFFIXES = (".nc", ".nc4", ".netcdf", ".cdf")
+
+
+def netcdf_output(path, label: str = "-o"):
+    """``path`` if its name says netCDF (or it is the null device), else a usage error: a
+    netCDF file named ``x.png`` is found by no reader and opened by no viewer."""
+    if path is not None and not is_discard(path):
+        suffix = Path(path).suffix
+        if suffix.lower() not in NETCDF_SUFFIXES:
+            found = f"'{suffix}'" if suffix else "no suffix"
+            raise UsageError(f"{label} {path}: writes netCDF, but the name has {found}; "
+                             "expected a name ending in .nc (or .nc4, .netcdf, .cdf)")
+    return path
+
+
+def figure_output(path, label: str = "--plot", formats: tuple[str, ...] | None = None):
+    """``path`` if matplotlib writes the format its suffix names (``formats``: only
+    those), else a usage error before any computation."""
+    if path is not None and not is_discard(path):
+        fmt = figure_format(path, label)
+        if formats is not None and fmt not in formats:
+            raise UsageError(f"{label} {path}: expected a name ending in "
+                             f"{' or '.join('.' + f for f in formats)}, found '.{fmt}'")
+    return path
+
+
+@contextlib.contextmanager
+def checked_outputs(outputs: dict, inputs=(), lock=(), *, netcdf=(), figures=(), pdf=()):
+    """:func:`~wakeflutter.io.atomic.run_outputs`, and then, still before anything is
+    computed, the outputs labelled in ``netcdf``, ``figures`` and ``pdf`` checked to be
+    named for what they get (:func:`netcdf_output`, :func:`figure_output`); the
+    destination's own problems (an input, a device, a missing folder) are named first."""
+    with run_outputs(outputs, inputs, lock=lock) as run:
+        for label in netcdf:
+            netcdf_output(outputs.get(label), label)
+        for label in figures:
+            figure_output(outputs.get(label), label)
+        for label in pdf:
+            figure_output(outputs.get(label), label, formats=("pdf",))
+        yield run
 
 
 def warn_if_sweep(case, command: str) -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import glob
 import json
 import warnings
 from pathlib import Path
@@ -10,13 +11,21 @@ from pathlib import Path
 import xarray as xr
 
 from ..errors import UsageError
-from ..io.atomic import run_outputs
 from ..io.fields import read_field, write_field
+from ..io.frames import named_times
 from ..io.report import field_report, format_report
 from ..io.sequence import is_sequence, sequence_inputs
 from ..io.statistics import import_sequence, statistics_info
 from ..plot.maps import plot_field
-from .common import RAW, Parser, add_debug, count_of_at_least, finite_float, positive_float
+from .common import (
+    RAW,
+    Parser,
+    add_debug,
+    checked_outputs,
+    count_of_at_least,
+    finite_float,
+    positive_float,
+)
 
 FORMATS = """input formats:
   netCDF (NETCDF3 or NETCDF4)  phi_x/phi_y or velocity components on a (y, x) grid, or
@@ -155,7 +164,7 @@ def cmd_field_import(args) -> int:
         raise UsageError(f"{args.source}: {', '.join(given)} are for a sequence of snapshots; "
                          "this is one field")
     _warn_if_statistics_dropped(args.source)
-    with run_outputs({"-o": args.output}, [args.source], lock=("-o",)):
+    with checked_outputs({"-o": args.output}, [args.source], lock=("-o",), netcdf=("-o",)):
         ds = _read(args)
         write_field(ds, args.output)
     print(f"wrote {args.output}: {ds.sizes['y']} x {ds.sizes['x']} grid, "
@@ -192,16 +201,19 @@ def _import_sequence(args, opts: dict) -> int:
                          "its mean field and fluctuation statistics (docs/inputs.md)")
     files = isinstance(args.source, str) and any(c in args.source for c in "*?[") \
         and not Path(args.source).exists()
-    if files and args.sampling_interval is None:
+    if files and args.sampling_interval is None and not named_times(
+            sorted(glob.glob(args.source))):
         needs = [name for name, val in (("--time-range", args.time_range),
                                         ("--segment-length", args.segment_length),
                                         ("--max-reduced-frequency",
                                          args.max_reduced_frequency)) if val is not None]
         if needs:
             raise UsageError(f"{args.source}: {', '.join(needs)} need(s) the snapshots' "
-                             "times, which files of a pattern do not carry: give "
+                             "times, which these files' names do not carry (as "
+                             "U_0.5.csv, U_1.csv, ... would): give "
                              "--sampling-interval DT [s]")
-    with run_outputs({"-o": args.output}, sequence_inputs(args.source), lock=("-o",)):
+    with checked_outputs({"-o": args.output}, sequence_inputs(args.source), lock=("-o",),
+                         netcdf=("-o",)):
         ds = import_sequence(args.source, args.output, sampling_interval=args.sampling_interval,
                              time_range=args.time_range, segment_length=args.segment_length,
                              max_reduced_frequency=args.max_reduced_frequency,
@@ -232,7 +244,7 @@ def cmd_field_info(args) -> int:
 
 
 def cmd_field_plot(args) -> int:
-    with run_outputs({"-o": args.output}, [args.source]):
+    with checked_outputs({"-o": args.output}, [args.source], figures=("-o",)):
         plot_field(_read(args), args.output)
     print(f"wrote {args.output}")
     return 0

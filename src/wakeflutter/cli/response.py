@@ -8,10 +8,16 @@ from pathlib import Path
 
 import numpy as np
 
-from ..io.atomic import run_outputs
 from ..plot.response import plot_response
 from ..response import buffeting_response, write_response
-from .common import RAW, add_debug, case_inputs, finite_float, wind_speed
+from .common import (
+    RAW,
+    add_debug,
+    case_inputs,
+    checked_outputs,
+    finite_float,
+    wind_speed,
+)
 
 EXAMPLE = ("example:\n  wakeflutter response examples/subspan.toml --x 6 --y -0.5 "
            "-o out/response.nc --plot out/response.png")
@@ -40,7 +46,8 @@ def add_command(sub) -> None:
 
 
 def cmd_response(args) -> int:
-    with run_outputs({"-o": args.output, "--plot": args.plot}, case_inputs(args.case)):
+    with checked_outputs({"-o": args.output, "--plot": args.plot}, case_inputs(args.case),
+                         netcdf=("-o",), figures=("--plot",)):
         ds = buffeting_response(args.case, args.x, args.y, speeds=args.speeds,
                                 progress=False if args.no_progress else None)
         write_response(ds, args.output)

@@ -6,10 +6,16 @@ import math
 from pathlib import Path
 
 from ..errors import UsageError
-from ..io.atomic import run_outputs
 from ..plot.maps import plot_simulation
 from ..simulate import simulate, simulate_buffeting, write_simulation
-from .common import RAW, add_debug, case_inputs, finite_float, warn_if_sweep
+from .common import (
+    RAW,
+    add_debug,
+    case_inputs,
+    checked_outputs,
+    finite_float,
+    warn_if_sweep,
+)
 
 EXAMPLE = ("example:\n  wakeflutter simulate examples/gaussian.toml --x 10 --y -1 "
            "--speed 8.8 --duration 200 --plot out/sim.png\n"
@@ -51,7 +57,8 @@ def cmd_simulate(args) -> int:
         raise UsageError("simulate: --speed and --duration must be > 0")
     if args.buffeting:
         return _cmd_buffeting(args)
-    with run_outputs({"-o": args.output, "--plot": args.plot}, case_inputs(args.case)):
+    with checked_outputs({"-o": args.output, "--plot": args.plot}, case_inputs(args.case),
+                         netcdf=("-o",), figures=("--plot",)):
         warn_if_sweep(args.case, "simulate")
         ds = simulate(args.case, args.x, args.y, args.speed, args.duration,
                       amplitude=args.amplitude)
@@ -86,7 +93,7 @@ def _cmd_buffeting(args) -> int:
     if args.members < 2:
         raise UsageError(f"simulate --buffeting: --members must be at least 2 (a standard "
                          f"error needs two), found {args.members}")
-    with run_outputs({"-o": args.output}, case_inputs(args.case)):
+    with checked_outputs({"-o": args.output}, case_inputs(args.case), netcdf=("-o",)):
         warn_if_sweep(args.case, "simulate")
         ds = simulate_buffeting(args.case, args.x, args.y, args.speed, args.duration,
                                 members=args.members, seed=args.seed)

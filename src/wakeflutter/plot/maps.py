@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import UsageError
-from ..io.atomic import atomic_path
-from ..io.mapfile import NO_DATA_NAME, STABLE_NAME, flag_codes
+from ..io.mapfile import NO_DATA_NAME, STABLE_NAME, confidence_threshold, flag_codes
+from .files import save_figure
 
 OUTLINE_COLOURS = ("r", "tab:orange", "tab:purple", "tab:brown", "tab:pink", "tab:olive")
 MODE_HATCHES = ("////", "\\\\\\\\", "xxx", "+++", "ooo", "---")
@@ -191,17 +191,22 @@ def draw_confidence(ax, ds2d) -> None:
                     mfc="none", mew=0.8, zorder=6)
 
 
+def _no_t(label: str) -> str:
+    return label.replace("{t:g} %", "confidence_threshold")
+
+
 def _confidence_handles(ds) -> list:
     from matplotlib.lines import Line2D
 
     if "field_confidence" not in getattr(ds, "data_vars", {}):
         return []
-    t = 100 * float(ds["field_confidence"].attrs.get("confidence_threshold", np.nan))
+    t = 100 * confidence_threshold(ds)       # NaN over several swept thresholds
     flags = ds["field_confidence"].values
     out = []
     for code, (marker, colour, label) in CONFIDENCE_MARKERS.items():
         out.append(Line2D([], [], ls="none", marker=marker, ms=6, mec=colour, mfc="none",
-                          label=f"averaging halves change {label.format(t=t)} "
+                          label=f"averaging halves change "
+                                f"{label.format(t=t) if t == t else _no_t(label)} "
                                 f"({int((flags == code).sum())})"))
     return out
 
@@ -276,11 +281,9 @@ def check_plottable(ds) -> None:
 
 
 def save_png(fig, path, dpi=150) -> None:
-    """Write a figure to a PNG atomically and close it."""
-    plt = pyplot()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=dpi, format="png")
-    plt.close(fig)
+    """Write a figure atomically in the format of its name (PNG for ``.png``) and close it."""
+    pyplot()
+    save_figure(fig, path, dpi=dpi)
 
 
 def map_figure(ds, contours=None, title=None):
@@ -499,9 +502,7 @@ def plot_field(ds, path, title=None, arrows=24) -> None:
     ax.set_xlabel("x / D")
     ax.set_ylabel("y / D")
     ax.set_title(title or ds.attrs.get("title", "flow field"))
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=150, format="png")
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def plot_simulation(ds, path) -> None:
@@ -528,6 +529,4 @@ def plot_simulation(ds, path) -> None:
     a = ds.attrs
     fig.suptitle(f"{a.get('title', '')}\nlinear growth {a.get('linear_growth_rate', np.nan):.4g}"
                  f" 1/s, measured {a.get('measured_growth_rate', np.nan):.4g} 1/s", fontsize=9)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=150, format="png")
-    plt.close(fig)
+    save_figure(fig, path)
