@@ -268,3 +268,23 @@ def test_unrolled_pass_is_generated_from_the_current_script():
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     assert module.TARGET.read_text(encoding="utf-8") == module.module()
+
+
+@given(c0=st.floats(-2, 2), c2=st.floats(-4, 4), c4=st.floats(-3, 3),
+       near=st.sampled_from([0.0, 1e-12, 1e-8, 1e-6]))
+def test_even_quartic_shortcut_only_skips_positive_polynomials(c0, c2, c4, near):
+    """_quadratic_in_t2_positive(c0, c2, c4) true ⇒ c0 + c2 t² + c4 t⁴ > 0 on [0, 1]
+    (checked on 20 001 points, an independent brute force) and the Bernstein search it
+    replaces finds no root. ``near`` lifts the polynomial to just above a double root at
+    the vertex, where the margin must decline."""
+    from wakeflutter.core.kernel_roots import BERN, MAX_DEPTH, _first_root
+
+    if c4 > 0 and 0 < -c2 < 2 * c4:
+        c0 = c2 * c2 / (4 * c4) + near          # minimum `near` at the vertex
+    if not kernels._quadratic_in_t2_positive(c0, c2, c4):
+        return
+    t = np.linspace(0.0, 1.0, 20_001)
+    assert np.min(c0 + c2 * t**2 + c4 * t**4) > 0
+    c = np.array([c0, 0.0, c2, 0.0, c4])
+    assert np.isnan(_first_root(c, 5, BERN, np.zeros((2 * MAX_DEPTH + 4, 19)),
+                                np.zeros((3, 16))))

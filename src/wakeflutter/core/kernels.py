@@ -273,6 +273,20 @@ def _solve_one(p, n, mass_s, row_s, c0, cv, k0, kv, ok_in, h_w, h_idx, d3_w, d3_
 
 
 @_jit(inline="always")
+def _quadratic_in_t2_positive(c0, c2, c4):
+    """Whether a0(t) = c0 + c2 t² + c4 t⁴ (two DOFs: det K̂(t), even in t) is positive on
+    [0, 1] by a margin of 1e-9 (|c0| + |c2| + |c4|), from the minimum of the quadratic in
+    u = t² on [0, 1] in closed form. Then the Bernstein search finds no sign change
+    either (its rounding is ~1e-15 of that scale), so skipping it changes no result; the
+    search often subdivides there (c2 < 0: the control polygon dips below the curve)."""
+    margin = 1e-9 * (abs(c0) + abs(c2) + abs(c4))
+    low = min(c0, c0 + c2 + c4)
+    if c4 > 0 and 0 < -c2 < 2 * c4:     # the vertex u* = −c2 / (2 c4) inside (0, 1)
+        low = min(low, c0 - c2 * c2 / (4 * c4))
+    return low > margin
+
+
+@_jit(inline="always")
 def _solve_one_2dof(p, mass_s, row_s, c0, cv, k0, kv, ok_in, h_w, h_idx, bern, a, last,
                     stack, work):
     """:func:`_solve_one` for two DOFs, bit for bit, with the formation unrolled.
@@ -305,7 +319,8 @@ def _solve_one_2dof(p, mass_s, row_s, c0, cv, k0, kv, ok_in, h_w, h_idx, bern, a
         return 0.0, (DIVERGENCE if s_a0 < 0 else FLUTTER), (0.0 if s_a0 < 0 else
                                                             _frequency(a, 2, 0.0))
     # a0 is scaled in place by the root search; the frequency needs a1 and a3 only
-    t_div = _first_root(a[0], 5, bern, stack, work)
+    t_div = np.nan if _quadratic_in_t2_positive(a[0, 0], a[0, 2], a[0, 4]) else \
+        _first_root(a[0], 5, bern, stack, work)
     t_flut = _first_root(last, m_last, bern, stack, work)
     if np.isnan(t_div):
         t_div = np.inf
