@@ -158,8 +158,12 @@ def engine(model, x, y, static=False):
     step = maps.DEFAULT_CHUNK if not static and model.span is None else maps.STATIC_CHUNK
     for s in range(0, x.size, step):
         res = evaluate(model, x[s:s + step], y[s:s + step])
-        vc[s:s + step] = np.where(np.isin(res.instability, stability.UNSTABLE_KINDS),
-                                  res.critical_speed, np.nan)
+        # unstable kinds by comparisons (np.isin sorts: ~15 % of a 10⁶ row's time)
+        kind = res.instability
+        unstable = np.zeros(kind.shape, dtype=bool)
+        for k in stability.UNSTABLE_KINDS:
+            unstable |= kind == k
+        vc[s:s + step] = np.where(unstable, res.critical_speed, np.nan)
     return vc, time.perf_counter() - t0
 
 
