@@ -106,3 +106,20 @@ def drake_case(title="Gaussian wake, Drake-like conductor", f2=1.05, nx=21, ny=2
         "map": {"speed_max": 60.0, "x": {"start": x[0], "stop": x[1], "num": nx},
                 "y": {"start": y[0], "stop": y[1], "num": ny}},
     }
+
+
+def assert_matches_reference(ref: dict, got: dict, name: str, rtol: float) -> None:
+    """Every array of a stored regression reference ``ref`` against ``got``: the same
+    shapes and NaN pattern, values to ``rtol``; spectra (key ``psd``) below 1e-12 of their
+    largest value are compared absolutely at that level (rounding of a sum of terms of
+    that size)."""
+    for key in ref:
+        want = np.array(ref[key], dtype=float)
+        have = np.array(got[key], dtype=float)
+        assert have.shape == want.shape, key
+        np.testing.assert_array_equal(np.isnan(have), np.isnan(want), err_msg=key)
+        ok = ~np.isnan(want)
+        assert ok.any()
+        scale = 1e-12 * np.abs(want[ok]).max() if key == "psd" else 0.0
+        np.testing.assert_allclose(have[ok], want[ok], rtol=rtol, atol=scale,
+                                   err_msg=f"{name}: {key}")

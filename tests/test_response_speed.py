@@ -22,6 +22,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from .helpers import assert_matches_reference
+
 DATA = Path(__file__).parent / "data" / "response_regression.json"
 
 SUBSPAN = {
@@ -121,20 +123,9 @@ def computed(tmp_path_factory):
 
 @pytest.mark.parametrize("name", ["section", "subspan", "field_section", "field_subspan"])
 def test_response_unchanged_by_the_speed_up(computed, name):
-    ref = json.loads(DATA.read_text())[name]
-    got = computed[name]
-    for key in ref:
-        want = np.array(ref[key], dtype=float)
-        have = np.array(got[key], dtype=float)
-        assert have.shape == want.shape, key
-        np.testing.assert_array_equal(np.isnan(have), np.isnan(want), err_msg=key)
-        ok = ~np.isnan(want)
-        assert ok.any()
-        # 1e-12 relative to each value; spectra below 1e-12 of their largest value are
-        # compared absolutely at that level (rounding of a sum of terms of that size)
-        scale = 1e-12 * np.abs(want[ok]).max() if key == "psd" else 0.0
-        np.testing.assert_allclose(have[ok], want[ok], rtol=1e-12, atol=scale,
-                                   err_msg=f"{name}: {key}")
+    # 1e-12 relative to each value (the speed-ups only reorder sums)
+    assert_matches_reference(json.loads(DATA.read_text())[name], computed[name], name,
+                             rtol=1e-12)
 
 
 if __name__ == "__main__":      # write the reference (with the *old* code on the path)

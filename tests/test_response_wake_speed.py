@@ -21,8 +21,9 @@ import json
 import sys
 from pathlib import Path
 
-import numpy as np
 import pytest
+
+from .helpers import assert_matches_reference
 
 ROOT = Path(__file__).parents[1]
 DATA = Path(__file__).parent / "data" / "response_wake_regression.json"
@@ -90,20 +91,9 @@ def computed():
 @pytest.mark.parametrize("name", ["section", "subspan", "subspan_one_decay",
                                   "section_default_speeds"])
 def test_field_response_unchanged_by_the_speed_up(computed, name):
-    ref = json.loads(DATA.read_text())[name]
-    got = computed[name]
-    for key in ref:
-        want = np.array(ref[key], dtype=float)
-        have = np.array(got[key], dtype=float)
-        assert have.shape == want.shape, key
-        np.testing.assert_array_equal(np.isnan(have), np.isnan(want), err_msg=key)
-        ok = ~np.isnan(want)
-        assert ok.any()
-        # 1e-10 relative to each value; spectra below 1e-12 of their largest value are
-        # compared absolutely at that level (rounding of a sum of terms of that size)
-        scale = 1e-12 * np.abs(want[ok]).max() if key == "psd" else 0.0
-        np.testing.assert_allclose(have[ok], want[ok], rtol=1e-10, atol=scale,
-                                   err_msg=f"{name}: {key}")
+    # 1e-10 relative to each value (the speed-ups only reorder sums)
+    assert_matches_reference(json.loads(DATA.read_text())[name], computed[name], name,
+                             rtol=1e-10)
 
 
 if __name__ == "__main__":      # write the reference (with the *old* code on the path)
