@@ -13,7 +13,7 @@ Positions are split into blocks of :data:`BLOCK` that run in parallel threads
 (``prange``); each block allocates its scratch once and reuses it for every position,
 so the working set is a few kB per thread and the memory is the output arrays only.
 
-The kernel is compiled on first use and cached on disk (``cache=True``): ~20–25 s once
+The kernel is compiled on first use and cached on disk (``cache=True``): ~40 s of CPU once
 per environment, ~0.5 s to load in every later process (docs/performance.md).
 """
 
