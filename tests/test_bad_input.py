@@ -303,6 +303,11 @@ ROWS = [
      ["point", "{d}/case.toml", "--y", "0"], 2, ["--x"]),
     ("bad --workers", lambda d: (d / "case.toml").write_text(GOOD_CASE),
      ["map", "{d}/case.toml", "--workers", "0", "-o", "{d}/m.nc"], 2, ["--workers"]),
+    # more local worker processes than 4 per core: refused before any is started (1000
+    # started 1000 processes, load average > 100)
+    ("--workers 100000", lambda d: (d / "case.toml").write_text(GOOD_CASE),
+     ["map", "{d}/case.toml", "--workers", "100000", "-o", "{d}/m.nc"], 2,
+     ["--workers 100000", "core(s)", "--scheduler"]),
     ("bad --reference-speed", lambda d: _grid_csv(d / "g.csv"),
      ["field", "info", "{d}/g.csv", "--reference-speed", "fast"], 2, ["reference-speed"]),
     # --- issue #12 class 3: outputs never destroy inputs ---------------------------------

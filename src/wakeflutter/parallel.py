@@ -48,6 +48,10 @@ def check_scheduler_address(address: str) -> str:
     return address.strip()
 
 
+#: Most local worker processes per core that ``--workers`` may start.
+WORKERS_PER_CORE = 4
+
+
 @contextlib.contextmanager
 def dask_client(workers=None, scheduler=None, timeout: float = 5.0):
     """A dask.distributed client: on an existing scheduler, a local cluster, or None."""
@@ -72,6 +76,13 @@ def dask_client(workers=None, scheduler=None, timeout: float = 5.0):
         finally:
             client.close()
         return
+    cores = os.cpu_count() or 1
+    if int(workers) > WORKERS_PER_CORE * cores:
+        # a careless --workers 1000 started 1000 processes (load average > 100)
+        raise UsageError(f"--workers {int(workers)}: this machine has {cores} core(s); a "
+                         f"local cluster of more than {WORKERS_PER_CORE} worker processes "
+                         "per core only shares them (one worker per core is fastest); use "
+                         f"--workers {cores}, or --scheduler for a cluster")
     import dask
 
     # Dask's nanny sets MALLOC_TRIM_THRESHOLD_ in its workers, which (glibc) also fixes
