@@ -39,12 +39,13 @@ def _in_union(lam, centre, radius):
 
 @settings(max_examples=150, deadline=None)
 @given(seed=st.integers(0, 10**6), v0=st.floats(0.0, 20.0), frac=st.floats(0.0, 1.0),
-       n=st.sampled_from([2, 3, 4]), strong=st.booleans())
-def test_every_eigenvalue_lies_in_the_transformed_discs(seed, v0, frac, n, strong):
+       n=st.sampled_from([2, 3, 4]), strong=st.booleans(), products=st.booleans())
+def test_every_eigenvalue_lies_in_the_transformed_discs(seed, v0, frac, n, strong, products):
     # the inclusion itself, at s up to the largest step with a convergent Neumann series
+    # (with the products C2, C3, C4, or with the O(m²) bounds on their moduli)
     state = (_strong_state if strong else _random_state)(seed, n)
     speed = np.array([v0])
-    sim = certified_similar.expand_similar(state, speed, np.array([40.0]))
+    sim = certified_similar.expand_similar(state, speed, np.array([40.0]), products)
     pmax = (sim.p1 + sim.p2).sum(axis=2).max()
     top = min(40.0, 0.99 / max(pmax, 1e-300), 0.99 / max(np.sqrt(pmax), 1e-300))
     s = np.array([frac * top])
@@ -55,12 +56,13 @@ def test_every_eigenvalue_lies_in_the_transformed_discs(seed, v0, frac, n, stron
     assert _in_union(lam, centre[0], radius[0])
 
 
-@settings(max_examples=40, deadline=None)
-@given(seed=st.integers(0, 10**6), v0=st.floats(0.0, 20.0))
-def test_similar_step_holds_against_dense_eigenvalues(seed, v0):
-    state = _random_state(seed)
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 10**6), v0=st.floats(0.0, 20.0), strong=st.booleans(),
+       products=st.booleans())
+def test_similar_step_holds_against_dense_eigenvalues(seed, v0, strong, products):
+    state = (_strong_state if strong else _random_state)(seed, 3)
     speed = np.array([v0])
-    sim = certified_similar.expand_similar(state, speed, np.array([30.0]))
+    sim = certified_similar.expand_similar(state, speed, np.array([30.0]), products)
     h = certified_similar.similar_step(sim, np.array([30.0]))[0]
     if h > 0:
         assert _dense_max_growth(state, v0, v0 + h) < 0

@@ -56,9 +56,14 @@ def _transform(e, gap, usable):
 
 
 def expand_similar(state: certified.StateMatrices, speed: np.ndarray,
-                   limit: np.ndarray) -> Similar:
+                   limit: np.ndarray, products: bool = True) -> Similar:
     """The decomposition at ``speed`` [m s-1] and the bounds of the second-order
-    certificate, for steps up to ``limit`` [m s-1] (the pad of the computed inverse)."""
+    certificate, for steps up to ``limit`` [m s-1] (the pad of the computed inverse).
+
+    ``products=False``: the off-diagonal parts of C2, C3, C4 replaced by bounds on their
+    moduli that need no m × m product (O(m²): rows of |E| times the row sums of |P|, and
+    the relative motion |D1_i − D1_j| |P_ij|; docs/theory.md §14), the diagonals exact.
+    """
     speed = np.asarray(speed, dtype=float)
     ex = certified.expand(state, speed, limit)
     _, lam, x, y = certified.decompose(state, speed)
@@ -88,10 +93,38 @@ def expand_similar(state: certified.StateMatrices, speed: np.ndarray,
     err = (gamma * (a1 @ b1 + np.abs(d2) + b1 * ad1) + 2 * certified.EPS * np.abs(c2),
            gamma * (a1 @ b2 + a2 @ b1 + b2 * ad1) + 2 * certified.EPS * np.abs(c3),
            gamma * (a2 @ b2))
+    if not products:
+        c2, c3, c4 = _moduli(e1, e2, b1, b2, (c2, c3, c4), eye)
+        err = tuple(np.where(eye, x, 0.0) for x in err)
     z0 = ex.e0 + ex.pad[:, None, None] * ~eye           # e0: without the pad
     z0 = z0 + np.where(eye, np.abs(ex.d0)[:, :, None] + ex.pad[:, None, None], 0.0)
     return Similar(lam, np.diagonal(e1, axis1=1, axis2=2).copy(), (c2, c3, c4), err, b1, b2,
                    (z0, r1 + g1, r2 + g2))
+
+
+def _moduli(e1, e2, b1, b2, c, eye):
+    """C2, C3, C4 with their off-diagonal entries replaced by bounds on their moduli whose
+    row sums are what the radii need: for i ≠ j, C2_ij = Σ_{k≠i,j} E1_ik P1_kj +
+    (D1_i − D1_j) P1_ij, C3_ij = Σ_{k≠i,j} E1_ik P2_kj + (D1_i − D1_j) P2_ij +
+    Σ_{k≠j} E2_ik P1_kj, C4_ij = Σ_k E2_ik P2_kj; the bound of each row sum (rows of |E|
+    times the row sums π of |P|, with a margin for its own rounding) is put on the row's
+    first off-diagonal entry, so that the row sums of the moduli hold it (O(m²))."""
+    off = ~eye
+    a1 = np.where(off, np.abs(e1), 0.0)
+    a2 = np.abs(e2)
+    d1 = np.diagonal(e1, axis1=1, axis2=2)
+    rel = np.abs(d1[:, :, None] - d1[:, None, :])
+    pi1, pi2 = b1.sum(axis=2), b2.sum(axis=2)
+    rows = (np.einsum("nik,nk->ni", a1, pi1) + (rel * b1).sum(axis=2),
+            np.einsum("nik,nk->ni", a1, pi2) + (rel * b2).sum(axis=2)
+            + np.einsum("nik,nk->ni", a2, pi1),
+            np.einsum("nik,nk->ni", a2, pi2))
+    m = eye.shape[0]
+    first = np.zeros((m, m), dtype=bool)
+    first[np.arange(m), (np.arange(m) + 1) % m] = True
+    margin = 1 + 2 * certified.GAMMA * m * certified.EPS
+    return tuple(np.where(eye, ck, 0.0) + np.where(first, r[:, :, None] * margin, 0.0)
+                 for ck, r in zip(c, rows, strict=True))
 
 
 def _remainder(sim: Similar, h: np.ndarray):
