@@ -87,7 +87,8 @@ class Expansion:
     """Λ, |E0|, |E1|, |E2| (off-diagonal) and the diagonal terms at V0, for a batch."""
 
     lam: np.ndarray         # (N, m) complex
-    e0: np.ndarray          # (N, m, m) |E0| off the diagonal, rounding pad included
+    e0: np.ndarray          # (N, m, m) |E0| off the diagonal (the rounding pad is added
+    #                         where it is used: ``pad``)
     e1: np.ndarray
     e2: np.ndarray
     d0: np.ndarray          # (N, m) complex E0_ii
