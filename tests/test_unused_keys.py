@@ -6,6 +6,7 @@ validated again (as scripts do) holds no key without effect."""
 from __future__ import annotations
 
 import copy
+import re
 from pathlib import Path
 
 import numpy as np
@@ -144,3 +145,26 @@ def test_axis_angle_profile_without_frequency_ratio_is_refused():
                "sweep": {"conductor.frequency_ratio": [1.0, 1.1]}})
     # all zeros stays the documented untwisted span
     load_case(_case(span={**SPAN, "axis_angle_profile": {"z": [0.0, 1.0], "angle": [0, 0]}}))
+
+
+@pytest.mark.parametrize("tables, named", [
+    # R θ̇/|W| without a rotation θ: 8.64228 m/s for R = 0, 0.5 and 5 (the attack's trial)
+    ({"conductor": {"rotation_radius": 0.5}}, "[conductor] rotation_radius"),
+    # the Davenport coherence along a span's strips, in a section case
+    ({"turbulence": {"intensity_u": 0.1, "intensity_v": 0.08, "length_scale": 50.0,
+                     "coherence_decay_u": 3.0}}, "[turbulence] coherence_decay_u"),
+    ({"turbulence": {"intensity_u": 0.1, "intensity_v": 0.08, "length_scale": 50.0},
+      "response": {"z": 0.1}}, "[response] z"),
+])
+def test_keys_without_effect_found_by_the_second_attack_are_refused(tables, named):
+    case = _case(**tables)
+    with pytest.raises(CaseError, match=re.escape(named) + " has no effect"):
+        load_case(case)
+    # in effect they are accepted: with torsion, or on a span
+    if "rotation_radius" in named:
+        case["conductor"].update(inertia=2e-4, torsion_frequency=1.6)
+        load_case(case)
+    else:
+        case["span"] = dict(SPAN)
+        case["conductor"].pop("frequencies")
+        load_case(case)

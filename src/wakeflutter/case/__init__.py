@@ -26,6 +26,7 @@ from .rules import (
     check_sweep,
     check_turbulence,
     check_twist,
+    check_unused_across,
     check_wake_lift,
 )
 from .schema import EMPTY_MEANS_ABSENT, OPTIONAL_TABLES, SCHEMA, check_field
@@ -251,6 +252,8 @@ def validate(data: dict, source: str = "<mapping>", base_dir: Path | None = None
     if "sweep" in data:
         out["sweep"] = check_sweep(where0, data["sweep"], out)
     check_in_effect(where0, data, out, strict=refuse_unused)
+    if refuse_unused:
+        check_unused_across(where0, data, out)
     if refuse_unused and out["span"]:
         check_twist(where0, out)
     check_sizes(where0, out)

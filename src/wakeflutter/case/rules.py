@@ -204,6 +204,30 @@ def check_in_effect(where, data, out, strict=True):
         table.pop(key, None)
 
 
+def check_unused_across(where, data, out):
+    """Refuse keys whose use another table (or the number of DOFs) switches off, given in
+    the case file or swept: the cross-table counterpart of :func:`check_in_effect`."""
+    sweep = out.get("sweep") or {}
+    raw = {name: (t if isinstance(t, Mapping) else {}) for name, t in data.items()}
+
+    def given(name, key):
+        return key in raw.get(name, {}) or f"{name}.{key}" in sweep
+
+    def refuse(name, key, when, fix):
+        label = f"[{name}] {key}" if key in raw.get(name, {}) else f"[sweep] {name}.{key}"
+        raise CaseError(f"{where}: {label} has no effect {when}; {fix} or remove the key")
+
+    span = out["span"]
+    if not span:
+        for key in ("coherence_decay_u", "coherence_decay_v"):
+            if out["turbulence"] and given("turbulence", key):
+                refuse("turbulence", key, "without [span] (the coherence is along the "
+                       "span's strips; a section is one point)", "add [span]")
+        if out.get("response") and given("response", "z"):
+            refuse("response", "z", "without [span] (the point along the span)",
+                   "add [span]")
+
+
 def check_twist(where, out):
     """Refuse ``[span] axis_angle_profile`` where it cannot change anything: the two planes
     alike (frequency_ratio = 1, the default, and equal damping) have no principal axes to

@@ -204,6 +204,10 @@ def _torsion(c: Mapping) -> bool:
     return "t" in c["degrees_of_freedom"] and "mass_matrix" not in c
 
 
+def _rotates(c: Mapping) -> bool:
+    return "t" in c["degrees_of_freedom"]
+
+
 def _with_coefficients(c: Mapping) -> bool:
     return "coefficients" in c
 
@@ -236,6 +240,10 @@ IN_EFFECT_ONLY: dict[tuple[str, str], tuple[str, Callable[[Mapping], bool], str,
     ("conductor", "inertia"): _TORSION,
     ("conductor", "torsion_frequency"): _TORSION,
     ("conductor", "torsion_damping_ratio"): _TORSION,
+    # R θ̇ / |W| in the angle of attack: nothing without a rotation θ
+    ("conductor", "rotation_radius"): (
+        "degrees_of_freedom", _rotates, "without a torsional degree of freedom (its term "
+        "is R θ̇ / |W|)", "set degrees_of_freedom with \"t\" (e.g. \"xyt\")"),
     ("map", "force_field"): _FORCE_FIELD,
     ("map", "force_frame"): _FORCE_FIELD,
     ("span", "boundary"): (

@@ -304,7 +304,7 @@ def build_model(case) -> Model:
         case=case, field=fld, section=build_section(case), structure=structure,
         wake_diameter=wake_d, conductor_diameter=c["diameter"], density=case.density,
         speed_max=case.speed_max, orientation=math.radians(c["orientation"]),
-        rotation_radius=c["rotation_radius"], route=route, forces=forces,
+        rotation_radius=case.option("conductor", "rotation_radius"), route=route, forces=forces,
         force_frame=case.option("map", "force_frame"),
         span=build_span(case) if case["span"] else None,
         static_equilibrium=bool(m["static_equilibrium"]),
