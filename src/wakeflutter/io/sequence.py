@@ -437,8 +437,8 @@ def _netcdf_plan(path: Path, opts) -> _Plan:
         xv, yv = raw[xs].values.astype(float), raw[ys].values.astype(float)
         times, unit = _netcdf_times(raw, tdim, where)
         attrs = dict(raw.attrs)
-        lunit = opts.get("length_unit") or raw[xs].attrs.get("units")
-        vunit = ua.attrs.get("units")
+        lunit, vunit = _nc.stated_units(raw, (xs, ys), (ua, va), opts.get("length_unit"),
+                                        where)
     diameter = opts.get("diameter")
     if lunit == "1" and diameter is None:
         lunit = "D"

@@ -19,7 +19,7 @@ import xarray as xr
 
 from ...errors import FieldError
 from ..gridding import points_to_field
-from ..units import length_unit_of
+from ..units import common_unit, length_unit_of
 
 NAME = "davis"
 EXTENSIONS = (".vc7", ".set")
@@ -89,8 +89,9 @@ def read_davis_field(path, *, diameter=None, origin=None, length_unit=None,
     x = sx.offset + (np.arange(nx) + 0.5) * frame.grid.x * sx.slope
     y = sy.offset + (np.arange(ny) + 0.5) * frame.grid.y * sy.slope
     gx, gy = np.meshgrid(x, y)
-    units = {"length": length_unit_of(length_unit, (sx.unit or "").strip(), where)
-             if length_unit else _unit(sx.unit, "position", where),
+    stated = common_unit({"x scale": _unit(sx.unit, "position", where),
+                          "y scale": _unit(sy.unit, "position", where)}, where, "length")
+    units = {"length": length_unit_of(length_unit, stated, where, "x, y scales"),
              "speed": _unit(frame.scales.i.unit, "velocity", where)}
     ds = points_to_field(gx, gy, u, v, where=where, diameter=diameter, origin=origin,
                          length_unit=units["length"], velocity_unit=units["speed"],

@@ -12,7 +12,7 @@ from ...errors import FieldError
 from ..cdfheader import check_classic_header
 from ..gridding import normalise_grid
 from ..names import U_NAMES, U_STANDARD, V_NAMES, V_STANDARD, X_NAMES, Y_NAMES
-from ..units import length_unit_of
+from ..units import common_unit, length_unit_of
 
 # --- netCDF -------------------------------------------------------------------------------
 
@@ -90,8 +90,7 @@ def read_netcdf_field(path, *, diameter=None, origin=None, length_unit=None,
         xv = raw[xs].values.astype(float)
         yv = raw[ys].values.astype(float)
         attrs = dict(raw.attrs)
-        lunit = length_unit_of(length_unit, raw[xs].attrs.get("units"), where)
-        vunit = ua.attrs.get("units")
+        lunit, vunit = stated_units(raw, (xs, ys), (ua, va), length_unit, where)
         names = (us, vs)
     if lunit in ("1",) and diameter is None:
         lunit = "D"
@@ -119,6 +118,15 @@ def read_netcdf_field(path, *, diameter=None, origin=None, length_unit=None,
     if d_attr is not None and diameter != d_attr:
         ds.attrs["source_diameter"] = d_attr
     return ds
+
+
+def stated_units(raw, coords, velocities, length_unit, where):
+    """The length unit (``length_unit``, or the one x and y state) and the velocity unit
+    (the one u and v state) of a netCDF field; two different ones refused."""
+    stated = common_unit({c: raw[c].attrs.get("units") for c in coords}, where, "length")
+    lunit = length_unit_of(length_unit, stated, where, ", ".join(coords))
+    vunit = common_unit({a.name: a.attrs.get("units") for a in velocities}, where, "velocity")
+    return lunit, vunit
 
 
 MAX_FIELD_VALUES = 2 * 10**8   # 1.6 GB of float64: larger grids are refused, not read

@@ -18,7 +18,7 @@ from ...errors import FieldError
 from ..gridding import points_to_field, select_plane
 from ..names import find_role, normalise, split_unit
 from ..tables import read_table
-from ..units import length_unit_of
+from ..units import common_unit, length_unit_of
 
 NAME = "text"
 EXTENSIONS = (".csv", ".tsv", ".txt", ".dat", ".xy", ".asc", ".ascii", "")
@@ -90,11 +90,14 @@ def read_text_field(path, *, diameter=None, origin=None, length_unit=None,
     zc = find_role(table.columns, "z")
     if zc is not None:
         keep = select_plane(table.numeric(zc), z_plane, where, values["x"], values["y"])
-    units = {k: split_unit(str(c))[1] for k, c in cols.items()}
+    named = {k: split_unit(str(c)) for k, c in cols.items()}
+    lunit = common_unit({named[k][0]: named[k][1] for k in "xy"}, where, "length")
+    vunit = common_unit({named[k][0]: named[k][1] for k in "uv"}, where, "velocity")
     ds = points_to_field(values["x"][keep], values["y"][keep], values["u"][keep],
                          values["v"][keep], where=where, diameter=diameter, origin=origin,
-                         length_unit=length_unit_of(length_unit, units["x"], where),
-                         velocity_unit=units["u"],
+                         length_unit=length_unit_of(length_unit, lunit, where,
+                                                    f"{named['x'][0]}, {named['y'][0]}"),
+                         velocity_unit=vunit,
                          names=(split_unit(cols["u"])[0], split_unit(cols["v"])[0]),
                          reference_speed=reference_speed, grid=grid, spacing=spacing,
                          region=region, check=check,

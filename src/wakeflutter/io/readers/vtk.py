@@ -20,6 +20,7 @@ import xarray as xr
 from ...errors import FieldError
 from ..gridding import needs_slice, points_to_field, select_plane
 from ..names import COLUMN_ROLES, normalise, split_unit
+from ..units import common_unit, length_unit_of
 from ._optional import quiet_vtk, require_pyvista
 
 NAME = "vtk"
@@ -137,7 +138,7 @@ def blocks_to_field(data, where, fmt, pv, *, diameter, origin, length_unit, refe
     keep = select_plane(xyz[:, 2], z_plane, where, xyz[:, 0], xyz[:, 1])
     ds = points_to_field(xyz[keep, 0], xyz[keep, 1], u[keep], v[keep], where=where,
                          diameter=diameter, origin=origin,
-                         length_unit=length_unit or units["length"],
+                         length_unit=length_unit_of(length_unit, units["length"], where),
                          velocity_unit=units["speed"],
                          names=("u", "v"), reference_speed=reference_speed, grid=grid,
                          spacing=spacing, region=region, check=check, valid=valid[keep],
@@ -183,9 +184,11 @@ def _samples(blocks, field_name, u_variable, v_variable, where, fmt):
                 xyz = np.column_stack([np.asarray(arrays[cx], dtype=float),
                                        np.asarray(arrays[cy], dtype=float),
                                        np.zeros(b.n_points if kind == "point" else b.n_cells)])
-                units["length"] = split_unit(cx)[1]
+                units["length"] = common_unit(dict(split_unit(c) for c in (cx, cy)), where,
+                                              "length")
             if comps[0] is not None:
-                units["speed"] = split_unit(comps[0])[1]
+                units["speed"] = common_unit(dict(split_unit(c) for c in comps if c), where,
+                                             "velocity")
             if name is not None:
                 a = np.asarray(arrays[name], dtype=float)
                 u, v = a[:, 0], a[:, 1]
