@@ -152,6 +152,10 @@ def _read(args):
 
 
 def cmd_field_import(args) -> int:
+    if args.time_range is not None and not args.time_range[0] < args.time_range[1]:
+        t0, t1 = args.time_range
+        raise UsageError(f"--time-range {t0:g} {t1:g}: T0 must be below T1 (the snapshots "
+                         "with T0 <= t <= T1 are used)")
     opts = _options(args)
     if is_sequence(args.source, **opts):
         return _import_sequence(args, opts)

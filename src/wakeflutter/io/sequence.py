@@ -138,6 +138,8 @@ def read_sequence(source, *, sampling_interval: float | None = None, time_range=
                              "files do not carry: give sampling_interval [s] "
                              "(--sampling-interval)")
         t0, t1 = map(float, time_range)
+        if not t0 < t1:
+            raise FieldError(f"{source}: time_range ({t0:g}, {t1:g}): t0 must be below t1")
         keep = (times >= t0 - 1e-9 * abs(t1 - t0)) & (times <= t1 + 1e-9 * abs(t1 - t0))
         if not keep.any():
             raise FieldError(f"{source}: no snapshot in time_range {t0:g} … {t1:g} "

@@ -132,6 +132,7 @@ def field_statistics(seq: xr.Dataset, *, spectra="auto", segment_length: int | N
         except ValueError as exc:
             raise FieldError(f"{where}: {nt} snapshots: {exc}") from None
         moments = (st.mean_u, st.mean_v, st.rms_u, st.rms_v, st.covariance_uv)
+        _warn_if_few_segments(st.segments, where)
     else:
         moments = series_moments(px, py)
     with warnings.catch_warnings():
@@ -305,6 +306,26 @@ def _add_coherence(ds, py, dt_r, separations, keep, segment_length, overlap, win
         "measured: Welch magnitude-squared coherence |S_ab|^2 / (S_aa S_bb) of v' between "
         "grid points (x, y) and (x, y + separation), averaged over every such pair whose v' "
         "is not constant; bias about 1 / statistics_segments for incoherent points")
+
+
+#: Welch segments wanted at least: the estimate's variance about 1/7 of one periodogram's
+MIN_SEGMENTS = 7
+
+
+def _warn_if_few_segments(seg, where) -> None:
+    """Warn when Welch averages fewer than :data:`MIN_SEGMENTS` segments (a short series or
+    a long ``segment_length``): the spectra then scatter by about 1/√segments."""
+    if seg.segments >= MIN_SEGMENTS:
+        return
+    step = seg.segment_length - seg.overlap_samples
+    needed = seg.segment_length + (MIN_SEGMENTS - 1) * step
+    warnings.warn(f"{where}: the spectra average only {seg.segments} Welch segment(s) of "
+                  f"{seg.segment_length} samples ({seg.samples} snapshots): each bin scatters "
+                  f"by about {1 / np.sqrt(seg.segments):.0%} of its value; for "
+                  f"{MIN_SEGMENTS} segments use at least {needed} snapshots (a wider "
+                  "time_range, --time-range, or a longer record) or a shorter "
+                  "segment_length (--segment-length, coarser frequency resolution)",
+                  stacklevel=3)
 
 
 def import_sequence(source, output=None, *, sampling_interval: float | None = None,
