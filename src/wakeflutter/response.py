@@ -142,6 +142,12 @@ def buffeting_response(case, x: float, y: float, speeds=None, *,
     speeds = np.asarray(speeds, dtype=float).ravel()
     if speeds.size == 0 or np.any(speeds <= 0) or not np.all(np.isfinite(speeds)):
         raise CaseError(f"{case.source}: [response] speeds must be positive, got {speeds}")
+    # the speed coordinate is sorted; a repeated speed would be a repeated coordinate value
+    speeds, counts = np.unique(speeds, return_counts=True)
+    if np.any(counts > 1):
+        twice = ", ".join(f"{v:g}" for v in speeds[counts > 1])
+        raise CaseError(f"{case.source}: speeds (--speeds): {twice} m s-1 given twice; give "
+                        "each speed once (any order: they are sorted)")
     r = position_response(model, x, y, speeds, defaulted=defaulted, critical=critical,
                            progress=progress)
     speeds, f_base, comps, rms, psd = r.speeds, r.f_base, r.comps, r.rms, r.psd
