@@ -138,6 +138,8 @@ def read_sequence(source, *, sampling_interval: float | None = None, time_range=
                              "files do not carry: give sampling_interval [s] "
                              "(--sampling-interval)")
         t0, t1 = map(float, time_range)
+        if not t0 < t1:
+            raise FieldError(f"{source}: time_range ({t0:g}, {t1:g}): t0 must be below t1")
         keep = (times >= t0 - 1e-9 * abs(t1 - t0)) & (times <= t1 + 1e-9 * abs(t1 - t0))
         if not keep.any():
             raise FieldError(f"{source}: no snapshot in time_range {t0:g} … {t1:g} "
@@ -437,8 +439,8 @@ def _netcdf_plan(path: Path, opts) -> _Plan:
         xv, yv = raw[xs].values.astype(float), raw[ys].values.astype(float)
         times, unit = _netcdf_times(raw, tdim, where)
         attrs = dict(raw.attrs)
-        lunit = opts.get("length_unit") or raw[xs].attrs.get("units")
-        vunit = ua.attrs.get("units")
+        lunit, vunit = _nc.stated_units(raw, (xs, ys), (ua, va), opts.get("length_unit"),
+                                        where)
     diameter = opts.get("diameter")
     if lunit == "1" and diameter is None:
         lunit = "D"
