@@ -47,3 +47,23 @@ def test_a_closed_pipe_still_ends_quietly():
     finally:
         os.close(write)
     assert run.returncode == 1 and "standard output" not in run.stderr
+
+
+def test_a_warning_on_an_unwritable_stderr_does_not_fail_the_run(tmp_path):
+    """`point` of a case with a [sweep] warns that it uses the base values; with standard
+    error on /dev/full the result is still printed and the exit code is 0 (it was 1:
+    printing the warning failed and ended the run)."""
+    if not os.path.exists("/dev/full"):
+        pytest.skip("no /dev/full here")
+    case = tmp_path / "case.toml"
+    case.write_text(
+        "[conductor]\ndiameter = 0.0281\nmass = 1.628\nfrequencies = [1.0, 1.1]\n"
+        "damping_ratios = [0.005, 0.005]\naxis_angle = 10.0\ndrag_coefficient = 1.0\n"
+        "[field]\nmodel = \"gaussian-wake\"\ndrag_coefficient = 1.0\n"
+        "[map]\nspeed_max = 60.0\n[sweep]\n\"conductor.axis_angle\" = [0.0, 10.0]\n")
+    with open("/dev/full", "w") as full:
+        proc = subprocess.run(
+            [sys.executable, "-m", "wakeflutter", "point", str(case), "--x", "10", "--y",
+             "-1", "--json"], stderr=full, stdout=subprocess.PIPE, text=True, timeout=300)
+    assert proc.returncode == 0
+    assert "critical_speed" in proc.stdout

@@ -55,7 +55,12 @@ def _show_warning(message, category, filename, lineno, file=None, line=None):
     if not issubclass(category, UserWarning):
         return
     text = " ".join(str(message).split())
-    print(f"wakeflutter: warning: {text}", file=sys.stderr)
+    try:
+        print(f"wakeflutter: warning: {text}", file=sys.stderr, flush=True)
+    except OSError:
+        # a standard error that cannot be written (2> /dev/full) must not turn a finished
+        # run into a failure and discard its result: the warning is lost, not the run
+        pass
 
 
 def _run(args) -> int:
