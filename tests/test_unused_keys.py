@@ -168,3 +168,15 @@ def test_keys_without_effect_found_by_the_second_attack_are_refused(tables, name
         case["span"] = dict(SPAN)
         case["conductor"].pop("frequencies")
         load_case(case)
+
+
+def test_two_swept_keys_with_one_name_are_refused():
+    """conductor.drag_coefficient and field.drag_coefficient would both be the dimension
+    'drag_coefficient': the map crashed with an internal IndexError (exit 1) after an
+    xarray warning. Now the case is refused naming both keys."""
+    case = _case(sweep={"conductor.drag_coefficient": [1.0, 1.2],
+                        "field.drag_coefficient": [1.0, 2.0]})
+    with pytest.raises(CaseError, match=r"conductor\.drag_coefficient and "
+                                        r"field\.drag_coefficient would both be"):
+        load_case(case)
+    load_case(_case(sweep={"conductor.drag_coefficient": [1.0, 1.2]}))

@@ -311,4 +311,13 @@ def check_sweep(where, sweep, out):
                                 "numeric keys (run one case per text or list value)")
         checked[dotted] = [SCHEMA[table][key].check(f"{where}: [sweep] {dotted}[{i}]", v)
                            for i, v in enumerate(values)]
+    # a swept parameter is a dimension of the map named by its key without the table
+    leaves: dict[str, str] = {}
+    for dotted in checked:
+        leaf = dotted.rpartition(".")[2]
+        if leaf in leaves:
+            raise CaseError(f"{where}: [sweep] {leaves[leaf]} and {dotted} would both be the "
+                            f"map's dimension '{leaf}'; sweep one of them (run one case per "
+                            "value of the other)")
+        leaves[leaf] = dotted
     return checked
