@@ -288,3 +288,20 @@ def test_even_quartic_shortcut_only_skips_positive_polynomials(c0, c2, c4, near)
     c = np.array([c0, 0.0, c2, 0.0, c4])
     assert np.isnan(_first_root(c, 5, BERN, np.zeros((2 * MAX_DEPTH + 4, 19)),
                                 np.zeros((3, 16))))
+
+
+def test_a_mistyped_kernel_switch_is_an_error(monkeypatch):
+    """WAKEFLUTTER_KERNEL=2 (or "of") kept the kernel on silently; now it is a usage error
+    naming the accepted values. The documented values still switch."""
+    from wakeflutter.core import compiled
+    from wakeflutter.errors import UsageError
+
+    for bad in ("2", "of", "numbaa"):
+        monkeypatch.setenv("WAKEFLUTTER_KERNEL", bad)
+        with pytest.raises(UsageError, match="expected 1/on/numba"):
+            compiled.enabled()
+    for off in ("0", "numpy", "OFF"):
+        monkeypatch.setenv("WAKEFLUTTER_KERNEL", off)
+        assert compiled.enabled() is False
+    monkeypatch.setenv("WAKEFLUTTER_KERNEL", "on")
+    assert compiled.enabled() is compiled.HAVE_NUMBA

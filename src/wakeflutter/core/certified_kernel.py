@@ -12,21 +12,19 @@ checks that the two agree.
 
 from __future__ import annotations
 
-import importlib.util
 import math
-import os
 
 import numpy as np
+
+from .compiled import enabled as _compiled_enabled
 
 _COMPILED = {}
 _EPS = float(np.finfo(np.float64).eps)
 
 
 def enabled() -> bool:
-    """numba importable and not switched off by ``WAKEFLUTTER_KERNEL=0`` (as core/kernels.py)."""
-    flag = os.environ.get("WAKEFLUTTER_KERNEL", "1").strip().lower()
-    return flag not in ("0", "numpy", "off", "false", "no") and \
-        importlib.util.find_spec("numba") is not None
+    """numba importable and not switched off by ``WAKEFLUTTER_KERNEL=0`` (compiled.py)."""
+    return _compiled_enabled()
 
 #: relative precision of the certified step: the march closes the distance to a crossing
 #: by this factor (or to second order) per step

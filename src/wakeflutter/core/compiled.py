@@ -11,6 +11,8 @@ from __future__ import annotations
 import importlib.util
 import os
 
+from ..errors import UsageError
+
 HAVE_NUMBA = importlib.util.find_spec("numba") is not None
 
 
@@ -28,11 +30,20 @@ def jit(**options):
     return lambda function: function
 
 
+OFF = ("0", "numpy", "off", "false", "no")
+ON = ("1", "", "numba", "on", "true", "yes")
+
+
 def enabled() -> bool:
     """Whether the compiled kernels are used: numba importable and not switched off.
 
     Set the environment variable ``WAKEFLUTTER_KERNEL=0`` (or ``numpy``) to force the
-    numpy reference paths everywhere (read at each call, so tests can switch it).
+    numpy reference paths everywhere (read at each call, so tests can switch it). Any
+    other value than those of :data:`ON` and :data:`OFF` is an error: a mistyped switch
+    kept the kernel on silently.
     """
     flag = os.environ.get("WAKEFLUTTER_KERNEL", "1").strip().lower()
-    return HAVE_NUMBA and flag not in ("0", "numpy", "off", "false", "no")
+    if flag not in ON + OFF:
+        raise UsageError(f"WAKEFLUTTER_KERNEL={flag!r}: expected 1/on/numba to use "
+                             "the compiled kernels or 0/off/numpy for the numpy paths")
+    return HAVE_NUMBA and flag not in OFF
