@@ -216,6 +216,20 @@ def _scale0(a, weights, idx):
 # --- the fused pass ------------------------------------------------------------------------
 
 @_jit(inline="always")
+def _earliest_onset(t_div, t_flut):
+    """(t, kind) of the earlier of the divergence and flutter roots (NaN: none; a tie is
+    divergence), or (NaN, STABLE) when there is neither."""
+    if np.isnan(t_div):
+        t_div = np.inf
+    if np.isnan(t_flut):
+        t_flut = np.inf
+    t = min(t_div, t_flut)
+    if not np.isfinite(t):
+        return np.nan, STABLE
+    return t, (DIVERGENCE if t_div <= t_flut else FLUTTER)
+
+
+@_jit(inline="always")
 def _solve_one(p, n, mass_s, row_s, c0, cv, k0, kv, ok_in, h_w, h_idx, d3_w, d3_idx, bern,
                e, minor, a, ab, last, lastb, oth, othb, olen, olenb, buf, stack, work):
     """Scaled onset t, kind and ω̂ of position p."""
@@ -254,16 +268,10 @@ def _solve_one(p, n, mass_s, row_s, c0, cv, k0, kv, ok_in, h_w, h_idx, d3_w, d3_
         t = 0.0
         kind = DIVERGENCE if s_a0 < 0 else FLUTTER
     else:
-        t_div = _first_root(oth[0], olen[0], bern, stack, work)
-        t_flut = _first_root(last, m_last, bern, stack, work)
-        if np.isnan(t_div):
-            t_div = np.inf
-        if np.isnan(t_flut):
-            t_flut = np.inf
-        t = min(t_div, t_flut)
-        if not np.isfinite(t):
+        t, kind = _earliest_onset(_first_root(oth[0], olen[0], bern, stack, work),
+                                  _first_root(last, m_last, bern, stack, work))
+        if kind == STABLE:
             return np.nan, STABLE, np.nan
-        kind = DIVERGENCE if t_div <= t_flut else FLUTTER
     if kind == DIVERGENCE:
         return t, kind, 0.0
     w = _frequency(a, n, t)
@@ -321,15 +329,10 @@ def _solve_one_2dof(p, mass_s, row_s, c0, cv, k0, kv, ok_in, h_w, h_idx, bern, a
     # a0 is scaled in place by the root search; the frequency needs a1 and a3 only
     t_div = np.nan if _quadratic_in_t2_positive(a[0, 0], a[0, 2], a[0, 4]) else \
         _first_root(a[0], 5, bern, stack, work)
-    t_flut = _first_root(last, m_last, bern, stack, work)
-    if np.isnan(t_div):
-        t_div = np.inf
-    if np.isnan(t_flut):
-        t_flut = np.inf
-    t = min(t_div, t_flut)
-    if not np.isfinite(t):
+    t, kind = _earliest_onset(t_div, _first_root(last, m_last, bern, stack, work))
+    if kind == STABLE:
         return np.nan, STABLE, np.nan
-    if t_div <= t_flut:
+    if kind == DIVERGENCE:
         return t, DIVERGENCE, 0.0
     return t, FLUTTER, _frequency(a, 2, t)
 
