@@ -796,3 +796,18 @@ def test_cli_sequence_mistakes_are_one_line_usage_errors(tmp_path, capsys):
                  "--segment-length", "32", *base]) == 2
     assert "--segment-length are for a sequence" in capsys.readouterr().err
     assert not (tmp_path / "c.nc").exists() and not (tmp_path / "b.nc").exists()
+
+
+def test_lazy_netcdf_snapshots_are_read_one_at_a_time(tmp_path):
+    """dask's threads reading the slices of one netCDF file at once crashed the HDF5
+    library of the wheels ("NetCDF: HDF error", then a segmentation fault: the CI failure
+    of session 6, 1 run in 3 at 64 snapshots, every run at 20 repetitions here); the
+    reads are serialised. 20 lazy reads of 64 snapshots compared with the in-memory read."""
+    pytest.importorskip("dask")
+    t, u, v, _ = physical_series(64)
+    src = write_netcdf(tmp_path / "s.nc", t, u, v)
+    mem = read_sequence(src, lazy=False, diameter=D, reference_speed=V0)
+    for _ in range(20):
+        lazy = read_sequence(src, lazy=True, diameter=D, reference_speed=V0)
+        np.testing.assert_array_equal(lazy["phi_y"].data.compute(scheduler="threads"),
+                                      mem["phi_y"].values)

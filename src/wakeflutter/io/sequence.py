@@ -62,10 +62,12 @@ LAZY_VALUES = 2 * 10**7
 #: the reader options a sequence passes on to each snapshot's reader
 READER_OPTIONS = tuple(k for k in readers.OPTION_DEFAULTS if k not in ("time", "time_mean"))
 #: VTK readers (and lvpyio, a compiled library that states nothing) are not known to be
-#: thread-safe: snapshots read by them are read one at a time even when dask reads the
-#: others in parallel
-_VTK_LOCK = threading.RLock()
-_VTK_READERS = ("vtk", "tecplot", "ensight", "openfoam", "davis")
+#: thread-safe, and the netCDF/HDF5 C libraries of the wheels are not built thread-safe
+#: (concurrent reads of one file crashed the interpreter, "NetCDF: HDF error" then a
+#: segmentation fault): snapshots read by them are read one at a time even when dask
+#: reads the others in parallel
+_SERIAL_LOCK = threading.RLock()
+_SERIAL_READERS = ("vtk", "tecplot", "ensight", "openfoam", "davis", "netcdf")
 #: OpenFOAM's instantaneous velocity (the single-field reader defaults to UMean)
 FOAM_FIELD = "U"
 _TIME_UNITS = {"s": 1.0, "sec": 1.0, "secs": 1.0, "second": 1.0, "seconds": 1.0,
@@ -351,11 +353,11 @@ def _files_plan(paths: list[Path], *, where: str, listed: bool = False) -> _Plan
     if not paths:
         raise FieldError(f"{where}: no files given")
     paths, times = frame_order(paths, where, listed=listed)
-    serial = readers.choose(paths[0]).name in _VTK_READERS
+    serial = readers.choose(paths[0]).name in _SERIAL_READERS
 
     def load(i, opts):
         if serial:
-            with _VTK_LOCK:
+            with _SERIAL_LOCK:
                 return readers.read(paths[i], **opts)
         return readers.read(paths[i], **opts)
 
@@ -381,7 +383,7 @@ def _foam_plan(case: Path, opts) -> _Plan:
     names = [p.name for _, p in folders]
 
     def load(i, o):
-        with _VTK_LOCK:      # the meshed route reads with VTK
+        with _SERIAL_LOCK:      # the meshed route reads with VTK
             return readers.read(case, time=names[i], **dict(o, field_name=field))
 
     return _Plan([f"{case}/{n}/{field}" for n in names], np.array([t for t, _ in folders]),
@@ -462,8 +464,8 @@ def _netcdf_plan(path: Path, opts) -> _Plan:
     def snapshot(i):
         if "u" in cache:
             return cache["u"][i], cache["v"][i]
-        with xr.open_dataset(path, engine="netcdf4", mask_and_scale=True,
-                             decode_times=False) as r:
+        with _SERIAL_LOCK, xr.open_dataset(path, engine="netcdf4", mask_and_scale=True,
+                                           decode_times=False) as r:
             return values(r, dict(singles, **{tdim: i}))
 
     def load(i, o):
