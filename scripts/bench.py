@@ -39,7 +39,7 @@ from scipy.optimize import brentq
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
-from wakeflutter import build_model, maps  # noqa: E402
+from wakeflutter import build_model, maps, parallel  # noqa: E402
 from wakeflutter.core import aero, delay, stability  # noqa: E402
 from wakeflutter.core.fields import CircularForceField, GaussianWake  # noqa: E402
 from wakeflutter.engine import evaluate, linear_system  # noqa: E402
@@ -103,12 +103,24 @@ def naive_lag(model, x, y, steps=256):
     return math.nan
 
 
+def one_thread_fields(model, x, y, static, vc_e, t_e) -> dict:
+    """The row's chunks one after another (only the kernels' prange threads): the gain of
+    running whole chunks on the process's threads (parallel.threaded), and whether the
+    bits are the same."""
+    vc_1, t_1 = engine(model, x, y, static, threads=1)
+    return {"chunk_threads": parallel.local_threads(),
+            "one_thread_chunks_seconds": round(t_1, 3),
+            "chunk_threads_gain": round(t_1 / t_e, 2),
+            "chunk_threads_same_bits": bool(np.array_equal(vc_e, vc_1, equal_nan=True))}
+
+
 def run_lag_case(name, case, n_engine, n_naive, rng):
     """The delay engine (one run) against the naive loop of :func:`naive_lag`."""
     model = build_model(case)
     x, y = positions(n_engine, rng)
     engine(model, x[:1000], y[:1000])                     # warm-up
     vc_e, t_e = engine(model, x, y)
+    static = False
     t0 = time.perf_counter()
     vc_n = np.array([naive_lag(model, float(a), float(b)) for a, b in
                      zip(x[:n_naive], y[:n_naive], strict=True)])
@@ -119,6 +131,7 @@ def run_lag_case(name, case, n_engine, n_naive, rng):
             "engine_positions_per_second": round(pps_e, 1),
             "naive_positions": n_naive, "naive_positions_per_second": round(pps_n, 2),
             "speedup": round(pps_e / pps_n, 1), "peak_rss_mib": round(peak_rss_mib(), 1),
+            **one_thread_fields(model, x, y, static, vc_e, t_e),
             "max_rel_diff_critical_speed": rel, "onsets_missed_by_naive": missed,
             "onsets_only_naive": spurious}
     print(json.dumps(line), flush=True)
@@ -152,18 +165,26 @@ def naive_static(model, x, y, speed_max, steps=256):
     return math.nan
 
 
-def engine(model, x, y, static=False):
+def _unstable_speeds(model, x, y):
+    res = evaluate(model, x, y)
+    # unstable kinds by comparisons (np.isin sorts: ~15 % of a 10⁶ row's time)
+    kind = res.instability
+    unstable = np.zeros(kind.shape, dtype=bool)
+    for k in stability.UNSTABLE_KINDS:
+        unstable |= kind == k
+    return np.where(unstable, res.critical_speed, np.nan)
+
+
+def engine(model, x, y, static=False, threads=None):
+    """Chunks as a serial map runs them (parallel.threaded: each chunk on one of the
+    process's threads; ``threads=1``: one chunk after another, the kernels' own prange
+    threads inside)."""
     t0 = time.perf_counter()
-    vc = np.empty(x.size)
     step = maps.DEFAULT_CHUNK if not static and model.span is None else maps.STATIC_CHUNK
-    for s in range(0, x.size, step):
-        res = evaluate(model, x[s:s + step], y[s:s + step])
-        # unstable kinds by comparisons (np.isin sorts: ~15 % of a 10⁶ row's time)
-        kind = res.instability
-        unstable = np.zeros(kind.shape, dtype=bool)
-        for k in stability.UNSTABLE_KINDS:
-            unstable |= kind == k
-        vc[s:s + step] = np.where(unstable, res.critical_speed, np.nan)
+    starts = range(0, x.size, step)
+    vc = np.concatenate(list(parallel.threaded(
+        _unstable_speeds, ((model, x[s:s + step], y[s:s + step]) for s in starts),
+        threads=threads)))
     return vc, time.perf_counter() - t0
 
 
@@ -284,6 +305,7 @@ def run_case(name, case, n_engine, n_naive, rng, static=False, exact_solver=True
             "engine_positions_per_second": round(pps_e, 1),
             "naive_positions": n_naive, "naive_positions_per_second": round(pps_n, 2),
             "speedup": round(pps_e / pps_n, 1), "peak_rss_mib": round(peak_rss_mib(), 1),
+            **one_thread_fields(model, x, y, static, vc_e, t_e),
             "numpy_path_seconds": None if t_r is None else round(t_r, 3),
             "kernel_gain": None if t_r is None else round(t_r / t_e, 2),
             "max_rel_diff_kernel_vs_numpy": rel_ref,

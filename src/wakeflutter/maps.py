@@ -45,6 +45,7 @@ from .parallel import (
     row_chunks,
     scatter_model,
     stream_on_client,
+    threaded,
 )
 
 DEFAULT_CHUNK = 16384  # positions per chunk: the working set stays in cache (measured fastest)
@@ -203,7 +204,8 @@ def _structure_sweep_map(sw: Sweep, xs, ys, chunk_size, progress, client=None):
         return (sw.structures[c0:c1], xs, ys, j0, j1)
 
     if client is None:
-        results = ((b, compute_block(sw.base, *units(b))) for b in range(len(blocks)))
+        results = zip(range(len(blocks)), threaded(
+            compute_block, ((sw.base, *units(b)) for b in range(len(blocks)))), strict=True)
     else:
         remote = scatter_model(client, sw.base)
         sizes = [(c1 - c0) * (j1 - j0) * xs.size for c0, c1, j0, j1 in blocks]
@@ -320,9 +322,10 @@ def _single_map(case, xs, ys, chunk_size, progress, bar=None):
     own_bar = bar is None
     if own_bar:
         bar = _progress(progress, n, len(bounds))
-    for start in bounds:
+    rows = threaded(map_arrays, ((model, flat_x[start:start + chunk_size],
+                                  flat_y[start:start + chunk_size]) for start in bounds))
+    for start, res in zip(bounds, rows, strict=True):
         stop = min(start + chunk_size, n)
-        res = map_arrays(model, flat_x[start:stop], flat_y[start:stop])
         for k, v in res.items():
             if k not in out:
                 out[k] = np.empty(n, dtype=v.dtype)

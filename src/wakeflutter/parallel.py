@@ -10,16 +10,24 @@ task (messages, (de)serialisation, the worker's bookkeeping), which a 16384-posi
 (~16 ms) did not amortise. The model is scattered to the workers once, never pickled into
 each task, and at most a few tasks per worker thread are in flight, so that the results
 waiting to be written stay bounded (docs/scaling.md).
+
+Without Dask, :func:`threaded` runs the chunks of one process on its cores: each chunk
+whole on one thread (its compiled kernels serial), so that the field, the
+linearisation and the assembly, serial numpy work, run in parallel as well.
 """
 
 from __future__ import annotations
 
 import contextlib
+import contextvars
 import os
 import re
+from collections.abc import Callable, Iterable, Iterator
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
+from .core import compiled
 from .engine import VARIABLE_DTYPES, map_arrays, map_arrays_structures, map_variables
 from .errors import DataError, UsageError
 
@@ -117,6 +125,61 @@ def dask_client(workers=None, scheduler=None, timeout: float = 5.0):
     finally:
         client.close()
         cluster.close()
+
+
+def local_threads() -> int:
+    """Threads :func:`threaded` uses: the cores this process may run on, at most numba's
+    thread count (``NUMBA_NUM_THREADS``); 1 without numba (the numpy reference path stays
+    serial)."""
+    if not compiled.enabled():
+        return 1
+    from numba import config  # optional third-party (compiled.enabled() checked it)
+
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except AttributeError:          # pragma: no cover - not Linux
+        cores = os.cpu_count() or 1
+    return max(1, min(cores, int(config.NUMBA_NUM_THREADS)))
+
+
+def threaded(fn: Callable, items: Iterable[tuple], threads: int | None = None,
+             window: int | None = None) -> Iterator:
+    """``fn(*item)`` for each of ``items``, yielded in order, computed on ``threads``
+    threads (default :func:`local_threads`).
+
+    Each call runs whole on one thread with the compiled kernels serial
+    (:func:`wakeflutter.core.compiled.serial_kernels`) and in a copy of the caller's
+    context (numpy's error state, a ``warnings`` filter set with ``catch_warnings``
+    is process-wide anyway). At most ``window`` (default 2 per thread) calls are in
+    flight or waiting to be consumed, so memory stays bounded. An exception in a call is
+    raised here, at its place in the order; the calls not yet started are cancelled
+    (also on KeyboardInterrupt). One thread: plain calls on the caller's thread.
+    """
+    threads = local_threads() if threads is None else int(threads)
+    items = iter(items)
+    if threads <= 1:
+        for item in items:
+            yield fn(*item)
+        return
+    window = 2 * threads if window is None else max(1, int(window))
+
+    def call(context, item):
+        def run():
+            with compiled.serial_kernels():
+                return fn(*item)
+        return context.run(run)
+
+    pool = ThreadPoolExecutor(threads, thread_name_prefix="wakeflutter-chunk")
+    pending = []
+    try:
+        for item in items:
+            pending.append(pool.submit(call, contextvars.copy_context(), item))
+            if len(pending) >= window:
+                yield pending.pop(0).result()
+        while pending:
+            yield pending.pop(0).result()
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
 def compute_chunk(model, xs, ys, j0, j1) -> dict:

@@ -65,6 +65,7 @@ from .parallel import (
     row_chunks,
     scatter_model,
     stream_on_client,
+    threaded,
 )
 from .partfiles import (
     _check_done_rows,
@@ -212,7 +213,8 @@ def run_map(case, output, *, x=None, y=None, chunk_size: int = DEFAULT_CHUNK,
                         nc.variables[k][j0:j1, :] = v
 
                 if client is None:
-                    results = ((i, compute_chunk(model, xs, ys, *plan[i])) for i in todo)
+                    results = zip(todo, threaded(compute_chunk, (
+                        (model, xs, ys, *plan[i]) for i in todo)), strict=True)
                 else:
                     # tasks of several consecutive chunks; each chunk is still written
                     # (and recorded done) on its own
@@ -389,18 +391,21 @@ def _run_sweep(case, output, part, state_path, xs, ys, chunk_size, workers, sche
                     return compute_block, (sw.structures[c0:c1], xs, ys, j0, j1)
                 return compute_chunk, (xs, ys, j0, j1)
 
-            def serial():
+            def calls():
                 cached: dict[int, object] = {}
                 for i in todo:
                     fn, args = unit(i)
                     if sw.base is not None:
-                        yield i, fn(sw.base, *args)
+                        yield fn, sw.base, *args
                         continue
                     c = plan[i][0]
                     if c not in cached:
                         cached.clear()          # one combination's model at a time
                         cached[c] = build_model(sw.sub_case(c))
-                    yield i, fn(cached[c], *args)
+                    yield fn, cached[c], *args
+
+            def serial():
+                return zip(todo, threaded(_call, calls()), strict=True)
 
             def on_client():
                 # a task holds chunks of one model: the base, or one combination's
@@ -457,6 +462,10 @@ def _sweep_vars(case) -> dict[str, type]:
         confidence = set(case.data["sweep"]["map.field_confidence"])
     return {k: VARIABLE_DTYPES[k]
             for k in map_variables(True in static, bool(case["span"]), True in confidence)}
+
+
+def _call(fn, *args):
+    return fn(*args)
 
 
 def _bar(progress, total, n_chunks, done, plan, nx, desc="map"):

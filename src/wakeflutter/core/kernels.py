@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import kernels_n2
-from .compiled import HAVE_NUMBA, jit
+from .compiled import HAVE_NUMBA, jit, parallel_kernels
 from .compiled import enabled as enabled  # re-exported: stability reads kernels.enabled()
 from .kernel_roots import (
     BERN,
@@ -411,6 +411,22 @@ def _solve_2dof(mass_s, row_s, c0, cv, k0, kv, ok_in, h_w, h_idx, bern, t_out, k
                           k0, kv, ok_in, h_w, h_idx, bern, t_out, kind_out, w_out)
 
 
+@_jit()
+def _solve_serial(n, mass_s, row_s, c0, cv, k0, kv, ok_in, h_w, h_idx, d3_w, d3_idx, bern,
+                  t_out, kind_out, w_out):
+    """:func:`_solve` on the calling thread (:func:`~.compiled.serial_kernels`)."""
+    _solve_block(0, t_out.shape[0], n, mass_s, row_s, c0, cv, k0, kv, ok_in, h_w, h_idx,
+                 d3_w, d3_idx, bern, t_out, kind_out, w_out)
+
+
+@_jit()
+def _solve_2dof_serial(mass_s, row_s, c0, cv, k0, kv, ok_in, h_w, h_idx, bern, t_out,
+                       kind_out, w_out):
+    """:func:`_solve_2dof` on the calling thread."""
+    _solve_block_2dof(0, t_out.shape[0], mass_s, row_s, c0, cv, k0, kv, ok_in, h_w, h_idx,
+                      bern, t_out, kind_out, w_out)
+
+
 def critical_speed(system, speed_max: float, omega_ref: float, valid=None,
                    unrolled: bool = True):
     """The compiled equivalent of :func:`wakeflutter.core.stability.critical_speed`.
@@ -442,17 +458,20 @@ def critical_speed(system, speed_max: float, omega_ref: float, valid=None,
     t = np.empty(n_pos)
     kind = np.empty(n_pos, dtype=np.int8)
     w = np.empty(n_pos)
+    threads = parallel_kernels()
+    solve, solve_2dof = (_solve, _solve_2dof) if threads else \
+        (_solve_serial, _solve_2dof_serial)
     if unrolled and n == 2:
-        _solve_2dof(mass_s, row_s, c0, cv, k0, kv, ok, h_w, h_idx, BERN, t, kind, w)
+        solve_2dof(mass_s, row_s, c0, cv, k0, kv, ok, h_w, h_idx, BERN, t, kind, w)
         rare = np.flatnonzero(kind < 0)
         if rare.size:       # near-zero t⁰ coefficients: the general loops' noise drop
             sub = tuple(x[rare] if x.shape[0] > 1 else x for x in (c0, cv, k0, kv))
             t_r, kind_r, w_r = np.empty(rare.size), np.empty(rare.size, np.int8), \
                 np.empty(rare.size)
-            _solve(n, mass_s, row_s, *sub, np.ones(rare.size, np.bool_), h_w, h_idx, d3_w,
-                   d3_idx, BERN, t_r, kind_r, w_r)
+            solve(n, mass_s, row_s, *sub, np.ones(rare.size, np.bool_), h_w, h_idx, d3_w,
+                  d3_idx, BERN, t_r, kind_r, w_r)
             t[rare], kind[rare], w[rare] = t_r, kind_r, w_r
     else:
-        _solve(n, mass_s, row_s, c0, cv, k0, kv, ok, h_w, h_idx, d3_w, d3_idx, BERN, t, kind,
-               w)
+        solve(n, mass_s, row_s, c0, cv, k0, kv, ok, h_w, h_idx, d3_w, d3_idx, BERN, t, kind,
+              w)
     return t * speed_max, kind, w * omega_ref / (2 * np.pi)
