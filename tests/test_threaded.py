@@ -6,7 +6,9 @@ from __future__ import annotations
 
 import threading
 import time
+import tomllib
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,6 +18,8 @@ from wakeflutter.core import compiled, kernels, stability
 from wakeflutter.runner import run_map
 
 from .helpers import drake_case
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_results_come_in_order_and_bounded():
@@ -93,18 +97,26 @@ def test_serial_kernels_give_the_parallel_bits():
 
 @pytest.mark.parametrize("extra", [
     {}, {"sweep": {"conductor.damping_ratio": [0.002, 0.01]}},
-    {"sweep": {"map.static_equilibrium": [True, False]}}], ids=["map", "structure-sweep",
-                                                              "static-sweep"])
+    {"sweep": {"map.static_equilibrium": [True, False]}}, "span"],
+    ids=["map", "structure-sweep", "static-sweep", "sagging-span"])
 def test_a_threaded_map_is_the_one_thread_map_bit_for_bit(tmp_path, monkeypatch, extra):
     """Chunks on two threads (forced, whatever the machine) against one thread (plain
     calls), by the Python API and by the streamed run of the CLI; chunks of 69 positions
     (3 rows), so that many are in flight; the static sweep runs Newton in the threads."""
-    case = {**drake_case("threads", nx=23, ny=19), **extra}
+    if extra == "span":      # the coupled span's certified march (LAPACK, compiled steps)
+        data = tomllib.loads((ROOT / "examples" / "subspan.toml").read_text())
+        case = {k: v for k, v in data.items() if k not in ("turbulence", "response")}
+        case["map"] = {**case["map"], "x": {"start": 4, "stop": 20, "num": 5},
+                       "y": {"start": -2, "stop": 2, "num": 6}}
+        chunk = 5
+    else:
+        case = {**drake_case("threads", nx=23, ny=19), **extra}
+        chunk = 69
     maps_of = {}
     for n in (1, 2):
         monkeypatch.setattr(parallel, "local_threads", lambda n=n: n)
-        maps_of[n] = (maps.stability_map(case, chunk_size=69, progress=False),
-                      run_map(case, tmp_path / f"{n}.nc", chunk_size=69, progress=False))
+        maps_of[n] = (maps.stability_map(case, chunk_size=chunk, progress=False),
+                      run_map(case, tmp_path / f"{n}.nc", chunk_size=chunk, progress=False))
     for a, b in ((maps_of[1][0], maps_of[2][0]), (maps_of[1][1], maps_of[2][1]),
                  (maps_of[1][0], maps_of[2][1])):
         assert set(a.data_vars) == set(b.data_vars)
