@@ -493,7 +493,7 @@ ROWS = [
      ["missing num", "(expected { start = ..., stop = ..., num = ... })"]),
     ("a part state that claims chunks the part does not hold", _overclaimed_state,
      ["map", "{d}/case.toml", "-o", "{d}/m.nc", "--resume", "--chunk-size", "3"], 1,
-     [".m.nc.part", "records as done hold no result", "without --resume"]),
+     [".m.nc.part.json", "a digest for each chunk done", "without --resume"]),
     ("damaged .part on --resume", _damaged_part,
      ["map", "{d}/case.toml", "-o", "{d}/m.nc", "--resume", "--chunk-size", "3"], 1,
      [".m.nc.part", "damaged", "without --resume"]),

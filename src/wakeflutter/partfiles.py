@@ -6,6 +6,7 @@ and removed once the product is published (see :mod:`wakeflutter.runner`)."""
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import json
 import os
 import stat
@@ -37,12 +38,13 @@ def _open_part(output, part: Path, state_path: Path, parts, fingerprint, n_chunk
                resume: bool, stop_after, create):
     """The chunks already done (from a resumable part, else a new part made by ``create``),
     the chunks still to do, and the part file open for writing."""
-    done: set[int] = set()
+    done = PartState()
     if resume and part.exists() and state_path.exists():
         done = _resume_state(output, part, state_path, parts, fingerprint, n_chunks)
     else:
         with named_write_errors(part):
             create()
+            done.part_size = part.stat().st_size
             _write_state(state_path, fingerprint, done, parts)
     todo = [i for i in range(n_chunks) if i not in done]
     if stop_after is not None:
@@ -53,6 +55,41 @@ def _open_part(output, part: Path, state_path: Path, parts, fingerprint, n_chunk
         raise DataError(f"{part}: damaged part file ({exc}); rerun without --resume "
                         "to start over") from None
     return done, todo, nc
+
+
+class PartState(set):
+    """The chunks done (a set of chunk numbers), with the digest of each chunk's slab as
+    written (:func:`slab_digest`) and the part file's size at creation [bytes]: a resume
+    checks both (a truncated or overwritten part file read back zeros as results)."""
+
+    def __init__(self, done=(), digests=None, part_size=None):
+        super().__init__(done)
+        self.digests: dict[int, str] = dict(digests or {})
+        self.part_size: int | None = part_size
+
+
+def slab_digest(nc, index) -> str:
+    """SHA-256 (first 16 hex digits) of every result variable of the open part file at
+    ``index`` (a chunk's slab: the variables whose last dimensions are (y, x)), in name
+    order, as stored."""
+    h = hashlib.sha256()
+    for name in sorted(nc.variables):
+        var = nc.variables[name]
+        if tuple(var.dimensions[-2:]) != ("y", "x"):
+            continue
+        h.update(name.encode())
+        h.update(np.ascontiguousarray(np.asarray(var[index])).tobytes())
+    return h.hexdigest()[:16]
+
+
+def check_done_slabs(nc, part: Path, state_path: Path, done: PartState, where) -> None:
+    """Refuse to resume when a chunk recorded done does not hold what was written (its
+    slab's digest differs; ``where(i)`` is chunk i's index), before computing more."""
+    for i in sorted(done):
+        if slab_digest(nc, where(i)) != done.digests.get(i):
+            raise DataError(f"{part}: damaged part file: chunk {i}, which {state_path.name} "
+                            "records as done, does not hold what was written (the file was "
+                            "truncated or changed); rerun without --resume to start over")
 
 
 def _publish(ds, output, part: Path, state_path: Path, writer=write_map) -> None:
@@ -159,7 +196,22 @@ def _resume_state(output, part: Path, state_path: Path, parts: dict, fingerprint
     if any(i < 0 or i >= n_chunks for i in done):
         raise DataError(f"{state_path}: damaged part state (chunk numbers outside the plan); "
                         "rerun without --resume to start over")
-    return done
+    try:
+        digests = {int(k): str(v) for k, v in state["digests"].items()}
+        size = int(state["part_size"])
+    except (KeyError, TypeError, ValueError, AttributeError):
+        raise DataError(f"{state_path}: damaged part state (expected 'digests', one per "
+                        "chunk done, and 'part_size'); rerun without --resume to start "
+                        "over") from None
+    if set(digests) != done:
+        raise DataError(f"{state_path}: damaged part state (a digest for each chunk done "
+                        "expected); rerun without --resume to start over")
+    found = part.stat().st_size
+    if found != size:
+        raise DataError(f"{part}: damaged part file: {found} bytes, {size} expected (the "
+                        "size it was created with: truncated or replaced); rerun without "
+                        "--resume to start over")
+    return PartState(done, digests, size)
 
 
 def _check_part_shape(nc, part: Path, case, ny: int, nx: int) -> None:
@@ -189,12 +241,14 @@ def _create_part(part: Path, case, model, xs, ys, static: bool) -> None:
         raise
 
 
-def _write_state(path: Path, fingerprint: str, done, parts: dict | None = None) -> None:
+def _write_state(path: Path, fingerprint: str, done: PartState,
+                 parts: dict | None = None) -> None:
     tmp = private_temp(path.parent, path.name)
     try:
         with open(tmp, "w") as fh:
             json.dump({"fingerprint": fingerprint, "parts": parts or {},
-                       "done": sorted(done)}, fh)
+                       "done": sorted(done), "part_size": done.part_size,
+                       "digests": {str(i): done.digests[i] for i in sorted(done)}}, fh)
         os.replace(tmp, path)
     except BaseException:
         with contextlib.suppress(OSError):

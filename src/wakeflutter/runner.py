@@ -68,6 +68,7 @@ from .parallel import (
     threaded,
 )
 from .partfiles import (
+    PartState,
     _check_done_rows,
     _check_part_shape,
     _create_part,
@@ -76,8 +77,10 @@ from .partfiles import (
     _open_part,
     _publish,
     _write_state,
+    check_done_slabs,
     read_part,
     result_vars,
+    slab_digest,
 )
 from .response_map import (
     RESPONSE_MAP_CHUNK,
@@ -205,12 +208,16 @@ def run_map(case, output, *, x=None, y=None, chunk_size: int = DEFAULT_CHUNK,
             with nc:
                 nc.set_auto_mask(False)
                 _check_part_shape(nc, part, case, ys.size, xs.size)
+
+                def where(i):
+                    return slice(*plan[i]), slice(None)
+
+                check_done_slabs(nc, part, state_path, done, where)
                 _check_done_rows(nc, part, state_path, [plan[i] for i in sorted(done)])
 
                 def write(i, res):
-                    j0, j1 = plan[i]
                     for k, v in res.items():
-                        nc.variables[k][j0:j1, :] = v
+                        nc.variables[k][where(i)] = v
 
                 if client is None:
                     results = zip(todo, threaded(compute_chunk, (
@@ -224,8 +231,8 @@ def run_map(case, output, *, x=None, y=None, chunk_size: int = DEFAULT_CHUNK,
                         ([todo[k] for k in g], compute_chunk, remote,
                          [(xs, ys, *plan[todo[k]]) for k in g])
                         for g in group_tasks(sizes)))
-                _stream(nc, part, state_path, fingerprint, parts, done, results, write, bar,
-                        lambda i: (plan[i][1] - plan[i][0]) * xs.size)
+                _stream(nc, part, state_path, fingerprint, parts, done, results, write,
+                        where, bar, lambda i: (plan[i][1] - plan[i][0]) * xs.size)
         if bar is not None:
             bar.close()
         if len(done) < len(plan):
@@ -235,16 +242,17 @@ def run_map(case, output, *, x=None, y=None, chunk_size: int = DEFAULT_CHUNK,
     return ds
 
 
-def _stream(nc, part: Path, state_path: Path, fingerprint: str, parts: dict, done: set,
-            results, write, bar, positions) -> None:
+def _stream(nc, part: Path, state_path: Path, fingerprint: str, parts: dict,
+            done: PartState, results, write, where, bar, positions) -> None:
     """Store each (chunk, result) of ``results`` into the open part file by ``write``,
-    then sync it and record the chunk done (the state file replaced atomically): a kill
-    can spoil at most the slab being written. ``positions(i)`` counts chunk i on the
-    progress bar."""
+    then sync it and record the chunk done with its slab's digest (``where(i)``: chunk
+    i's index; the state file replaced atomically): a kill can spoil at most the slab
+    being written. ``positions(i)`` counts chunk i on the progress bar."""
     for i, res in results:
         with named_write_errors(part):
             write(i, res)
             nc.sync()
+            done.digests[i] = slab_digest(nc, where(i))
             done.add(i)
             _write_state(state_path, fingerprint, done, parts)
         if bar is not None:
@@ -323,14 +331,18 @@ def run_response_map(case, output, speeds=None, *, x=None, y=None,
                     raise DataError(f"{part}: damaged part file (variable {k} missing or of "
                                     "the wrong shape); rerun without --resume to start over")
 
+            def where(i):
+                return Ellipsis, slice(*plan[i]), slice(None)
+
+            check_done_slabs(nc, part, state_path, done, where)
+
             def write(i, res):
-                j0, j1 = plan[i]
                 for k, v in res.items():
-                    nc.variables[k][..., j0:j1, :] = v
+                    nc.variables[k][where(i)] = v
 
             results = ((i, mapper.rows(xs, ys, *plan[i])) for i in todo)
-            _stream(nc, part, state_path, fingerprint, parts, done, results, write, bar,
-                    lambda i: (plan[i][1] - plan[i][0]) * xs.size)
+            _stream(nc, part, state_path, fingerprint, parts, done, results, write, where,
+                    bar, lambda i: (plan[i][1] - plan[i][0]) * xs.size)
         if bar is not None:
             bar.close()
         if len(done) < len(plan):
@@ -380,10 +392,16 @@ def _run_sweep(case, output, part, state_path, xs, ys, chunk_size, workers, sche
                     raise DataError(f"{part}: damaged part file (variable {k} missing or of "
                                     "the wrong shape); rerun without --resume to start over")
 
+            def where(i):
+                c0, c1, j0, j1 = plan[i]
+                return slice(c0, c1), slice(j0, j1), slice(None)
+
+            check_done_slabs(nc, part, state_path, done, where)
+
             def write(i, res):
                 c0, c1, j0, j1 = plan[i]
                 for k, v in res.items():
-                    nc.variables[k][c0:c1, j0:j1, :] = v.reshape((c1 - c0, j1 - j0, xs.size))
+                    nc.variables[k][where(i)] = v.reshape((c1 - c0, j1 - j0, xs.size))
 
             def unit(i):
                 c0, c1, j0, j1 = plan[i]
@@ -429,7 +447,7 @@ def _run_sweep(case, output, part, state_path, xs, ys, chunk_size, workers, sche
                             unit(i)[1] for i in ids]
 
             results = serial() if client is None else stream_on_client(client, on_client())
-            _stream(nc, part, state_path, fingerprint, parts, done, results, write, bar,
+            _stream(nc, part, state_path, fingerprint, parts, done, results, write, where, bar,
                     evaluations)
     if bar is not None:
         bar.close()
