@@ -684,6 +684,35 @@ def test_second_run_into_the_same_output_refuses_naming_the_holder(tmp_path):
     assert not lock.exists() and not list(tmp_path.glob(".m.nc.part*"))
 
 
+def test_a_second_run_onto_the_same_plot_refuses(tmp_path):
+    """Two maps into different netCDF files but one plot (the default map.png of two runs
+    in one folder): the second refuses at once (exit 1, naming the plot's holder) instead
+    of replacing the first run's figure with its own behind its back."""
+    (tmp_path / "case.toml").write_text(SLOW_CASE)
+    env = {**os.environ, "PYTHONPATH": SRC}
+    plot = tmp_path / "shared.png"
+    first = subprocess.Popen([sys.executable, "-m", "wakeflutter", "map",
+                              str(tmp_path / "case.toml"), "-o", str(tmp_path / "a.nc"),
+                              "--plot", str(plot), "--no-progress", "--chunk-size", "60"],
+                             env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                             text=True)
+    lock = tmp_path / ".shared.png.lock"
+    deadline = time.monotonic() + 60
+    while not (lock.exists() and lock.stat().st_size) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert lock.exists(), first.stderr.read() if first.poll() is not None else "no lock"
+    second = _cli("map", tmp_path / "case.toml", "-o", tmp_path / "b.nc", "--plot", plot,
+                  "--no-progress")
+    assert first.poll() is None, "the first run ended before the second was tried"
+    assert second.returncode == 1
+    lines = second.stderr.strip().splitlines()
+    assert len(lines) == 1 and "another run" in lines[0] and "shared.png" in lines[0], \
+        second.stderr
+    assert not (tmp_path / "b.nc").exists()
+    assert first.wait(timeout=300) == 0, first.stderr.read()
+    assert plot.exists() and not lock.exists()
+
+
 def _resume_case(d):
     _good_nc(d / "f.nc")
     (d / "t.csv").write_text("alpha,cd,cl\n-90,1,0\n-10,1,0\n0,1,0\n10,1,0\n90,1,0\n")

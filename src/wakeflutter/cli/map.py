@@ -70,8 +70,9 @@ def cmd_map(args) -> int:
         xs, ys = map_positions(case)
         check_plottable(_Sizes(xs.size, ys.size))
     # every destination checked before computing; map and plots published together
-    with checked_outputs({"-o": args.output, "--plot": png}, case_inputs(case), lock=("-o",),
-                         netcdf=("-o",), figures=("--plot",)):
+    # the plot is locked too: two runs into different maps share the default map.png
+    with checked_outputs({"-o": args.output, "--plot": png}, case_inputs(case),
+                         lock=("-o", "--plot"), netcdf=("-o",), figures=("--plot",)):
         ds = run_map(case, args.output, workers=args.workers, scheduler=args.scheduler,
                      resume=args.resume, progress=False if args.no_progress else None,
                      chunk_size=args.chunk_size or DEFAULT_CHUNK,

@@ -62,7 +62,7 @@ def cmd_response_map(args) -> int:
         xs, ys = map_positions(args.case)
         check_plottable(_Sizes(xs.size, ys.size))
     with checked_outputs({"-o": args.output, "--plot": args.plot}, case_inputs(args.case),
-                         lock=("-o",), netcdf=("-o",), figures=("--plot",)):
+                         lock=("-o", "--plot"), netcdf=("-o",), figures=("--plot",)):
         ds = run_response_map(args.case, args.output, args.speeds, resume=args.resume,
                               progress=False if args.no_progress else None,
                               chunk_size=args.chunk_size or RESPONSE_MAP_CHUNK)
