@@ -510,6 +510,18 @@ def case_mapping(model: Model, folder) -> dict:
         "axis_angle": model.axis_angle, "degrees_of_freedom": model.dofs,
         "orientation": model.orientation,
     }
+    # only the keys in effect (the package refuses the others; the reference reads them
+    # neither: one translation takes frequencies[0], damping_ratios[0] along its own axis,
+    # and a circle of constant drag is the same at every orientation)
+    ntrans = sum(d in "xy" for d in model.dofs)
+    if ntrans < 2:
+        del cond["axis_angle"]
+        cond["frequencies"] = cond["frequencies"][:1]
+        cond["damping_ratios"] = cond["damping_ratios"][:1]
+    if ntrans == 0:
+        del cond["damping_ratios"]
+    if model.section.is_circular or model.route == "force-field":
+        del cond["orientation"]
     if "t" in model.dofs:
         cond.update(inertia=model.inertia, torsion_frequency=model.torsion_frequency,
                     torsion_damping_ratio=model.torsion_damping_ratio,

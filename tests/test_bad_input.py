@@ -22,6 +22,9 @@ from wakeflutter.errors import UsageError
 from .helpers import CASE_TOML
 
 GOOD_CASE = CASE_TOML
+# the same with [span]: the span's modes give the frequencies ([conductor] frequencies
+# is refused there as having no effect)
+SPAN_CASE = GOOD_CASE.replace("frequencies = [1.0, 1.1]\n", "")
 
 
 def _grid_csv(path, **cols):
@@ -108,6 +111,10 @@ SPAN = "[span]\nlength = 60.0\ntension = 2e4\n"
 
 def _append(text):
     return lambda d: (d / "case.toml").write_text(GOOD_CASE + text)
+
+
+def _append_span(text):
+    return lambda d: (d / "case.toml").write_text(SPAN_CASE + text)
 
 
 def _case_with_field(field_table):
@@ -257,12 +264,12 @@ ROWS = [
     ("clamped with tension", _append("[span]\nlength = 60.0\ntension = 2e4\n"
                                      "boundary = \"clamped\"\n"),
      ["point", "{d}/case.toml", "--x", "5", "--y", "0"], 2, ["clamped", "without tension"]),
-    ("modes file missing", _append("[span]\nlength = 60.0\nmodes_file = \"m.csv\"\n"
+    ("modes file missing", _append_span("[span]\nlength = 60.0\nmodes_file = \"m.csv\"\n"
                                    "mode_frequencies = [1.0]\n"),
      ["point", "{d}/case.toml", "--x", "5", "--y", "0"], 1, ["m.csv", "no such"]),
     ("modes file without z", lambda d: (
         (d / "m.csv").write_text("s_m,mode_1\n0,0\n1,1\n"),
-        (d / "case.toml").write_text(GOOD_CASE + "[span]\nlength = 1.0\nmodes_file = "
+        (d / "case.toml").write_text(SPAN_CASE + "[span]\nlength = 1.0\nmodes_file = "
                                      "\"m.csv\"\nmode_frequencies = [1.0]\n")),
      ["point", "{d}/case.toml", "--x", "5", "--y", "0"], 1, ["no 'z' column", "s_m"]),
     ("response without turbulence", lambda d: (d / "case.toml").write_text(GOOD_CASE),
@@ -466,7 +473,7 @@ ROWS = [
      ["map", "{d}/case.toml", "-o", "{d}/m.nc"], 2, ["frequencies[0]", "expected a number"]),
     ("modes file is a directory", lambda d: (
         (d / "m.csv").mkdir(), (d / "case.toml").write_text(
-            GOOD_CASE + "[span]\nlength = 1.0\nmodes_file = \"m.csv\"\n"
+            SPAN_CASE + "[span]\nlength = 1.0\nmodes_file = \"m.csv\"\n"
             "mode_frequencies = [1.0]\n")),
      ["point", "{d}/case.toml", "--x", "5", "--y", "0"], 1, ["m.csv", "directory"]),
     ("turbulence table is a directory", lambda d: (
@@ -931,7 +938,7 @@ def _unprivileged(*args):
 
 def _modes_case(d):
     (d / "m.csv").write_text("z,mode_1\n0,0\n0.25,0.7071\n0.5,1\n0.75,0.7071\n1,0\n")
-    (d / "case.toml").write_text(GOOD_CASE + "[span]\nlength = 1.0\nmodes_file = "
+    (d / "case.toml").write_text(SPAN_CASE + "[span]\nlength = 1.0\nmodes_file = "
                                  "\"m.csv\"\nmode_frequencies = [1.0]\n")
 
 

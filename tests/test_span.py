@@ -389,6 +389,7 @@ def test_modes_file_normalisation_and_per_mode_damping(tmp_path):
     _write_modes(path, z, 2.0 * ref.span.modes.shapes(z))
     case = _case(modes=2, points=16)
     case["span"].pop("tension")
+    case["conductor"].pop("damping_ratios")     # no effect beside mode_damping_ratios
     case["span"].update({"modes_file": str(path),
                          "mode_frequencies": list(ref.span.modes.frequencies),
                          "modal_masses": [4 * 0.5 * 1.628 * 60.0] * 2,

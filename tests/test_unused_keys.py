@@ -34,6 +34,13 @@ def _case(**tables):
     return c
 
 
+def _span_case(span, **tables):
+    """BASE on a span: without [conductor] frequencies (the span's modes give them)."""
+    c = _case(span=span, **tables)
+    c["conductor"].pop("frequencies")
+    return c
+
+
 # (the case, the [table] key named, what the message tells to set)
 IGNORED = [
     (_case(map={"confidence_threshold": 0.2}), "[map] confidence_threshold",
@@ -76,9 +83,9 @@ def test_boundary_with_modes_file_is_refused(tmp_path):
                delimiter=",", header="z,mode1", comments="")
     span = {"length": 60.0, "modes_file": str(tmp_path / "modes.csv"),
             "mode_frequencies": [0.8], "frequency_ratio": 1.1}
-    assert build_model(_case(span=span)).span is not None          # the file alone works
+    assert build_model(_span_case(span)).span is not None          # the file alone works
     with pytest.raises(CaseError, match=r"\[span\] boundary has no effect with modes_file"):
-        load_case(_case(span={**span, "boundary": "clamped"}))
+        load_case(_span_case({**span, "boundary": "clamped"}))
 
 
 def test_the_keys_in_effect_and_the_defaults_still_work():
@@ -102,7 +109,7 @@ def test_the_keys_in_effect_and_the_defaults_still_work():
 @pytest.mark.parametrize("case", [
     _case(), _case(map={"field_confidence": True}),
     _case(conductor={"wake_lift": "diameter-average"}),
-    _case(conductor={"inertia": 0.01, "torsion_frequency": 1.2}), _case(span=SPAN)])
+    _case(conductor={"inertia": 0.01, "torsion_frequency": 1.2}), _span_case(SPAN)])
 def test_a_validated_case_validated_again_is_accepted(case):
     data = dict(load_case(case).data)
     for table in ("span", "turbulence", "response", "windward"):
@@ -136,15 +143,15 @@ def test_axis_angle_profile_without_frequency_ratio_is_refused():
     twist = {"z": [0.0, 1.0], "angle": [0.0, 60.0]}
     with pytest.raises(CaseError, match=r"\[span\] axis_angle_profile has no effect with "
                                         r"frequency_ratio = 1.*set frequency_ratio"):
-        load_case(_case(span={**SPAN, "axis_angle_profile": twist}))
+        load_case(_span_case({**SPAN, "axis_angle_profile": twist}))
     # what turns it on: plane frequencies apart, or unequal damping (the damping axes turn)
-    load_case(_case(span={**SPAN, "frequency_ratio": 1.1, "axis_angle_profile": twist}))
-    load_case(_case(conductor={"damping_ratios": [0.005, 0.008]},
-                    span={**SPAN, "axis_angle_profile": twist}))
-    load_case({**_case(span={**SPAN, "axis_angle_profile": twist}),
+    load_case(_span_case({**SPAN, "frequency_ratio": 1.1, "axis_angle_profile": twist}))
+    load_case(_span_case({**SPAN, "axis_angle_profile": twist},
+                         conductor={"damping_ratios": [0.005, 0.008]}))
+    load_case({**_span_case({**SPAN, "axis_angle_profile": twist}),
                "sweep": {"conductor.frequency_ratio": [1.0, 1.1]}})
     # all zeros stays the documented untwisted span
-    load_case(_case(span={**SPAN, "axis_angle_profile": {"z": [0.0, 1.0], "angle": [0, 0]}}))
+    load_case(_span_case({**SPAN, "axis_angle_profile": {"z": [0.0, 1.0], "angle": [0, 0]}}))
 
 
 @pytest.mark.parametrize("tables, named", [
@@ -180,3 +187,165 @@ def test_two_swept_keys_with_one_name_are_refused():
                                         r"field\.drag_coefficient would both be"):
         load_case(case)
     load_case(_case(sweep={"conductor.drag_coefficient": [1.0, 1.2]}))
+
+
+MATRICES = {"mass_matrix": [[1.628, 0.0], [0.0, 1.628]],
+            "damping_matrix": [[0.06, 0.0], [0.0, 0.07]],
+            "stiffness_matrix": [[64.3, 0.0], [0.0, 77.8]]}
+
+
+def _without(case, *keys):
+    """The case without these [conductor] keys (BASE gives them)."""
+    for key in keys:
+        case["conductor"].pop(key)
+    return case
+
+
+def _matrix_case(**conductor):
+    c = _case(conductor={**MATRICES, **conductor})
+    for key in ("mass", "frequencies", "damping_ratios"):
+        if key not in conductor:
+            c["conductor"].pop(key)
+    return c
+
+
+# structure keys that the structure in use never reads (the third attack): each was
+# accepted and silently ignored before
+STRUCTURE_IGNORED = [
+    # the span's modes give the frequencies (model/build.py takes the modes' own)
+    (_case(span=SPAN), "[conductor] frequencies", "with [span]"),
+    # every mode's own damping replaces damping_ratios
+    (_span_case({"length": 60.0, "modes_file": "m.csv", "mode_frequencies": [0.8],
+                 "mode_damping_ratios": [0.01]}), "[conductor] damping_ratios",
+     "mode_damping_ratios"),
+    ({**_without(_span_case({"length": 60.0, "modes_file": "m.csv",
+                             "mode_frequencies": [0.8], "mode_damping_ratios": [0.01]}),
+                 "damping_ratios"),
+      "sweep": {"conductor.damping_ratio": [0.0, 0.01]}}, "[sweep] conductor.damping_ratio",
+     "mode_damping_ratios"),
+    # one translation: the letter is the direction, axis_angle turns the axes of xy
+    (_case(conductor={"degrees_of_freedom": "y", "frequencies": [1.0],
+                      "damping_ratios": [0.005], "axis_angle": 30.0}),
+     "[conductor] axis_angle", "degrees_of_freedom = 'y'"),
+    (_case(conductor={"degrees_of_freedom": "x", "frequencies": [1.0],
+                      "damping_ratios": [0.005], "axis_angle": 30.0}),
+     "[conductor] axis_angle", "degrees_of_freedom = 'x'"),
+    (_case(conductor={"degrees_of_freedom": "yt", "frequencies": [1.0],
+                      "damping_ratios": [0.005], "axis_angle": 30.0, "inertia": 2e-4,
+                      "torsion_frequency": 1.6}), "[conductor] axis_angle", "'yt'"),
+    ({**_case(conductor={"degrees_of_freedom": "y", "frequencies": [1.0],
+                         "damping_ratios": [0.005]}),
+      "sweep": {"conductor.axis_angle": [0.0, 30.0]}}, "[sweep] conductor.axis_angle",
+     "'y'"),
+    (_span_case(SPAN, conductor={"degrees_of_freedom": "y", "damping_ratios": [0.005],
+                                 "axis_angle": 30.0}), "[conductor] axis_angle", "'y'"),
+    # no translation: the rotation has its own damping ratio
+    (_case(conductor={"degrees_of_freedom": "t", "frequencies": [1.0],
+                      "damping_ratios": [0.005], "inertia": 2e-4, "torsion_frequency": 1.6}),
+     "[conductor] damping_ratios", "torsion_damping_ratio"),
+    # the matrices hold the mass, the damping and the axes
+    (_matrix_case(mass=1.628), "[conductor] mass", "with mass_matrix"),
+    (_matrix_case(damping_ratios=[0.01, 0.01]), "[conductor] damping_ratios",
+     "with mass_matrix"),
+    (_matrix_case(axis_angle=10.0), "[conductor] axis_angle", "with mass_matrix"),
+    ({**_matrix_case(), "sweep": {"conductor.mass": [1.0, 2.0]}}, "[sweep] conductor.mass",
+     "with mass_matrix"),
+    # a circle with a constant drag and no lift looks the same at every orientation
+    (_case(conductor={"orientation": 20.0}), "[conductor] orientation", "circular section"),
+    # the force-field route reads the forces from its data, whatever the section's angle
+    (_case(conductor={"orientation": 20.0, "section": "square"},
+           map={"route": "force-field", "force_field": "forces.nc"}),
+     "[conductor] orientation", "route = \"force-field\""),
+]
+
+
+@pytest.mark.parametrize(("case", "label", "why"), STRUCTURE_IGNORED,
+                         ids=[f"{i}:{c[1]}" for i, c in enumerate(STRUCTURE_IGNORED)])
+def test_a_structure_key_without_effect_is_refused(case, label, why):
+    with pytest.raises(CaseError) as err:
+        load_case(case)
+    msg = str(err.value)
+    assert msg.startswith("<mapping>: ") and f"{label} has no effect" in msg, msg
+    assert why in msg and "or remove the key" in msg, msg
+
+
+@pytest.mark.parametrize(("conductor", "sweep", "named"), [
+    ({"degrees_of_freedom": "y", "frequencies": [1.0, 1.1], "damping_ratios": [0.005]},
+     None, "[conductor] frequencies = [1.0, 1.1]: the second value has no effect"),
+    ({"degrees_of_freedom": "x", "frequencies": [1.0], "damping_ratios": [0.005, 0.01]},
+     None, "[conductor] damping_ratios = [0.005, 0.01]: the second value has no effect"),
+    ({"degrees_of_freedom": "y", "frequencies": [1.0], "damping_ratios": [0.005]},
+     {"conductor.frequency_ratio": [1.0, 1.1]}, "[sweep] conductor.frequency_ratio has no "
+                                                 "effect"),
+    ({**MATRICES, "frequencies": [1.0, 1.1]}, None,
+     "[conductor] frequencies = [1.0, 1.1]: the second value has no effect with "
+     "mass_matrix"),
+])
+def test_a_second_value_without_effect_is_refused(conductor, sweep, named):
+    case = _case(conductor=conductor)
+    if "mass_matrix" in conductor:
+        for key in ("mass", "damping_ratios"):
+            case["conductor"].pop(key)
+    if sweep:
+        case["sweep"] = sweep
+    with pytest.raises(CaseError, match=re.escape(named)):
+        load_case(case)
+
+
+def test_the_structure_keys_in_effect_are_accepted_and_unused_defaults_dropped():
+    one = load_case(_case(conductor={"degrees_of_freedom": "y", "frequencies": [1.0],
+                                     "damping_ratios": [0.005]}))
+    assert "axis_angle" not in one.conductor and one.conductor["damping_ratios"] == [0.005]
+    default = _case(conductor={"degrees_of_freedom": "y", "frequencies": [1.0]})
+    default["conductor"].pop("damping_ratios")
+    assert load_case(default).conductor["damping_ratios"] == [0.0]      # trimmed default
+    torsion = load_case(_without(_case(conductor={
+        "degrees_of_freedom": "t", "frequencies": [1.0], "inertia": 2e-4,
+        "torsion_frequency": 1.6}), "damping_ratios"))
+    torsion_c = torsion.conductor
+    assert "damping_ratios" not in torsion_c and "axis_angle" not in torsion_c
+    # mass is not required beside the matrices; frequencies[0] is their reference f1
+    matrices = load_case(_matrix_case(frequencies=[0.9]))
+    assert "mass" not in matrices.conductor and "axis_angle" not in matrices.conductor
+    assert build_model(matrices).structure.reference_frequency == 0.9
+    # ... but [windward] takes the conductor's as its defaults: in effect there
+    windward = load_case({**_matrix_case(mass=1.628, frequencies=[1.0, 1.1],
+                                         damping_ratios=[0.005, 0.005]),
+                          "windward": {"wake_convection": 1.0}})
+    assert build_model(windward).windward.structure.mass_matrix[0, 0] == 1.628
+    # without the matrices mass is required as before
+    nomass = _case()
+    nomass["conductor"].pop("mass")
+    with pytest.raises(CaseError, match=r"\[conductor\] missing required key 'mass'"):
+        load_case(nomass)
+    # orientation turns the square prism (or a table)
+    assert build_model(_case(conductor={"orientation": 20.0, "section": "square"})
+                       ).orientation == pytest.approx(np.radians(20.0), rel=1e-15)
+    # damping_ratios is in effect on a span without per-mode damping, axis_angle with xy,
+    # and a swept conductor.frequency_ratio sets the span's frequency_ratio
+    load_case(_span_case(SPAN, conductor={"axis_angle": 10.0}))
+    load_case({**_span_case(SPAN), "sweep": {"conductor.frequency_ratio": [1.0, 1.1]}})
+
+
+@pytest.mark.parametrize("case", [
+    _case(conductor={"degrees_of_freedom": "y", "frequencies": [1.0]}),
+    _case(conductor={"degrees_of_freedom": "t", "frequencies": [1.0], "inertia": 2e-4,
+                     "torsion_frequency": 1.6}),
+    _matrix_case(), _span_case(SPAN, conductor={"degrees_of_freedom": "x"})])
+def test_a_validated_structure_validated_again_is_accepted(case):
+    case["conductor"].pop("damping_ratios", None)
+    data = dict(load_case(case).data)
+    for table in ("span", "turbulence", "response", "windward"):
+        if not data[table]:
+            data.pop(table)
+    assert load_case(data).data == load_case(case).data
+
+
+def test_one_translation_uses_its_own_first_frequency_and_damping():
+    """What stays in effect with one translation: frequencies[0] and damping_ratios[0]
+    along the letter's own axis (K = m ω², C = 2 m ζ ω, closed form), axis_angle gone."""
+    one = build_model(_case(conductor={"degrees_of_freedom": "y", "frequencies": [1.0],
+                                       "damping_ratios": [0.005]})).structure
+    w = 2 * np.pi * 1.0
+    np.testing.assert_allclose(one.stiffness_matrix, [[1.628 * w * w]], rtol=1e-15)
+    np.testing.assert_allclose(one.damping_matrix, [[2 * 1.628 * 0.005 * w]], rtol=1e-15)

@@ -141,6 +141,8 @@ def test_an_infinitely_heavy_windward_conductor_is_the_fixed_wake():
                        damping_matrix=s.damping_matrix.tolist(),
                        stiffness_matrix=(s.stiffness_matrix + k * np.eye(2)).tolist(),
                        frequencies=[s.reference_frequency])
+    for key in ("mass", "damping_ratios", "axis_angle"):    # the matrices hold them
+        fixed_case["conductor"].pop(key)
     fixed = evaluate(build_model(fixed_case), x, y)
     assert np.isfinite(fixed.critical_speed).sum() >= 5
     np.testing.assert_array_equal(moving.instability, fixed.instability)

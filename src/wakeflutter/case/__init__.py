@@ -23,6 +23,7 @@ from .rules import (
     check_in_effect,
     check_sizes,
     check_span,
+    check_structure_keys,
     check_sweep,
     check_turbulence,
     check_twist,
@@ -252,6 +253,7 @@ def validate(data: dict, source: str = "<mapping>", base_dir: Path | None = None
     if "sweep" in data:
         out["sweep"] = check_sweep(where0, data["sweep"], out)
     check_in_effect(where0, data, out, strict=refuse_unused)
+    check_structure_keys(where0, data, out, strict=refuse_unused)
     if refuse_unused:
         check_unused_across(where0, data, out)
     if refuse_unused and out["span"]:

@@ -24,6 +24,9 @@ def check_conductor(where, c, span=False):
     if matrices and len(matrices) != 3:
         raise CaseError(f"{where}: [conductor] give all of mass_matrix, damping_matrix, "
                         f"stiffness_matrix, or none (found {', '.join(matrices)})")
+    if "mass" not in c and not matrices:
+        raise CaseError(f"{where}: [conductor] missing required key 'mass' [kg m-1] "
+                        "(or give mass_matrix, damping_matrix, stiffness_matrix)")
     if span:
         if matrices:
             raise CaseError(f"{where}: [span] builds the modal matrices itself: remove "
@@ -226,6 +229,95 @@ def check_unused_across(where, data, out):
         if out.get("response") and given("response", "z"):
             refuse("response", "z", "without [span] (the point along the span)",
                    "add [span]")
+
+
+def check_structure_keys(where, data, out, strict=True):
+    """Refuse ``[conductor]`` structure keys that the structure in use never reads, and
+    drop their defaults there (a silently ignored input is a wrong result):
+
+    - with ``[span]``: ``frequencies`` (the span's modes give them) and, with ``[span]
+      mode_damping_ratios``, ``damping_ratios``;
+    - with one translation (``x`` or ``y``, with or without ``t``): ``axis_angle`` (the
+      letter is the direction of motion) and the second value of ``frequencies`` and
+      ``damping_ratios``; with none (``t``): ``damping_ratios`` and ``axis_angle``
+      (``frequencies[0]`` stays the reference frequency f1 of the reduced velocities);
+    - with ``mass_matrix``…: ``mass``, ``damping_ratios``, ``axis_angle`` and a second
+      ``frequencies`` value (``frequencies[0]`` is the optional reference frequency),
+      unless ``[windward]`` takes them as its defaults;
+    - with ``[map] route = "force-field"``: ``orientation`` (the force data are the forces).
+
+    A key counts as given in the case file or swept (``conductor.frequency_ratio`` sets
+    the second frequency, on a span the span's frequency_ratio; ``conductor.damping_ratio``
+    every damping ratio).
+    ``strict=False`` (one combination of a checked sweep) only drops.
+    """
+    c = out["conductor"]
+    raw = data.get("conductor") if isinstance(data.get("conductor"), Mapping) else {}
+    sweep = out.get("sweep") or {}
+    windward = out.get("windward") or {}
+    derived = {"frequencies": "conductor.frequency_ratio",
+               "damping_ratios": "conductor.damping_ratio"}
+
+    def swept(key, derived_too=True):
+        names = (f"conductor.{key}", derived.get(key) if derived_too else None)
+        return next((d for d in names if d in sweep), None)
+
+    def unused(key, when, fix, derived_too=True):
+        if windward and key not in windward:
+            return                          # the windward conductor's default
+        if strict and (key in raw or swept(key, derived_too)):
+            label = f"[conductor] {key}" if key in raw else \
+                f"[sweep] {swept(key, derived_too)}"
+            raise CaseError(f"{where}: {label} has no effect {when}; {fix} or remove the "
+                            "key")
+        c.pop(key, None)
+
+    def second_value(key, when, fix):
+        if windward and key not in windward:
+            return
+        if strict and key in raw and len(raw[key]) > 1:
+            raise CaseError(f"{where}: [conductor] {key} = {list(raw[key])}: the second "
+                            f"value has no effect {when}; {fix}")
+        if strict and key == "frequencies" and swept(key):
+            raise CaseError(f"{where}: [sweep] {swept(key)} has no effect {when} (it sets "
+                            "the second frequency); remove it")
+        if key in c:
+            c[key] = list(c[key])[:1]
+
+    dofs = c["degrees_of_freedom"]
+    ntrans = sum(d in "xy" for d in dofs)
+    if out["map"]["route"] == "force-field":
+        unused("orientation", "with route = \"force-field\" (the force data are the forces "
+               "whatever the section's angle)", "use route = \"velocity-field\"")
+    if out["span"]:
+        unused("frequencies", "with [span] (the span's modes give the frequencies: tension, "
+               "bending_stiffness or mode_frequencies, and frequency_ratio)",
+               "set them in [span]",
+               derived_too=False)      # a swept frequency_ratio sets the span's own
+        if "mode_damping_ratios" in out["span"]:
+            unused("damping_ratios", "with [span] mode_damping_ratios (every mode's own "
+                   "damping ratio)", "set them in mode_damping_ratios")
+    if "mass_matrix" in c:
+        matrices = "with mass_matrix, damping_matrix, stiffness_matrix (they hold it)"
+        for key in ("mass", "damping_ratios", "axis_angle"):
+            unused(key, matrices, "put it in the matrices")
+        second_value("frequencies", "with mass_matrix (frequencies[0] is the reference "
+                     "frequency f1 of the reduced velocities)", "give one value")
+        return
+    one = f"with degrees_of_freedom = '{dofs}'"
+    if ntrans == 1:
+        unused("axis_angle", f"{one} (one translation: the letter x or y is the direction "
+               "of motion; axis_angle turns the two principal axes of xy)",
+               "set degrees_of_freedom = \"xy\"")
+        for key in ("frequencies", "damping_ratios"):
+            second_value(key, f"{one} (one translation: {key}[0] is its own)",
+                         "give one value")
+    elif ntrans == 0:
+        no = f"{one} (no translation: torsion_damping_ratio damps the rotation)"
+        unused("damping_ratios", no, "use torsion_damping_ratio")
+        unused("axis_angle", f"{one} (no translation)", "set degrees_of_freedom = \"xyt\"")
+        second_value("frequencies", f"{one} (frequencies[0] is only the reference "
+                     "frequency f1 of the reduced velocities)", "give one value")
 
 
 def check_twist(where, out):

@@ -33,8 +33,8 @@ SCHEMA: dict[str, dict[str, Key] | Key] = {
     "conductor": {
         "diameter": Key(positive(100.0, "a conductor diameter [m]"), required=True,
                         doc="m"),
-        "mass": Key(positive(1e6, "a mass per length [kg m-1]"), required=True,
-                    doc="kg m-1"),
+        "mass": Key(positive(1e6, "a mass per length [kg m-1]"),
+                    doc="kg m-1, required unless mass_matrix… are given"),
         "frequencies": Key(number_list((1, 2), positive(1e4, "a natural frequency [Hz]")),
                            doc="Hz"),
         "damping_ratios": Key(number_list((1, 2), damping), default=[0.0, 0.0]),
@@ -246,6 +246,11 @@ IN_EFFECT_ONLY: dict[tuple[str, str], tuple[str, Callable[[Mapping], bool], str,
         "is R θ̇ / |W|)", "set degrees_of_freedom with \"t\" (e.g. \"xyt\")"),
     ("map", "force_field"): _FORCE_FIELD,
     ("map", "force_frame"): _FORCE_FIELD,
+    # a circle with a constant drag and no lift is the same turned by any angle
+    ("conductor", "orientation"): (
+        "section", lambda c: c["section"] != "circular" or "coefficients" in c,
+        "with the circular section (a constant drag coefficient and no lift at every angle)",
+        "give coefficients = \"table.csv\" or section = \"square\""),
     ("span", "boundary"): (
         "modes_file", lambda s: "modes_file" not in s,
         "with modes_file (the file's shapes hold the end conditions)", "remove modes_file"),

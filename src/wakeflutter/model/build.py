@@ -160,18 +160,24 @@ def build_structure(case: Case) -> Structure:
 
 def _structure(case: Case) -> Structure:
     c = case.conductor
+    axis_angle = case.option("conductor", "axis_angle")   # dropped where it has no effect
     if case["span"]:
-        firsts = [float(m.frequencies[0]) for m in plane_modes_of(case)]
+        planes = plane_modes_of(case)
+        firsts = [float(m.frequencies[0]) for m in planes]
+        per_mode = getattr(planes[0], "damping_ratios", None)
+        # the first mode's own damping where the modes carry theirs (mode_damping_ratios)
+        zeta = c["damping_ratios"] if per_mode is None else [float(per_mode[0])] * 2
         return spring_supported(mass=c["mass"], frequencies=firsts * (2 // len(firsts)),
-                                damping_ratios=c["damping_ratios"],
-                                axis_angle=c["axis_angle"], dofs=c["degrees_of_freedom"])
+                                damping_ratios=zeta, axis_angle=axis_angle,
+                                dofs=c["degrees_of_freedom"])
     if "mass_matrix" in c:
         return from_matrices(c["mass_matrix"], c["damping_matrix"], c["stiffness_matrix"],
                              dofs=c["degrees_of_freedom"],
                              reference_frequency=c.get("frequencies", [None])[0])
     return spring_supported(
-        mass=c["mass"], frequencies=c["frequencies"], damping_ratios=c["damping_ratios"],
-        axis_angle=c["axis_angle"], dofs=c["degrees_of_freedom"],
+        mass=c["mass"], frequencies=c["frequencies"],
+        damping_ratios=c.get("damping_ratios", ()),      # none without a translation
+        axis_angle=axis_angle, dofs=c["degrees_of_freedom"],
         inertia=c.get("inertia"), torsion_frequency=c.get("torsion_frequency"),
         torsion_damping_ratio=case.option("conductor", "torsion_damping_ratio"),
     )
@@ -303,7 +309,7 @@ def build_model(case) -> Model:
     return Model(
         case=case, field=fld, section=build_section(case), structure=structure,
         wake_diameter=wake_d, conductor_diameter=c["diameter"], density=case.density,
-        speed_max=case.speed_max, orientation=math.radians(c["orientation"]),
+        speed_max=case.speed_max, orientation=math.radians(case.option("conductor", "orientation")),
         rotation_radius=case.option("conductor", "rotation_radius"), route=route, forces=forces,
         force_frame=case.option("map", "force_frame"),
         span=build_span(case) if case["span"] else None,

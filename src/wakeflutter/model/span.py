@@ -207,13 +207,13 @@ def build_span(case: Case) -> SpanModel:
     dx, dy = profile_offsets(sp.get("profile"), z / sp["length"])
     mid_x, mid_y = profile_offsets(sp.get("profile"), np.array([0.5]))
     dofs = c["degrees_of_freedom"]
-    planes = core_span.plane_vectors(dofs, math.radians(c["axis_angle"]))
+    planes = core_span.plane_vectors(dofs, math.radians(case.option("conductor", "axis_angle")))
     n_planes = planes.shape[0]
     basis = core_span.modal_basis([m_.shapes(z) for m_ in plane_modes], planes)
-    m, cc, k = core_span.modal_structure(plane_modes, c["mass"], c["damping_ratios"])
+    m, cc, k = core_span.modal_structure(plane_modes, c["mass"], c.get("damping_ratios"))
     twist = axis_twist(sp.get("axis_angle_profile"), z / sp["length"])
     if twist is not None:
-        cc, k = twisted_matrices(plane_modes, c["mass"], c["damping_ratios"], z, w, twist,
+        cc, k = twisted_matrices(plane_modes, c["mass"], c.get("damping_ratios"), z, w, twist,
                                  cc, k)
     return SpanModel(modes=plane_modes[0], plane_modes=plane_modes, z=z, weights=w,
                      offset_x=dx, offset_y=dy,
