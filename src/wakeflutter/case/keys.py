@@ -140,6 +140,10 @@ def grid_axis(where, value):
                    "a map is limited in size; split it into several runs", error=CaseError)
         if stop < start:
             raise CaseError(f"{where}: stop ({stop:g}) must not be below start ({start:g})")
+        if num == 1 and stop != start:
+            raise CaseError(f"{where}: num = 1 is the single position start = {start:g}; "
+                            f"stop = {stop:g} would be ignored: give stop = start for one "
+                            "position, or num >= 2")
         if stop == start and num > 1:
             raise CaseError(f"{where}: start = stop = {start:g} with num = {num} repeats one "
                             "position; use num = 1 or a wider range")

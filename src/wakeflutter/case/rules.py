@@ -372,6 +372,23 @@ def check_sizes(where, out):
                "fewer speeds or frequencies", error=CaseError)
 
 
+def _check_sweep_order(where, dotted, values):
+    """A swept key is a coordinate of the map: a value twice would be two slices with one
+    label (a selection returns both, a design curve doubles back), and numbers out of
+    order draw the design curves as zigzags; refused, naming the value."""
+    for i, v in enumerate(values):
+        if v in values[:i]:
+            raise CaseError(f"{where}: [sweep] {dotted}: the value {v!r} is given twice "
+                            f"(at [{values.index(v)}] and [{i}]); each value of a swept key "
+                            "is one slice of the map")
+    numbers = [v for v in values if not isinstance(v, bool)]
+    for i in range(1, len(numbers)):
+        if numbers[i] <= numbers[i - 1]:
+            raise CaseError(f"{where}: [sweep] {dotted}: values must increase; got "
+                            f"{numbers[i - 1]:g} then {numbers[i]:g} at [{i - 1}], [{i}] "
+                            "(give them in increasing order)")
+
+
 def check_sweep(where, sweep, out):
     if not isinstance(sweep, Mapping) or not sweep:
         raise CaseError(f"{where}: [sweep] must be a table of 'table.key = [values]'")
@@ -403,6 +420,8 @@ def check_sweep(where, sweep, out):
                                 "numeric keys (run one case per text or list value)")
         checked[dotted] = [SCHEMA[table][key].check(f"{where}: [sweep] {dotted}[{i}]", v)
                            for i, v in enumerate(values)]
+    for dotted, values in checked.items():
+        _check_sweep_order(where, dotted, values)
     # a swept parameter is a dimension of the map named by its key without the table
     leaves: dict[str, str] = {}
     for dotted in checked:
