@@ -144,19 +144,38 @@ def read_coefficients(path, *, frame=None, angle_unit=None, extrapolate=False,
                      extrapolate=extrapolate, source=where, smoothing=smoothing)
 
 
+#: a unit-less angle column whose |α| never exceeds this is refused as ambiguous: π/2 rad
+#: (a section's usual table in radians) or a balance test within ±1.57 degrees
+AMBIGUOUS_ANGLE_BOUND = math.pi / 2 * (1 + 1e-3)
+#: ... and one within ±2π (≈ ±6.28) is read in degrees with a warning
+SUSPECT_ANGLE_BOUND = 2 * math.pi * (1 + 1e-3)
+
+
 def _refuse_radians_as_degrees(where: str, column: str, raw) -> None:
     """A column without a unit is in degrees; one spanning π/2, π or 2π "degrees" is a
-    table in radians read 57 times too fine (a silently wrong section): refused."""
+    table in radians read 57 times too fine (a silently wrong section): refused. So is one
+    whose |α| never exceeds π/2 (radians or a ±1.6° table: ambiguous); within ±2π it is
+    read in degrees with a warning."""
     finite = raw[np.isfinite(raw)]
     if finite.size < 2:
         return
     span = float(np.ptp(finite))
+    fix = "name the unit in its header ('alpha [rad]' or 'alpha [deg]')"
     for name, ref in (("pi/2", math.pi / 2), ("pi", math.pi), ("2 pi", 2 * math.pi)):
         if abs(span - ref) <= 1e-3 * ref:
             raise CoefficientError(
                 f"{where}: the angle column '{column}' has no unit and spans {span:.6g}, "
-                f"{name}: radians? A column without a unit is read in degrees; name the "
-                "unit in its header ('alpha [rad]' or 'alpha [deg]')")
+                f"{name}: radians? A column without a unit is read in degrees; {fix}")
+    largest = float(np.abs(finite).max())
+    if largest <= AMBIGUOUS_ANGLE_BOUND:
+        raise CoefficientError(
+            f"{where}: the angle column '{column}' has no unit and |angle| <= {largest:.6g} "
+            "(never beyond pi/2): radians or a table within ±1.6 degrees? "
+            f"The unit cannot be told from the numbers; {fix}")
+    if largest <= SUSPECT_ANGLE_BOUND:
+        warnings.warn(f"{where}: the angle column '{column}' has no unit and |angle| <= "
+                      f"{largest:.6g} (within 2 pi): read in degrees; if these are radians, "
+                      f"{fix}", stacklevel=3)
 
 
 def _is_periodic_grid(alpha) -> bool:
