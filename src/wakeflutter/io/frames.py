@@ -1,6 +1,7 @@
 """The order of a sequence's snapshot files from their names: one number that changes
 between names alike, a frame number (B00001.txt, B00002.txt, ...) or a time with decimals
-(OpenFOAM-style U_0.5.csv, U_1.csv, ... or time folders 0.5/U.csv, 1/U.csv, ...)."""
+or an exponent (OpenFOAM-style U_0.5.csv, U_1.csv, U_5e-05.csv, ... or time folders
+0.5/U.csv, 1/U.csv, 5e-05/U.csv, ...)."""
 
 from __future__ import annotations
 
@@ -12,11 +13,15 @@ import numpy as np
 from ..errors import FieldError
 
 _INTEGER = re.compile(r"(\d+)")
-_DECIMAL = re.compile(r"(\d+(?:\.\d+)?)")
+# a time as OpenFOAM names it: 0.5, 1, 0.00015 or 5e-05
+_DECIMAL = re.compile(r"(\d+(?:\.\d+)?(?:[eE][-+]?\d+)?)")
+#: relative deviation of the names' time step from a sampling interval given tolerated
+_STEP_TOLERANCE = 1e-3
 
 
-def frame_order(paths: list[Path], where: str, *,
-                listed: bool = False) -> tuple[list[Path], np.ndarray | None]:
+def frame_order(paths: list[Path], where: str, *, listed: bool = False,
+                sampling_interval: float | None = None
+                ) -> tuple[list[Path], np.ndarray | None]:
     """The files in time order and their times [s] where the names give them.
 
     Names whose one changing number has a decimal point in at least one of them (a time)
@@ -25,6 +30,11 @@ def frame_order(paths: list[Path], where: str, *,
     that changes, checked to be evenly spaced (times None). Names without such a number
     keep their order if they were listed, and are refused if they came from a glob
     (their sorted order is not a time order).
+
+    An explicit ``sampling_interval`` [s] wins over times in the names that it does not
+    match, where the names are frame numbers as well (run2.1.csv … run2.9.csv: frames 1 …
+    9 of run 2, not times 2.1 … 2.9 s): then the frame order and no times; names that
+    can only be times (U_0.5.csv, U_1.csv, ...) at another step are refused, naming both.
 
     Raises
     ------
@@ -39,6 +49,8 @@ def frame_order(paths: list[Path], where: str, *,
         order = np.argsort(times, kind="stable")
         times, paths = times[order], [paths[i] for i in order]
         same = np.flatnonzero(np.diff(times) == 0)
+        if sampling_interval is not None and not _same_step(times, sampling_interval):
+            return _as_frames(paths, times, where, float(sampling_interval)), None
         if not same.size:
             return paths, times
         try:               # run2.1.csv ... run2.10.csv: frames 1 ... 10 of run 2
@@ -50,6 +62,30 @@ def frame_order(paths: list[Path], where: str, *,
     return _frame_number_order(paths, where, listed=listed), None
 
 
+def _same_step(times: np.ndarray, dt: float) -> bool:
+    steps = np.diff(times)
+    if not steps.size or (steps <= 0).any():
+        return False
+    step = float(np.median(steps))
+    return abs(step - dt) <= _STEP_TOLERANCE * step
+
+
+def _as_frames(paths: list[Path], times: np.ndarray, where: str, dt: float) -> list[Path]:
+    """The names as frame numbers, where the sampling interval given contradicts their
+    times; refused naming both where they can only be times."""
+    try:
+        return _frame_number_order(paths, where, listed=False)
+    except FieldError:
+        steps = np.diff(times)
+        what = (f"are {float(np.median(steps)):g} s apart" if steps.size and
+                (steps > 0).all() else "repeat")
+        raise FieldError(f"{where}: sampling_interval {dt:g} s given, but the source's "
+                         f"times {what} (named by the files: {paths[0].name} at "
+                         f"{times[0]:g} s, {paths[1].name} at {times[1]:g} s; names that "
+                         "cannot be frame numbers): give the names' interval or none"
+                         ) from None
+
+
 def named_times(paths: list[Path]) -> bool:
     """Whether file names carry their times (:func:`frame_order`: a number with a decimal
     point in some of them)."""
@@ -57,14 +93,16 @@ def named_times(paths: list[Path]) -> bool:
 
 
 def _time_values(paths: list[Path]) -> np.ndarray | None:
-    """The times of names alike but for one number with a decimal point in some of them
-    (the others whole: 0.5, 1, 1.5, ...); None for any other names."""
+    """The times of names alike but for one number with a decimal point or an exponent in
+    some of them (the others whole: 0.5, 1, 1.5, ...; 5e-05, 0.0001, ...); None for any
+    other names."""
     parts = [_DECIMAL.split(str(p)) for p in paths]
     if not _alike(parts):
         return None
     tokens = np.array([p[1::2] for p in parts])
     varying = [k for k in range(tokens.shape[1]) if np.unique(tokens[:, k]).size > 1]
-    if len(varying) != 1 or not any("." in t for t in tokens[:, varying[0]]):
+    if len(varying) != 1 or not any("." in t or "e" in t.lower()
+                                    for t in tokens[:, varying[0]]):
         return None
     return np.array([float(t) for t in tokens[:, varying[0]]])
 

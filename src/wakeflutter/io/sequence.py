@@ -129,7 +129,7 @@ def read_sequence(source, *, sampling_interval: float | None = None, time_range=
         ``sequence_source``, ``sequence_kind``.
     """
     opts = _check_options(options)
-    plan = _plan(source, opts)
+    plan = _plan(source, opts, sampling_interval)
     if not plan.labels:
         raise FieldError(f"{source}: no snapshots found")
     times, unit = _times(plan, sampling_interval, source)
@@ -322,15 +322,16 @@ def _want_dask(lazy, values: int) -> bool:
 # --- the three sources ---------------------------------------------------------------------
 
 
-def _plan(source, opts) -> _Plan:
+def _plan(source, opts, sampling_interval=None) -> _Plan:
     if isinstance(source, Sequence) and not isinstance(source, str | bytes):
-        return _files_plan([Path(p) for p in source], where="the file list", listed=True)
+        return _files_plan([Path(p) for p in source], where="the file list", listed=True,
+                           sampling_interval=sampling_interval)
     text = str(source)
     if isinstance(source, str) and any(c in text for c in "*?[") and not Path(text).exists():
         paths = sorted(Path(p) for p in _glob.glob(text))
         if not paths:
             raise FieldError(f"{text}: no file matches the pattern")
-        return _files_plan(paths, where=text)
+        return _files_plan(paths, where=text, sampling_interval=sampling_interval)
     path = Path(source)
     if not path.exists():
         raise FieldError(f"{path}: no such file, folder or pattern")
@@ -349,10 +350,12 @@ def _plan(source, opts) -> _Plan:
                      "files (a pattern such as 'frames/B*.txt', or a list)")
 
 
-def _files_plan(paths: list[Path], *, where: str, listed: bool = False) -> _Plan:
+def _files_plan(paths: list[Path], *, where: str, listed: bool = False,
+                sampling_interval=None) -> _Plan:
     if not paths:
         raise FieldError(f"{where}: no files given")
-    paths, times = frame_order(paths, where, listed=listed)
+    paths, times = frame_order(paths, where, listed=listed,
+                               sampling_interval=_interval_or_none(sampling_interval))
     serial = readers.choose(paths[0]).name in _SERIAL_READERS
 
     def load(i, opts):
@@ -503,6 +506,16 @@ def _netcdf_times(raw, tdim, where):
                          "t V0 / D; or "
                          "drop it and give sampling_interval")
     return values * _TIME_UNITS[key], "s"
+
+
+def _interval_or_none(sampling_interval):
+    """A sampling interval to order names by, None where it is not a number > 0 (refused
+    with its own message by :func:`_times`)."""
+    try:
+        dt = float(sampling_interval)
+    except (TypeError, ValueError):
+        return None
+    return dt if math.isfinite(dt) and dt > 0 else None
 
 
 def _times(plan: _Plan, sampling_interval, source):
