@@ -57,7 +57,8 @@ def test_two_spellings_of_one_unit_agree(tmp_path):
     np.testing.assert_array_equal(got.y.values, ref.y.values)
 
 
-@pytest.mark.parametrize("unit", ["MM", "millimetres", "inch", "px", "µm"])
+# MM (ambiguous) and millimetres (accepted): tests/test_ambiguous_inputs.py
+@pytest.mark.parametrize("unit", ["inch", "px", "µm"])
 @pytest.mark.parametrize("option", ["m", "mm"])
 def test_an_unknown_header_unit_is_not_overridden_by_length_unit(tmp_path, unit, option):
     src = _with_header(tmp_path, f"x [{unit}];y [{unit}];u [m/s];v [m/s]")

@@ -18,14 +18,8 @@ from .._version import __version__
 from ..errors import FieldError
 from .cf import history_line as cf_history_line
 from .gaps import FILL_METHOD, fill_small_gaps
+from .units import LENGTH_UNITS, SPEED_UNITS, length_key, speed_key  # noqa: F401
 
-LENGTH_UNITS = {"m": 1.0, "metre": 1.0, "meter": 1.0, "meters": 1.0, "metres": 1.0,
-                "mm": 1e-3, "millimetre": 1e-3, "millimeter": 1e-3, "cm": 1e-2, "D": None,
-                "d": None, "diameter": None, "diameters": None, "1": None}
-SPEED_UNITS = {"m s-1": 1.0, "m/s": 1.0, "m s^-1": 1.0, "ms-1": 1.0, "m.s-1": 1.0,
-               "mm/s": 1e-3, "mm s-1": 1e-3, "cm/s": 1e-2, "1": None, "": None, "-": None,
-               # VTK's Tecplot reader turns '/' in a variable name into '_'
-               "m_s": 1.0, "mm_s": 1e-3}
 # wake sanity: outside these φx is not a wake of a body in a free stream
 PHI_X_RANGE = (-1.0, 1.5)
 
@@ -118,10 +112,7 @@ def _length_scale(unit, *, diameter, where):
     if unit is None:
         raise FieldError(f"{where}: the coordinates carry no unit; give length_unit "
                          "(m, mm or D) and, for m or mm, diameter [m]")
-    key = unit.strip()
-    if key not in LENGTH_UNITS:
-        raise FieldError(f"{where}: unknown length unit '{unit}' (expected one of m, mm, cm, D)")
-    metres = LENGTH_UNITS[key]
+    metres = LENGTH_UNITS[length_key(unit, where)]
     if metres is None:
         return 1.0, diameter
     if diameter is None:
@@ -132,10 +123,9 @@ def _length_scale(unit, *, diameter, where):
 
 def _velocity_scale(unit, names, reference_speed, attrs_speed, where, u, v, x, y):
     """Factor turning source velocities into φ, and the reference speed used."""
+    if unit is not None:
+        unit = speed_key(unit, where)
     dimensionless = unit in ("1", "-") or (unit is None and names[0].startswith("phi"))
-    if unit is not None and unit not in SPEED_UNITS:
-        raise FieldError(f"{where}: unknown velocity unit '{unit}' (expected m s-1, m/s, "
-                         "mm/s or 1 for φ)")
     to_ms = SPEED_UNITS.get(unit, 1.0) if unit else 1.0
     if dimensionless:
         rs = reference_speed if isinstance(reference_speed, int | float) else attrs_speed

@@ -3,7 +3,61 @@
 from __future__ import annotations
 
 from ..errors import FieldError
-from .gridding import LENGTH_UNITS, SPEED_UNITS
+
+#: metres per unit of the coordinates (None: already in D), by the symbols as written
+LENGTH_UNITS = {"m": 1.0, "metre": 1.0, "meter": 1.0, "meters": 1.0, "metres": 1.0,
+                "mm": 1e-3, "millimetre": 1e-3, "millimeter": 1e-3, "cm": 1e-2, "D": None,
+                "d": None, "diameter": None, "diameters": None, "1": None}
+#: m s-1 per unit of the velocities (None: already φ)
+SPEED_UNITS = {"m s-1": 1.0, "m/s": 1.0, "m s^-1": 1.0, "ms-1": 1.0, "m.s-1": 1.0,
+               "mm/s": 1e-3, "mm s-1": 1e-3, "cm/s": 1e-2, "1": None, "": None, "-": None,
+               # VTK's Tecplot reader turns '/' in a variable name into '_'
+               "m_s": 1.0, "mm_s": 1e-3}
+# unit names spelled out: unambiguous in any case and number (METRES, Millimeters)
+_LENGTH_WORDS = {f"{prefix}{root}{plural}": symbol
+                 for prefix, symbol in (("", "m"), ("milli", "mm"), ("centi", "cm"))
+                 for root in ("metre", "meter") for plural in ("", "s")}
+_LENGTH_WORDS.update(diameter="D", diameters="D")
+_SPEED_WORDS = {f"{length} per second": f"{symbol}/s"
+                for length, symbol in _LENGTH_WORDS.items() if symbol != "D"}
+_LENGTH_ACCEPTED = "m, mm, cm, D (or spelled out: metre(s)/meter(s), millimetre(s), ...)"
+_SPEED_ACCEPTED = "m/s, m s-1, mm/s, cm/s, 1 for φ (or metres per second, ...)"
+
+
+def length_key(unit, where) -> str:
+    """The key of :data:`LENGTH_UNITS` of a length unit as a file or option writes it:
+    the symbols as SI writes them (m, mm, cm; D or d), or the unit's name in any case and
+    number (Millimetres, METERS). A symbol in another case (M, MM, CM, Mm) is refused:
+    SI symbols are case-sensitive (M is mega, m metre), so MM could be millimetres or
+    megametres; an unknown unit is refused too, listing what is accepted."""
+    text = str(unit).strip()
+    if text in LENGTH_UNITS:
+        return text
+    if text.lower() in _LENGTH_WORDS:
+        return _LENGTH_WORDS[text.lower()]
+    if text.lower() in LENGTH_UNITS:
+        raise FieldError(f"{where}: length unit '{unit}' is ambiguous (unit symbols are "
+                         "case-sensitive: M is mega, m metre; MM could be millimetres or "
+                         f"megametres); write it as one of {_LENGTH_ACCEPTED}")
+    raise FieldError(f"{where}: unknown length unit '{unit}' (expected one of "
+                     f"{_LENGTH_ACCEPTED})")
+
+
+def speed_key(unit, where) -> str:
+    """The key of :data:`SPEED_UNITS` of a velocity unit (see :func:`length_key`): the
+    symbols as written, or spelled out in any case (Metres per second); a symbol in another
+    case (M/S, MM/S) is refused as ambiguous."""
+    text = str(unit).strip()
+    if text in SPEED_UNITS:
+        return text
+    if " ".join(text.lower().split()) in _SPEED_WORDS:
+        return _SPEED_WORDS[" ".join(text.lower().split())]
+    if text.lower() in SPEED_UNITS:
+        raise FieldError(f"{where}: velocity unit '{unit}' is ambiguous (unit symbols are "
+                         "case-sensitive: M is mega, m metre); write it as one of "
+                         f"{_SPEED_ACCEPTED}")
+    raise FieldError(f"{where}: unknown velocity unit '{unit}' (expected one of "
+                     f"{_SPEED_ACCEPTED})")
 
 
 def length_unit_of(option, stated, where, column="x"):
@@ -12,6 +66,8 @@ def length_unit_of(option, stated, where, column="x"):
     silently ignored (``x [m]`` read as D); so is a stated unit not known here next to
     ``length_unit``, which then cannot be checked against it (``x [MM]``)."""
     opt, own = str(option or "").strip(), str(stated or "").strip()
+    opt = length_key(opt, where) if opt else opt
+    own = _known_length(own, where) if own else own
     if opt and own and own not in LENGTH_UNITS:
         raise FieldError(f"{where}: the file states its coordinates in '{stated}' ({column}), "
                          "a length unit not known here (expected m, mm, cm or D), so "
@@ -22,7 +78,24 @@ def length_unit_of(option, stated, where, column="x"):
                          f"length_unit = '{option}' was given (the unit of {column} found in "
                          "the file); remove length_unit (the file's unit is used) or correct "
                          "the file")
-    return option or stated
+    return opt or own or option or stated
+
+
+def _known_length(text, where):
+    return _known(text, where, "length")
+
+
+def _known(text, where, what):
+    """``text`` as its table's key where it is one (spelled out in any case included); an
+    ambiguous symbol (MM, M/S) is refused; an unknown unit is kept as written (the reader
+    that needs it says so)."""
+    table, key = (LENGTH_UNITS, length_key) if what == "length" else (SPEED_UNITS, speed_key)
+    try:
+        return key(text, where)
+    except FieldError:
+        if text.lower() in table:
+            raise
+        return text
 
 
 def common_unit(stated, where, what):
@@ -35,6 +108,8 @@ def common_unit(stated, where, what):
     ``m s-1``) agree."""
     table = LENGTH_UNITS if what == "length" else SPEED_UNITS
     given = {c: str(u).strip() for c, u in stated.items() if u is not None and str(u).strip()}
+    # spelled-out names (millimetres, METERS) as their symbols; ambiguous ones refused
+    given = {c: _known(u, f"{where} ({c})", what) for c, u in given.items()}
     if not given:
         return None
     first = next(iter(given.values()))
