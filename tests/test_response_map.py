@@ -17,7 +17,7 @@ import wakeflutter as wf
 from wakeflutter.case.toml import to_toml
 from wakeflutter.cli.main import main
 from wakeflutter.errors import CaseError, UsageError
-from wakeflutter.response_map import response_map
+from wakeflutter.response_map import ResponseMapper, response_map
 from wakeflutter.runner import run_response_map
 
 from .helpers import drake_case
@@ -246,3 +246,22 @@ def test_a_response_map_too_large_is_refused_before_allocation(tmp_path):
     with pytest.raises(CaseError, match="exceeds the limit"):
         run_response_map(c, tmp_path / "big.nc", [5.0, 6.0, 7.0])
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_response_map_of_days_is_refused_naming_the_time(tmp_path, capsys):
+    """3000 x 3000 positions at one speed (9e6 RMS values, under the memory limit) started
+    without a word, days of work; now refused before any position with the least time
+    it would take (9e6 / 28 positions/s, the fastest measured: 3.72 days)."""
+    c = turbulent()
+    c["map"]["x"] = {"start": 4.0, "stop": 24.0, "num": 3000}
+    c["map"]["y"] = {"start": -3.0, "stop": 3.0, "num": 3000}
+    days = (r"response map of \[map\] x, y: 9e\+06 positions would take at least "
+            r"3\.72 days .*exceeds the limit of 500,000")
+    mapper = ResponseMapper(c, [5.0])
+    with pytest.raises(CaseError, match=days):          # the check, before any position
+        mapper.check_size(np.linspace(4, 24, 3000), np.linspace(-3, 3, 3000))
+    with pytest.raises(CaseError, match=days):
+        run_response_map(c, tmp_path / "big.nc", [5.0])
+    assert list(tmp_path.iterdir()) == []
+    # at the limit it is accepted (the positions' check only; the run itself not made)
+    mapper.check_size(np.linspace(4, 24, 1000), np.linspace(-3, 3, 500))

@@ -18,6 +18,12 @@ MAX_SWEEP_COMBINATIONS = 10_000
 MAX_RESPONSE_FREQUENCIES = 200_000
 # samples of a time-domain simulation (one float per degree of freedom and sample)
 MAX_TIME_SAMPLES = 10_000_000
+# positions of one response map: each is a buffeting computation of its own (measured
+# 28 positions/s for a section, 5.6/s for a 24-strip span, README), so 500 000 are at
+# least 5 h, a span's a day; beyond that a map is split into several resumable runs
+MAX_RESPONSE_MAP_POSITIONS = 500_000
+#: the least time one response-map position takes [s]: the fastest measured, a section
+RESPONSE_MAP_SECONDS_PER_POSITION = 1 / 28
 
 _BYTES_PER = {"positions": 60, "combinations": 60, "frequencies": 8 * 3 * 60,
               "spectral points": 8 * 3 * 4, "samples": 8 * 6}
@@ -38,3 +44,22 @@ def check_size(where: str, count: float, limit: int, unit: str, hint: str,
         est = _human(count * _BYTES_PER.get(unit, 8))
         raise error(f"{where}: {count:.4g} {unit} (about {est} of memory) exceeds the limit "
                     f"of {limit:,} {unit}; {hint}")
+
+
+def human_duration(seconds: float) -> str:
+    """``seconds`` as the largest fitting unit (s, min, h, days), three digits."""
+    for unit, size in (("days", 86400.0), ("h", 3600.0), ("min", 60.0)):
+        if seconds >= size:
+            return f"{seconds / size:.3g} {unit}"
+    return f"{seconds:.3g} s"
+
+
+def check_duration(where: str, count: float, limit: int, unit: str, seconds_each: float,
+                   hint: str, error=UsageError) -> None:
+    """Refuse ``count`` items beyond ``limit`` where each takes at least ``seconds_each``
+    [s] of computation, naming the estimate of the time."""
+    if count > limit:
+        raise error(f"{where}: {count:.4g} {unit} would take at least "
+                    f"{human_duration(count * seconds_each)} of computation (about "
+                    f"{seconds_each:.2g} s each), which exceeds the limit of {limit:,} "
+                    f"{unit} (about {human_duration(limit * seconds_each)}); {hint}")

@@ -19,7 +19,13 @@ from .engine.span import strip_positions
 from .errors import CaseError, DataError, FieldError
 from .io.cf import history_line, label_coordinate, write_cf
 from .io.wake_spectra import local_spectra_rows, read_statistics
-from .limits import MAX_MAP_POSITIONS, check_size
+from .limits import (
+    MAX_MAP_POSITIONS,
+    MAX_RESPONSE_MAP_POSITIONS,
+    RESPONSE_MAP_SECONDS_PER_POSITION,
+    check_duration,
+    check_size,
+)
 from .maps import grid_axis, map_positions, position_coords
 from .model import build_model
 from .response import (
@@ -89,7 +95,13 @@ class ResponseMapper:
     def check_size(self, xs, ys) -> None:
         """Refuse, before allocating, a map of more RMS values than a stability map may
         have positions (speeds x components x positions)."""
-        n = self.speeds.size * len(self.components) * np.size(xs) * np.size(ys)
+        positions = np.size(xs) * np.size(ys)
+        check_duration(f"{self.model.case.source}: response map of [map] x, y", positions,
+                       MAX_RESPONSE_MAP_POSITIONS, "positions",
+                       RESPONSE_MAP_SECONDS_PER_POSITION,
+                       "split it into several runs (smaller regions or coarser num)",
+                       error=CaseError)
+        n = self.speeds.size * len(self.components) * positions
         check_size(f"{self.model.case.source}: response map (speeds x components x "
                    "positions)", n, MAX_MAP_POSITIONS, "values",
                    "fewer speeds or positions, or several runs", error=CaseError)
