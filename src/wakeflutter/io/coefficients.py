@@ -81,8 +81,9 @@ def read_coefficients(path, *, frame=None, angle_unit=None, extrapolate=False,
     else:
         raise CoefficientError(f"{where}: unknown angle unit '{unit}' (deg or rad)")
     alpha = table.numeric(columns[an][0]) * factor
+    suspect = None
     if angle_unit is None and not columns[an][1]:
-        _refuse_radians_as_degrees(where, str(columns[an][0]), alpha / factor)
+        suspect = _refuse_radians_as_degrees(where, str(columns[an][0]), alpha / factor)
     wind = find(CD_NAMES), find(CL_NAMES)
     body = find(CX_NAMES), find(CY_NAMES)
     if frame is None:
@@ -140,6 +141,8 @@ def read_coefficients(path, *, frame=None, angle_unit=None, extrapolate=False,
                                    "more than a full circle")
     elif _is_periodic_grid(alpha):
         periodic = True
+    if suspect:                # a table otherwise accepted: one warning, not before an error
+        warnings.warn(suspect, stacklevel=2)
     return Tabulated(alpha=alpha, cd=cd, cl=cl, cm=cm, periodic=periodic,
                      extrapolate=extrapolate, source=where, smoothing=smoothing)
 
@@ -151,14 +154,14 @@ AMBIGUOUS_ANGLE_BOUND = math.pi / 2 * (1 + 1e-3)
 SUSPECT_ANGLE_BOUND = 2 * math.pi * (1 + 1e-3)
 
 
-def _refuse_radians_as_degrees(where: str, column: str, raw) -> None:
+def _refuse_radians_as_degrees(where: str, column: str, raw) -> str | None:
     """A column without a unit is in degrees; one spanning π/2, π or 2π "degrees" is a
     table in radians read 57 times too fine (a silently wrong section): refused. So is one
     whose |α| never exceeds π/2 (radians or a ±1.6° table: ambiguous); within ±2π it is
-    read in degrees with a warning."""
+    read in degrees with a warning (returned here, given once the table is read)."""
     finite = raw[np.isfinite(raw)]
     if finite.size < 2:
-        return
+        return None
     span = float(np.ptp(finite))
     fix = "name the unit in its header ('alpha [rad]' or 'alpha [deg]')"
     for name, ref in (("pi/2", math.pi / 2), ("pi", math.pi), ("2 pi", 2 * math.pi)):
@@ -173,9 +176,9 @@ def _refuse_radians_as_degrees(where: str, column: str, raw) -> None:
             "(never beyond pi/2): radians or a table within ±1.6 degrees? "
             f"The unit cannot be told from the numbers; {fix}")
     if largest <= SUSPECT_ANGLE_BOUND:
-        warnings.warn(f"{where}: the angle column '{column}' has no unit and |angle| <= "
-                      f"{largest:.6g} (within 2 pi): read in degrees; if these are radians, "
-                      f"{fix}", stacklevel=3)
+        return (f"{where}: the angle column '{column}' has no unit and |angle| <= "
+                f"{largest:.6g} (within 2 pi): read in degrees; if these are radians, {fix}")
+    return None
 
 
 def _is_periodic_grid(alpha) -> bool:
