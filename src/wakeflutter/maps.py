@@ -334,8 +334,7 @@ def _single_map(case, xs, ys, chunk_size, progress, bar=None):
             bar.update(stop - start)
     if own_bar and bar is not None:
         bar.close()
-    shape = gy.shape
-    return map_dataset(model, xs, ys, {k: v.reshape(shape) for k, v in out.items()})
+    return map_dataset(model, xs, ys, {k: v.reshape(gy.shape) for k, v in out.items()})
 
 
 def _progress(progress, n, n_chunks):
