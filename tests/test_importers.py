@@ -8,6 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import xarray as xr
+from scipy.interpolate import RectBivariateSpline
 
 import wakeflutter as wf
 from wakeflutter.core.fields import FIELD_KEYS, GaussianWake, Sink
@@ -152,23 +153,32 @@ def test_regridding_leaves_far_nodes_missing(tmp_path):
     assert np.isfinite(ds.phi_x.sel(x=slice(0.5, 3.0)).values).all()
 
 
-def test_nan_hole_marks_exactly_the_affected_positions():
+def test_nan_hole_marks_the_stencil_and_the_margin_of_every_gap():
     x, y, _, _, px, py = sample(WAKE, 0.25)
+    ref = RectBivariateSpline(y, x, px, kx=3, ky=3, s=0)     # the complete nodes
     px = px.copy()
     holes = [(7, 10), (8, 10), (3, 20)]
     for j, i in holes:
         px[j, i] = np.nan
     ds = wf.io.fields.canonical_field(x, y, px, py, diameter=0.03, reference_speed=1.0)
     opened = wf.open_field(ds)
-    # every cell centre, and the independent rule: NaN iff the 4x4 node stencil
-    # (i-1 .. i+2, j-1 .. j+2) of the cell holds a hole
     xc, yc = 0.5 * (x[:-1] + x[1:]), 0.5 * (y[:-1] + y[1:])
     gx, gy = np.meshgrid(xc, yc)
     got = opened.evaluate(gx, gy)["phi_x"]
-    expect = np.zeros(gx.shape, dtype=bool)
+    # every cell whose 4x4 node stencil (i-1 .. i+2, j-1 .. j+2) holds a hole is NaN
+    stencil = np.zeros(gx.shape, dtype=bool)
     for j, i in holes:
-        expect[max(j - 2, 0):j + 2, max(i - 2, 0):i + 2] = True
-    np.testing.assert_array_equal(np.isnan(got), expect)
+        stencil[max(j - 2, 0):j + 2, max(i - 2, 0):i + 2] = True
+    assert np.isnan(got[stencil]).all()
+    # beyond it the spline answers only where the fill (within the range R of φx) moves
+    # it by at most 1e-3 R (tests/test_gap_margin.py), and cells 10 nodes away answer
+    ok = np.isfinite(got)
+    spread = np.nanmax(px) - np.nanmin(px)
+    assert np.abs(got[ok] - ref.ev(gy[ok], gx[ok])).max() <= 1e-3 * spread
+    far = np.ones(gx.shape, dtype=bool)
+    for j, i in holes:
+        far[max(j - 10, 0):j + 10, max(i - 10, 0):i + 10] = False
+    assert far.any() and ok[far].all()
     # outside the grid: NaN, never extrapolated
     assert np.isnan(opened.evaluate(np.array([x[0] - 0.01, x[-1] + 0.01]),
                                     np.array([0.0, 0.0]))["phi_x"]).all()

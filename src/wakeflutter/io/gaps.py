@@ -1,7 +1,8 @@
 """Small gaps in a gridded field: isolated invalid vectors filled, counted; holes kept.
 
-PIV exports lose single vectors to outliers; every missing node costs the map the 4 x 4
-cells whose cubic stencil it touches. Holes of at most :data:`FILL_MAX_NODES` nodes that
+PIV exports lose single vectors to outliers; every missing node costs the map its cubic
+stencil and the margin where the spline's fill of it still weighs (about 6 nodes each
+way, :mod:`.gap_margin`). Holes of at most :data:`FILL_MAX_NODES` nodes that
 do not touch the grid's edge are filled by harmonic (Laplace) inpainting; larger holes
 and holes on the edge stay missing (no data in a map).
 """

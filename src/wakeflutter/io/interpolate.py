@@ -1,7 +1,9 @@
 """Bicubic-spline interpolation of a canonical field with analytic gradients.
 
 :class:`InterpolatedField` answers ``evaluate(x, y)`` like the analytic fields; missing
-nodes make the queries whose cubic stencil touches them NaN, never extrapolated.
+nodes make NaN every query on which a filled gap weighs more than
+:data:`~.gap_margin.GAP_INFLUENCE_LIMIT` (the gap's 4 x 4 stencil and a margin around it,
+see :mod:`.gap_margin`); queries outside the grid are NaN too, never extrapolated.
 """
 
 from __future__ import annotations
@@ -10,6 +12,7 @@ import numpy as np
 import xarray as xr
 
 from ..errors import FieldError
+from .gap_margin import gap_margin_cells
 
 
 class InterpolatedField:
@@ -21,9 +24,13 @@ class InterpolatedField:
     ``s = n σ²`` (n grid nodes), FITPACK's own rule for data with that noise.
 
     Missing nodes (NaN) are filled for the fit (by the nearest valid neighbours along
-    the grid) and every query whose 4 x 4 stencil of nodes — the support of the cubic
-    B-splines at that point — contains a missing node returns NaN, as does every query
-    outside the grid: values are never extrapolated.
+    the grid). The spline is global, so the fill reaches beyond the gap: every query
+    returns NaN where its 4 x 4 stencil of nodes contains a missing node, or where the
+    filled values weigh more than ``GAP_INFLUENCE_LIMIT`` in φ or in h × its gradient
+    (a rigorous per-cell bound, :func:`.gap_margin.gap_influence`; about 6 nodes around
+    a gap), as does every query outside the grid: values are never extrapolated.
+    ``no_data_cells`` is the resulting (y, x) cell mask. Smoothing with missing nodes is
+    refused (:class:`FieldError`): the fill would enter the whole least-squares fit.
     """
 
     def __init__(self, ds: xr.Dataset, smoothing=None, source="<dataset>",
@@ -49,13 +56,24 @@ class InterpolatedField:
             arrays[v] = a
         if missing.all():
             raise FieldError(f"{source}: every value is missing")
+        if smoothing and missing.any():
+            raise FieldError(
+                f"{source}: smoothing = {smoothing:g} with {int(missing.sum())} missing "
+                "node(s): the values filled into a gap would enter the whole least-squares "
+                "fit (FITPACK picks its knots from every node), so no position would be free "
+                "of them; expected a field without gaps for smoothing: fill small holes "
+                "(fill = true, holes of at most 4 nodes), cut the gaps off with region, or "
+                "use smoothing = 0")
         self.missing = missing
         self._bad_cells = _dilate_cells(missing)
+        if missing.any():
+            self._bad_cells |= gap_margin_cells(self.x, self.y, missing)
         self._splines = {}
         for v, a in arrays.items():
             filled = _fill_missing(a, missing)
             s = 0.0 if not smoothing else float(smoothing) ** 2 * a.size
             self._splines[v] = RectBivariateSpline(self.y, self.x, filled, kx=3, ky=3, s=s)
+        self.no_data_cells = self._bad_cells
         self._fast = _BicubicEvaluator(self._splines, self.x, self.y)
         self._uniform_x = bool(np.allclose(np.diff(self.x), np.diff(self.x)[0], rtol=1e-9))
         self._uniform_y = bool(np.allclose(np.diff(self.y), np.diff(self.y)[0], rtol=1e-9))

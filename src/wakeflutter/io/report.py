@@ -9,7 +9,8 @@ from .interpolate import InterpolatedField
 
 
 def field_report(ds: xr.Dataset, source: str = "") -> dict:
-    """Grid, spacing, ranges, extremes, missing fraction and continuity residual.
+    """Grid, spacing, ranges, extremes, missing fraction, the share of cells without data
+    (a gap's stencil and margin, docs/theory.md §11) and continuity residual.
 
     The continuity residual ∂φx/∂x + ∂φy/∂y of the interpolated field is evaluated at the
     cell centres; an incompressible 2-D mean flow has it near zero, so a large value points
@@ -41,6 +42,7 @@ def field_report(ds: xr.Dataset, source: str = "") -> dict:
         "phi_y_abs_max": {"value": float(abs(py[jy, iy])), "x": float(x[iy]),
                           "y": float(y[jy])},
         "missing_fraction": float(1 - finite.mean()),
+        "no_data_cell_fraction": float(field.no_data_cells.mean()),
         "continuity_residual_rms": float(np.sqrt(np.nanmean(div**2))),
         "continuity_residual_max": float(np.nanmax(np.abs(div))),
         "gradient_rms": float(np.sqrt(np.nanmean(grad**2))),
@@ -74,6 +76,8 @@ def format_report(r: dict) -> str:
         f"missing          {100 * r['missing_fraction']:.2f} % ({r['masked_samples']} "
         f"sample(s) marked invalid in the file; {r['filled_nodes']} small-gap node(s) "
         f"filled{' (fill off)' if r['fill_method'].startswith('none') else ''})",
+        f"no data          {100 * r['no_data_cell_fraction']:.2f} % of the cells (gaps, "
+        "their stencils and the margin where filled values weigh > 1e-3)",
         f"continuity       d(phi_x)/dx + d(phi_y)/dy: rms {r['continuity_residual_rms']:.3g}, "
         f"max {r['continuity_residual_max']:.3g} per D (gradient rms "
         f"{r['gradient_rms']:.3g} per D)",
