@@ -73,11 +73,28 @@ def test_mirror_symmetric_bundle_gives_a_mirror_symmetric_map():
     ({"wakes": [{"file": "a.nc", "diameter": 1.0, "offset": [0, 0]},
                 {"file": "b.nc", "diameter": 2.0, "offset": [0, 5]}]},
      "different diameter"),
+    # one entry's diameter was applied to both wakes (the other's D is the conductor's)
+    ({"wakes": [{"file": "can.nc", "offset": [0, 0]},
+                {"file": "can.nc", "diameter": 0.05, "offset": [0, 0.5]}]},
+     r"wakes\[1\] gives diameter = 0.05 m but wakes\[0\] gives none, so takes the "
+     r"conductor's diameter = 0.0281 m"),
+    ({"wakes": [{"model": "gaussian-wake", "offset": [0, 0]},
+                {"file": "can.nc", "diameter": 0.05, "offset": [0, 0.5]}]},
+     r"wakes\[1\] gives diameter = 0.05 m but wakes\[0\] is analytic"),
 ])
 def test_bad_wakes_are_case_errors(field, message):
     case = {**QUAD, "field": field}
     with pytest.raises(CaseError, match=message):
         wf.load_case(case)
+
+
+def test_wakes_agreeing_on_the_conductors_diameter_are_accepted():
+    """A file entry giving the conductor's own diameter beside one giving none: one D."""
+    case = {**QUAD, "field": {"wakes": [
+        {"file": "can.nc", "offset": [0, 0]},
+        {"file": "can.nc", "diameter": DRAKE["diameter"], "offset": [0, 0.5]},
+        {"model": "gaussian-wake", "offset": [0, -8]}]}}
+    assert len(wf.load_case(case)["field"]["wakes"]) == 3
 
 
 def test_quasi_steady_flags_mark_low_reduced_velocity_and_the_near_wake():

@@ -29,7 +29,7 @@ from .rules import (
     check_unused_across,
     check_wake_lift,
 )
-from .schema import EMPTY_MEANS_ABSENT, OPTIONAL_TABLES, SCHEMA, check_field
+from .schema import EMPTY_MEANS_ABSENT, OPTIONAL_TABLES, SCHEMA, check_field, check_wake_diameters
 from .toml import to_toml
 
 __all__ = ["BUILTIN_CASES", "SCHEMA", "Case", "Key", "case_files", "default_case_path", "load_case",
@@ -245,6 +245,7 @@ def validate(data: dict, source: str = "<mapping>", base_dir: Path | None = None
     if out["turbulence"]:
         check_turbulence(where0, out["turbulence"])
     check_field(where0, out["field"])
+    check_wake_diameters(where0, out["field"], out["conductor"])
     check_wake_lift(where0, out["conductor"], out["map"]["route"])
     if out["map"]["route"] == "force-field" and "force_field" not in out["map"]:
         raise CaseError(f"{where0}: [map] route = \"force-field\" needs force_field = "

@@ -300,6 +300,26 @@ def _wakes(where, value):
     return out
 
 
+def check_wake_diameters(where, field, conductor):
+    """Refuse ``[[field.wakes]]`` whose entries stand for different diameters D: a file
+    entry without ``diameter`` and every analytic entry are in the conductor's."""
+    if "wakes" not in field:
+        return
+    own = conductor["diameter"]
+    implied = [(i, e["diameter"], "gives") if "diameter" in e else
+               (i, own, "gives none, so takes the conductor's" if "file" in e
+                else "is analytic, in the conductor's")
+               for i, e in enumerate(field["wakes"])]
+    first = implied[0]
+    for entry in implied[1:]:
+        if entry[1] != first[1]:
+            a, b = sorted((first, entry), key=lambda e: e[2] != "gives")   # the giver first
+            raise CaseError(
+                f"{where}: [field] wakes[{a[0]}] {a[2]} diameter = {a[1]:g} m but "
+                f"wakes[{b[0]}] {b[2]} diameter = {b[1]:g} m; the map has one length unit D: "
+                "give every file entry the same diameter, or none (the conductor's)")
+
+
 def check_field(where, f, entry=False):
     label = where if entry else f"{where}: [field]"
     if "wakes" in f:
