@@ -15,6 +15,8 @@ import pytest
 from scipy.interpolate import RectBivariateSpline
 
 import wakeflutter as wf
+from wakeflutter.cli.main import main
+from wakeflutter.engine.reasons import NoData
 from wakeflutter.errors import FieldError
 from wakeflutter.io import interpolate
 from wakeflutter.io.report import field_report, format_report
@@ -126,3 +128,38 @@ def test_field_info_reports_the_cells_without_data():
     assert report["no_data_cell_fraction"] == pytest.approx(share, abs=1e-12)
     assert 0.05 < share < 0.9
     assert "no data " in format_report(report)
+
+
+def _write_csv(path, x, y, u, v):
+    gx, gy = np.meshgrid(x, y)
+    rows = np.column_stack([gx.ravel(), gy.ravel(), u.ravel(), v.ravel()])
+    np.savetxt(path, rows, delimiter=",", header="x,y,u,v", comments="")
+
+
+def test_map_marks_the_margin_no_data_and_import_says_so(tmp_path, capsys):
+    """The attack's case on a grid large enough to have positions beyond the margin: the
+    position two nodes past the gap (V_cr was 6.8 % off) is no data for lack of data;
+    one far away has the complete field's result; 'field import' names the cost."""
+    x, y, u, v, hole, _ = _holed()
+    _write_csv(tmp_path / "holes.csv", x, y, np.where(hole, np.nan, u), v)
+    _write_csv(tmp_path / "full.csv", x, y, u, v)
+    conductor = {"diameter": 0.0281, "mass": 1.628, "frequencies": [1.0, 1.1],
+                 "damping_ratios": [0.005, 0.005], "axis_angle": 10.0, "drag_coefficient": 1.0}
+    maps = {}
+    for name in ("holes", "full"):
+        case = {"conductor": conductor,
+                "field": {"file": str(tmp_path / f"{name}.csv"), "length_unit": "D",
+                          "reference_speed": 1.0},
+                "map": {"speed_max": 60.0, "x": [13.0, 30.0], "y": [-1.5]}}
+        maps[name] = wf.stability_map(case)
+    holes, full = maps["holes"], maps["full"]
+    reason = holes.no_data_reason.sel(x=13.0, y=-1.5).item()
+    assert reason == NoData.OUTSIDE
+    assert np.isnan(holes.critical_speed.sel(x=13.0, y=-1.5).item())
+    # 19 nodes past the gap the bound is ~1e-3 x 0.27^10 of the fill error: same result
+    far, ref = (m.critical_speed.sel(x=30.0, y=-1.5).item() for m in (holes, full))
+    assert np.isfinite(ref) and far == pytest.approx(ref, rel=1e-6)
+    capsys.readouterr()
+    assert main(["field", "import", str(tmp_path / "holes.csv"), "--length-unit", "D",
+                 "--reference-speed", "1", "-o", str(tmp_path / "h.nc")]) == 0
+    assert f"{int(hole.sum())} node(s) missing" in capsys.readouterr().out

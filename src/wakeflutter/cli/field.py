@@ -8,6 +8,7 @@ import json
 import warnings
 from pathlib import Path
 
+import numpy as np
 import xarray as xr
 
 from ..errors import UsageError
@@ -174,7 +175,17 @@ def cmd_field_import(args) -> int:
     print(f"wrote {args.output}: {ds.sizes['y']} x {ds.sizes['x']} grid, "
           f"x {float(ds.x[0]):g}..{float(ds.x[-1]):g} D, "
           f"y {float(ds.y[0]):g}..{float(ds.y[-1]):g} D")
+    _print_gap_note(ds)
     return 0
+
+
+def _print_gap_note(ds: xr.Dataset) -> None:
+    """Say what missing nodes cost: their stencils and the margin where the spline's fill
+    of them still weighs (docs/theory.md §11), as ``field info`` reports it."""
+    missing = int((~(np.isfinite(ds["phi_x"].values) & np.isfinite(ds["phi_y"].values))).sum())
+    if missing:
+        print(f"{missing} node(s) missing: positions within about 6 to 9 nodes of a gap are "
+              "no data; 'wakeflutter field info' gives the share of cells without data")
 
 
 def _warn_if_statistics_dropped(source) -> None:
@@ -225,6 +236,7 @@ def _import_sequence(args, opts: dict) -> int:
     print(f"wrote {args.output}: {ds.sizes['y']} x {ds.sizes['x']} grid, "
           f"x {float(ds.x[0]):g}..{float(ds.x[-1]):g} D, "
           f"y {float(ds.y[0]):g}..{float(ds.y[-1]):g} D; mean of a sequence")
+    _print_gap_note(ds)
     for line in statistics_info(ds):
         print(line)
     return 0
