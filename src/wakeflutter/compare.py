@@ -10,9 +10,10 @@ from __future__ import annotations
 import numpy as np
 import xarray as xr
 
+from ._version import __version__
 from .errors import DataError
 from .io.cf import cf_globals, write_cf
-from .io.mapfile import flag_codes
+from .io.mapfile import PER_COMBINATION, flag_codes, value_text
 from .maps import summarize
 
 GRID_RTOL = 1e-9        # coordinates equal to this relative tolerance: the same grid
@@ -85,12 +86,15 @@ def compare_maps(a: xr.Dataset, b: xr.Dataset, names=("A", "B")) -> xr.Dataset:
         speed of each (``lowest_a``/``lowest_b`` [m s-1] and where) and its change, the
         counts, and ``comparison_note`` (same grid or interpolated).
     """
-    sa, sb = a.attrs.get("speed_max"), b.attrs.get("speed_max")
-    if sa is not None and sb is not None and float(sa) != float(sb):
+    sa, sb = _speed_max(a), _speed_max(b)
+    differ = None if sa is None or sb is None or sa.shape != sb.shape else \
+        np.flatnonzero(sa.ravel() != sb.ravel())
+    if differ is not None and differ.size:       # else align refuses different sweeps
+        k = differ[0]
         raise DataError(f"the maps searched different speed ranges ({names[0]}: up to "
-                        f"{float(sa):g} m/s, {names[1]}: up to {float(sb):g} m/s): a position "
-                        "stable in one may be unstable above the other's limit; map both with "
-                        "the same [map] speed_max")
+                        f"{sa.ravel()[k]:g} m/s, {names[1]}: up to {sb.ravel()[k]:g} m/s): a "
+                        "position stable in one may be unstable above the other's limit; map "
+                        "both with the same [map] speed_max")
     b_on_a, note = align(a, b, names)
     vca = a["critical_speed"]
     vcb = b_on_a["critical_speed"]
@@ -127,13 +131,56 @@ def compare_maps(a: xr.Dataset, b: xr.Dataset, names=("A", "B")) -> xr.Dataset:
         if low:
             keys = ["x", "y"] + [k for k in low if k not in (
                 "x", "y", "speed", "instability", "frequency", "reduced_velocity", "mode")]
-            attrs[f"lowest_{tag}_at"] = ", ".join(f"{k} = {low[k]:g}" for k in keys)
+            attrs[f"lowest_{tag}_at"] = ", ".join(f"{k} = {value_text(low[k])}" for k in keys)
+            # the values themselves (a bool as 0/1): what a reader selects the panel by
+            attrs.update({f"lowest_{tag}_{k}": float(low[k])
+                          for k in ("x", "y", *ka.dims) if k in low})
     attrs["lowest_change"] = attrs["lowest_b"] - attrs["lowest_a"]
     attrs["lowest_change_units"] = "m s-1"
     attrs["lowest_ratio"] = attrs["lowest_b"] / attrs["lowest_a"] \
         if np.isfinite(attrs["lowest_a"]) else np.nan
     out.attrs.update(attrs)
+    out.attrs.update(_provenance(a, b, names))
     return cf_globals(out, title=f"comparison of {names[1]} with {names[0]}")
+
+
+def _speed_max(ds: xr.Dataset) -> np.ndarray | None:
+    """``speed_max`` [m s-1] of each combination of a map (on its swept dimensions, the
+    last fastest), None where the file does not say."""
+    dims = [d for d in ds["critical_speed"].dims if d not in ("y", "x")]
+    shape = tuple(ds.sizes[d] for d in dims)
+    at = ds.attrs.get("speed_max")
+    if "speed_max" in ds.coords or (isinstance(at, str) and at.startswith(PER_COMBINATION)):
+        name = "speed_max" if "speed_max" in ds.coords else at[len(PER_COMBINATION):].split()[0]
+        if name not in ds.variables:
+            return None
+        template = xr.DataArray(np.zeros(shape), dims=dims)
+        return np.asarray(ds[name].broadcast_like(template).transpose(*dims).values, float)
+    return None if at is None else np.full(shape, float(at))
+
+
+def _provenance(a: xr.Dataset, b: xr.Dataset, names) -> dict:
+    """What the comparison was made from: each map's ``case_toml``, ``case_file``,
+    ``wakeflutter_version``, ``field`` and ``section`` (suffixed ``_a``, ``_b``), this
+    package's version, and A's wake-making bodies and near-wake distance (drawn on the
+    figure: the comparison is on A's grid), B's bodies where they differ."""
+    out = {"wakeflutter_version": __version__}
+    for tag, m in (("a", a), ("b", b)):
+        for key in ("case_toml", "case_file", "wakeflutter_version", "field", "section"):
+            if key in m.attrs:
+                out[f"{key}_{tag}"] = m.attrs[key]
+    out["map_names"] = f"{names[0]} (a), {names[1]} (b)"
+    if "wake_bodies" in a.attrs:
+        out["wake_bodies"] = a.attrs["wake_bodies"]
+        out["wake_bodies_comment"] = f"[x, y] [D] of each wake-making body of {names[0]}"
+    if "wake_bodies" in b.attrs and b.attrs["wake_bodies"] != a.attrs.get("wake_bodies"):
+        out["wake_bodies_b"] = b.attrs["wake_bodies"]
+    if "quasi_steady_flags" in a:
+        near = a["quasi_steady_flags"].attrs.get("near_wake_distance")
+        if near is not None:
+            out["near_wake_distance"] = near
+            out["near_wake_distance_units"] = "1"
+    return out
 
 
 def transitions(cmp: xr.Dataset) -> dict:

@@ -33,8 +33,9 @@ from .engine import (
 )
 from .errors import CaseError
 from .io.cf import REFERENCES, history_line, institution, write_cf
-from .io.mapfile import confidence_counts
-from .model import Model, build_model
+from .io.mapfile import confidence_counts, mark_per_combination, scalar, value_text
+from .io.mapfile import flatten_sweep as flatten_sweep
+from .model import Model, build_model, provenance
 from .model.build import build_structure
 from .parallel import (
     STRUCTURE_KEYS,
@@ -250,7 +251,8 @@ def structure_sweep_dataset(sw: Sweep, xs, ys, arrays: dict) -> xr.Dataset:
         out = out.assign_coords({d: (d, np.asarray(sweep[k]), {
             "long_name": k, "units": _sweep_units(k)})})
     out.attrs["sweep"] = ", ".join(sw.names)
-    return out
+    return mark_per_combination(out, [{"": {"reference_frequency": s.reference_frequency}}
+                                      for s in sw.structures], dims, shape)
 
 
 def stack_sweep(maps: list, sweep: dict, names: list) -> xr.Dataset:
@@ -265,9 +267,9 @@ def stack_sweep(maps: list, sweep: dict, names: list) -> xr.Dataset:
             "long_name": k, "units": _sweep_units(k)})})
     out = out.drop_vars("_combo", errors="ignore")
     out.attrs["sweep"] = ", ".join(names)
-    if "map.confidence_threshold" in names:   # not the first combination's: the coordinate
-        for at in (out.attrs, out["field_confidence"].attrs):
-            at["confidence_threshold"] = "per combination: the confidence_threshold coordinate"
+    # not the first combination's values: each combination's (a swept speed_max, ...)
+    mark_per_combination(out, [{"": m.attrs, **{v: m[v].attrs for v in m.data_vars}}
+                               for m in maps], dims, shape)
     return out.transpose(*dims, "y", "x")
 
 
@@ -395,14 +397,10 @@ def map_dataset(model: Model, xs, ys, arrays: dict) -> xr.Dataset:
             "source": f"wakeflutter {__version__}",
             "history": history_line(),
             "references": REFERENCES,
-            "case_toml": case.text,
-            "case_file": case.source,
-            "wakeflutter_version": __version__,
+            **provenance(model),
             "speed_max": model.speed_max,
             "speed_max_units": "m s-1",
             "route": case["map"]["route"],
-            "field": model.field.describe(),
-            "section": model.section.describe(),
             "reference_frequency": f1,
             "conductor_diameter": model.conductor_diameter,
         },
@@ -507,7 +505,7 @@ def summarize(ds: xr.Dataset) -> dict:
         vc = np.where(has, ds["critical_speed"].values, np.inf)
         idx = np.unravel_index(int(np.argmin(vc)), vc.shape)
         dims = ds["critical_speed"].dims
-        where = {d: float(ds[d].values[i]) for d, i in zip(dims, idx, strict=True)}
+        where = {d: scalar(ds[d].values[i]) for d, i in zip(dims, idx, strict=True)}
         out["lowest_critical_speed"] = {
             "speed": float(vc[idx]), **where,
             "instability": stability.INSTABILITY_NAMES[int(kind[idx])],
@@ -545,7 +543,7 @@ def format_summary(summary: dict) -> str:
             f"{k.replace('_', ' ')}: {v}" for k, v in summary["no_data_reasons"].items()))
     low = summary["lowest_critical_speed"]
     if low:
-        extra = "".join(f", {k} = {v:g}" for k, v in low.items() if k not in
+        extra = "".join(f", {k} = {value_text(v)}" for k, v in low.items() if k not in
                         ("speed", "x", "y", "instability", "frequency", "reduced_velocity",
                          "quasi_steady_flags"))
         lines.append(f"lowest critical  {low['speed']:.4g} m/s at x = {low['x']:.4g} D, "
@@ -564,7 +562,7 @@ def format_summary(summary: dict) -> str:
     conf = summary.get("field_confidence")
     for c in ([] if not conf else [conf] if conf["threshold"] is not None
               else conf["combinations"]):
-        at = ", ".join(f"{k} = {v:g}" for k, v in c.get("at", {}).items())
+        at = ", ".join(f"{k} = {value_text(v)}" for k, v in c.get("at", {}).items())
         lines.append(f"field confidence {at + ': ' if at else ''}{c['converged']} converged "
                      f"between the averaging window's halves; critical speed changed by > "
                      f"{100 * c['threshold']:g} %: {c['critical_speed_changed']}, kind "
@@ -585,33 +583,6 @@ def write_map(ds: xr.Dataset, path) -> None:
     """Write a map to netCDF-4 with compression, atomically."""
     write_cf(ds, path, nan_fill=("critical_speed", "onset_frequency", "reduced_velocity",
                                  "deflected_x", "deflected_y", "critical_speed_spread"))
-
-
-def flatten_sweep(ds: xr.Dataset) -> xr.Dataset:
-    """A sweep map with its swept dimensions folded into one, ``sweep_case`` (the
-    combinations in order, the last parameter fastest): every variable on
-    (sweep_case, y, x), each swept parameter an auxiliary coordinate on ``sweep_case``.
-
-    For viewers that read at most three dimensions (ParaView's NetCDF CF reader refuses
-    variables of more than 3 dimensions unless the first is time). A map without a sweep
-    is returned as it is.
-    """
-    dims = [d for d in ds["critical_speed"].dims if d not in ("y", "x")]
-    if not dims:
-        return ds
-    names = list(dims)
-    shape = [ds.sizes[d] for d in names]
-    grids = np.meshgrid(*(ds[d].values for d in names), indexing="ij")
-    out = ds.transpose(*names, "y", "x").stack(sweep_case=names)
-    out = out.drop_vars(["sweep_case", *names]).transpose("sweep_case", "y", "x")
-    out = out.assign_coords(sweep_case=("sweep_case", np.arange(int(np.prod(shape))), {
-        "long_name": "index of the sweep combination (" + ", ".join(names)
-                     + "; the last fastest)", "units": "1"}))
-    for d, g in zip(names, grids, strict=True):
-        out = out.assign_coords({d: ("sweep_case", g.ravel(), dict(ds[d].attrs))})
-    for v in out.data_vars:
-        out[v].attrs["coordinates"] = " ".join(names)
-    return out
 
 
 def _span_frequencies(span) -> np.ndarray:

@@ -19,7 +19,7 @@ from ._version import __version__
 from .errors import DataError
 from .io.atomic import atomic_path
 from .io.fields import read_field
-from .io.mapfile import read_map
+from .io.mapfile import map_attr_values, read_map, scalar, value_text
 from .io.report import field_report, format_report
 from .maps import format_summary, summarize
 from .plot.maps import (
@@ -29,6 +29,7 @@ from .plot.maps import (
     legend_handles,
     map_figure,
     nice_levels,
+    panel_at,
     sweep_dims,
     sweep_figures,
 )
@@ -166,7 +167,7 @@ def summary_figure(ds: xr.Dataset):
                       + ["", f"LOWEST CRITICAL SPEED: {low_text}"])
     # the map (for a sweep: the panel holding the lowest critical speed) below the text
     sweep = [d for d in ds["critical_speed"].dims if d not in ("y", "x")]
-    panel = ds.sel({d: low[d] for d in sweep}) if (sweep and low) else \
+    panel = panel_at(ds, {d: low[d] for d in sweep}) if (sweep and low) else \
         (ds.isel({d: 0 for d in sweep}) if sweep else ds)
     ax = fig.add_axes([0.09, 0.12, 0.8, 0.42])
     ax.set_anchor("N")
@@ -179,7 +180,7 @@ def summary_figure(ds: xr.Dataset):
     ax.set_xlabel("x / D")
     ax.set_ylabel("y / D")
     ax.legend(handles=legend_handles(panel), fontsize=6, loc="upper left", framealpha=0.9)
-    where = ", ".join(f"{d} = {low[d]:g}" for d in sweep) if (sweep and low) else ""
+    where = ", ".join(f"{d} = {value_text(low[d])}" for d in sweep) if (sweep and low) else ""
     ax.set_title("the map" + (f" at {where} (where the lowest is)" if where else ""),
                  fontsize=9)
     declutter(fig, texts)
@@ -216,9 +217,9 @@ def summary_lines(ds: xr.Dataset) -> list:
     lines = [f"title            {a.get('title', '')}",
              f"case file        {a.get('case_file', '')}",
              f"route            {a.get('route', '')}",
-             f"field            {_short(a.get('field', ''), 60)}",
-             f"section          {_short(a.get('section', ''), 60)}",
-             f"speed_max        {a.get('speed_max', np.nan):g} m/s",
+             f"field            {_short(_each(ds, 'field'), 60)}",
+             f"section          {_short(_each(ds, 'section'), 60)}",
+             f"speed_max        {_each(ds, 'speed_max', ' m/s')}",
              ""]
     lines += format_summary(s).splitlines()
     lines += ["", "kinds of instability (positions):"]
@@ -228,9 +229,18 @@ def summary_lines(ds: xr.Dataset) -> list:
         lines += [f"  {k.replace('_', ' '):36s} {v}" for k, v in s["no_data_reasons"].items()]
     sweep = [d for d in ds["critical_speed"].dims if d not in ("y", "x")]
     if sweep:
-        lines += ["", "swept: " + ", ".join(f"{d} = {list(map(float, ds[d].values))}"
-                                            for d in sweep)]
+        lines += ["", "swept: " + ", ".join(
+            f"{d} = [{', '.join(value_text(scalar(v)) for v in ds[d].values)}]"
+            for d in sweep)]
     return lines
+
+
+def _each(ds: xr.Dataset, key: str, unit: str = "") -> str:
+    """A global attribute of the map as text; where a sweep changes it, every value (the
+    panels say which is whose)."""
+    values = map_attr_values(ds, key) or [""]
+    text = " | ".join(f"{v:g}" if isinstance(v, float) else str(v) for v in values)
+    return text + unit + (" (per sweep combination)" if len(values) > 1 else "")
 
 
 def write_report(map_path, output, field=None) -> dict:
@@ -244,7 +254,8 @@ def write_report(map_path, output, field=None) -> dict:
     from matplotlib.backends.backend_pdf import PdfPages
 
     ds = read_map(map_path)
-    check_plottable(ds)
+    check_plottable(ds, "a report", f"{Path(map_path).name} cannot be drawn; make the map "
+                    "again from a case with at least 2 [map] x and 2 y positions")
     s = summarize(ds)
     low = s["lowest_critical_speed"]
     meta = {"Title": f"wakeflutter report: {ds.attrs.get('title', '')}",

@@ -27,7 +27,7 @@ from .io.cf import cf_globals, history_line, label_coordinate, write_cf
 from .io.spectra import read_turbulence_table
 from .io.wake_spectra import local_spectra
 from .maps import grid_axis
-from .model import build_model
+from .model import build_model, provenance
 
 COMPONENT_NAMES = {"x": "u", "y": "v", "t": "theta"}
 SPAN_PROFILE_POINTS = 41
@@ -502,7 +502,7 @@ def _dataset(case, model, x, y, speeds, f_base, comps, rms, psd, zeta_min, stabl
             "history": history_line(),
             "references": "quasi-static buffeting theory (Davenport 1962) in a non-uniform "
                           "mean flow",
-            "case_toml": case.text, "case_file": case.source,
+            **provenance(model),
             "x": float(x), "y": float(y),
             "critical_speed": float(critical) if critical is not None else np.nan,
             "critical_speed_units": "m s-1",

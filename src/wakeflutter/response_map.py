@@ -21,7 +21,7 @@ from .io.cf import history_line, label_coordinate, write_cf
 from .io.wake_spectra import local_spectra_rows, read_statistics
 from .limits import MAX_MAP_POSITIONS, check_size
 from .maps import grid_axis, map_positions, position_coords
-from .model import build_model
+from .model import build_model, provenance
 from .response import (
     COMPONENT_NAMES,
     check_response_case,
@@ -212,13 +212,11 @@ def response_map_dataset(mapper: ResponseMapper, xs, ys, arrays: dict) -> xr.Dat
             "history": history_line(),
             "references": "quasi-static buffeting theory (Davenport 1962) in a non-uniform "
                           "mean flow",
-            "case_toml": case.text, "case_file": case.source,
-            "wakeflutter_version": __version__,
+            **provenance(model),
             "speed_max": model.speed_max, "speed_max_units": "m s-1",
             "turbulence_spectrum": t["spectrum"],
             "conductor_diameter": model.conductor_diameter,
             "conductor_diameter_units": "m",
-            "field": model.field.describe(),
             "response_quadrature": "per position and speed, as wakeflutter response: nodes "
                                    "at the resonances (and at the input spectrum's "
                                    "breakpoints)",

@@ -32,7 +32,7 @@ from .engine.strips import strip_forces as _strip_forces  # noqa: F401 (the old 
 from .errors import CaseError, ComputationError, DataError, UsageError
 from .io.cf import cf_globals, write_cf
 from .limits import MAX_TIME_SAMPLES, check_size
-from .model import build_model
+from .model import build_model, provenance
 from .response import field_spectra, turbulence_spectra
 
 # elapsed time, not a calendar time: no standard_name "time" (that needs "s since <date>")
@@ -87,11 +87,18 @@ def simulate(case, x: float, y: float, speed: float, duration: float, *,
     xarray.Dataset
         ``u``, ``v`` (and ``theta``) [m, rad] about the static equilibrium against ``time``
         [s]; attributes: the linear growth rate [s-1] and frequency [Hz] of the least stable
-        mode, the growth rate measured from the response, and the final amplitude.
+        mode, the growth rate measured from the response, and the final amplitude; the
+        provenance (``case_toml``, ``wakeflutter_version``, ``field``, ``section``).
     """
+    model = build_model(case)
+    ds = _simulate(model, x, y, speed, duration, amplitude, samples_per_period, rtol)
+    ds.attrs.update(provenance(model))
+    return ds
+
+
+def _simulate(model, x, y, speed, duration, amplitude, samples_per_period, rtol):
     from scipy.integrate import solve_ivp
 
-    model = build_model(case)
     if model.span is not None:
         if model.static_equilibrium:
             raise CaseError(f"{model.case.source}: simulate of a span starts from the rest "
@@ -482,6 +489,7 @@ def simulate_buffeting(case, x: float, y: float, speed: float, duration: float, 
                                   "phases"})
     if field:
         ds.attrs["turbulence_field"] = local.source
+    ds.attrs.update(provenance(model))
     return ds
 
 

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from ..compare import compare_maps, format_comparison, transitions, write_comparison
 from ..io.mapfile import read_map
-from ..plot.compare import plot_comparison
+from ..plot.compare import check_comparison_plottable, plot_comparison
 from .common import RAW, add_debug, checked_outputs, map_inputs
 
 EXAMPLE = """example:
@@ -42,6 +42,8 @@ def cmd_compare(args) -> int:
     with checked_outputs({"-o": args.output, "--plot": args.plot}, inputs,
                          netcdf=("-o",), figures=("--plot",)):
         a, b = read_map(args.map_a), read_map(args.map_b)
+        if args.plot:       # before computing, and before -o is written
+            check_comparison_plottable(a)
         cmp = compare_maps(a, b)
         if args.output:
             write_comparison(cmp, args.output)

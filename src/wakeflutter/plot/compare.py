@@ -2,27 +2,41 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 
+from ..io.mapfile import scalar, value_text
 from .files import save_figure
-from .maps import draw_bodies, nice_levels, pyplot, sweep_dims
+from .maps import check_plottable, draw_bodies, nice_levels, panel_at, pyplot, sweep_dims
 
 
 def _panel(cmp):
-    """The (y, x) panel to draw: a sweep comparison at A's lowest critical speed."""
+    """The (y, x) panel to draw: a sweep comparison at A's lowest critical speed (its
+    ``lowest_a_<dim>`` values; the first panel where A is stable everywhere)."""
     dims = [d for d in cmp["speed_ratio"].dims if d not in ("y", "x")]
     if not dims:
         return cmp, ""
-    at = str(cmp.attrs.get("lowest_a_at", ""))
-    sel = {}
-    for part in at.split(", "):
-        key, _, val = part.partition(" = ")
-        if key in dims:
-            sel[key] = float(val)
-    for d in dims:
-        sel.setdefault(d, cmp[d].values[0])
-    where = ", ".join(f"{d} = {v:g}" for d, v in sel.items())
-    return cmp.sel(sel), f" (sweep panel {where}: where A is lowest)"
+    where = {d: cmp.attrs.get(f"lowest_a_{d}", scalar(cmp[d].values[0])) for d in dims}
+    sub = panel_at(cmp, where)
+    text = ", ".join(f"{d} = {value_text(scalar(sub[d].values))}" for d in dims)
+    return sub, f" (sweep panel {text}: where A is lowest)"
+
+
+def _draw_bodies_b(ax, cmp) -> None:
+    """B's wake-making bodies, where they are not A's: outlined."""
+    from matplotlib.patches import Circle
+
+    for k, (bx, by) in enumerate(json.loads(str(cmp.attrs.get("wake_bodies_b", "[]")))):
+        ax.add_patch(Circle((bx, by), 0.5, facecolor="none", edgecolor="k", linewidth=1.0,
+                            zorder=5, label="B's wake-making body" if k == 0 else None))
+
+
+def check_comparison_plottable(ds) -> None:
+    """The comparison figure is drawn on A's grid: at least 2 x 2 positions (a UsageError
+    otherwise, as for a map plot)."""
+    check_plottable(ds, "a comparison plot", "compare without --plot, or map A (the "
+                    "first map) on at least 2 [map] x and 2 y positions")
 
 
 def plot_comparison(cmp, path, title=None) -> list:
@@ -31,6 +45,7 @@ def plot_comparison(cmp, path, title=None) -> list:
     plt = pyplot()
     from matplotlib.colors import TwoSlopeNorm
 
+    check_comparison_plottable(cmp)
     sub, where = _panel(cmp)
     x, y = sub["x"].values, sub["y"].values
     aspect = (y.max() - y.min()) / max(x.max() - min(x.min(), -1.0), 1e-9)
@@ -57,7 +72,8 @@ def plot_comparison(cmp, path, title=None) -> list:
             ax.plot(gx[changed], gy[changed], "x", color="k", ms=3, mew=0.6,
                     label=f"kind changed ({int(changed.sum())} positions)")
             ax.legend(loc="upper left", fontsize=7)
-        draw_bodies(ax)
+        draw_bodies(ax, ds=sub)
+        _draw_bodies_b(ax, sub)
         ax.set_xlim(min(x.min(), -1.0), x.max())
         ax.set_ylim(y.min(), y.max())
         ax.set_aspect("equal")
@@ -76,4 +92,4 @@ def plot_comparison(cmp, path, title=None) -> list:
     return [str(path)]
 
 
-__all__ = ["plot_comparison", "sweep_dims"]
+__all__ = ["check_comparison_plottable", "plot_comparison", "sweep_dims"]

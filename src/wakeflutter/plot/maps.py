@@ -8,7 +8,14 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import UsageError
-from ..io.mapfile import NO_DATA_NAME, STABLE_NAME, confidence_threshold, flag_codes
+from ..io.mapfile import (
+    NO_DATA_NAME,
+    STABLE_NAME,
+    confidence_threshold,
+    flag_codes,
+    map_attr,
+    value_text,
+)
 from .files import save_figure
 
 OUTLINE_COLOURS = ("r", "tab:orange", "tab:purple", "tab:brown", "tab:pink", "tab:olive")
@@ -34,15 +41,32 @@ def draw_bodies(ax, diameter_d=1.0, label="windward conductor", ds=None):
     bodies = [[0.0, 0.0]]            # maps from before wake_bodies: the body at the origin
     if ds is not None and "wake_bodies" in ds.attrs:
         bodies = json.loads(str(ds.attrs["wake_bodies"]))   # [] for a flow without a body
-    near = None
-    if ds is not None and "quasi_steady_flags" in getattr(ds, "data_vars", {}):
-        near = ds["quasi_steady_flags"].attrs.get("near_wake_distance")
+    near = None if ds is None else near_wake_distance(ds)
     for k, (bx, by) in enumerate(bodies):
         if near:   # the near wake, where the quasi-steady theory does not apply
             ax.add_patch(Circle((bx, by), float(near), facecolor="none", edgecolor="0.15",
                                 linestyle="--", linewidth=1.2, zorder=4))
         ax.add_patch(Circle((bx, by), 0.5 * diameter_d, facecolor="0.2", edgecolor="k",
                             zorder=5, label=label if k == 0 else None))
+
+
+def near_wake_distance(ds):
+    """The near-wake distance [D] of a map or comparison (one panel of a sweep: its own),
+    None where the file has none or a sweep holds several."""
+    if "quasi_steady_flags" in getattr(ds, "data_vars", {}):
+        return map_attr(ds, "near_wake_distance", "quasi_steady_flags", None)
+    return map_attr(ds, "near_wake_distance", None, None)   # a comparison: A's
+
+
+def panel_at(ds, where: dict):
+    """The panel of a sweep map at the swept values ``where`` ({dim: value}, a value as
+    summarised: a float or a bool), each dimension's nearest value (no label lookup: a
+    value printed and read back, or a bool, would not be found)."""
+    index = {}
+    for d, v in where.items():
+        values = np.asarray(ds[d].values).astype(float)
+        index[d] = int(np.argmin(np.abs(values - float(v))))
+    return ds.isel(index)
 
 
 def outline_kinds(codes: dict) -> dict:
@@ -218,8 +242,10 @@ def legend_handles(ds, codes=None) -> list:
 
     codes = codes or flag_codes(ds["instability"])
     kind = ds["instability"].values
+    vmax = map_attr(ds, "speed_max", None, None)   # None: the panels' own (swept)
     handles = [Patch(facecolor="white", edgecolor="k", hatch="...", label="stable up to "
-                     f"{ds.attrs.get('speed_max', float('nan')):g} m/s"),
+                     + (f"{float(vmax):g} m/s" if vmax is not None else
+                        "each panel's speed_max")),
                Patch(facecolor=NODATA_GREY, label="no data")]
     for name, (code, colour) in outline_kinds(codes).items():
         if (kind == code).any():
@@ -242,9 +268,11 @@ def legend_handles(ds, codes=None) -> list:
         if "quasi_steady_flags" in ds.data_vars:
             from matplotlib.lines import Line2D
 
-            near = ds["quasi_steady_flags"].attrs.get("near_wake_distance")
+            near = near_wake_distance(ds)
+            within = f"{float(near):g} D" if near is not None else \
+                "each panel's near_wake_distance"
             handles.append(Line2D([], [], color="0.15", linestyle="--", linewidth=1.2,
-                                  label=f"near wake (< {float(near):g} D): not quasi-steady"))
+                                  label=f"near wake (< {within}): not quasi-steady"))
     return handles
 
 
@@ -272,12 +300,14 @@ def plot_map(ds, path, contours=None, title=None) -> list:
     return [str(path)]
 
 
-def check_plottable(ds) -> None:
-    """A map figure needs at least 2 positions along x and along y (contours)."""
+def check_plottable(ds, what: str = "a map plot",
+                    advice: str = "widen [map] x/y or use --no-plot") -> None:
+    """A map figure needs at least 2 positions along x and along y (contours): else a
+    UsageError saying so, ``what`` needs them and ``advice`` what to do."""
     nx, ny = ds.sizes.get("x", 0), ds.sizes.get("y", 0)
     if nx < 2 or ny < 2:
-        raise UsageError(f"a map plot needs at least 2 positions along x and y, the map has "
-                         f"{nx} x {ny}; widen [map] x/y or use --no-plot")
+        raise UsageError(f"{what} needs at least 2 positions along x and y, the map has "
+                         f"{nx} x {ny}; {advice}")
 
 
 def save_png(fig, path, dpi=150) -> None:
@@ -312,20 +342,13 @@ def map_figure(ds, contours=None, title=None):
     return fig
 
 
-def _value_text(value) -> str:
-    """A swept value as written in a case file: true/false for a switch, else %g."""
-    if isinstance(value, bool | np.bool_):
-        return "true" if value else "false"
-    return f"{value:g}"
-
-
 def _value_label(ds, dim, value) -> str:
-    return f"{ds[dim].attrs.get('long_name', dim).rpartition('.')[2]} = {_value_text(value)}"
+    return f"{ds[dim].attrs.get('long_name', dim).rpartition('.')[2]} = {value_text(value)}"
 
 
 def _suffixed(path, ds, rest: dict, extra: str = "") -> Path:
     p = Path(path)
-    tag = "".join(f"_{d}={_value_text(v)}" for d, v in rest.items())
+    tag = "".join(f"_{d}={value_text(v)}" for d, v in rest.items())
     return p.with_name(f"{p.stem}{extra}{tag}{p.suffix or '.png'}")
 
 
@@ -464,7 +487,7 @@ def _design_curves(ds, shown, title, where):
         axes[1, j].set_ylabel("at x / D")
         axes[2, j].set_ylabel("at y / D")
         if switch:
-            axes[2, j].set_xticks(xv, [_value_text(bool(v)) for v in xv])
+            axes[2, j].set_xticks(xv, [value_text(bool(v)) for v in xv])
             axes[2, j].set_xlim(xv.min() - 0.5, xv.max() + 0.5)
         unit = ds[d].attrs.get("units", "1")
         axes[2, j].set_xlabel(ds[d].attrs.get("long_name", d)
