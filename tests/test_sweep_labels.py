@@ -244,3 +244,15 @@ def test_a_comparison_file_carries_both_cases_and_versions(tmp_path, monkeypatch
         assert tomllib.loads(at[f"case_toml_{tag}"]) == case
         assert at[f"wakeflutter_version_{tag}"] == wakeflutter.__version__
         assert "Gaussian" in at[f"field_{tag}"] and "circular" in at[f"section_{tag}"]
+
+
+def test_a_variable_only_some_combinations_have_is_not_marked():
+    """A swept static_equilibrium: only its true combination has the deflection; the
+    deflection's attributes (units, long_name) are not 'per combination' variables."""
+    case = tomllib.loads(CONDUCTOR + GAUSS + '[map]\nspeed_max = 60.0\n'
+                         '[sweep]\n"map.static_equilibrium" = [true, false]\n')
+    ds = stability_map(case, x=[10.0, 15.0], y=[-1.5, -1.0])
+    assert "units" not in ds.variables and "long_name" not in ds.variables
+    assert ds["deflected_x"].attrs["units"] == "1"
+    assert ds.attrs["static_equilibrium"] == \
+        "per combination: the static_equilibrium coordinate"

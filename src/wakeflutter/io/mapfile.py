@@ -93,8 +93,12 @@ def mark_per_combination(out: xr.Dataset, combos: list[dict], dims: list,
 
     for var, first in combos[0].items():
         for key, v0 in first.items():
-            values = [c.get(var, {}).get(key) for c in combos]
-            if key in _RUN_ATTRS or all(_same(v, v0) for v in values[1:]):
+            # a variable or attribute some combinations lack (the deflection of a swept
+            # static_equilibrium) has no value there to state: not marked
+            if key in _RUN_ATTRS or any(key not in c.get(var, {}) for c in combos):
+                continue
+            values = [c[var][key] for c in combos]
+            if all(_same(v, v0) for v in values[1:]):
                 continue
             arr = np.asarray(values)
             if arr.ndim != 1:          # an array-valued attribute: no variable to hold it

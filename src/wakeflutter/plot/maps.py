@@ -40,7 +40,8 @@ def draw_bodies(ax, diameter_d=1.0, label="windward conductor", ds=None):
 
     bodies = [[0.0, 0.0]]            # maps from before wake_bodies: the body at the origin
     if ds is not None and "wake_bodies" in ds.attrs:
-        bodies = json.loads(str(ds.attrs["wake_bodies"]))   # [] for a flow without a body
+        # [] for a flow without a body; a sweep that moves them: the panel's own
+        bodies = json.loads(str(map_attr(ds, "wake_bodies", None, None) or "[]"))
     near = None if ds is None else near_wake_distance(ds)
     for k, (bx, by) in enumerate(bodies):
         if near:   # the near wake, where the quasi-steady theory does not apply
@@ -245,7 +246,7 @@ def legend_handles(ds, codes=None) -> list:
     vmax = map_attr(ds, "speed_max", None, None)   # None: the panels' own (swept)
     handles = [Patch(facecolor="white", edgecolor="k", hatch="...", label="stable up to "
                      + (f"{float(vmax):g} m/s" if vmax is not None else
-                        "each panel's speed_max")),
+                        "each panel's speed_max" if sweep_dims(ds) else "speed_max")),
                Patch(facecolor=NODATA_GREY, label="no data")]
     for name, (code, colour) in outline_kinds(codes).items():
         if (kind == code).any():
