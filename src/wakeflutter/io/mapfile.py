@@ -176,6 +176,8 @@ def confidence_counts(ds) -> list[dict]:
                     "threshold": confidence_threshold(sel),
                     **{name: int((flags == code).sum()) for code, name in enumerate(names)}})
     return out
+
+
 def flatten_sweep(ds: xr.Dataset) -> xr.Dataset:
     """A sweep map with its swept dimensions folded into one, ``sweep_case`` (the
     combinations in order, the last parameter fastest): every variable on
