@@ -47,11 +47,12 @@ STUDY_STARTS = (40.0, 70.0)
 STUDY_SMOOTHINGS = (0.0, 0.002, 0.005)
 
 
-def decimated_series(series: Path, out: Path, *, time_range=None) -> Path:
-    """Every second node of the 0.1 D series on x = 2…25, y = −4…4 D."""
+def decimated_series(series: Path, out: Path, *, time_range=None, step: int = 2) -> Path:
+    """Every ``step``-th node of the 0.1 D series on x = 2…25, y = −4…4 D (the laminar
+    study, ``scripts/laminar_wake_confidence.py``, keeps every node: ``step = 1``)."""
     with xr.open_dataset(series) as ds:
         sub = ds.sel(x=slice(1.99, 25.01), y=slice(-4.01, 4.01)).isel(
-            x=slice(None, None, 2), y=slice(None, None, 2))
+            x=slice(None, None, step), y=slice(None, None, step))
         if time_range is not None:
             sub = sub.sel(time=slice(*time_range))
         sub = sub.load()
@@ -140,24 +141,27 @@ def halves(ds: xr.Dataset) -> list[xr.Dataset]:
     return [ds.assign(phi_x=ds[f"phi_x_half{k}"], phi_y=ds[f"phi_y_half{k}"]) for k in (1, 2)]
 
 
-def confidence_study(plan) -> dict:
-    """For each (label, field file, smoothing σ, confidence) of ``plan``, the built-in
-    turbulent case's map on every second position (41 × 29): unstable share, lowest
-    onset and, with ``confidence``, the share of positions ``[map] field_confidence``
-    flags."""
+#: the turbulent study's positions: every second one of the ``turbulent`` case's grid
+STUDY_GRID = {"x": {"start": 4.0, "stop": 24.0, "num": 41},
+              "y": {"start": -3.5, "stop": 3.5, "num": 29}}
+
+
+def confidence_study(plan, builtin: str = "turbulent", grid: dict | None = STUDY_GRID) -> dict:
+    """For each (label, field file, smoothing σ, confidence) of ``plan``, the map of the
+    built-in case ``builtin`` on ``grid`` (``[map] x``, ``y``; None: the case's own):
+    unstable share, lowest onset and, with ``confidence``, the share of positions
+    ``[map] field_confidence`` flags."""
     import tomllib
 
     from wakeflutter.case import default_case_path
     from wakeflutter.maps import stability_map, summarize
 
-    base = tomllib.loads(default_case_path("turbulent").read_text())
+    base = tomllib.loads(default_case_path(builtin).read_text())
     out = {}
     for label, path, sigma, confidence in plan:
         data = json.loads(json.dumps(base))
         data["field"] = {"file": str(path), **({"smoothing": sigma} if sigma else {})}
-        data["map"].update(field_confidence=confidence,
-                           x={"start": 4.0, "stop": 24.0, "num": 41},
-                           y={"start": -3.5, "stop": 3.5, "num": 29})
+        data["map"].update(field_confidence=confidence, **(grid or {}))
         s = summarize(stability_map(data))
         low = s["lowest_critical_speed"] or {}
         row = {"unstable_pct": 100 * s["fraction_unstable"], "lowest": low.get("speed"),
