@@ -57,8 +57,31 @@ def window_field(series: Path, out: Path | None, time_range=WINDOW,
                                    step=1)
         return import_sequence(cropped, out, diameter=1.0, reference_speed=1.0,
                                spectra="auto" if spectra else False,
+                               segment_length=256 if spectra else None,
                                max_reduced_frequency=0.6 if spectra else None,
-                               single_precision=True)
+                               single_precision=True, lazy=False)
+
+
+def shedding_period(series: Path, at=(10.0, 0.0), time_range=WINDOW) -> float:
+    """The shedding period [D/U] of ``series``: the mean spacing of the upward zero
+    crossings of v − mean(v) at the node ``at`` (linear interpolation between samples)."""
+    with xr.open_dataset(series) as ds:
+        v = ds.v.sel(x=at[0], y=at[1], method="nearest").sel(time=slice(*time_range)).load()
+    t, s = v.time.values, v.values - float(v.mean())
+    k = np.flatnonzero((s[:-1] < 0) & (s[1:] >= 0))
+    up = t[k] - s[k] * (t[k + 1] - t[k]) / (s[k + 1] - s[k])
+    return float((up[-1] - up[0]) / (up.size - 1))
+
+
+def whole_periods(series: Path, time_range=WINDOW, at=(10.0, 0.0)) -> tuple[float, float]:
+    """The longest window from t0 within ``time_range`` whose halves are whole shedding
+    periods each (to the sampling step): a strictly periodic flow leaves no footprint in
+    such a mean, nor in its halves."""
+    with xr.open_dataset(series) as ds:
+        t = ds.time.sel(time=slice(*time_range)).values
+    period = shedding_period(series, at=at, time_range=time_range)
+    n = int((t[-1] - t[0]) / (2 * period))
+    return float(t[0]), float(t[np.argmin(np.abs(t - (t[0] + 2 * n * period)))])
 
 
 def sample_grid(path: Path) -> xr.Dataset:
@@ -78,17 +101,18 @@ def sample_grid(path: Path) -> xr.Dataset:
 
 
 def max_difference(a: xr.Dataset, b: xr.Dataset, x_min: float | None = None) -> dict:
-    """Largest and rms |a − b| of φx and φy on the nodes both hold (x >= ``x_min``), and
-    where the largest is."""
+    """Largest and rms |a − b| of φx and φy on the nodes of ``a`` that ``b`` holds (to 1e-6
+    D; x >= ``x_min``), the number of those nodes, and where the largest is."""
     if x_min is not None:
         a, b = a.sel(x=slice(x_min, None)), b.sel(x=slice(x_min, None))
-    a, b = xr.align(a[["phi_x", "phi_y"]], b[["phi_x", "phi_y"]], join="inner")
+    # the grids' coordinates agree only to rounding (2.1 written as 2.1000000000000001)
+    b = b[["phi_x", "phi_y"]].reindex(x=a.x, y=a.y, method="nearest", tolerance=1e-6)
     out = {}
     for name in ("phi_x", "phi_y"):
         d = np.abs(a[name].values - b[name].values)
         j, i = np.unravel_index(int(np.nanargmax(d)), d.shape)
         out[name] = {"max": float(d[j, i]), "rms": float(np.sqrt(np.nanmean(d**2))),
-                     "at": [float(a.x[i]), float(a.y[j])]}
+                     "at": [float(a.x[i]), float(a.y[j])], "nodes": int(np.isfinite(d).sum())}
     return out
 
 
@@ -101,12 +125,15 @@ def main() -> None:
     ap.add_argument("--json", type=Path, help="write the numbers here")
     ap.add_argument("--keep", type=Path, help="also write the window's field file here")
     ap.add_argument("--no-study", action="store_true", help="only the mean comparison")
+    ap.add_argument("--spectra", action="store_true",
+                    help="also the window's spectra and coherence (St in 'info'; slow: "
+                         "minutes of CPU for the 1350 snapshots)")
     args = ap.parse_args()
     numbers: dict = {}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         full_path = args.keep or tmp / "window.nc"
-        ds = window_field(args.series, full_path)
+        ds = window_field(args.series, full_path, spectra=args.spectra)
         numbers["snapshots"] = int(ds.attrs["statistics_snapshots"])
         numbers["info"] = statistics_info(ds)
         with xr.open_dataset(SHIPPED) as f:
@@ -133,6 +160,11 @@ def main() -> None:
                 p = tmp / f"window{start:g}.nc"
                 window_field(args.series, p, (start, WINDOW[1]), spectra=False)
                 plan.append((f"t = {start:g}..{WINDOW[1]:g}", p, 0.0, True))
+            t0, t1 = whole_periods(args.series)
+            numbers["shedding_period"] = shedding_period(args.series)
+            p = tmp / "whole_periods.nc"
+            window_field(args.series, p, (t0, t1), spectra=False)
+            plan += [(f"t = {t0:g}..{t1:g} (whole periods)", p, s, True) for s in (0.0, 0.002)]
             for k, h in enumerate(halves, start=1):
                 p = tmp / f"half{k}.nc"
                 wf.write_field(h[["phi_x", "phi_y"]], p)

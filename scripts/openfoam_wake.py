@@ -339,7 +339,8 @@ def main() -> None:
                     help="also sample U every DT [D/U] over the averaging window on the 0.1 D "
                          "cloud and write WORKDIR/cylinder_re100_series.nc (the series "
                          "'field import --time-mean' needs for the half-window means); "
-                         "nothing in data/ changes")
+                         "the run's mean is exported to --data-dir as without it (give "
+                         "another --data-dir to keep data/ as it is)")
     args = ap.parse_args()
     if not Path(BASHRC).exists():
         sys.exit("OpenFOAM not found; run scripts/install_openfoam.sh first")

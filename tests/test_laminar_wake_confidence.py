@@ -98,5 +98,28 @@ def test_openfoam_csv_sample_on_its_grid_and_the_differences(tmp_path):
     assert d["phi_y"]["max"] == pytest.approx(0.01, rel=1e-9)
     assert d["phi_y"]["at"] == pytest.approx([x[7], y[5]])
     assert d["phi_y"]["rms"] == pytest.approx(0.01 / np.sqrt(x.size * y.size), rel=1e-9)
+    assert d["phi_y"]["nodes"] == x.size * y.size
+    # grids equal to rounding only are compared node by node
+    shifted = ds.assign_coords(x=ds.x + 1e-12, y=ds.y - 1e-12)
+    assert lwc.max_difference(bumped, shifted)["phi_y"]["nodes"] == x.size * y.size
     # x_min leaves the bump out
     assert lwc.max_difference(bumped, ds, x_min=2.8)["phi_y"]["max"] == 0.0
+
+
+def test_shedding_period_and_a_window_of_whole_periods(tmp_path):
+    """The synthetic v′ has period 5 D/U: its upward zero crossings are 5 apart (sampled
+    25 times a period, every crossing's interpolation error is the same and cancels in
+    the spacing); within t = 70…333 the longest window of two equal halves of whole
+    periods is 70…330 (2 × 26 periods), whose halves then carry no harmonic: each is the
+    steady field plus the drift at its mean time (snapshots 1–650, 651–1300: t̄ = 134.9,
+    264.9)."""
+    series = tmp_path / "series.nc"
+    _write_series(series)
+    assert lwc.shedding_period(series, at=(2.0, 0.0)) == pytest.approx(PERIOD, rel=1e-6)
+    t0, t1 = lwc.whole_periods(series, (70.0, 333.0), at=(2.0, 0.0))
+    assert (t0, t1) == pytest.approx((70.0, 330.0), abs=1e-9)
+    ds = lwc.window_field(series, None, (t0, t1), spectra=False)
+    gx, gy = np.meshgrid(ds.x.values, ds.y.values)
+    u0, _ = _steady(gx, gy)
+    np.testing.assert_allclose(ds.phi_x_half1, u0 + DRIFT * (134.9 - 205.0), atol=1e-5)
+    np.testing.assert_allclose(ds.phi_x_half2, u0 + DRIFT * (264.9 - 205.0), atol=1e-5)
