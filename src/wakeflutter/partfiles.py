@@ -59,8 +59,10 @@ def _open_part(output, part: Path, state_path: Path, parts, fingerprint, n_chunk
 
 class PartState(set):
     """The chunks done (a set of chunk numbers), with the digest of each chunk's slab as
-    written (:func:`slab_digest`) and the part file's size at creation [bytes]: a resume
-    checks both (a truncated or overwritten part file read back zeros as results)."""
+    written (:func:`slab_digest`) and the part file's size when the last chunk was
+    recorded [bytes] (the library may pad the file as it writes, never shrink it): a
+    resume checks both (a truncated or overwritten part file read back zeros as
+    results)."""
 
     def __init__(self, done=(), digests=None, part_size=None):
         super().__init__(done)
@@ -207,10 +209,10 @@ def _resume_state(output, part: Path, state_path: Path, parts: dict, fingerprint
         raise DataError(f"{state_path}: damaged part state (a digest for each chunk done "
                         "expected); rerun without --resume to start over")
     found = part.stat().st_size
-    if found != size:
-        raise DataError(f"{part}: damaged part file: {found} bytes, {size} expected (the "
-                        "size it was created with: truncated or replaced); rerun without "
-                        "--resume to start over")
+    if found < size:
+        raise DataError(f"{part}: damaged part file: {found} bytes, at least {size} "
+                        "expected (its size when the last chunk was recorded: truncated); "
+                        "rerun without --resume to start over")
     return PartState(done, digests, size)
 
 

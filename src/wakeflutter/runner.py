@@ -253,6 +253,7 @@ def _stream(nc, part: Path, state_path: Path, fingerprint: str, parts: dict,
             write(i, res)
             nc.sync()
             done.digests[i] = slab_digest(nc, where(i))
+            done.part_size = part.stat().st_size
             done.add(i)
             _write_state(state_path, fingerprint, done, parts)
         if bar is not None:
