@@ -18,7 +18,7 @@ import numpy as np
 import xarray as xr
 
 from ._version import __version__
-from .case import Case, load_case
+from .case import Case, load_case, named_case_files
 from .core import stability
 from .engine import (
     CONFIDENCE_MEANINGS,
@@ -32,7 +32,7 @@ from .engine import (
     shares_linearisation,
 )
 from .errors import CaseError
-from .io.cf import REFERENCES, history_line, institution, write_cf
+from .io.cf import REFERENCES, history_line, input_files_attr, institution, join_inputs, write_cf
 from .io.mapfile import confidence_counts
 from .model import Model, build_model
 from .model.build import build_structure
@@ -264,7 +264,7 @@ def stack_sweep(maps: list, sweep: dict, names: list) -> xr.Dataset:
         out = out.assign_coords({d: (d, np.asarray(sweep[k]), {
             "long_name": k, "units": _sweep_units(k)})})
     out = out.drop_vars("_combo", errors="ignore")
-    out.attrs["sweep"] = ", ".join(names)
+    out.attrs.update(sweep=", ".join(names), input_files=join_inputs(m.attrs for m in maps))
     if "map.confidence_threshold" in names:   # not the first combination's: the coordinate
         for at in (out.attrs, out["field_confidence"].attrs):
             at["confidence_threshold"] = "per combination: the confidence_threshold coordinate"
@@ -339,9 +339,7 @@ def _single_map(case, xs, ys, chunk_size, progress, bar=None):
 
 
 def _progress(progress, n, n_chunks):
-    if progress is None:
-        progress = sys.stderr.isatty() and n_chunks > 4
-    if not progress:
+    if not (sys.stderr.isatty() and n_chunks > 4 if progress is None else progress):
         return None
     from tqdm import tqdm
 
@@ -397,6 +395,7 @@ def map_dataset(model: Model, xs, ys, arrays: dict) -> xr.Dataset:
             "references": REFERENCES,
             "case_toml": case.text,
             "case_file": case.source,
+            "input_files": input_files_attr(case.source, named_case_files(case)),
             "wakeflutter_version": __version__,
             "speed_max": model.speed_max,
             "speed_max_units": "m s-1",

@@ -9,6 +9,7 @@ the map (or, for a sweep, its small multiples and design curves); versions and h
 from __future__ import annotations
 
 import filecmp
+import json
 import tomllib
 from pathlib import Path
 
@@ -18,6 +19,7 @@ import xarray as xr
 from ._version import __version__
 from .errors import DataError
 from .io.atomic import atomic_path
+from .io.cf import file_digest
 from .io.fields import read_field
 from .io.mapfile import read_map
 from .io.report import field_report, format_report
@@ -72,22 +74,36 @@ def case_rows(ds: xr.Dataset) -> list:
 
 def find_field_file(ds: xr.Dataset, map_path, field=None):
     """The field file of the case (``[field] file``) when it can be found: ``field`` if
-    given, else relative to the case file named in the map, to the map, or here. Returns
-    (path or None, the [field] options, a note)."""
+    given, else where the map recorded it (``input_files``), beside the case file named
+    in the map, beside the map, or here — the first whose contents are those the map was
+    made from (SHA-256 in ``input_files``). A file found by name whose contents differ is
+    not described (the page says so); a map without the record is "not verified".
+    Returns (path or None, the [field] options, a note)."""
     try:
         f = tomllib.loads(ds.attrs.get("case_toml", "")).get("field", {})
     except tomllib.TOMLDecodeError:
         f = {}
     options = {k: v for k, v in f.items() if k not in ("file", "smoothing", "model")}
+    recorded = recorded_inputs(ds)
     if field is not None:
         named = [str(f["file"])] if "file" in f else [
             str(w["file"]) for w in f.get("wakes", []) if isinstance(w, dict) and "file" in w]
-        if named and not any(_same_file(Path(field), Path(n), _locate(Path(n), ds, map_path))
-                             for n in named):
+        digests = {e["sha256"] for e in recorded or () if e.get("name") in named}
+        if named and digests:
+            if file_digest(field) not in digests:
+                return Path(field), options, (
+                    f"{field}, given on the command line; NOT the file the map's case names "
+                    f"({', '.join(named)}; its SHA-256 differs from the one the map "
+                    "recorded): this page describes another field than the map's")
+            return Path(field), options, ("given on the command line; verified: the "
+                                          "contents the map was made from (SHA-256)")
+        if named and not any(_same_file(Path(field), Path(n),
+                                        _locate(Path(n), ds, map_path)[0]) for n in named):
             return Path(field), options, (
                 f"{field}, given on the command line; NOT the file the map's case names "
                 f"({', '.join(named)}): this page describes another field than the map's")
-        return Path(field), options, "given on the command line"
+        return Path(field), options, "given on the command line" + (
+            "; not verified (the map records no digest of its input files)" if named else "")
     if "file" not in f and f.get("wakes"):
         files = [str(w["file"]) for w in f["wakes"] if isinstance(w, dict) and "file" in w]
         return None, options, ("several wakes ([[field.wakes]]), summed; their files: "
@@ -96,29 +112,75 @@ def find_field_file(ds: xr.Dataset, map_path, field=None):
     if "file" not in f:
         return None, options, f"analytic field model {f.get('model', '?')!r}: no file"
     rel = Path(f["file"])
-    p = _locate(rel, ds, map_path)
-    if p is not None:
-        return p, options, f"found at {p}"
-    return None, options, f"field file {rel} not found beside the case, the map or here"
+    p, status = _locate(rel, ds, map_path)
+    if p is None:
+        return None, options, f"field file {rel} not found where the map recorded it, " \
+                              "beside the case, the map or here"
+    if status == "differs":
+        return None, options, (
+            f"field file {rel}: found at {p}, but its contents differ from those the map "
+            "was made from (SHA-256): NOT described here; give the right file with --field")
+    if status == "verified":
+        return p, options, f"found at {p}; verified: the contents the map was made from " \
+                           "(SHA-256)"
+    return p, options, f"found at {p}; not verified (the map records no digest of its " \
+                       "input files)"
 
 
-def _locate(rel: Path, ds: xr.Dataset, map_path) -> Path | None:
-    """A case's field file: relative to the case file named in the map, the map, or here."""
-    bases = []
-    case_file = ds.attrs.get("case_file", "")
-    if case_file and not case_file.startswith("<"):
+def recorded_inputs(ds: xr.Dataset) -> list | None:
+    """The map's ``input_files`` entries (dicts with name, path, sha256), or None for a
+    map without them (made before they were recorded) or with an unreadable record."""
+    text = ds.attrs.get("input_files")
+    if not isinstance(text, str):
+        return None
+    try:
+        entries = json.loads(text)
+    except ValueError:
+        return None
+    if not isinstance(entries, list) or not all(
+            isinstance(e, dict) and all(isinstance(e.get(k), str)
+                                        for k in ("name", "path", "sha256")) for e in entries):
+        return None
+    return entries
+
+
+def _locate(rel: Path, ds: xr.Dataset, map_path) -> tuple[Path | None, str]:
+    """A case's field file and whether its contents are those the map recorded:
+    ``"verified"``, ``"differs"`` (found only files with other contents) or
+    ``"not verified"`` (no record). Looked for where the map recorded it, beside the case
+    file named in the map (a relative name is taken relative to the map's folder, never
+    to the folder this runs in), beside the map, and here."""
+    recorded = recorded_inputs(ds)
+    entries = [e for e in recorded or () if e["name"] == str(rel)]
+    candidates = [Path(e["path"]) for e in entries]
+    case_path = next((Path(e["path"]) for e in recorded or () if e.get("key") == "case file"),
+                     None)
+    case_file = str(ds.attrs.get("case_file", ""))
+    if case_path is None and case_file and not case_file.startswith("<"):
+        case_path = Path(case_file) if Path(case_file).is_absolute() else \
+            Path(map_path).parent / case_file
+    bases = [case_path.parent] if case_path is not None else []
+    bases.append(Path(map_path).parent)
+    if case_file and not case_file.startswith("<"):   # an old map run from its folder
         bases.append(Path(case_file).parent)
-    bases += [Path(map_path).parent, Path.cwd()]
-    for base in bases:
-        p = rel if rel.is_absolute() else base / rel
-        if p.exists():
-            return p
-    return None
+    bases.append(Path.cwd())
+    candidates += [rel if rel.is_absolute() else base / rel for base in bases]
+    found = [p for p in candidates if p.exists()]
+    if not found:
+        return None, "not verified"
+    if not entries:
+        return found[0], "not verified"
+    digests = {e["sha256"] for e in entries}
+    for p in found:
+        if file_digest(p) in digests:
+            return p, "verified"
+    return found[0], "differs"
 
 
 def _same_file(given: Path, named: Path, found: Path | None) -> bool:
-    """Whether ``given`` is the case's field file ``named``: the same bytes as the file
-    found for it, or the same name where it cannot be found."""
+    """Whether ``given`` is the case's field file ``named`` (for a map without recorded
+    digests): the same bytes as the file found for it, or the same name where it cannot
+    be found."""
     if found is None:
         return given.name == named.name
     try:

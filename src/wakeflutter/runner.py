@@ -46,6 +46,7 @@ from .io.atomic import (
     named_write_errors,
     output_lock,
 )
+from .io.cf import file_digest
 from .maps import (
     DEFAULT_CHUNK,
     map_dataset,
@@ -91,23 +92,6 @@ from .response_map import (
 def chunk_plan(ny: int, nx: int, chunk_size: int) -> list[tuple[int, int]]:
     """Row ranges [j0, j1) of about ``chunk_size`` positions each."""
     return row_chunks(ny, nx, chunk_size)
-
-
-def file_digest(path) -> str:
-    """SHA-256 of a file's contents (of every file below it, for a folder)."""
-    p = Path(path)
-    h = hashlib.sha256()
-    try:
-        files = sorted(q for q in p.rglob("*") if q.is_file()) if p.is_dir() else [p]
-        for q in files:
-            if p.is_dir():
-                h.update(str(q.relative_to(p)).encode("utf-8", "surrogateescape") + b"\0")
-            with open(q, "rb") as fh:
-                while block := fh.read(1 << 20):
-                    h.update(block)
-    except OSError as exc:
-        return f"unreadable: {exc.strerror}"
-    return h.hexdigest()
 
 
 def fingerprint_parts(case, xs, ys, chunk_size) -> dict[str, str]:

@@ -33,7 +33,7 @@ from .schema import EMPTY_MEANS_ABSENT, OPTIONAL_TABLES, SCHEMA, check_field
 from .toml import to_toml
 
 __all__ = ["BUILTIN_CASES", "SCHEMA", "Case", "Key", "case_files", "default_case_path", "load_case",
-           "to_toml", "validate"]
+           "named_case_files", "to_toml", "validate"]
 
 
 # --- the case ------------------------------------------------------------------------
@@ -121,19 +121,25 @@ FILE_KEYS = (("field", "file"), ("conductor", "coefficients"), ("map", "force_fi
 
 def case_files(case: Case) -> dict[str, Path]:
     """Every input file a case names (sweep values included), by ``[table] key``."""
+    return {label: path for label, (_, path) in named_case_files(case).items()}
+
+
+def named_case_files(case: Case) -> dict[str, tuple[str, Path]]:
+    """Every input file a case names (sweep values included), by ``[table] key``: the
+    name as written in the case and the path it resolves to."""
     files = {}
     for table, key in FILE_KEYS:
         value = case.data.get(table, {}).get(key)
         if isinstance(value, str):
-            files[f"[{table}] {key}"] = case.resolve(value)
+            files[f"[{table}] {key}"] = (value, case.resolve(value))
         for i, v in enumerate((case.data.get("sweep") or {}).get(f"{table}.{key}", [])):
             if isinstance(v, str):
-                files[f"[sweep] {table}.{key}[{i}]"] = case.resolve(v)
+                files[f"[sweep] {table}.{key}[{i}]"] = (v, case.resolve(v))
     # each [[field.wakes]] entry's own file (missed: an output could replace it, and a
     # --resume did not see it change)
     for i, entry in enumerate(case.data.get("field", {}).get("wakes") or ()):
         if isinstance(entry.get("file"), str):
-            files[f"[[field.wakes]][{i}] file"] = case.resolve(entry["file"])
+            files[f"[[field.wakes]][{i}] file"] = (entry["file"], case.resolve(entry["file"]))
     return files
 
 

@@ -4,6 +4,9 @@ encodings (no ``_FillValue`` on coordinates), label coordinates as character arr
 from __future__ import annotations
 
 import datetime as dt
+import functools
+import hashlib
+import json
 import os
 import sys
 from pathlib import Path
@@ -32,6 +35,70 @@ def history_line(command: str | None = None) -> str:
     now = dt.datetime.now(dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
     cmd = command or " ".join([Path(sys.argv[0]).name, *sys.argv[1:]])
     return f"{now}: wakeflutter {__version__}: {cmd}"
+
+
+def file_digest(path) -> str:
+    """SHA-256 of a file's contents (of every file below it, for a folder)."""
+    p = Path(path)
+    h = hashlib.sha256()
+    try:
+        files = sorted(q for q in p.rglob("*") if q.is_file()) if p.is_dir() else [p]
+        for q in files:
+            if p.is_dir():
+                h.update(str(q.relative_to(p)).encode("utf-8", "surrogateescape") + b"\0")
+            with open(q, "rb") as fh:
+                while block := fh.read(1 << 20):
+                    h.update(block)
+    except OSError as exc:
+        return f"unreadable: {exc.strerror}"
+    return h.hexdigest()
+
+
+def _signature(p: Path) -> tuple:
+    """What changes when a file (every file below a folder) changes: names, sizes, times."""
+    files = sorted(q for q in p.rglob("*") if q.is_file()) if p.is_dir() else [p]
+    return tuple((str(q), st.st_size, st.st_mtime_ns, st.st_ino)
+                 for q in files for st in [q.stat()])
+
+
+@functools.lru_cache(maxsize=64)
+def _cached_digest(path: str, signature: tuple) -> str:
+    return file_digest(path)
+
+
+def input_files_attr(case_source: str, named: dict) -> str:
+    """The ``input_files`` attribute of an output: JSON, one entry per input file (the
+    case file first), each with the key naming it, its ``name`` as written in the case,
+    its absolute ``path`` and the ``sha256`` of its contents, so that a reader can find
+    the file wherever it is run from and tell whether it still is the one used.
+
+    ``named``: ``{label: (name as written, path)}``
+    (:func:`wakeflutter.case.named_case_files`). A digest is computed once per unchanged
+    file (a sweep builds one dataset per combination).
+    """
+    items = [("case file", case_source, Path(case_source))] if not \
+        case_source.startswith("<") else []
+    items += [(label, name, Path(path)) for label, (name, path) in named.items()]
+    out = []
+    for label, name, path in items:
+        p = path.expanduser().absolute()
+        try:
+            digest = _cached_digest(str(p), _signature(p))
+        except OSError as exc:
+            digest = f"unreadable: {exc.strerror}"
+        out.append({"key": label, "name": str(name), "path": str(p), "sha256": digest})
+    return json.dumps(out)
+
+
+def join_inputs(attrs) -> str:
+    """The ``input_files`` of several datasets' attributes (a sweep's combinations, each
+    maybe naming another file), each entry once."""
+    out = []
+    for a in attrs:
+        for entry in json.loads(a.get("input_files", "[]")):
+            if entry not in out:
+                out.append(entry)
+    return json.dumps(out)
 
 
 def cf_globals(ds: xr.Dataset, *, title: str, references: str | None = None) -> xr.Dataset:

@@ -1,0 +1,117 @@
+"""`wakeflutter report` describes the field file the map was made from, wherever it runs.
+
+A map recorded its case file by the relative name it was given; the report looked for the
+case's field file relative to the folder it ran in first, so that run from another folder
+holding a file of the same name it described that other field as the map's (silently
+wrong). The map now records each input's absolute path and SHA-256 (``input_files``), and
+the report describes a file only when its contents are the recorded ones.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import re
+import shutil
+from pathlib import Path
+
+import pytest
+import xarray as xr
+
+from wakeflutter.cli.main import main
+
+ROOT = Path(__file__).parents[1]
+LAMINAR = ROOT / "data" / "cylinder_wake_re100.nc"
+URANS = ROOT / "data" / "cylinder_wake_urans_re3e4.nc"
+
+CASE = """title = "P1 laminar"
+[conductor]
+diameter = 0.0281
+mass = 1.628
+frequencies = [1.0, 1.1]
+damping_ratios = [0.005, 0.005]
+axis_angle = 10.0
+drag_coefficient = 1.0
+[field]
+file = "field.nc"
+[map]
+speed_max = 60.0
+x = { start = 4, stop = 24, num = 4 }
+y = { start = -3, stop = 3, num = 3 }
+"""
+
+
+def _grid_line(path: Path) -> str:
+    with xr.open_dataset(path) as f:
+        return f"grid             {f.sizes['y']} (y) x {f.sizes['x']} (x)"
+
+
+def _field_page(pdf: Path) -> str:
+    pypdf = pytest.importorskip("pypdf")
+    return pypdf.PdfReader(pdf).pages[2].extract_text()
+
+
+@pytest.fixture
+def two_folders(tmp_path, monkeypatch):
+    """p1: the case and its (laminar) field, the map made there with a relative case
+    name; p2: another field under the same name (the URANS one), the report run there."""
+    p1, p2 = tmp_path / "p1", tmp_path / "p2"
+    p1.mkdir()
+    p2.mkdir()
+    (p1 / "case.toml").write_text(CASE)
+    shutil.copy(LAMINAR, p1 / "field.nc")
+    shutil.copy(URANS, p2 / "field.nc")
+    assert _grid_line(LAMINAR) != _grid_line(URANS)   # the test can tell them apart
+    monkeypatch.chdir(p1)
+    assert main(["map", "case.toml", "-o", "map.nc", "--no-plot"]) == 0
+    monkeypatch.chdir(p2)
+    return p1, p2
+
+
+def test_the_report_describes_the_maps_field_not_the_one_here(two_folders):
+    p1, p2 = two_folders
+    assert main(["report", "../p1/map.nc", "-o", "r.pdf"]) == 0
+    page = _field_page(p2 / "r.pdf")
+    assert _grid_line(LAMINAR) in page and _grid_line(URANS) not in page
+    assert "verified" in page and "not verified" not in page
+
+
+def test_the_map_records_each_inputs_path_and_digest(two_folders):
+    p1, _ = two_folders
+    with xr.open_dataset(p1 / "map.nc") as ds:
+        entries = {e["key"]: e for e in json.loads(ds.attrs["input_files"])}
+    for key, path in (("case file", p1 / "case.toml"), ("[field] file", p1 / "field.nc")):
+        assert Path(entries[key]["path"]) == path
+        assert entries[key]["sha256"] == hashlib.sha256(path.read_bytes()).hexdigest()
+    assert entries["[field] file"]["name"] == "field.nc"
+
+
+def test_a_field_file_changed_since_the_map_is_not_described(two_folders):
+    p1, p2 = two_folders
+    shutil.copy(URANS, p1 / "field.nc")      # same name, beside the case: other contents
+    assert main(["report", "../p1/map.nc", "-o", "r.pdf"]) == 0
+    page = _field_page(p2 / "r.pdf")
+    assert "differ" in page and "NOT described" in page
+    assert _grid_line(URANS) not in page and _grid_line(LAMINAR) not in page
+
+
+def test_a_map_without_digests_still_reports_and_says_not_verified(two_folders):
+    p1, p2 = two_folders
+    with xr.open_dataset(p1 / "map.nc") as ds:
+        old = ds.load()
+    del old.attrs["input_files"]              # as a map made before they were recorded
+    old.to_netcdf(p1 / "old.nc")
+    assert main(["report", "../p1/old.nc", "-o", "r.pdf"]) == 0
+    page = _field_page(p2 / "r.pdf")
+    assert _grid_line(LAMINAR) in page          # beside the map's case, not here
+    assert re.search(r"not\s+verified", page)
+
+
+def test_field_on_the_command_line_is_checked_against_the_digest(two_folders):
+    p1, p2 = two_folders
+    assert main(["report", "../p1/map.nc", "-o", "r.pdf", "--field", "field.nc"]) == 0
+    assert "NOT the file the map's case names" in _field_page(p2 / "r.pdf")
+    shutil.copy(LAMINAR, p2 / "copy.nc")
+    assert main(["report", "../p1/map.nc", "-o", "r.pdf", "--field", "copy.nc"]) == 0
+    page = _field_page(p2 / "r.pdf")
+    assert "NOT the file" not in page and "verified" in page
