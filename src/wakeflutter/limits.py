@@ -18,9 +18,13 @@ MAX_SWEEP_COMBINATIONS = 10_000
 MAX_RESPONSE_FREQUENCIES = 200_000
 # samples of a time-domain simulation (one float per degree of freedom and sample)
 MAX_TIME_SAMPLES = 10_000_000
+# floats allocated at once by a buffeting simulation (members x strips x samples of the
+# turbulence, its spectra and FFTs, the coherence, the record): 4 GB; the documented
+# 60 m subspan, 300 s and 32 members, needs about 2.9 GB
+MAX_BUFFETING_VALUES = 500_000_000
 
 _BYTES_PER = {"positions": 60, "combinations": 60, "frequencies": 8 * 3 * 60,
-              "spectral points": 8 * 3 * 4, "samples": 8 * 6}
+              "spectral points": 8 * 3 * 4, "samples": 8 * 6, "values": 8}
 
 
 def _human(nbytes: float) -> str:

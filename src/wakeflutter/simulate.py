@@ -31,7 +31,7 @@ from .engine.strips import integrate_strips, strip_model, time_step
 from .engine.strips import strip_forces as _strip_forces  # noqa: F401 (the old name)
 from .errors import CaseError, ComputationError, DataError, UsageError
 from .io.cf import cf_globals, write_cf
-from .limits import MAX_TIME_SAMPLES, check_size
+from .limits import MAX_BUFFETING_VALUES, MAX_TIME_SAMPLES, check_size
 from .model import build_model
 from .response import field_spectra, turbulence_spectra
 
@@ -91,6 +91,9 @@ def simulate(case, x: float, y: float, speed: float, duration: float, *,
     """
     from scipy.integrate import solve_ivp
 
+    if not amplitude > 0:
+        raise UsageError(f"simulate: --amplitude must be > 0 [D], found {amplitude:g} (at "
+                         "zero the growth rate would be fitted to rounding noise)")
     model = build_model(case)
     if model.span is not None:
         if model.static_equilibrium:
@@ -406,6 +409,12 @@ def simulate_buffeting(case, x: float, y: float, speed: float, duration: float, 
         attributes: ``variance_u``, ``variance_v`` (ensemble means of each member's
         variance) with their standard errors, the time step and frequency band.
     """
+    if isinstance(members, bool) or not isinstance(members, int | np.integer) or members < 2:
+        raise UsageError(f"simulate --buffeting: --members must be an integer of at least 2 "
+                         f"(a standard error needs two), found {members!r}")
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+        raise UsageError(f"simulate --buffeting: --seed must be an integer >= 0 (numpy's "
+                         f"seed), found {seed!r}")
     model = build_model(case)
     case = model.case
     if not case["turbulence"]:
@@ -431,11 +440,17 @@ def simulate_buffeting(case, x: float, y: float, speed: float, duration: float, 
             raise ComputationError(f"V0 = {speed:g} m/s is not below the critical speed at "
                                    f"x = {x:g}, y = {y:g} D: the response is unbounded")
         transient = 5.0 / decay
+    f_cut = f_band if frequency_cut is None else frequency_cut
+    _check_buffeting_size(duration, transient, h, members, strips, f_cut, field)
     steps = int(math.ceil((duration + transient) / h))
+    first = int(math.ceil(transient / h))
+    if steps - first < 2:
+        raise UsageError(f"simulate --buffeting: --duration {duration:g} s records "
+                         f"{steps - first} time step(s) of {h:.3g} s; a variance needs at "
+                         f"least two: expected --duration >= {2 * h:.3g} s")
     n_t = 2 * steps + 2
     dt_s = 0.5 * h
     df = 1.0 / (n_t * dt_s)
-    f_cut = f_band if frequency_cut is None else frequency_cut
     k_count = min(int(f_cut / df), n_t // 2 - 1)
     fk = df * np.arange(1, k_count + 1)
     rng = np.random.default_rng(seed)
@@ -455,7 +470,6 @@ def simulate_buffeting(case, x: float, y: float, speed: float, duration: float, 
         turb_u = synthesize(s_u, df, n_t, dt_s, rng, coherence=coh[0], members=members)
         turb_v = synthesize(s_v, df, n_t, dt_s, rng, coherence=coh[1], members=members)
     nd = strips["mass"].shape[0]
-    first = int(math.ceil(transient / h))
     record = integrate_strips(model, strips, speed, h, steps, np.zeros((members, nd)),
                         np.zeros((members, nd)), turb_u, turb_v, first)
     dofs = strips["dofs"]
@@ -483,6 +497,28 @@ def simulate_buffeting(case, x: float, y: float, speed: float, duration: float, 
     if field:
         ds.attrs["turbulence_field"] = local.source
     return ds
+
+
+def _check_buffeting_size(duration, transient, h, members, strips, f_cut, field) -> None:
+    """Refuse a buffeting simulation too long or too large, before any array is made: its
+    RK4 steps (one Python-level step each) and the floats allocated at the peak — while
+    the last component is synthesised, the histories made, its complex half spectrum, the
+    FFT's output and its scaled copy on the half-step grid (u′ and v′ together from a
+    wake's statistics), with the random phases and their complex exponentials; the
+    coherence matrices and their Cholesky factors (a span); the record and its variance."""
+    where = f"simulate --buffeting --duration {duration:g} s, --members {members}"
+    steps = (duration + transient) / h               # a float: no overflow before the check
+    n_t = 2 * steps + 2
+    points = strips["xs"].size
+    k_count = min(f_cut * n_t * 0.5 * h, n_t / 2)
+    values = ((6 if field else 4) * members * points * n_t
+              + (10 if field else 5) * members * points * k_count
+              + (4 * k_count * points ** 2 if points > 1 else 0)
+              + 2 * members * steps * strips["out_map"].shape[0])
+    check_size(where, values, MAX_BUFFETING_VALUES, "values",
+               "simulate a shorter time or fewer members", error=UsageError)
+    check_size(f"{where} (time step {h:.3g} s, transient {transient:.3g} s)", steps,
+               MAX_TIME_SAMPLES, "samples", "simulate a shorter time", error=UsageError)
 
 
 def _coupled_eigenvalues(model, x, y, speed):

@@ -35,17 +35,19 @@ def add_command(sub) -> None:
     sm.add_argument("--speed", type=finite_float, required=True, help="V0 [m/s]")
     sm.add_argument("--duration", type=finite_float, required=True,
                     help="simulated time [s]")
-    sm.add_argument("--amplitude", type=finite_float, default=1e-3,
-                    help="initial perturbation along the least stable mode [D]")
+    sm.add_argument("--amplitude", type=finite_float, default=None,
+                    help="initial perturbation along the least stable mode [D] (> 0, "
+                    "default 1e-3; not with --buffeting)")
     sm.add_argument("--buffeting", action="store_true",
                     help="instead: the Monte-Carlo buffeting check, the nonlinear response "
                     "to synthetic turbulence of the case's [turbulence] (free-stream, a "
                     "table, or the wake's own spectra with spectrum = \"field\"); "
                     "--duration is the recorded time after the transient")
-    sm.add_argument("--members", type=int, default=16,
-                    help="with --buffeting: independent realisations (default 16)")
-    sm.add_argument("--seed", type=int, default=0,
-                    help="with --buffeting: seed of the random phases (default 0)")
+    sm.add_argument("--members", type=int, default=None,
+                    help="with --buffeting: independent realisations (at least 2, "
+                    "default 16)")
+    sm.add_argument("--seed", type=int, default=None,
+                    help="with --buffeting: seed of the random phases (>= 0, default 0)")
     sm.add_argument("-o", "--output", help="netCDF output (none unless given)")
     sm.add_argument("--plot", metavar="PNG", help="draw the orbit and histories to this PNG")
     add_debug(sm)
@@ -56,7 +58,21 @@ def cmd_simulate(args) -> int:
     if args.duration <= 0 or args.speed <= 0:
         raise UsageError("simulate: --speed and --duration must be > 0")
     if args.buffeting:
+        if args.amplitude is not None:
+            raise UsageError("simulate --buffeting: --amplitude is the flutter simulation's "
+                             "initial perturbation; the buffeting simulation starts at rest "
+                             "(drop --amplitude)")
         return _cmd_buffeting(args)
+    for name, value in (("--members", args.members), ("--seed", args.seed)):
+        if value is not None:
+            raise UsageError(f"simulate: {name} is used only with --buffeting (the flutter "
+                             "simulation is deterministic, one run); add --buffeting or "
+                             f"drop {name}")
+    if args.amplitude is None:
+        args.amplitude = 1e-3
+    if args.amplitude <= 0:
+        raise UsageError(f"simulate: --amplitude must be > 0 [D], found {args.amplitude:g} "
+                         "(at zero the growth rate would be fitted to rounding noise)")
     with checked_outputs({"-o": args.output, "--plot": args.plot}, case_inputs(args.case),
                          netcdf=("-o",), figures=("--plot",)):
         warn_if_sweep(args.case, "simulate")
@@ -90,9 +106,14 @@ def _cmd_buffeting(args) -> int:
     if args.plot:
         raise UsageError("simulate --buffeting: --plot draws a flutter simulation; write "
                          "the histories with -o instead")
+    args.members = 16 if args.members is None else args.members
+    args.seed = 0 if args.seed is None else args.seed
     if args.members < 2:
         raise UsageError(f"simulate --buffeting: --members must be at least 2 (a standard "
                          f"error needs two), found {args.members}")
+    if args.seed < 0:
+        raise UsageError(f"simulate --buffeting: --seed must be >= 0 (numpy's seed), found "
+                         f"{args.seed}")
     with checked_outputs({"-o": args.output}, case_inputs(args.case), netcdf=("-o",)):
         warn_if_sweep(args.case, "simulate")
         ds = simulate_buffeting(args.case, args.x, args.y, args.speed, args.duration,
