@@ -91,7 +91,8 @@ SCHEMA: dict[str, dict[str, Key] | Key] = {
         "grid": Key(string(("auto", "regular", "scattered"))),
         "spacing": Key(lambda w, v: number_list((1, 2), positive())(w, v)
                        if isinstance(v, list) else positive()(w, v), doc="D, regridding"),
-        "region": Key(number_list(4), doc="[x0, x1, y0, y1] in D"),
+        "region": Key(lambda w, v: _window(w, number_list(4)(w, v)),
+                      doc="[x0, x1, y0, y1] in D, x0 < x1, y0 < y1"),
         "z_plane": Key(number(), doc="z of the plane of 3-D data, source units"),
         "time": Key(lambda w, v: str(v) if isinstance(v, int | float) and
                     not isinstance(v, bool) else string()(w, v),
@@ -228,6 +229,15 @@ _FORCE_FIELD = ("route", _force_field_route, "without route = \"force-field\"",
 #: this one is in effect, when it is not, what to set). Given where they have no effect
 #: they are refused (a silently ignored input is a wrong result); their defaults are
 #: dropped there (:func:`wakeflutter.case.rules.check_in_effect`).
+def _window(where, region):
+    """``[x0, x1, y0, y1]`` with x0 < x1 and y0 < y1 (a reversed pair kept no point)."""
+    for name, a, b in (("x", region[0], region[1]), ("y", region[2], region[3])):
+        if not a < b:
+            raise CaseError(f"{where}: {name}0 = {a:g} must be below {name}1 = {b:g} "
+                            "(the window is [x0, x1, y0, y1])")
+    return region
+
+
 IN_EFFECT_ONLY: dict[tuple[str, str], tuple[str, Callable[[Mapping], bool], str, str]] = {
     ("map", "confidence_threshold"): (
         "field_confidence", lambda m: m["field_confidence"] is True,
@@ -246,6 +256,10 @@ IN_EFFECT_ONLY: dict[tuple[str, str], tuple[str, Callable[[Mapping], bool], str,
         "is R θ̇ / |W|)", "set degrees_of_freedom with \"t\" (e.g. \"xyt\")"),
     ("map", "force_field"): _FORCE_FIELD,
     ("map", "force_frame"): _FORCE_FIELD,
+    ("field", "spacing"): (
+        "grid", lambda f: f.get("grid") != "regular",
+        "with grid = \"regular\" (a grid is kept as it is; spacing is the step of "
+        "regridding scattered points)", "set grid = \"scattered\" to regrid"),
     ("span", "boundary"): (
         "modes_file", lambda s: "modes_file" not in s,
         "with modes_file (the file's shapes hold the end conditions)", "remove modes_file"),

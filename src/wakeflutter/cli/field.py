@@ -107,7 +107,8 @@ def _field_options(p) -> None:
     p.add_argument("--time-mean", action="store_true", help="average over time (netCDF)")
     p.add_argument("--grid", choices=("auto", "regular", "scattered"), default="auto",
                    help="points on a regular grid, or scattered (regridded); default auto")
-    p.add_argument("--spacing", type=finite_float, help="regridding spacing [D]")
+    p.add_argument("--spacing", type=positive_float,
+                   help="regridding spacing [D] (> 0; scattered points only)")
     p.add_argument("--region", type=finite_float, nargs=4, metavar=("X0", "X1", "Y0", "Y1"),
                    help="keep only this window [D] (x from X0 to X1, y from Y0 to Y1)")
     p.add_argument("--time", help="OpenFOAM time folder or EnSight time value "
@@ -125,6 +126,16 @@ def _field_options(p) -> None:
 
 
 def _options(args) -> dict:
+    if args.region is not None:
+        x0, x1, y0, y1 = args.region
+        for name, a, b in (("x", x0, x1), ("y", y0, y1)):
+            if not a < b:
+                raise UsageError(f"--region {x0:g} {x1:g} {y0:g} {y1:g}: {name}0 = {a:g} "
+                                 f"must be below {name}1 = {b:g} (the window is X0 X1 Y0 Y1)")
+    if args.spacing is not None and args.grid == "regular":
+        raise UsageError("--spacing has no effect with --grid regular: a grid is kept as it "
+                         "is, --spacing is the step of regridding scattered points; drop "
+                         "--spacing or use --grid scattered")
     opts = {}
     for key in ("diameter", "origin", "length_unit", "x_variable", "y_variable",
                 "u_variable", "v_variable", "spacing", "region", "time", "field_name",

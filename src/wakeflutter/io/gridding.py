@@ -18,6 +18,7 @@ from .._version import __version__
 from ..errors import FieldError
 from .cf import history_line as cf_history_line
 from .gaps import FILL_METHOD, fill_small_gaps
+from .regrid import checked_region, checked_spacing, regrid
 
 LENGTH_UNITS = {"m": 1.0, "metre": 1.0, "meter": 1.0, "meters": 1.0, "metres": 1.0,
                 "mm": 1e-3, "millimetre": 1e-3, "millimeter": 1e-3, "cm": 1e-2, "D": None,
@@ -360,6 +361,12 @@ def points_to_field(x, y, u, v, *, where, diameter=None, origin=None, length_uni
         raise FieldError(f"{where}: {x.size} point(s); a field needs at least 4 x 4")
     if grid not in ("auto", "regular", "scattered"):
         raise FieldError(f"{where}: grid must be auto, regular or scattered, got {grid!r}")
+    region = checked_region(region, where)
+    if checked_spacing(spacing, where) is not None and grid == "regular":
+        raise FieldError(f"{where}: spacing has no effect with grid = \"regular\" (--grid "
+                         "regular): a grid is kept as it is, spacing is the step of "
+                         "regridding scattered points; drop spacing or use grid = "
+                         "\"scattered\"")
     masked = 0
     if valid is not None:
         invalid = ~(np.asarray(valid, dtype=float).ravel() != 0)
@@ -389,6 +396,11 @@ def points_to_field(x, y, u, v, *, where, diameter=None, origin=None, length_uni
         detected = _detect_grid(xd, yd, where)
     if detected is None and grid == "regular":
         raise FieldError(f"{where}: the points do not form a regular grid")
+    if detected is not None and spacing is not None:
+        raise FieldError(f"{where}: spacing has no effect: the points form a regular grid "
+                         f"({detected[1].size} (y) x {detected[0].size} (x)), kept as it is "
+                         "(spacing is the step of regridding scattered points); drop "
+                         "spacing, or regrid with grid = \"scattered\" (--grid scattered)")
     extra = {}
     if detected is not None:
         xs, ys, ix, iy = detected
@@ -396,7 +408,7 @@ def points_to_field(x, y, u, v, *, where, diameter=None, origin=None, length_uni
         gpy = np.full((ys.size, xs.size), np.nan)
         _assign_unique(gpx, gpy, iy, ix, px, py, x, y, where)
         if region is not None:
-            x0, x1, y0, y1 = map(float, region)
+            x0, x1, y0, y1 = region
             kx = (xs >= x0 - 1e-9 * abs(x1 - x0)) & (xs <= x1 + 1e-9 * abs(x1 - x0))
             ky = (ys >= y0 - 1e-9 * abs(y1 - y0)) & (ys <= y1 + 1e-9 * abs(y1 - y0))
             xs, ys, gpx, gpy = xs[kx], ys[ky], gpx[np.ix_(ky, kx)], gpy[np.ix_(ky, kx)]
@@ -426,6 +438,9 @@ def select_plane(z, z_plane, where, x=None, y=None) -> np.ndarray:
     """
     z = np.asarray(z, dtype=float)
     levels, tol = _levels(z)
+    if levels is None and z_plane is not None:
+        raise FieldError(f"{where}: z_plane = {float(z_plane):g} has no effect: the points "
+                         "lie on one z level (2-D data); drop z_plane (--z-plane)")
     if levels is None:
         return np.ones(z.size, dtype=bool)
     if z_plane is None:
@@ -566,54 +581,3 @@ def _assign_unique(uu, vv, iy, ix, u, v, x, y, where):
                       stacklevel=4)
     uu.ravel()[flat] = u
     vv.ravel()[flat] = v
-
-
-def _nodes(a0, a1, h):
-    """Nodes a0, a0 + h, … up to a1, the last one *on* a1 when the span is a whole number
-    of steps to rounding (an arange overshoots a1 by rounding and loses the edge)."""
-    n = int(math.floor((a1 - a0) / h + 1e-6))
-    nodes = a0 + h * np.arange(n + 1)
-    if abs(nodes[-1] - a1) <= 1e-6 * h:
-        nodes[-1] = a1
-    return np.minimum(nodes, a1)
-
-
-def regrid(x, y, px, py, *, spacing=None, region=None, where=""):
-    """Linear interpolation of scattered samples onto a regular grid [D].
-
-    The data's own spacing is the median distance from a sample to its 4th nearest
-    neighbour (h on a regular grid, ≈ 1.1/√density for random scatter); it is the default
-    grid spacing, and grid nodes farther than 1.5 times it from every sample are left
-    missing, never invented.
-    """
-    from scipy.interpolate import LinearNDInterpolator
-    from scipy.spatial import cKDTree
-
-    ok = np.isfinite(px) & np.isfinite(py)
-    pts = np.column_stack([x[ok], y[ok]])
-    if pts.shape[0] < 16:
-        raise FieldError(f"{where}: only {pts.shape[0]} finite samples to regrid")
-    tree = cKDTree(pts)
-    nn, _ = tree.query(pts, k=5)
-    own = float(np.median(nn[:, 4]))
-    if spacing is None:
-        dx = dy = own
-    else:
-        dx, dy = (float(spacing), float(spacing)) if np.isscalar(spacing) else map(float, spacing)
-    if region is None:
-        x0, x1, y0, y1 = x.min(), x.max(), y.min(), y.max()
-    else:
-        x0, x1, y0, y1 = map(float, region)
-    xs, ys = _nodes(x0, x1, dx), _nodes(y0, y1, dy)
-    if xs.size * ys.size > 5e7:
-        raise FieldError(f"{where}: regridding to {xs.size} x {ys.size} nodes is too large; "
-                         "give a coarser spacing")
-    gx, gy = np.meshgrid(xs, ys)
-    interp = LinearNDInterpolator(pts, np.column_stack([px[ok], py[ok]]))
-    vals = interp(gx, gy)
-    dist, _ = tree.query(np.column_stack([gx.ravel(), gy.ravel()]))
-    far = (dist > 1.5 * own).reshape(gx.shape)
-    vals[far] = np.nan
-    return xs, ys, vals[..., 0], vals[..., 1]
-
-

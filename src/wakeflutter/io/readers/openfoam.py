@@ -120,11 +120,14 @@ def read_openfoam(case, *, time=None, field_name=None, diameter=None, origin=Non
     procs = sorted(case.glob("processor[0-9]*"))
     decomposed = not mesh and any((p / "constant" / "polyMesh").is_dir() for p in procs)
     if mesh or decomposed:
-        c, u, label, route = _read_with_vtk(case, time, field_name, decomposed, z_plane)
+        c, u, label, route, cut = _read_with_vtk(case, time, field_name, decomposed,
+                                                 z_plane)
     else:
         c, u, label = _read_ascii(case, time, field_name)
-        route = "wakeflutter ASCII C-field reader (no mesh)"
-    keep = select_plane(c[:, 2], z_plane, f"{case} ({label})", c[:, 0], c[:, 1])
+        route, cut = "wakeflutter ASCII C-field reader (no mesh)", False
+    # a cut is the plane asked for: its one level is not a z_plane without effect
+    keep = select_plane(c[:, 2], None if cut else z_plane, f"{case} ({label})", c[:, 0],
+                        c[:, 1])
     where = f"{case} ({label})"
     ds = points_to_field(c[keep, 0], c[keep, 1], u[keep, 0], u[keep, 1], where=where,
                          diameter=diameter, origin=origin, length_unit=length_unit or "m",
@@ -226,7 +229,8 @@ def _read_with_vtk(case: Path, time, field_name, decomposed, z_plane=None):
     route = f"VTK {pv.vtk_version_info.major}.{pv.vtk_version_info.minor} " \
             f"{'vtkPOpenFOAMReader' if decomposed else 'vtkOpenFOAMReader'}" + (
                 f", the mesh cut at z = {float(z_plane):g} (vtkCutter)" if cut else "")
-    return np.concatenate(centres), np.concatenate(values), f"{chosen.name}/{field_name}", route
+    return (np.concatenate(centres), np.concatenate(values), f"{chosen.name}/{field_name}",
+            route, cut)
 
 
 def _cell_values(blocks, case, chosen, field_name, centres_only=False):

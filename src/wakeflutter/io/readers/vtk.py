@@ -135,7 +135,8 @@ def blocks_to_field(data, where, fmt, pv, *, diameter, origin, length_unit, refe
                                                    v_variable, where, fmt)
         # a validity mask interpolated onto the cut is valid only where all of it was
         valid = np.where(valid >= 1.0 - 1e-9, 1.0, 0.0)
-    keep = select_plane(xyz[:, 2], z_plane, where, xyz[:, 0], xyz[:, 1])
+    # a cut is the plane asked for: its one level is not a z_plane without effect
+    keep = select_plane(xyz[:, 2], None if cut else z_plane, where, xyz[:, 0], xyz[:, 1])
     ds = points_to_field(xyz[keep, 0], xyz[keep, 1], u[keep], v[keep], where=where,
                          diameter=diameter, origin=origin,
                          length_unit=length_unit_of(length_unit, units["length"], where),
