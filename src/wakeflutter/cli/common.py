@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import json
 import math
 import warnings
 from pathlib import Path
@@ -25,6 +26,23 @@ class Parser(argparse.ArgumentParser):
     def error(self, message):
         # the top-level parser's name is already the message's prefix ("wakeflutter: ")
         raise UsageError(message if self.prog == "wakeflutter" else f"{self.prog}: {message}")
+
+
+def json_text(obj) -> str:
+    """``obj`` as JSON, every non-finite number written as null (NaN and Infinity are not
+    JSON: a strict reader refuses the whole document); numpy scalars as numbers."""
+    def clean(o):
+        if hasattr(o, "item") and not isinstance(o, dict | list | tuple | str):
+            o = o.item()                                  # a numpy scalar
+        if isinstance(o, float):
+            return o if math.isfinite(o) else None
+        if isinstance(o, dict):
+            return {k: clean(v) for k, v in o.items()}
+        if isinstance(o, list | tuple):
+            return [clean(v) for v in o]
+        return o
+
+    return json.dumps(clean(obj), allow_nan=False)
 
 
 def add_debug(parser: argparse.ArgumentParser) -> None:

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import glob
-import json
 import warnings
 from pathlib import Path
 
@@ -24,6 +23,7 @@ from .common import (
     checked_outputs,
     count_of_at_least,
     finite_float,
+    json_text,
     positive_float,
 )
 
@@ -252,7 +252,7 @@ def cmd_field_info(args) -> int:
     stats = statistics_info(args.source)
     if args.json:
         report["statistics"] = stats
-        print(json.dumps(report))
+        print(json_text(report))
     else:
         print("\n".join([format_report(report), *stats]))
     return 0

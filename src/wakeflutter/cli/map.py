@@ -37,8 +37,9 @@ def add_command(sub) -> None:
                        help="compute on a local Dask cluster of N worker processes")
     where.add_argument("--scheduler", metavar="ADDRESS",
                        help="compute on an existing Dask cluster (tcp://host:8786)")
-    mp.add_argument("--scheduler-timeout", type=finite_float, default=5.0, metavar="S",
-                    help="seconds to wait for --scheduler to answer (default 5)")
+    mp.add_argument("--scheduler-timeout", type=finite_float, default=None, metavar="S",
+                    help="seconds to wait for --scheduler to answer (> 0, default 5; only "
+                    "with --scheduler)")
     mp.add_argument("--resume", action="store_true",
                     help="continue an interrupted run of the same case into the same output")
     mp.add_argument("--chunk-size", type=int, default=None, metavar="N",
@@ -52,6 +53,12 @@ def cmd_map(args) -> int:
         raise UsageError(f"--workers must be >= 1, got {args.workers}")
     if args.chunk_size is not None and args.chunk_size < 1:
         raise UsageError(f"--chunk-size must be >= 1, got {args.chunk_size}")
+    if args.scheduler_timeout is not None and args.scheduler is None:
+        raise UsageError("--scheduler-timeout is the wait for --scheduler to answer; without "
+                         "--scheduler it has no effect (add --scheduler ADDRESS or drop "
+                         "--scheduler-timeout)")
+    if args.scheduler_timeout is None:
+        args.scheduler_timeout = 5.0
     if args.scheduler_timeout <= 0:
         raise UsageError(f"--scheduler-timeout must be > 0, got {args.scheduler_timeout:g}")
     if args.scheduler is not None:

@@ -77,5 +77,11 @@ def format_report(r: dict) -> str:
         f"continuity       d(phi_x)/dx + d(phi_y)/dy: rms {r['continuity_residual_rms']:.3g}, "
         f"max {r['continuity_residual_max']:.3g} per D (gradient rms "
         f"{r['gradient_rms']:.3g} per D)",
-        f"diameter         {r['diameter']:g} m, reference speed {r['reference_speed']:g} m/s",
+        f"diameter         {_known(r['diameter'], 'm')}, reference speed "
+        f"{_known(r['reference_speed'], 'm/s')}",
     ])
+
+
+def _known(value, unit: str) -> str:
+    """A number with its unit, or "unknown" (the file does not say it: NaN)."""
+    return f"{value:g} {unit}" if value is not None and np.isfinite(value) else "unknown"
