@@ -115,3 +115,17 @@ def test_field_on_the_command_line_is_checked_against_the_digest(two_folders):
     assert main(["report", "../p1/map.nc", "-o", "r.pdf", "--field", "copy.nc"]) == 0
     page = _field_page(p2 / "r.pdf")
     assert "NOT the file" not in page and "verified" in page
+
+
+@pytest.mark.parametrize("target", ["../p1/field.nc", "../p1/case.toml"])
+def test_report_from_elsewhere_never_writes_onto_the_maps_inputs(two_folders, target,
+                                                                capsys):
+    """The inputs protected were found from the relative case name, here: run from
+    another folder, the map's own field and case files were not known as its inputs
+    (only the output's suffix, not a figure's, kept them)."""
+    p1, _ = two_folders
+    before = {p.name: p.read_bytes() for p in p1.iterdir() if p.is_file()}
+    capsys.readouterr()
+    assert main(["report", "../p1/map.nc", "-o", target]) == 2
+    assert "is an input of this run" in capsys.readouterr().err
+    assert {p.name: p.read_bytes() for p in p1.iterdir() if p.is_file()} == before

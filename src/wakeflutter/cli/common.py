@@ -159,8 +159,13 @@ def map_inputs(path) -> list:
     try:
         with xr.open_dataset(path) as ds:
             case_file = str(ds.attrs.get("case_file", ""))
+            recorded = ds.attrs.get("input_files")
     except Exception:  # an unreadable map is the command's own error, reported there
         return out
+    try:                # where the map recorded its inputs (absolute: wherever this runs)
+        out += [e["path"] for e in json.loads(recorded) if isinstance(e.get("path"), str)]
+    except (TypeError, ValueError, AttributeError):
+        pass
     if case_file and case_file != "<mapping>" and Path(case_file).is_file():
         try:
             out += case_inputs(case_file)
