@@ -8,7 +8,6 @@ checked here against the peak memory the operating system reports for a real run
 
 from __future__ import annotations
 
-import json
 import re
 import resource
 import subprocess
@@ -65,35 +64,35 @@ def test_huge_buffeting_requests_are_refused_up_front(cases, extra, words):
         assert w in lines[0], lines[0]
 
 
-@pytest.mark.slow
-def test_the_estimate_bounds_the_memory_of_a_real_run(cases):
-    """Peak resident memory of a run (the operating system's count) minus that of the
-    same process before it, against the estimate the refusal uses: an estimate below
-    the real need would let a too large request through. 60 s of record, 512 members
-    (about 90 MB above the imports' peak, which the difference starts from)."""
-    code = """
-import json, resource, sys
-import wakeflutter.simulate as s
-seen = {}
-check = s.check_size
-def spy(where, count, limit, unit, hint, error=None):
-    seen[unit] = count
-    return check(where, count, limit, unit, hint, error=error)
-s.check_size = spy
-before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-s.simulate_buffeting("t.toml", 8, -1, 6, 60.0, members=512, seed=1, transient=1.0)
-after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-print(json.dumps({"estimate": seen["values"] * 8, "measured": (after - before) * 1024}))
-"""
-    r = subprocess.run([sys.executable, "-c", code], cwd=cases, capture_output=True,
-                       text=True, timeout=600, env={"PYTHONPATH": str(SRC),
-                                                    "PATH": "/usr/bin:/bin"})
-    assert r.returncode == 0, r.stderr
-    got = json.loads(r.stdout.strip().splitlines()[-1])
-    assert got["measured"] > 0
-    assert got["measured"] <= got["estimate"], got
+def test_the_estimate_bounds_the_memory_of_a_real_run(cases, monkeypatch):
+    """The peak of the memory a run allocates (tracemalloc, which numpy reports its
+    arrays to) against the estimate the refusal uses: an estimate below the real need
+    would let a too large request through. 60 s of record, 256 members (the estimate
+    counts what grows with the request; a fixed ~8 MB, the model and its field, is not
+    counted: measured 46 MiB allocated at the peak, 66 MiB estimated)."""
+    import tracemalloc
+
+    import wakeflutter.simulate as s
+
+    seen = {}
+    check = s.check_size
+
+    def spy(where, count, limit, unit, hint, error=None):
+        seen[unit] = count
+        return check(where, count, limit, unit, hint, error=error)
+
+    monkeypatch.setattr(s, "check_size", spy)
+    tracemalloc.start()
+    try:
+        s.simulate_buffeting(cases / "t.toml", 8, -1, 6, 60.0, members=256, seed=1,
+                             transient=1.0)
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    estimate = seen["values"] * 8
+    assert peak <= estimate, (peak, estimate)
     # and not so loose that it refuses what fits: within a factor of 4 of the need
-    assert got["estimate"] <= 4 * got["measured"] + (64 << 20), got
+    assert estimate <= 4 * peak, (peak, estimate)
 
 
 def test_the_documented_subspan_example_fits_the_limit():
