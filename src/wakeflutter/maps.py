@@ -18,7 +18,7 @@ import numpy as np
 import xarray as xr
 
 from ._version import __version__
-from .case import Case, load_case
+from .case import Case, load_case, named_case_files
 from .core import stability
 from .engine import (
     CONFIDENCE_MEANINGS,
@@ -32,7 +32,14 @@ from .engine import (
     shares_linearisation,
 )
 from .errors import CaseError
-from .io.cf import REFERENCES, history_line, institution, write_cf
+from .io.cf import (
+    REFERENCES,
+    history_line,
+    input_files_attr,
+    institution,
+    join_inputs,
+    write_cf,
+)
 from .io.mapfile import confidence_counts, mark_per_combination, scalar, value_text
 from .io.mapfile import flatten_sweep as flatten_sweep
 from .model import Model, build_model, provenance
@@ -270,6 +277,7 @@ def stack_sweep(maps: list, sweep: dict, names: list) -> xr.Dataset:
     # not the first combination's values: each combination's (a swept speed_max, ...)
     mark_per_combination(out, [{"": m.attrs, **{v: m[v].attrs for v in m.data_vars}}
                                for m in maps], dims, shape)
+    out.attrs["input_files"] = join_inputs(m.attrs for m in maps)
     return out.transpose(*dims, "y", "x")
 
 
@@ -340,9 +348,7 @@ def _single_map(case, xs, ys, chunk_size, progress, bar=None):
 
 
 def _progress(progress, n, n_chunks):
-    if progress is None:
-        progress = sys.stderr.isatty() and n_chunks > 4
-    if not progress:
+    if not (sys.stderr.isatty() and n_chunks > 4 if progress is None else progress):
         return None
     from tqdm import tqdm
 
@@ -397,6 +403,7 @@ def map_dataset(model: Model, xs, ys, arrays: dict) -> xr.Dataset:
             "history": history_line(),
             "references": REFERENCES,
             **provenance(model),
+            "input_files": input_files_attr(case.source, named_case_files(case)),
             "speed_max": model.speed_max,
             "speed_max_units": "m s-1",
             "route": case["map"]["route"],

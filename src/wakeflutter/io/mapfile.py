@@ -53,7 +53,7 @@ def flag_codes(da) -> dict:
 #: the values are the named coordinate or variable on the swept dimensions
 PER_COMBINATION = "per combination: the "
 # attributes of the run, not of a combination (the history line's time may differ)
-_RUN_ATTRS = frozenset({"history"})
+_RUN_ATTRS = frozenset({"history", "input_files"})  # joined apart
 
 
 def scalar(value):
