@@ -118,7 +118,8 @@ def run_lag_case(name, case, n_engine, n_naive, rng):
     """The delay engine (one run) against the naive loop of :func:`naive_lag`."""
     model = build_model(case)
     x, y = positions(n_engine, rng)
-    engine(model, x[:1000], y[:1000])                     # warm-up
+    warm = min(x.size, 8 * maps.DEFAULT_CHUNK)
+    engine(model, x[:warm], y[:warm])                     # warm-up (see run_case)
     vc_e, t_e = engine(model, x, y)
     static = False
     t0 = time.perf_counter()
@@ -285,7 +286,10 @@ def run_case(name, case, n_engine, n_naive, rng, static=False, exact_solver=True
     exact solver: no numpy-path comparison, the kernel fields are null)."""
     model = build_model(case)
     x, y = positions(n_engine, rng)
-    engine(model, x[:1000], y[:1000], static)            # warm-up (imports, caches)
+    # warm-up: imports, kernel caches, and several chunks, so that both threads' pools and
+    # scratch exist (a 1000-position warm-up left the first timed pass ~20 % slower)
+    warm = min(x.size, 8 * maps.DEFAULT_CHUNK)
+    engine(model, x[:warm], y[:warm], static)
     vc_e, t_e = engine(model, x, y, static)
     t_r = rel_ref = None
     if exact_solver:
