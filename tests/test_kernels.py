@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import example, given
 from hypothesis import strategies as st
 
 from wakeflutter.core import kernels, kernels_n2, stability
@@ -91,6 +91,27 @@ def root_sensitivity(system, i, t, kind):
     return float(cb @ powers / (t * slope))
 
 
+def locus_difference(system, i, ref, ker):
+    """|ω̂(t_ker) − ω̂(t_ref)| / ω̂(t_ref) of the reference's polynomial of row i, and the
+    relative rounding of ω̂ itself (twice the coefficients' rounding scale over each
+    a_k(t) of the odd part, at both points): a frequency difference that the onsets'
+    difference explains."""
+    sub = system.subset([i])
+    a = stability.characteristic_polynomial(sub, SPEED_MAX, OMEGA)
+    ab = stability.characteristic_polynomial(sub, SPEED_MAX, OMEGA, bound=True)
+    t = np.array([ref.critical_speed[i], ker.critical_speed[i]]) / SPEED_MAX
+    kind = np.full(2, ref.instability[i])
+    w = stability.onset_frequency(np.repeat(a, 2, axis=-1), t, kind)
+    eps = 64 * np.finfo(float).eps
+    rounding = 0.0
+    for k in range(1, a.shape[0], 2):            # the odd part's coefficients
+        val = np.abs(np.polynomial.polynomial.polyval(t, a[k, :, 0]))
+        bnd = eps * np.polynomial.polynomial.polyval(t, ab[k, :, 0])
+        with np.errstate(invalid="ignore", divide="ignore"):
+            rounding += float(np.nanmax(np.where(val > 0, bnd / val, 0.0)))
+    return abs(w[1] - w[0]) / w[0], 2 * rounding
+
+
 def assert_same(ref, ker, n=2, system=None):
     np.testing.assert_array_equal(ker.instability, ref.instability)
     np.testing.assert_array_equal(np.isnan(ker.critical_speed), np.isnan(ref.critical_speed))
@@ -110,11 +131,22 @@ def assert_same(ref, ker, n=2, system=None):
                                        ref.instability[i]))
         assert rel[i] <= tol, (i, rel[i], cond, tol)
     keep = np.setdiff1d(np.arange(rel.size), slow)
-    np.testing.assert_allclose(ker.frequency[keep], ref.frequency[keep], rtol=FREQ_RTOL, atol=0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rel_f = np.abs(ker.frequency - ref.frequency) / ref.frequency
+    for i in keep[rel_f[keep] > FREQ_RTOL]:
+        # a steep locus: ω̂(t) = sqrt(a1/a3) (2 DOFs) can amplify the onsets' 1e-12
+        # difference in t by ~500 (seed 699 of the CI run: 4.3e-12 in t, 2.1e-9 in f, while
+        # the eigenvalues' frequency moves by 1.2e-13 between the two onsets). The
+        # difference must then be that of ω̂ of one polynomial at the two onsets, to the
+        # rounding of evaluating it (the coefficients' rounding scales, root_sensitivity's)
+        assert system is not None, f"row {i}: frequency {rel_f[i]:.3g} relative"
+        explained, rounding = locus_difference(system, i, ref, ker)
+        assert abs(rel_f[i] - explained) <= rounding, (i, rel_f[i], explained, rounding)
 
 
 @given(seed=st.integers(0, 2**32 - 1), n=st.sampled_from([2, 3]),
        undamped=st.booleans(), aero_scale=st.sampled_from([0.01, 0.3, 1.0, 3.0]))
+@example(seed=699, n=2, undamped=False, aero_scale=0.3)     # the steep locus (CI run)
 def test_kernel_matches_reference_on_random_batches(seed, n, undamped, aero_scale):
     rng = np.random.default_rng(seed)
     system = random_systems(rng, n, 64, undamped_axis=undamped, aero_scale=aero_scale)
