@@ -109,20 +109,6 @@ def _publish(ds, output, part: Path, state_path: Path, writer=write_map) -> None
     when_published(remove_parts)
 
 
-def _check_done_rows(nc, part: Path, state_path: Path, rows) -> None:
-    """Refuse to resume when rows the state records as done still hold the part's 'not
-    done' fill (no data for no reason), before anything more is computed."""
-    for j0, j1 in rows:
-        kind = np.asarray(nc.variables["instability"][j0:j1, :])
-        reason = np.asarray(nc.variables["no_data_reason"][j0:j1, :])
-        n = int(((kind == NOT_DONE["instability"])
-                 & (reason == NOT_DONE["no_data_reason"])).sum())
-        if n:
-            raise DataError(f"{part}: damaged part file: {n} position(s) that "
-                            f"{state_path.name} records as done hold no result; rerun "
-                            "without --resume to start over")
-
-
 def _check_complete(ds, part: Path, state_path: Path) -> None:
     """Refuse a map with positions still holding the part file's 'not done' fill (no
     data for no reason): the state recorded chunks done that the part does not hold."""

@@ -70,7 +70,6 @@ from .parallel import (
 )
 from .partfiles import (
     PartState,
-    _check_done_rows,
     _check_part_shape,
     _create_part,
     _create_plain_part,
@@ -197,7 +196,6 @@ def run_map(case, output, *, x=None, y=None, chunk_size: int = DEFAULT_CHUNK,
                     return slice(*plan[i]), slice(None)
 
                 check_done_slabs(nc, part, state_path, done, where)
-                _check_done_rows(nc, part, state_path, [plan[i] for i in sorted(done)])
 
                 def write(i, res):
                     for k, v in res.items():
