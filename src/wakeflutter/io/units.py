@@ -30,34 +30,32 @@ def length_key(unit, where) -> str:
     number (Millimetres, METERS). A symbol in another case (M, MM, CM, Mm) is refused:
     SI symbols are case-sensitive (M is mega, m metre), so MM could be millimetres or
     megametres; an unknown unit is refused too, listing what is accepted."""
-    text = str(unit).strip()
-    if text in LENGTH_UNITS:
-        return text
-    if text.lower() in _LENGTH_WORDS:
-        return _LENGTH_WORDS[text.lower()]
-    if text.lower() in LENGTH_UNITS:
-        raise FieldError(f"{where}: length unit '{unit}' is ambiguous (unit symbols are "
-                         "case-sensitive: M is mega, m metre; MM could be millimetres or "
-                         f"megametres); write it as one of {_LENGTH_ACCEPTED}")
-    raise FieldError(f"{where}: unknown length unit '{unit}' (expected one of "
-                     f"{_LENGTH_ACCEPTED})")
+    return _unit_key(unit, where, "length", LENGTH_UNITS, _LENGTH_WORDS, _LENGTH_ACCEPTED,
+                     "M is mega, m metre; MM could be millimetres or megametres")
 
 
 def speed_key(unit, where) -> str:
     """The key of :data:`SPEED_UNITS` of a velocity unit (see :func:`length_key`): the
     symbols as written, or spelled out in any case (Metres per second); a symbol in another
     case (M/S, MM/S) is refused as ambiguous."""
+    return _unit_key(unit, where, "velocity", SPEED_UNITS, _SPEED_WORDS, _SPEED_ACCEPTED,
+                     "M is mega, m metre")
+
+
+def _unit_key(unit, where, kind, symbols, words, accepted, why) -> str:
+    """The symbol of ``unit``: itself when it is one of ``symbols``, the symbol of its
+    words (any case, spaces collapsed) in ``words``; a symbol in another case is refused
+    as ambiguous (``why``), anything else as unknown, both listing ``accepted``."""
     text = str(unit).strip()
-    if text in SPEED_UNITS:
+    if text in symbols:
         return text
-    if " ".join(text.lower().split()) in _SPEED_WORDS:
-        return _SPEED_WORDS[" ".join(text.lower().split())]
-    if text.lower() in SPEED_UNITS:
-        raise FieldError(f"{where}: velocity unit '{unit}' is ambiguous (unit symbols are "
-                         "case-sensitive: M is mega, m metre); write it as one of "
-                         f"{_SPEED_ACCEPTED}")
-    raise FieldError(f"{where}: unknown velocity unit '{unit}' (expected one of "
-                     f"{_SPEED_ACCEPTED})")
+    spelled = " ".join(text.lower().split())
+    if spelled in words:
+        return words[spelled]
+    if text.lower() in symbols:
+        raise FieldError(f"{where}: {kind} unit '{unit}' is ambiguous (unit symbols are "
+                         f"case-sensitive: {why}); write it as one of {accepted}")
+    raise FieldError(f"{where}: unknown {kind} unit '{unit}' (expected one of {accepted})")
 
 
 def length_unit_of(option, stated, where, column="x"):
