@@ -71,6 +71,10 @@ def add_command(sub) -> None:
                      help="keep the spectra up to f D / V0 = F (smaller files)")
     seq.add_argument("--single-precision", action="store_true",
                      help="store the spectra and coherence as 32-bit floats (half the size)")
+    seq.add_argument("--whole-periods", action="store_true",
+                     help="average over whole shedding periods only: keep the longest "
+                          "window from the first snapshot whose halves are whole periods "
+                          "of v' (a periodic, e.g. laminar or 2-D, wake)")
     imp.set_defaults(func=cmd_field_import)
     info = fsub.add_parser("info", help="data-quality report of a field",
                            description=FORMATS, epilog=EXAMPLES["field info"], formatter_class=RAW)
@@ -174,13 +178,14 @@ def cmd_field_import(args) -> int:
     given = [name for name, val in (("--sampling-interval", args.sampling_interval),
                                     ("--time-range", args.time_range),
                                     ("--segment-length", args.segment_length),
-                                    ("--max-reduced-frequency", args.max_reduced_frequency))
+                                    ("--max-reduced-frequency", args.max_reduced_frequency),
+                                    ("--whole-periods", args.whole_periods or None))
              if val is not None]
     if given:
         raise UsageError(f"{args.source}: {', '.join(given)} are for a sequence of snapshots; "
                          "this is one field")
-    _warn_if_statistics_dropped(args.source)
     with checked_outputs({"-o": args.output}, [args.source], lock=("-o",), netcdf=("-o",)):
+        _warn_if_statistics_dropped(args.source)
         ds = _read(args)
         write_field(ds, args.output)
     print(f"wrote {args.output}: {ds.sizes['y']} x {ds.sizes['x']} grid, "
@@ -232,7 +237,9 @@ def _import_sequence(args, opts: dict) -> int:
         needs = [name for name, val in (("--time-range", args.time_range),
                                         ("--segment-length", args.segment_length),
                                         ("--max-reduced-frequency",
-                                         args.max_reduced_frequency)) if val is not None]
+                                         args.max_reduced_frequency),
+                                        ("--whole-periods", args.whole_periods or None))
+                 if val is not None]
         if needs:
             raise UsageError(f"{args.source}: {', '.join(needs)} need(s) the snapshots' "
                              "times, which these files' names do not carry (as "
@@ -243,7 +250,8 @@ def _import_sequence(args, opts: dict) -> int:
         ds = import_sequence(args.source, args.output, sampling_interval=args.sampling_interval,
                              time_range=args.time_range, segment_length=args.segment_length,
                              max_reduced_frequency=args.max_reduced_frequency,
-                             single_precision=args.single_precision, **opts)
+                             single_precision=args.single_precision,
+                             whole_periods=args.whole_periods, **opts)
     print(f"wrote {args.output}: {ds.sizes['y']} x {ds.sizes['x']} grid, "
           f"x {float(ds.x[0]):g}..{float(ds.x[-1]):g} D, "
           f"y {float(ds.y[0]):g}..{float(ds.y[-1]):g} D; mean of a sequence")

@@ -20,13 +20,14 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
+from ..core.periods import signal_period, whole_period_window
 from ..core.statistics import (
     MIN_SAMPLES,
     coherence_across_rows,
     fluctuation_statistics,
     series_moments,
 )
-from ..errors import FieldError
+from ..errors import FieldError, ParameterError
 from ..limits import check_size
 from .fields import write_field
 from .gridding import canonical_field, check_wake
@@ -53,7 +54,8 @@ def field_statistics(seq: xr.Dataset, *, spectra="auto", segment_length: int | N
                      overlap: float = 0.5, window: str = "hann", detrend: str = "constant",
                      coherence_separations: int | None = None,
                      max_reduced_frequency: float | None = None,
-                     single_precision: bool = False, check: bool = True) -> xr.Dataset:
+                     single_precision: bool = False, whole_periods: bool = False,
+                     check: bool = True) -> xr.Dataset:
     """The time-mean canonical field of ``seq`` with its fluctuation statistics.
 
     Parameters
@@ -85,6 +87,14 @@ def field_statistics(seq: xr.Dataset, *, spectra="auto", segment_length: int | N
         Store the spectral variables (``psd_*``, ``csd_uv_*``, ``coherence_v``) as 32-bit
         floats: half the size, 7 significant digits (far finer than a Welch estimate's
         own scatter of 1/√segments). Default False (64-bit).
+    whole_periods : bool
+        Average over whole shedding periods: keep, from the first snapshot, the longest
+        window whose two halves are whole periods each of v′ at the point where v′ is
+        strongest (period from its upward zero crossings, :mod:`wakeflutter.core.
+        periods`), and drop the rest. A periodic wake then leaves no footprint of a
+        fractional period in the mean or in its halves. An error says why when v′ there
+        is not periodic (turbulent or noisy data: give ``time_range`` instead). Default
+        False (every snapshot).
     check : bool
         Warn about mean φ values that make no sense for a wake.
 
@@ -124,6 +134,10 @@ def field_statistics(seq: xr.Dataset, *, spectra="auto", segment_length: int | N
                "use fewer snapshots (time_range) or a smaller region", error=FieldError)
     px = np.asarray(seq["phi_x"].values, dtype=float)     # computes a lazy series once
     py = np.asarray(seq["phi_y"].values, dtype=float)
+    periods = None
+    if whole_periods:
+        periods = _whole_periods(seq, py, dt_r, where)
+        px, py, nt = px[:periods["samples"]], py[:periods["samples"]], periods["samples"]
     st = None
     if do_spectra:
         try:
@@ -157,6 +171,8 @@ def field_statistics(seq: xr.Dataset, *, spectra="auto", segment_length: int | N
         ds.attrs["snapshot_counts_of"] = a["snapshot_counts_of"]
     ds.attrs["missing_nodes"] = int((~(np.isfinite(mean_x) & np.isfinite(mean_y))).sum())
     ds.attrs["time_mean_of"] = f"{nt} samples along 'time'"
+    if periods is not None:
+        ds.attrs.update({f"statistics_{k}": v for k, v in periods.items() if k != "samples"})
     one = {"units": "1"}
     point = ("y", "x")
     _, _, rms_u, rms_v, cov = moments
@@ -191,6 +207,45 @@ def field_statistics(seq: xr.Dataset, *, spectra="auto", segment_length: int | N
     if check:
         check_wake(ds, where)
     return ds
+
+
+def _whole_periods(seq: xr.Dataset, py: np.ndarray, dt_r: float, where: str) -> dict:
+    """The window of whole periods (``whole_periods``): the snapshots kept and the
+    attributes that say how it was chosen."""
+    if not (np.isfinite(dt_r) and dt_r > 0):
+        raise FieldError(f"{where}: whole_periods (--whole-periods) needs the snapshots' "
+                         "times and the scaling (a known dt V0 / D: give the sampling "
+                         "interval, diameter and reference speed)")
+    finite = np.isfinite(py).all(axis=0)
+    if not finite.any():
+        raise FieldError(f"{where}: whole_periods: no point has a complete series of v")
+    rms = np.where(finite, np.std(np.where(finite, py, 0.0), axis=0), -1.0)
+    j, i = np.unravel_index(np.argmax(rms), rms.shape)
+    x, y = float(seq["x"].values[i]), float(seq["y"].values[j])
+    try:
+        est = signal_period(py[:, j, i], dt_r)
+        samples, periods = whole_period_window(py.shape[0], dt_r, est.period)
+    except ParameterError as exc:
+        raise FieldError(f"{where}: whole_periods (--whole-periods): v' at x = {x:g}, "
+                         f"y = {y:g} D, where it is strongest, is not periodic enough: "
+                         f"{exc}; average over a chosen window instead (time_range, "
+                         "--time-range)") from None
+    out = {"samples": samples, "whole_periods": int(periods),
+           "period_reduced": est.period,
+           "period_at": np.array([x, y]),
+           "period_max_cycle_deviation": est.deviation,
+           "snapshots_dropped": int(py.shape[0] - samples),
+           "whole_periods_method": (
+               "the longest window from the first snapshot whose two halves are whole "
+               "periods each: period T (statistics_period_reduced, in D / V0) from a "
+               "least-squares fit of the upward zero crossings of v' at "
+               "statistics_period_at (where rms v' is largest), the window the even "
+               "number of snapshots nearest to statistics_whole_periods periods")}
+    if "time" in seq.coords and seq["time"].size >= samples:
+        t = seq["time"].values
+        if np.issubdtype(t.dtype, np.number):
+            out["time_range"] = np.array([float(t[0]), float(t[samples - 1])])
+    return out
 
 
 def _add_spectra(ds, st, max_reduced_frequency, where) -> np.ndarray:
@@ -334,17 +389,17 @@ def import_sequence(source, output=None, *, sampling_interval: float | None = No
                     window: str = "hann", detrend: str = "constant",
                     coherence_separations: int | None = None,
                     max_reduced_frequency: float | None = None, lazy: bool | None = None,
-                    single_precision: bool = False, check: bool = True,
-                    **options) -> xr.Dataset:
+                    single_precision: bool = False, whole_periods: bool = False,
+                    check: bool = True, **options) -> xr.Dataset:
     """Read a sequence of snapshots and write its mean field and statistics.
 
     ``wakeflutter field import SEQ -o OUT.nc --time-mean …`` in one call: ``source`` and
     ``sampling_interval``/``time_range``/``lazy`` as :func:`read_sequence`, the Welch
-    options as :func:`field_statistics`, ``options`` the reader options (``diameter``,
-    ``origin``, ``length_unit``, ``reference_speed``, … as the CLI's ``_options`` dict
-    holds them, ``time_mean`` included and ignored). ``output`` (a path) is written
-    atomically as CF netCDF-4 (:func:`~wakeflutter.io.fields.write_field`); None writes
-    nothing. Returns the dataset written.
+    options and ``whole_periods`` as :func:`field_statistics`, ``options`` the reader
+    options (``diameter``, ``origin``, ``length_unit``, ``reference_speed``, … as the
+    CLI's ``_options`` dict holds them, ``time_mean`` included and ignored). ``output``
+    (a path) is written atomically as CF netCDF-4 (:func:`~wakeflutter.io.fields.
+    write_field`); None writes nothing. Returns the dataset written.
     """
     seq = read_sequence(source, sampling_interval=sampling_interval, time_range=time_range,
                         lazy=lazy, check=check, **options)
@@ -352,7 +407,8 @@ def import_sequence(source, output=None, *, sampling_interval: float | None = No
                           overlap=overlap, window=window,
                           detrend=detrend, coherence_separations=coherence_separations,
                           max_reduced_frequency=max_reduced_frequency,
-                          single_precision=single_precision, check=check)
+                          single_precision=single_precision,
+                          whole_periods=whole_periods, check=check)
     if output is not None:
         write_field(ds, Path(output))
     return ds
@@ -419,6 +475,13 @@ def _info_lines(ds: xr.Dataset) -> list[str]:
         lines.append(f"rms              rms_u {np.nanmin(ru):.3g} .. {np.nanmax(ru):.3g} (max at "
                      f"x = {x[iu]:g}, y = {y[ju]:g} D), rms_v {np.nanmin(rv):.3g} .. "
                      f"{np.nanmax(rv):.3g} (max at x = {x[iv]:g}, y = {y[jv]:g} D)")
+    if "statistics_whole_periods" in a:
+        at = np.asarray(a.get("statistics_period_at", [np.nan, np.nan]), dtype=float)
+        period = float(a.get("statistics_period_reduced", np.nan))
+        lines.append(f"window           {int(a['statistics_whole_periods'])} whole periods of "
+                     f"v' at x = {at[0]:g}, y = {at[1]:g} D (period {period:.4g} D/V0, "
+                     f"f D/V0 = {1 / period:.4g}); {n} snapshots kept, "
+                     f"{int(a.get('statistics_snapshots_dropped', 0))} dropped at the end")
     dx = float(a.get("statistics_halves_max_abs_dphi_x", np.nan))
     dy = float(a.get("statistics_halves_max_abs_dphi_y", np.nan))
     at = np.asarray(a.get("statistics_halves_max_abs_dphi_x_at", [np.nan, np.nan]), dtype=float)
