@@ -443,6 +443,7 @@ def _netcdf_plan(path: Path, opts) -> _Plan:
         nt = ua.sizes[tdim]
         xv, yv = raw[xs].values.astype(float), raw[ys].values.astype(float)
         times, unit = _netcdf_times(raw, tdim, where)
+        block = _time_block(ua, tdim, ua.sizes[xdim] * ua.sizes[ydim])
         attrs = dict(raw.attrs)
         lunit, vunit = _nc.stated_units(raw, (xs, ys), (ua, va), opts.get("length_unit"),
                                         where)
@@ -455,9 +456,9 @@ def _netcdf_plan(path: Path, opts) -> _Plan:
     cache = {}
 
     def values(r, select):
-        return tuple(r[n].isel(select).transpose(*(d for d in (tdim, ydim, xdim)
-                                                   if d not in select)).values.astype(float)
-                     for n in names)
+        picked = (r[n].isel(select) for n in names)
+        return tuple(a.transpose(*(d for d in (tdim, ydim, xdim) if d in a.dims)
+                                 ).values.astype(float) for a in picked)
 
     def preload():
         with xr.open_dataset(path, engine="netcdf4", mask_and_scale=True,
@@ -467,9 +468,21 @@ def _netcdf_plan(path: Path, opts) -> _Plan:
     def snapshot(i):
         if "u" in cache:
             return cache["u"][i], cache["v"][i]
-        with _SERIAL_LOCK, xr.open_dataset(path, engine="netcdf4", mask_and_scale=True,
-                                           decode_times=False) as r:
-            return values(r, dict(singles, **{tdim: i}))
+        # a compressed file is decompressed a whole chunk at a time: read the block of
+        # snapshots that shares i's chunk once and serve its neighbours from it
+        # (dask's threads work on neighbouring snapshots: the last two blocks are kept)
+        first = (i // block) * block
+        with _SERIAL_LOCK:
+            blocks = cache.setdefault("blocks", {})
+            if first not in blocks:
+                with xr.open_dataset(path, engine="netcdf4", mask_and_scale=True,
+                                     decode_times=False) as r:
+                    blocks[first] = values(r, dict(singles, **{
+                        tdim: slice(first, min(nt, first + block))}))
+                while len(blocks) > 2:
+                    del blocks[next(iter(blocks))]
+            u, v = blocks[first]
+            return u[i - first].copy(), v[i - first].copy()
 
     def load(i, o):
         u, v = snapshot(i)
@@ -486,6 +499,17 @@ def _netcdf_plan(path: Path, opts) -> _Plan:
     return _Plan(labels, times, unit, load, "netCDF time series", preload=preload,
                  extra_attrs={"source_format": "netCDF time series",
                               "source_reader": "xarray + netCDF4", "reader": "netcdf"})
+
+
+def _time_block(var, tdim: str, values_per_snapshot: int) -> int:
+    """How many snapshots a lazy read of ``var`` takes at once: its chunk length along
+    ``tdim`` (1 for a contiguous variable), at most half of :data:`LAZY_VALUES` values
+    per component (two blocks are kept in memory)."""
+    chunks = var.encoding.get("chunksizes")
+    along = 1
+    if chunks is not None and tdim in var.dims:
+        along = int(chunks[var.dims.index(tdim)])
+    return max(1, min(along, LAZY_VALUES // (2 * max(1, values_per_snapshot))))
 
 
 def _netcdf_times(raw, tdim, where):
