@@ -337,7 +337,9 @@ def map_figure(ds, contours=None, title=None):
     ax.set_xlabel(f"{where}x / D" + (" (downstream of the windward conductor)" if body
                                      else " (along the free stream)"))
     ax.set_ylabel(f"{where}y / D")
-    ax.legend(handles=legend_handles(ds), loc="upper left", fontsize=7, framealpha=0.9)
+    # below the axes, not on them: a legend over the map hides positions a reviewer reads
+    fig.legend(handles=legend_handles(ds), loc="outside lower center", fontsize=7, ncols=4,
+               frameon=False)
     ax.set_title(title or ds.attrs.get("title", "stability map"))
     declutter(fig, texts)
     return fig
