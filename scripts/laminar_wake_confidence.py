@@ -14,7 +14,10 @@ of ``wakeflutter field import SERIES --time-mean --diameter 1 --reference-speed 
 causes, with OpenFOAM's own sample of its ``fieldAverage`` and with the rerun's), then maps
 the built-in default case on that file with ``[map] field_confidence`` for several
 smoothings σ and a shorter window (the turbulent study's code, scripts/turbulent_wake_data.py).
-Nothing in data/ changes.
+Nothing in data/ changes. This is the study behind the default wake's window: since
+session 8 the default wake is this series' mean over whole periods (``scripts/
+openfoam_wake.py --from-series``); its numbers compare with the previous file
+(``--previous``, from git history).
 """
 
 from __future__ import annotations
@@ -122,6 +125,10 @@ def main() -> None:
                     help="WORK/cylinder_re100_series.nc of openfoam_wake.py --snapshots")
     ap.add_argument("--rerun", type=Path,
                     help="the rerun's --data-dir (its own fieldAverage sample and file)")
+    ap.add_argument("--previous", type=Path, default=SHIPPED,
+                    help="the file compared with (default data/cylinder_wake_re100.nc; the "
+                         "study's numbers in data/README.md compare with the previous "
+                         "default wake: git show 2e988b5:data/cylinder_wake_re100.nc)")
     ap.add_argument("--json", type=Path, help="write the numbers here")
     ap.add_argument("--keep", type=Path, help="also write the window's field file here")
     ap.add_argument("--no-study", action="store_true", help="only the mean comparison")
@@ -136,7 +143,7 @@ def main() -> None:
         ds = window_field(args.series, full_path, spectra=args.spectra)
         numbers["snapshots"] = int(ds.attrs["statistics_snapshots"])
         numbers["info"] = statistics_info(ds)
-        with xr.open_dataset(SHIPPED) as f:
+        with xr.open_dataset(args.previous) as f:
             shipped = f.load()
         sample = sample_grid(SHIPPED_SAMPLE)
         numbers["series_vs_shipped"] = max_difference(ds, shipped)
@@ -169,7 +176,7 @@ def main() -> None:
                 p = tmp / f"half{k}.nc"
                 wf.write_field(h[["phi_x", "phi_y"]], p)
                 plan.append((f"half window {k}", p, 0.0, False))
-            plan.append(("shipped file", SHIPPED, 0.0, False))
+            plan.append(("shipped file", args.previous, 0.0, False))
             numbers["study"] = confidence_study(plan, builtin="default", grid=None)
     text = json.dumps(numbers, indent=1)
     print(text)

@@ -1,22 +1,29 @@
 #!/usr/bin/env python3
-"""Regenerate the OpenFOAM mean cylinder wake in data/ (not run by CI or the tests).
+"""Regenerate the OpenFOAM cylinder wake at Re = 100 in data/ (not run by CI or the tests).
 
 Writes a 2-D laminar case — a cylinder of D = 1 m in a free stream U = 1 m s-1 at
-Re = U D / ν = 100, O-grid from blockMesh, pimpleFoam with a fieldAverage of U — runs it,
-and exports:
+Re = U D / ν = 100, O-grid from blockMesh, pimpleFoam with a fieldAverage of U and a
+sample of U every 0.2 D/U over the averaging window — runs it, and exports:
 
-- ``data/openfoam_cylinder_re100/sample_UMean.csv``: OpenFOAM's own CSV sample of UMean
-  on a regular cloud of points (columns x,y,z,UMean_0,UMean_1,UMean_2);
+- ``data/openfoam_cylinder_re100/sample_UMean.csv``: OpenFOAM's own CSV sample of
+  fieldAverage's UMean on a regular cloud of points (columns x,y,z,UMean_0,UMean_1,
+  UMean_2); the readers' test data;
 - ``data/openfoam_cylinder_re100/case/``: the case's ASCII cell-centre field ``C`` and
   ``UMean`` in the last time folder, readable as an OpenFOAM case folder;
-- ``data/cylinder_wake_re100.nc``: the canonical field imported from the case folder.
+- ``WORKDIR/cylinder_re100_series.nc``: the sampled snapshots (174 MB, not kept);
+- ``data/cylinder_wake_re100.nc`` (and its copy in the package): the default case's wake,
+  the snapshots' mean over **whole shedding periods** (``field import --time-mean
+  --whole-periods`` on x = 2…25, y = −4…4 D) with the two half-window means, the rms and
+  the Strouhal number (the spectra are left out to keep the file small).
 
 Needs Debian's ``openfoam`` package (``scripts/install_openfoam.sh``). Run:
 
     python scripts/openfoam_wake.py [--end-time 340] [--average-from 70] [--workdir DIR]
-                                    [--snapshots 0.2]
+                                    [--snapshots 0.2] [--data-dir DIR]
+    python scripts/openfoam_wake.py --from-series WORKDIR/cylinder_re100_series.nc
 
-The data in data/ were made with the defaults; about an hour on one core.
+(the second form redoes only the default wake's import from a kept series). The data in
+data/ were made with the defaults; about an hour on one core.
 """
 
 from __future__ import annotations
@@ -335,13 +342,17 @@ def main() -> None:
     ap.add_argument("--workdir", type=Path, default=Path("/tmp/wakeflutter-openfoam"))
     ap.add_argument("--data-dir", type=Path, default=ROOT / "data",
                     help="where to write the exported data (default data/)")
-    ap.add_argument("--snapshots", type=float, metavar="DT",
-                    help="also sample U every DT [D/U] over the averaging window on the 0.1 D "
-                         "cloud and write WORKDIR/cylinder_re100_series.nc (the series "
-                         "'field import --time-mean' needs for the half-window means); "
-                         "the run's mean is exported to --data-dir as without it (give "
-                         "another --data-dir to keep data/ as it is)")
+    ap.add_argument("--snapshots", type=float, metavar="DT", default=0.2,
+                    help="sample U every DT [D/U] over the averaging window on the 0.1 D "
+                         "cloud into WORKDIR/cylinder_re100_series.nc, the source of the "
+                         "default wake (default 0.2)")
+    ap.add_argument("--from-series", type=Path, metavar="SERIES",
+                    help="skip OpenFOAM: write only the default wake (data/"
+                         "cylinder_wake_re100.nc and the package's copy) from this series")
     args = ap.parse_args()
+    if args.from_series is not None:
+        default_wake(args.from_series, args.data_dir, (args.average_from, args.end_time))
+        return
     if not Path(BASHRC).exists():
         sys.exit("OpenFOAM not found; run scripts/install_openfoam.sh first")
     case = args.workdir / "cylinder_re100"
@@ -353,12 +364,60 @@ def main() -> None:
     run(case, "pimpleFoam")
     run(case, "postProcess", "-func", "writeCellCentres", "-latestTime")
     run(case, "postProcess", "-func", "sampleGrid", "-latestTime")
-    if args.snapshots:
-        n = collect_series(case, args.workdir / "cylinder_re100_series.nc", args.snapshots,
-                           "Instantaneous U of a 2-D laminar cylinder wake at Re = 100",
-                           "OpenFOAM v1912 pimpleFoam, laminar, scripts/openfoam_wake.py")
-        print(f"wrote {args.workdir / 'cylinder_re100_series.nc'} ({n} snapshots)")
+    series = args.workdir / "cylinder_re100_series.nc"
+    n = collect_series(case, series, args.snapshots,
+                       "Instantaneous U of a 2-D laminar cylinder wake at Re = 100",
+                       "OpenFOAM v1912 pimpleFoam, laminar, scripts/openfoam_wake.py")
+    print(f"wrote {series} ({n} snapshots)")
     export(case, args)
+    default_wake(series, args.data_dir, (args.average_from, args.end_time))
+
+
+#: what the default wake keeps of the statistics (no spectra: the package stays small)
+DEFAULT_VARIABLES = ("phi_x", "phi_y", "phi_x_half1", "phi_y_half1", "phi_x_half2",
+                     "phi_y_half2", "rms_u", "rms_v", "strouhal_number")
+
+
+def default_wake(series: Path, data_dir: Path, time_range: tuple[float, float]) -> None:
+    """The default case's wake: the series' mean over whole shedding periods within
+    ``time_range`` [D/U] on x = 2…25, y = −4…4 D, written to ``data_dir`` and (when that
+    is data/) to the package."""
+    import tempfile
+
+    sys.path.insert(0, str(ROOT / "src"))
+    sys.path.insert(0, str(ROOT / "scripts"))
+    import wakeflutter as wf
+    from turbulent_wake_data import decimated_series
+    from wakeflutter.io.statistics import import_sequence, statistics_info
+
+    with tempfile.TemporaryDirectory() as tmp:
+        cropped = decimated_series(series, Path(tmp) / "series.nc", time_range=time_range,
+                                   step=1)
+        ds = import_sequence(cropped, None, diameter=1.0, reference_speed=1.0,
+                             whole_periods=True, segment_length=256,
+                             max_reduced_frequency=0.6)
+    t0, t1 = (float(t) for t in ds.attrs["statistics_time_range"])
+    dt = float(ds.attrs["statistics_sampling_interval_reduced"])
+    ds = ds[[v for v in DEFAULT_VARIABLES if v in ds]]
+    ds = ds.drop_vars([c for c in ds.coords if c not in ("x", "y")])
+    ds.attrs["title"] = "Mean wake of a circular cylinder, Re = 100, OpenFOAM pimpleFoam 2-D"
+    ds.attrs["source"] = (
+        f"OpenFOAM v1912 pimpleFoam, laminar, Re = 100: mean of "
+        f"{int(ds.attrs['statistics_snapshots'])} snapshots of U every {dt:.3g} D/U, "
+        f"t = {t0:.6g} .. {t1:.6g} D/U, {int(ds.attrs['statistics_whole_periods'])} whole "
+        "shedding periods; scripts/openfoam_wake.py")
+    ds.attrs["comment"] = ("psd_*, csd_* and coherence_v are left out (the file's size); "
+                           "the statistics_* attributes describe the spectra the Strouhal "
+                           "number was found from")
+    data_dir.mkdir(parents=True, exist_ok=True)
+    out = data_dir / "cylinder_wake_re100.nc"
+    wf.write_field(ds, out)
+    print(f"wrote {out}")
+    if data_dir.resolve() == (ROOT / "data").resolve():
+        builtin = ROOT / "src" / "wakeflutter" / "cases" / out.name
+        shutil.copyfile(out, builtin)
+        print(f"wrote {builtin}")
+    print("\n".join(statistics_info(ds)))
 
 
 def export(case: Path, args) -> None:
@@ -378,17 +437,7 @@ def export(case: Path, args) -> None:
     if not csvs:
         sys.exit("no CSV sample written")
     shutil.copy(csvs[-1], out / "sample_UMean.csv")
-    sys.path.insert(0, str(ROOT / "src"))
-    import wakeflutter as wf
-
-    ds = wf.read_field(out / "case", diameter=1.0, reference_speed=1.0, spacing=0.1,
-                       region=(2.0, 25.0, -4.0, 4.0))
-    ds.attrs["title"] = "Mean wake of a circular cylinder, Re = 100, OpenFOAM pimpleFoam 2-D"
-    ds.attrs["source"] = (f"OpenFOAM v1912 pimpleFoam, laminar, Re = 100, U mean over "
-                          f"t = {args.average_from:g} .. {args.end_time:g} D/U; "
-                          "scripts/openfoam_wake.py")
-    wf.write_field(ds, args.data_dir / "cylinder_wake_re100.nc")
-    print(f"wrote {out} and {args.data_dir / 'cylinder_wake_re100.nc'}")
+    print(f"wrote {out}")
 
 
 if __name__ == "__main__":

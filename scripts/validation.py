@@ -442,6 +442,10 @@ NUMBERS = {
     "default.xmin": _low("default_map", "x"),
     "default.ymin": _low("default_map", "y"),
     "default.vmin_pos": _side_min("default_map", +1),
+    "default.flagged": lambda: int((figure("default_map")["field_confidence"] > 0).sum()),
+    "default.spread_max": lambda: 100 * float(
+        (figure("default_map")["critical_speed_spread"]
+         / figure("default_map")["critical_speed"]).max()),
     "gauss.pct": _pct_unstable("gaussian_map"),
     "gauss.flutter": _count("gaussian_map", "flutter"),
     "gauss.divergence": _count("gaussian_map", "divergence"),
