@@ -452,7 +452,10 @@ def test_halves_convergence_and_info_of_a_drifting_mean(tmp_path):
     ds = _stats_file(write_netcdf(tmp_path / "s.nc", t, u, v))
     assert ds.attrs["statistics_halves_max_abs_dphi_x"] == pytest.approx(0.02, rel=1e-9)
     assert "max |d phi_x| = 0.02" in statistics_info(ds)[-1]
-    assert statistics_info(ROOT / "data" / "cylinder_wake_re100.nc") == []
+    # a field without statistics adds no lines (the mean fields of the default wake alone)
+    with xr.open_dataset(ROOT / "data" / "cylinder_wake_re100.nc") as f:
+        f[["phi_x", "phi_y"]].to_netcdf(tmp_path / "mean_only.nc")
+    assert statistics_info(tmp_path / "mean_only.nc") == []
 
 
 # --- errors -------------------------------------------------------------------------------
