@@ -245,6 +245,7 @@ def test_confidence_map_is_cf_clean(shifted, tmp_path):
     assert errors == [] and warnings == [], (errors, warnings)
 
 
+@pytest.mark.timeout(300)    # a cluster that dies fails the test instead of hanging CI
 def test_on_a_dask_cluster_the_flags_are_the_serial_ones(shifted, tmp_path):
     """The Dask paths (maps.stability_map over apply_ufunc blocks, runner chunks on a
     client) carry the sub-average fields with the model: the same bits."""

@@ -19,6 +19,11 @@ from wakeflutter.runner import run_map
 
 from .helpers import drake_case
 
+# every test here bounded in wall-clock time (pytest-timeout), the cluster's start in the
+# first test that uses it: a cluster whose workers die must fail the run, not hang CI;
+# the package's own waits end after its worker timeout (tests/test_cluster_waits.py)
+pytestmark = pytest.mark.timeout(600)
+
 CASE = drake_case("scale test", f1=1.0, f2=1.1, nx=61, ny=47, x=(4, 24))
 
 
@@ -36,7 +41,7 @@ def cluster():
     distributed = pytest.importorskip("dask.distributed")
     cl = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                   host="127.0.0.1", dashboard_address=None)
-    client = distributed.Client(cl)
+    client = distributed.Client(cl, timeout="60s")
     yield cl
     client.close()
     cl.close()
@@ -336,7 +341,7 @@ def test_stream_on_client_keeps_a_bounded_window(cluster):
 
     from wakeflutter.parallel import stream_on_client
 
-    with Client(cluster.scheduler_address, set_as_default=False) as client:
+    with Client(cluster.scheduler_address, set_as_default=False, timeout="60s") as client:
         submitted = []
 
         def tasks():

@@ -46,6 +46,7 @@ from .model import Model, build_model, provenance
 from .model.build import build_structure
 from .parallel import (
     STRUCTURE_KEYS,
+    check_worker_timeout,
     compute_block,
     dask_client,
     dask_map_arrays,
@@ -148,7 +149,8 @@ def map_positions(case, x=None, y=None):
 def stability_map(case, x=None, y=None, *, chunk_size: int = DEFAULT_CHUNK,
                   progress: bool | None = False, workers: int | None = None,
                   scheduler: str | None = None,
-                  scheduler_timeout: float = 5.0) -> xr.Dataset:
+                  scheduler_timeout: float = 5.0,
+                  worker_timeout: float | None = None) -> xr.Dataset:
     """Map of the critical speed over rest positions (x, y) of the leeward conductor.
 
     Parameters
@@ -167,6 +169,10 @@ def stability_map(case, x=None, y=None, *, chunk_size: int = DEFAULT_CHUNK,
         Compute on an existing Dask cluster (scheduler address).
     scheduler_timeout : float
         Seconds to wait for ``scheduler`` to answer [s].
+    worker_timeout : float, optional
+        With ``workers`` or ``scheduler``: the longest wait [s] while the cluster has no
+        worker (default :data:`wakeflutter.parallel.WORKER_TIMEOUT`, 60 s); then, or when
+        the scheduler is lost, a DataError naming the scheduler.
 
     Returns
     -------
@@ -182,7 +188,7 @@ def stability_map(case, x=None, y=None, *, chunk_size: int = DEFAULT_CHUNK,
     xs, ys = map_positions(case, x, y)
     if workers or scheduler:
         with dask_client(workers, scheduler, scheduler_timeout):
-            return _dask_map(case, xs, ys, chunk_size)
+            return _dask_map(case, xs, ys, chunk_size, check_worker_timeout(worker_timeout))
     sweep = case.data.get("sweep") or {}
     if not sweep:
         return _single_map(case, xs, ys, chunk_size, progress)
@@ -199,7 +205,8 @@ def stability_map(case, x=None, y=None, *, chunk_size: int = DEFAULT_CHUNK,
     return stack_sweep(maps, sweep, sw.names)
 
 
-def _structure_sweep_map(sw: Sweep, xs, ys, chunk_size, progress, client=None):
+def _structure_sweep_map(sw: Sweep, xs, ys, chunk_size, progress, client=None,
+                         worker_timeout=None):
     """A sweep of structures (``sw.base``) in blocks of combinations × rows, the flow
     linearised once per block (serially, or on ``client`` in tasks of several blocks)."""
     blocks = sw.blocks(ys.size, xs.size, chunk_size)
@@ -215,11 +222,11 @@ def _structure_sweep_map(sw: Sweep, xs, ys, chunk_size, progress, client=None):
         results = zip(range(len(blocks)), threaded(
             compute_block, ((sw.base, *units(b)) for b in range(len(blocks)))), strict=True)
     else:
-        remote = scatter_model(client, sw.base)
+        remote = scatter_model(client, sw.base, worker_timeout)
         sizes = [(c1 - c0) * (j1 - j0) * xs.size for c0, c1, j0, j1 in blocks]
         results = stream_on_client(client, (
             (g, compute_block, remote, [units(b) for b in g])
-            for g in group_tasks(sizes)))
+            for g in group_tasks(sizes)), worker_timeout=worker_timeout)
     for b, res in results:
         c0, c1, j0, j1 = blocks[b]
         for k in RESULT_VARS:
@@ -295,7 +302,7 @@ def _sweep_units(key: str) -> str:
     return _SWEEP_UNITS.get(key.rpartition(".")[2], "1")
 
 
-def _dask_map(case: Case, xs, ys, chunk_size: int) -> xr.Dataset:
+def _dask_map(case: Case, xs, ys, chunk_size: int, worker_timeout: float) -> xr.Dataset:
     """The map computed on the active Dask client: a sweep of structures in blocks of
     combinations (:func:`_structure_sweep_map`), else one model per sweep combination."""
     from dask.distributed import get_client
@@ -304,13 +311,14 @@ def _dask_map(case: Case, xs, ys, chunk_size: int) -> xr.Dataset:
     if sweep:
         sw = sweep_of(case)
         if sw.base is not None:
-            return _structure_sweep_map(sw, xs, ys, chunk_size, False, client=get_client())
+            return _structure_sweep_map(sw, xs, ys, chunk_size, False, client=get_client(),
+                                        worker_timeout=worker_timeout)
     names = list(sweep)
     models = {}
     for values in itertools.product(*(sweep[k] for k in names)):
         sub = case.with_updates(dict(zip(names, values, strict=True))) if names else case
         models[values] = build_model(sub)
-    arrays = dask_map_arrays(models, xs, ys, chunk_size)
+    arrays = dask_map_arrays(models, xs, ys, chunk_size, worker_timeout)
     maps_ = [map_dataset(model, xs, ys, arrays[key]) for key, model in models.items()]
     return maps_[0] if not names else stack_sweep(maps_, sweep, names)
 

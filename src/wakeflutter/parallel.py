@@ -22,6 +22,8 @@ import contextlib
 import contextvars
 import os
 import re
+import threading
+import time
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import ThreadPoolExecutor
 
@@ -58,6 +60,31 @@ def check_scheduler_address(address: str) -> str:
 
 #: Most local worker processes per core that ``--workers`` may start.
 WORKERS_PER_CORE = 4
+
+#: Default longest wait [s] of a Dask run while its cluster has no worker (its workers
+#: died, or a job-queue cluster's have not started yet) before it ends with a DataError.
+WORKER_TIMEOUT = 60.0
+
+#: Seconds between looks at the cluster while a run waits for a task [s].
+POLL_INTERVAL = 1.0
+
+
+def scheduler_name(client) -> str:
+    """The address of ``client``'s scheduler, for messages."""
+    address = getattr(getattr(client, "scheduler", None), "address", None)
+    return f"Dask scheduler {address}" if address else "the Dask scheduler"
+
+
+def check_worker_timeout(worker_timeout) -> float:
+    """``worker_timeout`` [s] as a positive finite float (None: :data:`WORKER_TIMEOUT`),
+    else a UsageError."""
+    if worker_timeout is None:
+        return WORKER_TIMEOUT
+    value = float(worker_timeout)
+    if not np.isfinite(value) or value <= 0:
+        raise UsageError(f"worker timeout must be a finite number of seconds > 0, got "
+                         f"{worker_timeout!r}")
+    return value
 
 
 @contextlib.contextmanager
@@ -219,7 +246,8 @@ def group_tasks(sizes, target: int | None = None) -> list[list[int]]:
     return tasks
 
 
-def stream_on_client(client, tasks, window: int | None = None):
+def stream_on_client(client, tasks, window: int | None = None,
+                     worker_timeout: float | None = None):
     """Run ``tasks`` on the client and yield ``(id, result)`` of each chunk as its task
     completes.
 
@@ -228,18 +256,26 @@ def stream_on_client(client, tasks, window: int | None = None):
     order. ``model`` should be a future of a scattered model (:func:`scatter_model`). At
     most ``window`` tasks (default two per worker thread, plus two, counted again as tasks
     complete) are in flight.
+
+    Every wait is bounded: if the cluster has had no worker for ``worker_timeout``
+    seconds (default :data:`WORKER_TIMEOUT`) while tasks wait, if the client loses its
+    scheduler, or if a task's workers keep dying, a DataError naming the scheduler is
+    raised (:func:`wait_for_tasks`); the tasks not yet finished are cancelled.
     """
-    from dask.distributed import as_completed
+    worker_timeout = check_worker_timeout(worker_timeout)
+    last_limit = [2 * 1 + 2]
 
     def limit() -> int:
         if window is not None:
             return int(window)
         # asked again as tasks complete: workers of a job-queue cluster arrive late
-        return 2 * (sum(client.nthreads().values()) or 1) + 2
+        with contextlib.suppress(OSError, TimeoutError):
+            last_limit[0] = 2 * (sum(client.nthreads().values()) or 1) + 2
+        return last_limit[0]
 
     tasks = iter(tasks)
-    pending = as_completed()
-    ids_of = {}
+    ids_of: dict = {}
+    finished = threading.Event()
 
     def submit_next() -> bool:
         try:
@@ -248,7 +284,7 @@ def stream_on_client(client, tasks, window: int | None = None):
             return False
         fut = client.submit(run_units, fn, model, list(units), pure=False)
         ids_of[fut] = list(ids)
-        pending.add(fut)
+        fut.add_done_callback(lambda _: finished.set())
         return True
 
     def refill():
@@ -256,16 +292,100 @@ def stream_on_client(client, tasks, window: int | None = None):
         while len(ids_of) < most and submit_next():
             pass
 
-    refill()
-    for fut in pending:
-        results = fut.result()
-        yield from zip(ids_of.pop(fut), results, strict=True)
+    try:
         refill()
+        while ids_of:
+            for fut in wait_for_tasks(client, list(ids_of), finished, worker_timeout):
+                results = task_result(client, fut)
+                yield from zip(ids_of.pop(fut), results, strict=True)
+            refill()
+    finally:
+        if ids_of:
+            # an error (or the consumer stopping): no task of this run left on the cluster
+            with contextlib.suppress(Exception):
+                client.cancel(list(ids_of))
 
 
-def scatter_model(client, model):
-    """The model on every worker, once (a future to pass to tasks)."""
-    return client.scatter(model, broadcast=True, hash=False)
+def wait_for_tasks(client, futures: list, finished: threading.Event,
+                   worker_timeout: float) -> list:
+    """The futures of ``futures`` that have finished, in their order, once at least one
+    has (``finished``: an event each future sets when done); a DataError naming the
+    scheduler if the cluster has had no worker for ``worker_timeout`` seconds [s]
+    meanwhile, or if the client has lost its scheduler.
+
+    A wait on a Dask future has no end of its own: tasks wait for a worker forever, and
+    a module's cluster whose workers died (under load, or killed) hung a run for good.
+    """
+    idle_since = None
+    while True:
+        finished.clear()
+        done = [f for f in futures if f.done()]
+        if done:
+            return done
+        if finished.wait(POLL_INTERVAL):
+            continue
+        if client.status in ("closing", "closed"):
+            raise DataError(f"{scheduler_name(client)}: the client lost its scheduler (it "
+                            "stopped, or the network failed); check the scheduler and rerun "
+                            "(with --resume to keep the finished chunks)")
+        now = time.monotonic()
+        if _workers(client) > 0:
+            idle_since = None
+        elif idle_since is None:
+            idle_since = now
+        elif now - idle_since >= worker_timeout:
+            raise DataError(f"{scheduler_name(client)}: no worker for {worker_timeout:g} s "
+                            "while tasks wait (the workers died or never started); check "
+                            "the cluster's workers, or raise --worker-timeout")
+
+
+def _workers(client) -> int:
+    """Workers the scheduler knows (0 when it does not answer)."""
+    if client.status != "running":
+        return 0
+    try:
+        return int(client.scheduler_info(n_workers=0).get("n_workers", 0))
+    except (OSError, TimeoutError):
+        return 0
+
+
+def task_result(client, future):
+    """The result of a finished ``future``; its loss (cancelled: the scheduler connection
+    or the scattered model lost with the workers holding it; or KilledWorker: its
+    workers died while running it) as a DataError naming the scheduler. An error of
+    the task itself is raised as it is."""
+    from concurrent.futures import CancelledError
+
+    try:
+        return future.result()
+    except CancelledError as exc:
+        raise DataError(f"{scheduler_name(client)}: a task was lost ({_first_line(exc)}): "
+                        "the scheduler connection, or the workers holding the model, were "
+                        "lost; check the cluster and rerun (with --resume to keep the "
+                        "finished chunks)") from None
+    except Exception as exc:
+        if type(exc).__name__ != "KilledWorker":
+            raise
+        raise DataError(f"{scheduler_name(client)}: the workers running a task died "
+                        f"({_first_line(exc)}); check their memory and logs") from None
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip().splitlines()
+    return f"{type(exc).__name__}: {text[0]}" if text else type(exc).__name__
+
+
+def scatter_model(client, model, worker_timeout: float | None = None):
+    """The model on every worker, once (a future to pass to tasks); a DataError naming
+    the scheduler if no worker takes it within ``worker_timeout`` [s] (default
+    :data:`WORKER_TIMEOUT`)."""
+    worker_timeout = check_worker_timeout(worker_timeout)
+    try:
+        return client.scatter(model, broadcast=True, hash=False, timeout=worker_timeout)
+    except (OSError, TimeoutError) as exc:
+        raise DataError(f"{scheduler_name(client)}: no worker took the model within "
+                        f"{worker_timeout:g} s ({_first_line(exc)}); check the cluster's "
+                        "workers, or raise --worker-timeout") from None
 
 
 def row_chunks(ny: int, nx: int, chunk_size: int) -> list[tuple[int, int]]:
@@ -274,7 +394,8 @@ def row_chunks(ny: int, nx: int, chunk_size: int) -> list[tuple[int, int]]:
     return [(j, min(j + rows, ny)) for j in range(0, ny, rows)]
 
 
-def dask_map_arrays(models: dict, xs, ys, chunk_size: int) -> dict:
+def dask_map_arrays(models: dict, xs, ys, chunk_size: int,
+                    worker_timeout: float | None = None) -> dict:
     """The map arrays (each (y, x)) of every model of ``models`` (a dict by any key),
     computed on the active Dask client in tasks of several chunks of whole rows; a dict
     by the same keys."""
@@ -293,12 +414,12 @@ def dask_map_arrays(models: dict, xs, ys, chunk_size: int) -> dict:
     def tasks():
         # one stream over every model's tasks: the workers stay busy across combinations
         for key, model in models.items():
-            remote = scatter_model(client, model)
+            remote = scatter_model(client, model, worker_timeout)
             for g in groups:
                 yield [(key, i) for i in g], compute_chunk, remote, [
                     (xs, ys, *chunks[i]) for i in g]
 
-    for (key, i), res in stream_on_client(client, tasks()):
+    for (key, i), res in stream_on_client(client, tasks(), worker_timeout=worker_timeout):
         j0, j1 = chunks[i]
         for k, arr in out[key].items():
             arr[j0:j1] = res[k]

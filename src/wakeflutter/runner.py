@@ -59,6 +59,7 @@ from .maps import (
 )
 from .model import build_model
 from .parallel import (
+    check_worker_timeout,
     compute_block,
     compute_chunk,
     dask_client,
@@ -126,7 +127,8 @@ _PART_SUFFIX = COMPANION_SUFFIX   # the longest companion name: ".OUT.part.json"
 def run_map(case, output, *, x=None, y=None, chunk_size: int = DEFAULT_CHUNK,
             workers: int | None = None, scheduler: str | None = None, resume: bool = False,
             progress: bool | None = None, stop_after: int | None = None,
-            scheduler_timeout: float = 5.0) -> xr.Dataset:
+            scheduler_timeout: float = 5.0,
+            worker_timeout: float | None = None) -> xr.Dataset:
     """Compute a map chunk by chunk into ``output`` (netCDF), resumably.
 
     Parameters
@@ -147,6 +149,11 @@ def run_map(case, output, *, x=None, y=None, chunk_size: int = DEFAULT_CHUNK,
         Stop (without finishing) after this many chunks — for tests of resuming.
     scheduler_timeout : float
         Seconds to wait for ``scheduler`` to answer [s].
+    worker_timeout : float, optional
+        With ``workers`` or ``scheduler``: the longest wait [s] while the cluster has no
+        worker (default :data:`wakeflutter.parallel.WORKER_TIMEOUT`, 60 s); then, or when
+        the scheduler is lost, a DataError naming the scheduler (the finished chunks
+        stay in the part file for ``resume``).
 
     Returns
     -------
@@ -156,18 +163,21 @@ def run_map(case, output, *, x=None, y=None, chunk_size: int = DEFAULT_CHUNK,
     Raises
     ------
     DataError
-        Another run holds the output; a damaged part file; no scheduler answered.
+        Another run holds the output; a damaged part file; no scheduler answered; the
+        cluster lost its scheduler or had no worker for ``worker_timeout``.
     UsageError
         An impossible output path; a resume of a different case, grid, version or input.
     """
     if workers and scheduler:
         raise UsageError("give either workers or a scheduler, not both")
+    worker_timeout = check_worker_timeout(worker_timeout)
     case = load_case(case)
     output = check_destination(output, "output", extra_name=len(_PART_SUFFIX) + 1)
     if is_discard(output):
         with output_lock(output):
             ds = stability_map(case, x, y, progress=progress, workers=workers,
-                               scheduler=scheduler, scheduler_timeout=scheduler_timeout)
+                               scheduler=scheduler, scheduler_timeout=scheduler_timeout,
+                               worker_timeout=worker_timeout)
             write_map(ds, output)
         return ds
     part = output.with_name(f".{output.name}.part")
@@ -176,7 +186,8 @@ def run_map(case, output, *, x=None, y=None, chunk_size: int = DEFAULT_CHUNK,
         xs, ys = map_positions(case, x, y)
         if case.data.get("sweep"):
             return _run_sweep(case, output, part, state_path, xs, ys, chunk_size, workers,
-                              scheduler, scheduler_timeout, resume, progress, stop_after)
+                              scheduler, scheduler_timeout, resume, progress, stop_after,
+                              worker_timeout)
         model = build_model(case)
         plan = chunk_plan(ys.size, xs.size, chunk_size)
         parts = fingerprint_parts(case, xs, ys, chunk_size)
@@ -207,12 +218,12 @@ def run_map(case, output, *, x=None, y=None, chunk_size: int = DEFAULT_CHUNK,
                 else:
                     # tasks of several consecutive chunks; each chunk is still written
                     # (and recorded done) on its own
-                    remote = scatter_model(client, model)
+                    remote = scatter_model(client, model, worker_timeout)
                     sizes = [(plan[i][1] - plan[i][0]) * xs.size for i in todo]
                     results = stream_on_client(client, (
                         ([todo[k] for k in g], compute_chunk, remote,
                          [(xs, ys, *plan[todo[k]]) for k in g])
-                        for g in group_tasks(sizes)))
+                        for g in group_tasks(sizes)), worker_timeout=worker_timeout)
                 _stream(nc, part, state_path, fingerprint, parts, done, results, write,
                         where, bar, lambda i: (plan[i][1] - plan[i][0]) * xs.size)
         if bar is not None:
@@ -342,7 +353,7 @@ def _combinations(case) -> tuple[list[str], list[tuple]]:
 
 
 def _run_sweep(case, output, part, state_path, xs, ys, chunk_size, workers, scheduler,
-               scheduler_timeout, resume, progress, stop_after):
+               scheduler_timeout, resume, progress, stop_after, worker_timeout):
     """A ``[sweep]`` streamed like a single map: chunks of (combinations, rows) into a part
     file with a leading combination dimension, with progress and ``--resume``. A sweep
     of structures (damping, detuning, tilt, ...: :class:`maps.Sweep` ``base``) has chunks
@@ -418,7 +429,7 @@ def _run_sweep(case, output, part, state_path, xs, ys, chunk_size, workers, sche
                     if c not in remote:
                         remote.clear()
                         remote[c] = scatter_model(client, sw.base if c < 0 else
-                                                  build_model(sw.sub_case(c)))
+                                                  build_model(sw.sub_case(c)), worker_timeout)
                     return remote[c]
 
                 runs = [list(g) for _, g in itertools.groupby(
@@ -429,7 +440,8 @@ def _run_sweep(case, output, part, state_path, xs, ys, chunk_size, workers, sche
                         yield ids, unit(ids[0])[0], model_of(plan[ids[0]][0]), [
                             unit(i)[1] for i in ids]
 
-            results = serial() if client is None else stream_on_client(client, on_client())
+            results = serial() if client is None else stream_on_client(
+                client, on_client(), worker_timeout=worker_timeout)
             _stream(nc, part, state_path, fingerprint, parts, done, results, write, where, bar,
                     evaluations)
     if bar is not None:

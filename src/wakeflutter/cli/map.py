@@ -40,6 +40,10 @@ def add_command(sub) -> None:
     mp.add_argument("--scheduler-timeout", type=finite_float, default=None, metavar="S",
                     help="seconds to wait for --scheduler to answer (> 0, default 5; only "
                     "with --scheduler)")
+    mp.add_argument("--worker-timeout", type=finite_float, default=None, metavar="S",
+                    help="longest wait while the Dask cluster has no worker, before the "
+                    "run ends with an error (> 0, default 60; only with --workers or "
+                    "--scheduler)")
     mp.add_argument("--resume", action="store_true",
                     help="continue an interrupted run of the same case into the same output")
     mp.add_argument("--chunk-size", type=int, default=None, metavar="N",
@@ -61,6 +65,12 @@ def cmd_map(args) -> int:
         args.scheduler_timeout = 5.0
     if args.scheduler_timeout <= 0:
         raise UsageError(f"--scheduler-timeout must be > 0, got {args.scheduler_timeout:g}")
+    if args.worker_timeout is not None and args.scheduler is None and args.workers is None:
+        raise UsageError("--worker-timeout is the wait for a Dask cluster's workers; without "
+                         "--workers or --scheduler it has no effect (add one or drop "
+                         "--worker-timeout)")
+    if args.worker_timeout is not None and args.worker_timeout <= 0:
+        raise UsageError(f"--worker-timeout must be > 0, got {args.worker_timeout:g}")
     if args.scheduler is not None:
         check_scheduler_address(args.scheduler)
     if args.case is not None and not args.case.strip():
@@ -83,7 +93,8 @@ def cmd_map(args) -> int:
         ds = run_map(case, args.output, workers=args.workers, scheduler=args.scheduler,
                      resume=args.resume, progress=False if args.no_progress else None,
                      chunk_size=args.chunk_size or DEFAULT_CHUNK,
-                     scheduler_timeout=args.scheduler_timeout)
+                     scheduler_timeout=args.scheduler_timeout,
+                     worker_timeout=args.worker_timeout)
         if png:
             contours = ds.attrs.get("contours")
             pngs = plot_map(ds, png, contours=list(contours) if contours is not None else None)
