@@ -30,10 +30,11 @@ class Parser(argparse.ArgumentParser):
 
 def json_text(obj) -> str:
     """``obj`` as JSON, every non-finite number written as null (NaN and Infinity are not
-    JSON: a strict reader refuses the whole document); numpy scalars as numbers."""
+    JSON: a strict reader refuses the whole document); numpy scalars as numbers, numpy
+    arrays as lists. Every ``--json`` output goes through here."""
     def clean(o):
-        if hasattr(o, "item") and not isinstance(o, dict | list | tuple | str):
-            o = o.item()                                  # a numpy scalar
+        if hasattr(o, "tolist") and not isinstance(o, dict | list | tuple | str):
+            o = o.tolist()                          # a numpy scalar or array
         if isinstance(o, float):
             return o if math.isfinite(o) else None
         if isinstance(o, dict):

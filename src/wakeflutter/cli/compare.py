@@ -2,14 +2,12 @@
 
 from __future__ import annotations
 
-import json
-import math
 from pathlib import Path
 
 from ..compare import compare_maps, format_comparison, transitions, write_comparison
 from ..io.mapfile import read_map
 from ..plot.compare import check_comparison_plottable, plot_comparison
-from .common import RAW, add_debug, checked_outputs, map_inputs
+from .common import RAW, add_debug, checked_outputs, json_text, map_inputs
 
 EXAMPLE = """example:
   wakeflutter map examples/gaussian.toml -o out/a.nc
@@ -51,15 +49,11 @@ def cmd_compare(args) -> int:
             plot_comparison(cmp, args.plot)
     if args.json:
         at = cmp.attrs
-
-        def num(v):
-            return None if not math.isfinite(v) else float(v)
-
-        print(json.dumps({
-            "note": at["comparison_note"], "lowest_a": num(at["lowest_a"]),
-            "lowest_b": num(at["lowest_b"]), "lowest_change": num(at["lowest_change"]),
-            "lowest_ratio": num(at["lowest_ratio"]),
-            "speed_ratio_median": num(at["speed_ratio_median"]),
+        print(json_text({
+            "note": at["comparison_note"], "lowest_a": float(at["lowest_a"]),
+            "lowest_b": float(at["lowest_b"]), "lowest_change": float(at["lowest_change"]),
+            "lowest_ratio": float(at["lowest_ratio"]),
+            "speed_ratio_median": float(at["speed_ratio_median"]),
             "positions": at["positions"],
             "positions_kind_changed": at["positions_kind_changed"],
             "transitions": transitions(cmp),

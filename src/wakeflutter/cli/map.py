@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 from ..case import BUILTIN_CASES, default_case_path
@@ -11,7 +10,7 @@ from ..maps import DEFAULT_CHUNK, format_summary, map_positions, summarize
 from ..parallel import check_scheduler_address
 from ..plot.maps import check_plottable, plot_map
 from ..runner import run_map
-from .common import RAW, add_debug, case_inputs, checked_outputs, finite_float
+from .common import RAW, add_debug, case_inputs, checked_outputs, finite_float, json_text
 
 EXAMPLE = "example:\n  wakeflutter map examples/gaussian.toml -o out/map.nc --plot out/map.png"
 
@@ -109,7 +108,7 @@ def cmd_map(args) -> int:
             summary["output"] = str(Path(args.output).resolve())
             summary["plot"] = str(Path(png).resolve()) if png else None
             summary["plots"] = [str(Path(p).resolve()) for p in pngs]
-            text = json.dumps(summary)
+            text = json_text(summary)
         else:
             text = "\n".join([f"case             {case}", format_summary(summary),
                               f"map              {Path(args.output).resolve()}"]

@@ -2,13 +2,20 @@
 
 from __future__ import annotations
 
-import json
 import math
 
 from ..errors import DataError
 from ..plot.locus import plot_root_locus
 from ..point import analyze_point, root_locus
-from .common import RAW, add_debug, case_inputs, checked_outputs, finite_float, warn_if_sweep
+from .common import (
+    RAW,
+    add_debug,
+    case_inputs,
+    checked_outputs,
+    finite_float,
+    json_text,
+    warn_if_sweep,
+)
 
 
 def add_command(sub) -> None:
@@ -45,9 +52,7 @@ def cmd_point(args) -> int:
             locus = root_locus(args.case, args.x, args.y)
             plot_root_locus(locus, args.plot, critical_speed=res.critical_speed)
     if args.json:
-        print(json.dumps(res.to_dict(), allow_nan=False,
-                         default=lambda o: None if isinstance(o, float) and not math.isfinite(o)
-                         else str(o)))
+        print(json_text(res.to_dict()))
         return 0
     print(f"position        x = {res.x:g} D, y = {res.y:g} D")
     f = res.flow

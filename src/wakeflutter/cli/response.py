@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import json
-import math
 from pathlib import Path
 
 import numpy as np
@@ -16,6 +14,7 @@ from .common import (
     case_inputs,
     checked_outputs,
     finite_float,
+    json_text,
     wind_speed,
 )
 
@@ -57,12 +56,10 @@ def cmd_response(args) -> int:
     comps = [str(c) for c in ds["component"].values]
     if args.json:
         rms = ds["displacement_rms"].values
-        print(json.dumps({
-            "x": args.x, "y": args.y,
-            "critical_speed": None if not math.isfinite(vc) else vc,
+        print(json_text({
+            "x": args.x, "y": args.y, "critical_speed": vc,
             "speed": ds["speed"].values.tolist(),
-            "displacement_rms": {c: [None if not math.isfinite(v) else v for v in rms[:, j]]
-                                 for j, c in enumerate(comps)},
+            "displacement_rms": {c: rms[:, j].tolist() for j, c in enumerate(comps)},
             "output": str(Path(args.output).resolve()),
             "plot": str(Path(args.plot).resolve()) if args.plot else None}))
         return 0

@@ -3,7 +3,6 @@
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
@@ -15,7 +14,7 @@ from ..plot.maps import check_plottable
 from ..plot.response import plot_response_map
 from ..response_map import RESPONSE_MAP_CHUNK
 from ..runner import run_response_map
-from .common import RAW, add_debug, case_inputs, checked_outputs, wind_speed
+from .common import RAW, add_debug, case_inputs, checked_outputs, json_text, wind_speed
 
 EXAMPLE = ("example:\n  wakeflutter response-map examples/subspan.toml --speeds 5 10 "
            "-o out/rms.nc --plot out/rms.png")
@@ -72,7 +71,7 @@ def cmd_response_map(args) -> int:
     if args.json:
         summary["output"] = str(Path(args.output).resolve())
         summary["plot"] = str(Path(args.plot).resolve()) if args.plot else None
-        print(json.dumps(summary))
+        print(json_text(summary))
         return 0
     d = ds.attrs["conductor_diameter"]
     print(f"case             {args.case}")
