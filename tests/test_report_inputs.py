@@ -129,3 +129,37 @@ def test_report_from_elsewhere_never_writes_onto_the_maps_inputs(two_folders, ta
     assert main(["report", "../p1/map.nc", "-o", target]) == 2
     assert "is an input of this run" in capsys.readouterr().err
     assert {p.name: p.read_bytes() for p in p1.iterdir() if p.is_file()} == before
+
+
+# --- every output of a case records its inputs, not only maps ----------------------------
+
+TURBULENT = CASE + """[turbulence]
+intensity_u = 0.1
+intensity_v = 0.05
+length_scale = 60.0
+"""
+
+
+@pytest.mark.parametrize("command", ["response", "response-map", "simulate"])
+def test_responses_and_simulations_record_their_input_files(tmp_path, monkeypatch, command):
+    """The file records the case file and the field file it names, each by its absolute
+    path and the SHA-256 of its bytes (computed here with hashlib, apart from the code),
+    in the form ``report`` reads (:func:`wakeflutter.report.recorded_inputs`)."""
+    from wakeflutter.report import recorded_inputs
+
+    shutil.copy(LAMINAR, tmp_path / "field.nc")
+    (tmp_path / "case.toml").write_text(TURBULENT)
+    monkeypatch.chdir(tmp_path)              # the case given by a relative name
+    out = tmp_path / "out.nc"
+    args = {"response": ["--x", "8", "--y", "0.5", "--speeds", "4", "--no-progress"],
+            "response-map": ["--speeds", "4", "--no-progress"],
+            "simulate": ["--x", "8", "--y", "0.5", "--speed", "4", "--duration", "2"]}
+    assert main([command, "case.toml", "-o", str(out), *args[command]]) == 0
+    with xr.open_dataset(out) as ds:
+        entries = recorded_inputs(ds)
+    assert entries is not None, "no input_files recorded"
+    want = {str(tmp_path / name): hashlib.sha256((tmp_path / name).read_bytes()).hexdigest()
+            for name in ("case.toml", "field.nc")}
+    assert {e["path"]: e["sha256"] for e in entries} == want
+    assert [e["key"] for e in entries] == ["case file", "[field] file"]
+    assert [e["name"] for e in entries] == ["case.toml", "field.nc"]

@@ -18,7 +18,7 @@ import numpy as np
 import xarray as xr
 
 from ._version import __version__
-from .case import Case, load_case, named_case_files
+from .case import Case, load_case
 from .core import stability
 from .engine import (
     CONFIDENCE_MEANINGS,
@@ -35,7 +35,6 @@ from .errors import CaseError
 from .io.cf import (
     REFERENCES,
     history_line,
-    input_files_attr,
     institution,
     join_inputs,
     write_cf,
@@ -410,8 +409,7 @@ def map_dataset(model: Model, xs, ys, arrays: dict) -> xr.Dataset:
             "source": f"wakeflutter {__version__}",
             "history": history_line(),
             "references": REFERENCES,
-            **provenance(model),
-            "input_files": input_files_attr(case.source, named_case_files(case)),
+            **provenance(model),            # with input_files (case and named files)
             "speed_max": model.speed_max,
             "speed_max_units": "m s-1",
             "route": case["map"]["route"],
