@@ -256,7 +256,10 @@ def force_case(tmp):
     ds = sample_force_field(CircularForceField(GaussianWake(1.0), 1.0), x, y, diameter=0.0281)
     p = tmp / "forces.nc"
     wf.write_field(ds, p)
-    return {**BASE, "map": {**BASE["map"], "route": "force-field", "force_field": str(p)}}
+    # the force data give the forces: no section keys (refused there)
+    conductor = {k: v for k, v in BASE["conductor"].items() if k != "drag_coefficient"}
+    return {**BASE, "conductor": conductor,
+            "map": {**BASE["map"], "route": "force-field", "force_field": str(p)}}
 
 
 def torsion_case():

@@ -119,7 +119,9 @@ def figure_routes(tmp: Path):
     p = tmp / "forces.nc"
     wf.write_field(ds, p)
     v = stability_map(GAUSS)
-    f = stability_map(_case(map={"route": "force-field", "force_field": str(p)}))
+    forces = _case(map={"route": "force-field", "force_field": str(p)})
+    del forces["conductor"]["drag_coefficient"]       # the force data give the forces
+    f = stability_map(forces)
     return v, f
 
 

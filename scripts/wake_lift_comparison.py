@@ -87,6 +87,7 @@ def main(argv=None):
             wf.write_field(sample_force_field(forces, gx, gy, diameter=0.0281), p)
             d = copy.deepcopy(data)
             d["map"].update({"route": "force-field", "force_field": str(p)})
+            d["conductor"].pop("drag_coefficient", None)    # the force data give the forces
             return stability_map(d, xs, ys)
 
         point = vmap()

@@ -526,7 +526,9 @@ def case_mapping(model: Model, folder) -> dict:
         cond.update(inertia=model.inertia, torsion_frequency=model.torsion_frequency,
                     torsion_damping_ratio=model.torsion_damping_ratio,
                     rotation_radius=model.rotation_radius)
-    if model.section.is_circular:
+    if model.route == "force-field":
+        pass        # the force data give the forces: the case gives no section
+    elif model.section.is_circular:
         cond["drag_coefficient"] = float(model.section.cd[0])
     else:
         path = folder / f"table_{id(model)}.csv"

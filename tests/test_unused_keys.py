@@ -349,3 +349,78 @@ def test_one_translation_uses_its_own_first_frequency_and_damping():
     w = 2 * np.pi * 1.0
     np.testing.assert_allclose(one.stiffness_matrix, [[1.628 * w * w]], rtol=1e-15)
     np.testing.assert_allclose(one.damping_matrix, [[2 * 1.628 * 0.005 * w]], rtol=1e-15)
+
+
+# --- the force-field route: the force data give the forces, not the section -------------
+
+FORCE_FIELD = {"route": "force-field", "force_field": "forces.nc"}
+
+
+def _force_case(**conductor):
+    """BASE on the force-field route, without its drag_coefficient, plus ``conductor``."""
+    c = _case(map=FORCE_FIELD, conductor=conductor)
+    if "drag_coefficient" not in conductor:
+        c["conductor"].pop("drag_coefficient")
+    return c
+
+
+@pytest.mark.parametrize(("case", "label"), [
+    (_case(map=FORCE_FIELD), "[conductor] drag_coefficient"),
+    (_force_case(coefficients="table.csv"), "[conductor] coefficients"),
+    (_force_case(coefficients="table.csv", extrapolate=True), "[conductor] coefficients"),
+    (_force_case(section="square"), "[conductor] section"),
+    (_force_case(section="circular"), "[conductor] section"),
+    ({**_force_case(), "sweep": {"conductor.drag_coefficient": [1.0, 2.0]}},
+     "[sweep] conductor.drag_coefficient"),
+], ids=lambda v: v if isinstance(v, str) else "")
+def test_section_keys_are_refused_on_the_force_field_route(case, label):
+    """Without [windward] the section's coefficients enter no force of the force-field
+    route (accepted and ignored before; drag_coefficient was even required)."""
+    with pytest.raises(CaseError) as err:
+        load_case(case)
+    msg = str(err.value)
+    assert msg.startswith("<mapping>: ") and f"{label} has no effect" in msg, msg
+    assert "route = \"force-field\"" in msg and "or remove the key" in msg, msg
+
+
+def test_the_force_field_route_needs_no_section(tmp_path):
+    from .reference_model import ForceData
+
+    ForceData().write(tmp_path / "forces.nc")
+    case = _force_case()
+    case["map"] = {**case["map"], "force_field": str(tmp_path / "forces.nc"),
+                   "x": [8.0, 12.0], "y": [-1.0, 0.5]}
+    loaded = load_case(case)
+    assert not {"drag_coefficient", "section", "extrapolate"} & set(loaded.conductor)
+    model = build_model(loaded)
+    assert model.section is None
+    from wakeflutter.maps import stability_map
+
+    ds = stability_map(case)
+    assert np.isfinite(ds.critical_speed.values).any()
+    assert "force-field" in ds.attrs["section"]
+
+
+def test_with_a_windward_conductor_the_section_acts_on_the_force_field_route(tmp_path):
+    """The windward conductor's free-stream forces are the section's: its drag changes
+    the coupled system's onset (so drag_coefficient is required and accepted there)."""
+    from wakeflutter.maps import stability_map
+
+    from .reference_model import ForceData
+
+    ForceData().write(tmp_path / "forces.nc")
+    windward = {"mass": 1.628, "coupling_stiffness": [50.0, 50.0]}
+
+    def case(cd):
+        c = _force_case(drag_coefficient=cd)
+        c["map"] = {**c["map"], "force_field": str(tmp_path / "forces.nc"), "x": [8.0],
+                    "y": [-1.0, 0.5], "speed_max": 80.0}
+        c["windward"] = windward
+        return c
+
+    with pytest.raises(CaseError, match="missing 'drag_coefficient'"):
+        load_case({k: v for k, v in case(1.0).items() if k != "conductor"} | {
+            "conductor": {k: v for k, v in case(1.0)["conductor"].items()
+                          if k != "drag_coefficient"}})
+    a, b = (stability_map(case(cd)).critical_speed.values for cd in (1.0, 3.0))
+    assert np.isfinite(a).any() and not np.array_equal(a, b, equal_nan=True)

@@ -29,12 +29,13 @@ from .rules import (
     check_twist,
     check_unused_across,
     check_wake_lift,
+    uses_section,
 )
 from .schema import EMPTY_MEANS_ABSENT, OPTIONAL_TABLES, SCHEMA, check_field, check_wake_diameters
 from .toml import to_toml
 
 __all__ = ["BUILTIN_CASES", "SCHEMA", "Case", "Key", "case_files", "default_case_path", "load_case",
-           "named_case_files", "to_toml", "validate"]
+           "named_case_files", "to_toml", "uses_section", "validate"]
 
 
 # --- the case ------------------------------------------------------------------------
@@ -246,7 +247,8 @@ def validate(data: dict, source: str = "<mapping>", base_dir: Path | None = None
                 if k.default is not None:
                     checked[key] = copy.deepcopy(k.default)
         out[name] = checked
-    check_conductor(where0, out["conductor"], span=bool(out["span"]))
+    check_conductor(where0, out["conductor"], span=bool(out["span"]),
+                    section=uses_section(out))
     if out["span"]:
         check_span(where0, out["span"], out["conductor"])
     if out["turbulence"]:

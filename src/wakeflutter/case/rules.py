@@ -14,7 +14,10 @@ from .keys import Key, damping, positive, suggest_key
 from .schema import IN_EFFECT_ONLY, SCHEMA
 
 
-def check_conductor(where, c, span=False):
+def check_conductor(where, c, span=False, section=True):
+    """The rules within ``[conductor]``; ``section``: whether the case uses the section's
+    coefficients (not on the force-field route without ``[windward]``, where the section
+    keys are refused: :func:`check_structure_keys`)."""
     dofs = c.get("degrees_of_freedom")
     torsion = "inertia" in c or "torsion_frequency" in c
     if dofs is None:
@@ -59,7 +62,7 @@ def check_conductor(where, c, span=False):
     if len(section_keys) == 2:
         raise CaseError(f"{where}: [conductor] give drag_coefficient (circular section) "
                         "or coefficients = \"table.csv\", not both")
-    if c["section"] == "circular" and not section_keys:
+    if section and c["section"] == "circular" and not section_keys:
         raise CaseError(f"{where}: [conductor] missing 'drag_coefficient' for the circular "
                         "section (or give coefficients = \"table.csv\", or section = \"square\")")
 
@@ -244,7 +247,10 @@ def check_structure_keys(where, data, out, strict=True):
     - with ``mass_matrix``…: ``mass``, ``damping_ratios``, ``axis_angle`` and a second
       ``frequencies`` value (``frequencies[0]`` is the optional reference frequency),
       unless ``[windward]`` takes them as its defaults;
-    - with ``[map] route = "force-field"``: ``orientation`` (the force data are the forces).
+    - with ``[map] route = "force-field"``: ``orientation`` (the force data are the forces);
+      without ``[windward]`` also the section keys ``drag_coefficient``, ``coefficients``,
+      ``coefficient_frame``, ``extrapolate`` and ``section`` (the section's coefficients
+      act only on a windward conductor's free-stream forces).
 
     A key counts as given in the case file or swept (``conductor.frequency_ratio`` sets
     the second frequency, on a span the span's frequency_ratio; ``conductor.damping_ratio``
@@ -289,6 +295,11 @@ def check_structure_keys(where, data, out, strict=True):
     if out["map"]["route"] == "force-field":
         unused("orientation", "with route = \"force-field\" (the force data are the forces "
                "whatever the section's angle)", "use route = \"velocity-field\"")
+        if not windward:
+            for key in SECTION_KEYS:
+                unused(key, "with route = \"force-field\" (the force data give the forces; "
+                       "the section's coefficients act only on a [windward] conductor's "
+                       "free-stream forces)", "use route = \"velocity-field\"")
     if out["span"]:
         unused("frequencies", "with [span] (the span's modes give the frequencies: tension, "
                "bending_stiffness or mode_frequencies, and frequency_ratio)",
@@ -318,6 +329,18 @@ def check_structure_keys(where, data, out, strict=True):
         unused("axis_angle", f"{one} (no translation)", "set degrees_of_freedom = \"xyt\"")
         second_value("frequencies", f"{one} (frequencies[0] is only the reference "
                      "frequency f1 of the reduced velocities)", "give one value")
+
+
+#: the [conductor] keys of the section's coefficients (in this order: a table's options
+#: after the table)
+SECTION_KEYS = ("drag_coefficient", "coefficients", "coefficient_frame", "extrapolate",
+                "section")
+
+
+def uses_section(out) -> bool:
+    """Whether a validated case's forces read the section's coefficients: not on the
+    force-field route, unless a ``[windward]`` conductor takes them in the free stream."""
+    return out["map"]["route"] != "force-field" or bool(out.get("windward"))
 
 
 def check_twist(where, out):

@@ -11,7 +11,7 @@ import contextlib
 import math
 from dataclasses import dataclass
 
-from ..case import Case, load_case
+from ..case import Case, load_case, uses_section
 from ..core.fields import (
     DiameterAveraged,
     Field,
@@ -60,8 +60,9 @@ class Model:
         read it).
     field : Field
         The mean flow φ(x, y), coordinates in D.
-    section : Section
-        Coefficient curves of the leeward body.
+    section : Section or None
+        Coefficient curves of the leeward body; None on the force-field route without
+        ``[windward]`` (the force data give the forces; a case there gives no section).
     structure : Structure
         M, C, K of the section (of a span: of its first mode per plane).
     wake_diameter : float
@@ -111,7 +112,7 @@ class Model:
 
     case: Case
     field: Field
-    section: Section
+    section: Section | None
     structure: Structure
     wake_diameter: float
     conductor_diameter: float
@@ -307,7 +308,8 @@ def build_model(case) -> Model:
     subs = tuple(body_size_correction(case, f, wake_d) for f in (
         build_sub_average_fields(case) if m["field_confidence"] else ()))
     return Model(
-        case=case, field=fld, section=build_section(case), structure=structure,
+        case=case, field=fld, structure=structure,
+        section=build_section(case) if uses_section(case.data) else None,
         wake_diameter=wake_d, conductor_diameter=c["diameter"], density=case.density,
         speed_max=case.speed_max, orientation=math.radians(case.option("conductor", "orientation")),
         rotation_radius=case.option("conductor", "rotation_radius"), route=route, forces=forces,

@@ -18,4 +18,6 @@ def provenance(model) -> dict:
     return {"case_toml": case.text, "case_file": case.source,
             "input_files": input_files_attr(case.source, named_case_files(case)),
             "wakeflutter_version": __version__,
-            "field": model.field.describe(), "section": model.section.describe()}
+            "field": model.field.describe(),
+            "section": model.section.describe() if model.section is not None else
+            "none: the force-field route's data give the forces"}
