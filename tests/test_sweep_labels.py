@@ -204,6 +204,39 @@ def test_the_comparison_figure_draws_the_maps_bodies_like_the_map_plot(tmp_path,
     for ax in panels:
         assert _bodies(ax) == bodies
         assert sorted(_near_circles(ax)) == near
+        assert _dotted_circles(ax) == []        # B's near wake is A's: drawn once
+
+
+def _dotted_circles(ax) -> list:
+    """(centre, radius) of the dotted circles (B's near wake) drawn on an axes."""
+    return sorted((tuple(np.round(p.center, 9)), p.radius) for p in ax.patches
+                  if isinstance(p, Circle) and p.get_linestyle() == ":")
+
+
+@pytest.mark.parametrize(("offset_b", "near_b"), [(8.13, 3.0), (6.0, 4.0), (6.0, 5.0)])
+def test_the_comparison_figure_draws_each_maps_near_wake(tmp_path, monkeypatch, offset_b,
+                                                         near_b):
+    """Quad bundles A and B whose near-wake distances or bodies differ: each map's own
+    near-wake circles, A's dashed and B's dotted (only A's were drawn)."""
+    grid = 'x = { start = 8, stop = 24, num = 5 }\ny = { start = -12, stop = 12, num = 7 }\n'
+
+    def wakes(oy):
+        return ''.join(f'[[field.wakes]]\nmodel = "gaussian-wake"\ndrag_coefficient = 1.0\n'
+                       f'offset = [0.0, {s * oy}]\n' for s in (1, -1))
+
+    for name, oy, near in (("qa", 8.13, 5.0), ("qb", offset_b, near_b)):
+        write_map(stability_map(_case(tmp_path, name, field=wakes(oy), grid=grid,
+                                      map_extra=f"near_wake_distance = {near}\n")),
+                  tmp_path / f"{name}.nc")
+    figures = []
+    monkeypatch.setattr(plot_compare, "save_figure", lambda fig, path: figures.append(fig))
+    plot_compare.plot_comparison(compare_maps(read_map(tmp_path / "qa.nc"),
+                                              read_map(tmp_path / "qb.nc")), tmp_path / "c.png")
+    panels = [ax for ax in figures[0].axes if ax.get_title()]
+    assert len(panels) == 2
+    for ax in panels:
+        assert sorted(_near_circles(ax)) == [((0.0, -8.13), 5.0), ((0.0, 8.13), 5.0)]
+        assert _dotted_circles(ax) == [((0.0, -offset_b), near_b), ((0.0, offset_b), near_b)]
 
 
 # --- 4. provenance of simulations and comparisons ------------------------------------

@@ -163,7 +163,8 @@ def _provenance(a: xr.Dataset, b: xr.Dataset, names) -> dict:
     """What the comparison was made from: each map's ``case_toml``, ``case_file``,
     ``wakeflutter_version``, ``field`` and ``section`` (suffixed ``_a``, ``_b``), this
     package's version, and A's wake-making bodies and near-wake distance (drawn on the
-    figure: the comparison is on A's grid), B's bodies where they differ."""
+    figure: the comparison is on A's grid), B's bodies and near-wake distance where they
+    differ (``wake_bodies_b``, ``near_wake_distance_b``: B's near wake drawn too)."""
     out = {"wakeflutter_version": __version__}
     for tag, m in (("a", a), ("b", b)):
         for key in ("case_toml", "case_file", "wakeflutter_version", "field", "section"):
@@ -175,11 +176,14 @@ def _provenance(a: xr.Dataset, b: xr.Dataset, names) -> dict:
         out["wake_bodies_comment"] = f"[x, y] [D] of each wake-making body of {names[0]}"
     if "wake_bodies" in b.attrs and b.attrs["wake_bodies"] != a.attrs.get("wake_bodies"):
         out["wake_bodies_b"] = b.attrs["wake_bodies"]
-    if "quasi_steady_flags" in a:
-        near = a["quasi_steady_flags"].attrs.get("near_wake_distance")
-        if near is not None:
-            out["near_wake_distance"] = near
-            out["near_wake_distance_units"] = "1"
+    near_a, near_b = (m["quasi_steady_flags"].attrs.get("near_wake_distance")
+                      if "quasi_steady_flags" in m else None for m in (a, b))
+    if near_a is not None:
+        out["near_wake_distance"] = near_a
+        out["near_wake_distance_units"] = "1"
+    if near_b is not None and ("wake_bodies_b" in out or str(near_b) != str(near_a)):
+        out["near_wake_distance_b"] = near_b
+        out["near_wake_distance_b_units"] = "1"
     return out
 
 

@@ -6,7 +6,7 @@ import json
 
 import numpy as np
 
-from ..io.mapfile import scalar, value_text
+from ..io.mapfile import map_attr, scalar, value_text
 from .files import save_figure
 from .maps import check_plottable, draw_bodies, nice_levels, panel_at, pyplot, sweep_dims
 
@@ -24,12 +24,23 @@ def _panel(cmp):
 
 
 def _draw_bodies_b(ax, cmp) -> None:
-    """B's wake-making bodies, where they are not A's: outlined."""
+    """B's wake-making bodies where they are not A's (outlined), and B's near wake
+    (dotted circles) where its bodies or its near-wake distance are not A's."""
     from matplotlib.patches import Circle
 
-    for k, (bx, by) in enumerate(json.loads(str(cmp.attrs.get("wake_bodies_b", "[]")))):
-        ax.add_patch(Circle((bx, by), 0.5, facecolor="none", edgecolor="k", linewidth=1.0,
-                            zorder=5, label="B's wake-making body" if k == 0 else None))
+    own = "wake_bodies_b" in cmp.attrs
+    bodies = json.loads(str(cmp.attrs.get("wake_bodies_b" if own else "wake_bodies",
+                                          "[[0.0, 0.0]]")))
+    near = map_attr(cmp, "near_wake_distance_b", None, None)
+    for k, (bx, by) in enumerate(bodies):
+        if near:
+            ax.add_patch(Circle((bx, by), float(near), facecolor="none", edgecolor="0.15",
+                                linestyle=":", linewidth=1.2, zorder=4,
+                                label="B's near wake" if k == 0 else None))
+        if own:
+            ax.add_patch(Circle((bx, by), 0.5, facecolor="none", edgecolor="k",
+                                linewidth=1.0, zorder=5,
+                                label="B's wake-making body" if k == 0 else None))
 
 
 def check_comparison_plottable(ds) -> None:
