@@ -68,6 +68,10 @@ WORKER_TIMEOUT = 60.0
 #: Seconds between looks at the cluster while a run waits for a task [s].
 POLL_INTERVAL = 1.0
 
+#: Longest wait for the scheduler to answer one look at the cluster [s] (a scheduler
+#: that accepts the connection and then stalls answers nothing).
+ASK_TIMEOUT = 5.0
+
 
 def scheduler_name(client) -> str:
     """The address of ``client``'s scheduler, for messages."""
@@ -270,7 +274,8 @@ def stream_on_client(client, tasks, window: int | None = None,
             return int(window)
         # asked again as tasks complete: workers of a job-queue cluster arrive late
         with contextlib.suppress(OSError, TimeoutError):
-            last_limit[0] = 2 * (sum(client.nthreads().values()) or 1) + 2
+            threads = client.nthreads(callback_timeout=ASK_TIMEOUT).values()
+            last_limit[0] = 2 * (sum(threads) or 1) + 2
         return last_limit[0]
 
     tasks = iter(tasks)
@@ -335,16 +340,17 @@ def wait_for_tasks(client, futures: list, finished: threading.Event,
             idle_since = now
         elif now - idle_since >= worker_timeout:
             raise DataError(f"{scheduler_name(client)}: no worker for {worker_timeout:g} s "
-                            "while tasks wait (the workers died or never started); check "
-                            "the cluster's workers, or raise --worker-timeout")
+                            "while tasks wait (the workers died or never started, or the "
+                            "scheduler stopped answering); check the cluster's workers, or "
+                            "raise --worker-timeout")
 
 
 def _workers(client) -> int:
-    """Workers the scheduler knows (0 when it does not answer)."""
+    """Workers the scheduler knows (0 when it does not answer within ASK_TIMEOUT)."""
     if client.status != "running":
         return 0
     try:
-        return int(client.scheduler_info(n_workers=0).get("n_workers", 0))
+        return len(client.nthreads(callback_timeout=ASK_TIMEOUT))
     except (OSError, TimeoutError):
         return 0
 
