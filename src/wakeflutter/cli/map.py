@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 from ..case import BUILTIN_CASES, default_case_path
@@ -11,7 +10,7 @@ from ..maps import DEFAULT_CHUNK, format_summary, map_positions, summarize
 from ..parallel import check_scheduler_address
 from ..plot.maps import check_plottable, plot_map
 from ..runner import run_map
-from .common import RAW, add_debug, case_inputs, checked_outputs, finite_float
+from .common import RAW, add_debug, case_inputs, checked_outputs, finite_float, json_text
 
 EXAMPLE = "example:\n  wakeflutter map examples/gaussian.toml -o out/map.nc --plot out/map.png"
 
@@ -40,6 +39,10 @@ def add_command(sub) -> None:
     mp.add_argument("--scheduler-timeout", type=finite_float, default=None, metavar="S",
                     help="seconds to wait for --scheduler to answer (> 0, default 5; only "
                     "with --scheduler)")
+    mp.add_argument("--worker-timeout", type=finite_float, default=None, metavar="S",
+                    help="longest wait while the Dask cluster has no worker, before the "
+                    "run ends with an error (> 0, default 60; only with --workers or "
+                    "--scheduler)")
     mp.add_argument("--resume", action="store_true",
                     help="continue an interrupted run of the same case into the same output")
     mp.add_argument("--chunk-size", type=int, default=None, metavar="N",
@@ -61,6 +64,12 @@ def cmd_map(args) -> int:
         args.scheduler_timeout = 5.0
     if args.scheduler_timeout <= 0:
         raise UsageError(f"--scheduler-timeout must be > 0, got {args.scheduler_timeout:g}")
+    if args.worker_timeout is not None and args.scheduler is None and args.workers is None:
+        raise UsageError("--worker-timeout is the wait for a Dask cluster's workers; without "
+                         "--workers or --scheduler it has no effect (add one or drop "
+                         "--worker-timeout)")
+    if args.worker_timeout is not None and args.worker_timeout <= 0:
+        raise UsageError(f"--worker-timeout must be > 0, got {args.worker_timeout:g}")
     if args.scheduler is not None:
         check_scheduler_address(args.scheduler)
     if args.case is not None and not args.case.strip():
@@ -83,7 +92,8 @@ def cmd_map(args) -> int:
         ds = run_map(case, args.output, workers=args.workers, scheduler=args.scheduler,
                      resume=args.resume, progress=False if args.no_progress else None,
                      chunk_size=args.chunk_size or DEFAULT_CHUNK,
-                     scheduler_timeout=args.scheduler_timeout)
+                     scheduler_timeout=args.scheduler_timeout,
+                     worker_timeout=args.worker_timeout)
         if png:
             contours = ds.attrs.get("contours")
             pngs = plot_map(ds, png, contours=list(contours) if contours is not None else None)
@@ -98,7 +108,7 @@ def cmd_map(args) -> int:
             summary["output"] = str(Path(args.output).resolve())
             summary["plot"] = str(Path(png).resolve()) if png else None
             summary["plots"] = [str(Path(p).resolve()) for p in pngs]
-            text = json.dumps(summary)
+            text = json_text(summary)
         else:
             text = "\n".join([f"case             {case}", format_summary(summary),
                               f"map              {Path(args.output).resolve()}"]
