@@ -279,9 +279,30 @@ def _abs_transform(br, mr, kind, tmp, out):
                 out[i, j] = tmp[i, k] + tmp[i, k + 1]
 
 
+def _fused_work(m):
+    """Scratch of :func:`_fused_one` for m states: real (28, m, m), complex (4, m, m),
+    real (8, m), complex (3, m), the search's row work and the pairs' partners."""
+    return (np.empty((28, m, m)), np.empty((4, m, m), dtype=np.complex128),
+            np.empty((8, m)), np.empty((3, m), dtype=np.complex128),
+            np.zeros(4 * m + m * m + 1), np.empty(m, dtype=np.int64))
+
+
 def _fused_real(a, dv, a2, v, w, kind, x, y, lam, limit, back, guess, rtol, floor,
                 gamma_factor):
-    """Expansion (real products) and step search per position.
+    """:func:`_fused_one` for each position of a batch (one scratch for all)."""
+    n_pos, m = lam.shape
+    out = np.zeros(n_pos)
+    work = _work(m)
+    gamma = gamma_factor * m * np.finfo(np.float64).eps
+    for p in range(n_pos):
+        out[p] = _fused_c(a[p], dv[p], a2[p], v[p], w[p], kind[p], y[p], lam[p], limit[p],
+                          back[p], guess[p], rtol, floor, gamma, work)
+    return out
+
+
+def _fused_one(a, dv, a2, v, w, kd, y, lam, limit, back, guess, rtol, floor, gamma, work):
+    """Expansion (real products) and step search for one position ((m, m) matrices,
+    ``kd`` the roots' kinds, ``work`` from :func:`_fused_work`).
 
     The bounds of :func:`wakeflutter.core.certified.expand` for the basis X = V T,
     Y = T⁻¹ W of :mod:`wakeflutter.core.eigen_kernel`, every product real: with
@@ -296,216 +317,179 @@ def _fused_real(a, dv, a2, v, w, kind, x, y, lam, limit, back, guess, rtol, floo
     Where ``back`` > 0 the interval [V0 − back, V0] is checked first (the same certificate
     with E1 → −E1: s → −s); where it fails the result is −1 and no forward step is searched.
     """
-    n_pos, m = lam.shape
+    m = lam.shape[0]
     half = m // 2
-    out = np.zeros(n_pos)
-    e = np.empty((m, m))
-    rows = np.zeros(4 * m + m * m + 1)     # the search's work (certified_kernel._search)
-    gamma = gamma_factor * m * np.finfo(np.float64).eps
-    tr = np.empty((half, m))
-    ta = np.empty((half, m))
-    rr = np.empty((m, m))
-    rbr = np.empty((m, m))
-    g = np.empty((m, m))
-    gb = np.empty((m, m))
-    mr = np.empty((2, m, m))
-    pr = np.empty((2, m, m))
-    ctmp = np.empty((m, m), dtype=np.complex128)
-    rtmp = np.empty((m, m))
-    cplx = np.empty((m, m), dtype=np.complex128)
-    yx = np.empty((m, m))
-    rb = np.empty((m, m))
-    mats = np.empty((2, m, m), dtype=np.complex128)
-    pm = np.empty((2, m, m))
-    e0 = np.empty((m, m))
-    e1 = np.empty((m, m))
-    e2 = np.empty((m, m))
-    b0 = np.empty((m, m))
-    d1 = np.empty(m, dtype=np.complex128)
-    d2 = np.empty(m, dtype=np.complex128)
-    d1n = np.empty(m, dtype=np.complex128)
-    dist = np.empty((m, m))
-    move1 = np.empty((m, m))
-    move2 = np.empty((m, m))
-    base = np.empty(m)
-    r0 = np.empty(m)
-    r1 = np.empty(m)
-    r2 = np.empty(m)
-    partner = np.empty(m, dtype=np.int64)
-    av = np.empty((m, m))
-    ay = np.empty((m, m))
-    aw = np.empty((m, m))
-    vl = np.empty((m, m))        # V Λ_r and its magnitude bound |V| |Λ_r|
-    vlb = np.empty((m, m))
-    racc = np.empty(m)
-    gacc = np.empty(m)
-    bacc = np.empty(m)
-    yacc = np.empty(m)
-    for p in range(n_pos):
-        kd = kind[p]
-        lam_max = 0.0
+    rm, cm, rv, cv, rows, partner = work
+    e, rr, rbr, g, gb, rtmp, yx, rb = rm[0], rm[1], rm[2], rm[3], rm[4], rm[5], rm[6], rm[7]
+    e0, e1, e2, b0, dist, move1, move2 = rm[8], rm[9], rm[10], rm[11], rm[12], rm[13], rm[14]
+    av, ay, aw, vl, vlb = rm[15], rm[16], rm[17], rm[18], rm[19]  # vl: V Λ_r, vlb: |V| |Λ_r|
+    mr, pr, pm = rm[20:22], rm[22:24], rm[24:26]
+    tr, ta = rm[26, :half], rm[27, :half]
+    ctmp, cplx, mats = cm[0], cm[1], cm[2:4]
+    base, r0, r1, r2, racc, gacc, bacc, yacc = (rv[0], rv[1], rv[2], rv[3], rv[4], rv[5],
+                                                rv[6], rv[7])
+    d1, d2, d1n = cv[0], cv[1], cv[2]
+    lam_max = 0.0
+    for j in range(m):
+        lam_max = max(lam_max, abs(lam[j]))
+    for i in range(m):
         for j in range(m):
-            lam_max = max(lam_max, abs(lam[p, j]))
-        for i in range(m):
+            av[i, j] = abs(v[i, j])
+            aw[i, j] = abs(w[i, j])
+    for i in range(m):
+        for j in range(m):      # the second row of a pair: the first's conjugate
+            ay[i, j] = ay[i - 1, j] if kd[i] == 2 else _mod(y[i, j])
+    for i in range(m):
+        for j in range(m):
+            if kd[j] == 0:
+                re = lam[j].real
+                vl[i, j] = v[i, j] * re
+                vlb[i, j] = av[i, j] * abs(re)
+            elif kd[j] == 1:
+                re, im = lam[j].real, lam[j].imag
+                vl[i, j] = v[i, j] * re - v[i, j + 1] * im
+                vlb[i, j] = av[i, j] * abs(re) + av[i, j + 1] * abs(im)
+            else:
+                re, im = lam[j - 1].real, lam[j - 1].imag
+                vl[i, j] = v[i, j - 1] * im + v[i, j] * re
+                vlb[i, j] = av[i, j - 1] * abs(im) + av[i, j] * abs(re)
+    # R_r = A V − V Λ_r, G = W V − I and their rounding bounds (row by row)
+    for i in range(m):
+        for j in range(m):
+            racc[j] = 0.0
+            gacc[j] = 0.0
+            bacc[j] = 0.0
+            yacc[j] = 0.0
+        for q in range(m):
+            aiq = a[i, q]
+            abq = abs(aiq)
+            wiq = w[i, q]
+            awq = aw[i, q]
             for j in range(m):
-                av[i, j] = abs(v[p, i, j])
-                aw[i, j] = abs(w[p, i, j])
-        for i in range(m):
-            for j in range(m):      # the second row of a pair: the first's conjugate
-                ay[i, j] = ay[i - 1, j] if kd[i] == 2 else _mod(y[p, i, j])
-        for i in range(m):
+                vqj = v[q, j]
+                racc[j] += aiq * vqj
+                gacc[j] += wiq * vqj
+                bacc[j] += abq * av[q, j]
+                yacc[j] += awq * av[q, j]
+        for j in range(m):
+            rr[i, j] = racc[j] - vl[i, j]
+            rbr[i, j] = gamma * (bacc[j] + 2.0 * vlb[i, j])
+            g[i, j] = gacc[j] - 1.0 if i == j else gacc[j]
+            gb[i, j] = gamma * yacc[j]
+    # |R| with R = R_r T (exact), its bound |ΔR_r| |T|
+    for i in range(m):
+        for j in range(m):
+            if kd[j] == 0:
+                rb[i, j] = abs(rr[i, j]) + rbr[i, j]
+            else:
+                k = j if kd[j] == 1 else j - 1
+                rb[i, j] = math.hypot(rr[i, k], rr[i, k + 1]) + rbr[i, k] + rbr[i, k + 1]
+    _to_c(g, kd, ctmp, cplx)
+    _abs_t(gb, g, kd, rtmp, yx)
+    fn2 = 0.0
+    en2 = 0.0
+    for i in range(m):
+        for j in range(m):
+            f = cplx[i, j]
+            f2 = f.real * f.real + f.imag * f.imag
+            fn2 += f2
+            en2 += yx[i, j] * yx[i, j]
+            yx[i, j] += math.sqrt(f2)
+    fn = math.sqrt(fn2) + math.sqrt(en2)
+    nb0 = 0.0
+    for i in range(m):
+        for j in range(m):
+            bacc[j] = 0.0
+        for q in range(m):
+            ayq = ay[i, q]
             for j in range(m):
-                if kd[j] == 0:
-                    re = lam[p, j].real
-                    vl[i, j] = v[p, i, j] * re
-                    vlb[i, j] = av[i, j] * abs(re)
-                elif kd[j] == 1:
-                    re, im = lam[p, j].real, lam[p, j].imag
-                    vl[i, j] = v[p, i, j] * re - v[p, i, j + 1] * im
-                    vlb[i, j] = av[i, j] * abs(re) + av[i, j + 1] * abs(im)
-                else:
-                    re, im = lam[p, j - 1].real, lam[p, j - 1].imag
-                    vl[i, j] = v[p, i, j - 1] * im + v[p, i, j] * re
-                    vlb[i, j] = av[i, j - 1] * abs(im) + av[i, j] * abs(re)
-        # R_r = A V − V Λ_r, G = W V − I and their rounding bounds (row by row)
-        for i in range(m):
+                bacc[j] += ayq * rb[q, j]
+        for j in range(m):
+            b0[i, j] = bacc[j] * (1.0 + gamma) + yx[i, j] * abs(lam[j])
+            nb0 += b0[i, j] * b0[i, j]
+    for k in range(2):
+        src = dv if k == 0 else a2
+        for i in range(half):
             for j in range(m):
-                racc[j] = 0.0
-                gacc[j] = 0.0
-                bacc[j] = 0.0
-                yacc[j] = 0.0
+                tr[i, j] = 0.0
+                ta[i, j] = 0.0
             for q in range(m):
-                aiq = a[p, i, q]
-                abq = abs(aiq)
-                wiq = w[p, i, q]
-                awq = aw[i, q]
+                sq = src[half + i, q]
+                asq = abs(sq)
                 for j in range(m):
-                    vqj = v[p, q, j]
-                    racc[j] += aiq * vqj
-                    gacc[j] += wiq * vqj
-                    bacc[j] += abq * av[q, j]
-                    yacc[j] += awq * av[q, j]
-            for j in range(m):
-                rr[i, j] = racc[j] - vl[i, j]
-                rbr[i, j] = gamma * (bacc[j] + 2.0 * vlb[i, j])
-                g[i, j] = gacc[j] - 1.0 if i == j else gacc[j]
-                gb[i, j] = gamma * yacc[j]
-        # |R| with R = R_r T (exact), its bound |ΔR_r| |T|
+                    tr[i, j] += sq * v[q, j]
+                    ta[i, j] += asq * av[q, j]
         for i in range(m):
             for j in range(m):
-                if kd[j] == 0:
-                    rb[i, j] = abs(rr[i, j]) + rbr[i, j]
+                mr[k, i, j] = 0.0
+                pr[k, i, j] = 0.0
+            for q in range(half):
+                wq = w[i, half + q]
+                awq = aw[i, half + q]
+                for j in range(m):
+                    mr[k, i, j] += wq * tr[q, j]
+                    pr[k, i, j] += awq * ta[q, j]
+            for j in range(m):
+                pr[k, i, j] *= gamma
+        _to_c(mr[k], kd, ctmp, mats[k])
+        _abs_t(pr[k], mr[k], kd, rtmp, pm[k])
+    ne1 = 0.0
+    ne2 = 0.0
+    for i in range(m):
+        for j in range(m):
+            v1 = _mod(mats[0, i, j]) + pm[0, i, j]
+            v2 = _mod(mats[1, i, j]) + pm[1, i, j]
+            e1[i, j] = v1
+            e2[i, j] = v2
+            ne1 += v1 * v1
+            ne2 += v2 * v2
+    lim = min(max(limit, back), 1e300)
+    norm_e = math.sqrt(nb0) + lim * math.sqrt(ne1) + lim * lim * math.sqrt(ne2)
+    pad = fn / (1.0 - fn) * (lam_max + norm_e) if fn < 0.5 else np.inf
+    for i in range(m):
+        d1[i] = mats[0, i, i] + pm[0, i, i]
+        d2[i] = mats[1, i, i] + pm[1, i, i]
+        base[i] = lam[i].real + b0[i, i] + pad
+    for i in range(m):
+        s0 = (m - 1) * pad
+        s1 = 0.0
+        s2 = 0.0
+        for j in range(m):
+            if i == j:
+                e0[i, j] = 0.0
+                e1[i, j] = 0.0
+                e2[i, j] = 0.0
+                dist[i, j] = np.inf
+                move1[i, j] = 0.0
+                move2[i, j] = 0.0
+            else:
+                e0[i, j] = b0[i, j]
+                if j < i:       # symmetric in i, j
+                    dist[i, j] = dist[j, i]
+                    move1[i, j] = move1[j, i]
+                    move2[i, j] = move2[j, i]
                 else:
-                    k = j if kd[j] == 1 else j - 1
-                    rb[i, j] = math.hypot(rr[i, k], rr[i, k + 1]) + rbr[i, k] + rbr[i, k + 1]
-        _to_c(g, kd, ctmp, cplx)
-        _abs_t(gb, g, kd, rtmp, yx)
-        fn2 = 0.0
-        en2 = 0.0
+                    dist[i, j] = (_mod(lam[i] - lam[j]) - b0[i, i] - b0[j, j]
+                                  - 2.0 * pad)
+                    move1[i, j] = (_mod(mats[0, i, i] - mats[0, j, j]) + pm[0, i, i]
+                                   + pm[0, j, j])
+                    move2[i, j] = (_mod(mats[1, i, i] - mats[1, j, j]) + pm[1, i, i]
+                                   + pm[1, j, j])
+            s0 += e0[i, j]
+            s1 += e1[i, j]
+            s2 += e2[i, j]
+        r0[i] = s0
+        r1[i] = s1
+        r2[i] = s2
+    _part(dist, partner)
+    if back > 0.0:
         for i in range(m):
-            for j in range(m):
-                f = cplx[i, j]
-                f2 = f.real * f.real + f.imag * f.imag
-                fn2 += f2
-                en2 += yx[i, j] * yx[i, j]
-                yx[i, j] += math.sqrt(f2)
-        fn = math.sqrt(fn2) + math.sqrt(en2)
-        nb0 = 0.0
-        for i in range(m):
-            for j in range(m):
-                bacc[j] = 0.0
-            for q in range(m):
-                ayq = ay[i, q]
-                for j in range(m):
-                    bacc[j] += ayq * rb[q, j]
-            for j in range(m):
-                b0[i, j] = bacc[j] * (1.0 + gamma) + yx[i, j] * abs(lam[p, j])
-                nb0 += b0[i, j] * b0[i, j]
-        for k in range(2):
-            src = dv[p] if k == 0 else a2[p]
-            for i in range(half):
-                for j in range(m):
-                    tr[i, j] = 0.0
-                    ta[i, j] = 0.0
-                for q in range(m):
-                    sq = src[half + i, q]
-                    asq = abs(sq)
-                    for j in range(m):
-                        tr[i, j] += sq * v[p, q, j]
-                        ta[i, j] += asq * av[q, j]
-            for i in range(m):
-                for j in range(m):
-                    mr[k, i, j] = 0.0
-                    pr[k, i, j] = 0.0
-                for q in range(half):
-                    wq = w[p, i, half + q]
-                    awq = aw[i, half + q]
-                    for j in range(m):
-                        mr[k, i, j] += wq * tr[q, j]
-                        pr[k, i, j] += awq * ta[q, j]
-                for j in range(m):
-                    pr[k, i, j] *= gamma
-            _to_c(mr[k], kd, ctmp, mats[k])
-            _abs_t(pr[k], mr[k], kd, rtmp, pm[k])
-        ne1 = 0.0
-        ne2 = 0.0
-        for i in range(m):
-            for j in range(m):
-                v1 = _mod(mats[0, i, j]) + pm[0, i, j]
-                v2 = _mod(mats[1, i, j]) + pm[1, i, j]
-                e1[i, j] = v1
-                e2[i, j] = v2
-                ne1 += v1 * v1
-                ne2 += v2 * v2
-        lim = min(max(limit[p], back[p]), 1e300)
-        norm_e = math.sqrt(nb0) + lim * math.sqrt(ne1) + lim * lim * math.sqrt(ne2)
-        pad = fn / (1.0 - fn) * (lam_max + norm_e) if fn < 0.5 else np.inf
-        for i in range(m):
-            d1[i] = mats[0, i, i] + pm[0, i, i]
-            d2[i] = mats[1, i, i] + pm[1, i, i]
-            base[i] = lam[p, i].real + b0[i, i] + pad
-        for i in range(m):
-            s0 = (m - 1) * pad
-            s1 = 0.0
-            s2 = 0.0
-            for j in range(m):
-                if i == j:
-                    e0[i, j] = 0.0
-                    e1[i, j] = 0.0
-                    e2[i, j] = 0.0
-                    dist[i, j] = np.inf
-                    move1[i, j] = 0.0
-                    move2[i, j] = 0.0
-                else:
-                    e0[i, j] = b0[i, j]
-                    if j < i:       # symmetric in i, j
-                        dist[i, j] = dist[j, i]
-                        move1[i, j] = move1[j, i]
-                        move2[i, j] = move2[j, i]
-                    else:
-                        dist[i, j] = (_mod(lam[p, i] - lam[p, j]) - b0[i, i] - b0[j, j]
-                                      - 2.0 * pad)
-                        move1[i, j] = (_mod(mats[0, i, i] - mats[0, j, j]) + pm[0, i, i]
-                                       + pm[0, j, j])
-                        move2[i, j] = (_mod(mats[1, i, i] - mats[1, j, j]) + pm[1, i, i]
-                                       + pm[1, j, j])
-                s0 += e0[i, j]
-                s1 += e1[i, j]
-                s2 += e2[i, j]
-            r0[i] = s0
-            r1[i] = s1
-            r2[i] = s2
-        _part(dist, partner)
-        if back[p] > 0.0:
-            for i in range(m):
-                d1n[i] = -d1[i]
-            if not _one(e0, e1, e2, d1n, d2, pad, dist, move1, move2, base, r0, r1, r2,
-                        partner, back[p], e, rows):
-                out[p] = -1.0
-                continue
-        args = (e0, e1, e2, d1, d2, pad, dist, move1, move2, base, r0, r1, r2, partner)
-        out[p] = _search_c(args, limit[p], guess[p], rtol, floor, e, rows)
-    return out
+            d1n[i] = -d1[i]
+        if not _one(e0, e1, e2, d1n, d2, pad, dist, move1, move2, base, r0, r1, r2,
+                    partner, back, e, rows):
+            return -1.0
+    args = (e0, e1, e2, d1, d2, pad, dist, move1, move2, base, r0, r1, r2, partner)
+    return _search_c(args, limit, guess, rtol, floor, e, rows)
 
 
 # the names the search calls: the Python functions, replaced by their compiled versions
@@ -518,26 +502,34 @@ _search_c = _search
 _to_c = _to_complex
 _abs_t = _abs_transform
 _mod = _modulus
+_work = _fused_work
+_fused_c = _fused_one
 
 
 def compiled():
-    """The jitted step search, or None without numba (compiled once, cached on disk)."""
-    global _mq, _one, _clus, _part, _search_c, _to_c, _abs_t, _mod
+    """The jitted step search, or None without numba (compiled once, cached on disk; the
+    GIL released, so that chunks on several threads run at once)."""
+    global _mq, _one, _clus, _part, _search_c, _to_c, _abs_t, _mod, _work, _fused_c
     if not enabled():
         return None
     if "steps" not in _COMPILED:
         from numba import njit  # optional third-party, imported where used
 
-        _mq = njit(cache=True)(_max_quadratic)
-        _clus = njit(cache=True)(_cluster)
-        _part = njit(cache=True)(_partners)
-        _one = njit(cache=True)(_certified_one)
-        _search_c = njit(cache=True)(_search)
-        _COMPILED["steps"] = njit(cache=True)(_steps)
-        _mod = njit(cache=True)(_modulus)
-        _to_c = njit(cache=True)(_to_complex)
-        _abs_t = njit(cache=True)(_abs_transform)
-        _COMPILED["fused"] = njit(cache=True)(_fused_real)
+        def jit(function):
+            return njit(cache=True, nogil=True)(function)
+
+        _mq = jit(_max_quadratic)
+        _clus = jit(_cluster)
+        _part = jit(_partners)
+        _one = jit(_certified_one)
+        _search_c = jit(_search)
+        _COMPILED["steps"] = jit(_steps)
+        _mod = jit(_modulus)
+        _to_c = jit(_to_complex)
+        _abs_t = jit(_abs_transform)
+        _work = jit(_fused_work)
+        _fused_c = jit(_fused_one)
+        _COMPILED["fused"] = jit(_fused_real)
     return _COMPILED["steps"]
 
 

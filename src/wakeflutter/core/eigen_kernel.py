@@ -23,101 +23,121 @@ from .certified_kernel import enabled
 _COMPILED = {}
 
 
-def _decompose(geev, getrf, getri, a0, a1, a2, speed, a, dv, lam, x, y, vv, ww, kind):
-    n, m = lam.shape
-    buf = np.empty((m, m))
-    wr = np.empty(m)
-    wi = np.empty(m)
-    vr = np.empty((m, m))
-    w = np.empty((m, m))
-    work = np.empty(16 * m)
-    ipiv = np.empty(m, dtype=np.int32)
-    # m, 1, lwork, info (dgeev), info (dgetrf), info (dgetri)
-    ints = np.empty(6, dtype=np.int32)
+def _decompose_work(m):
+    """Scratch of :func:`_decompose_one`: real (3, m, m), (2, m), LAPACK's work, pivots,
+    integer arguments and the two job characters."""
+    ints = np.empty(6, dtype=np.int32)      # m, 1, lwork, info (dgeev, dgetrf, dgetri)
     chars = np.empty(2, dtype=np.uint8)
     chars[0] = 78     # 'N': no left eigenvectors
     chars[1] = 86     # 'V': right eigenvectors
+    return (np.empty((3, m, m)), np.empty((2, m)), np.empty(16 * m),
+            np.empty(m, dtype=np.int32), ints, chars)
+
+
+def _decompose(geev, getrf, getri, a0, a1, a2, speed, a, dv, lam, x, y, vv, ww, kind):
+    n, m = lam.shape
+    work = _work(m)
     for p in range(n):
-        v = speed[p]
-        fine = True
-        for i in range(m):
-            for j in range(m):
-                aij = a0[p, i, j] + v * (a1[p, i, j] + v * a2[p, i, j])
-                a[p, i, j] = aij
-                dv[p, i, j] = a1[p, i, j] + 2.0 * v * a2[p, i, j]
-                buf[j, i] = aij           # column-major for LAPACK
-                if not np.isfinite(aij):
-                    fine = False
-        if fine:
-            ints[0] = m
-            ints[1] = 1
-            ints[2] = work.size
-            ints[3] = 0
-            geev(chars[0:].ctypes, chars[1:].ctypes, ints[0:].ctypes, buf.ctypes,
-                  ints[0:].ctypes, wr.ctypes, wi.ctypes, vr.ctypes, ints[1:].ctypes,
-                  vr.ctypes, ints[0:].ctypes, work.ctypes, ints[2:].ctypes, ints[3:].ctypes)
-            fine = ints[3] == 0
-            for k in range(m):
-                if not (np.isfinite(wr[k]) and np.isfinite(wi[k])):
-                    fine = False
-        if fine:
-            # vr[k, :] is column k of V (column-major); W = V⁻¹ in place of a copy
-            for k in range(m):
-                for i in range(m):
-                    w[k, i] = vr[k, i]
-            ints[4] = 0
-            ints[5] = 0
-            getrf(ints[0:].ctypes, ints[0:].ctypes, w.ctypes, ints[0:].ctypes, ipiv.ctypes,
-                   ints[4:].ctypes)
-            if ints[4] == 0:
-                getri(ints[0:].ctypes, w.ctypes, ints[0:].ctypes, ipiv.ctypes, work.ctypes,
-                       ints[2:].ctypes, ints[5:].ctypes)
-            fine = ints[4] == 0 and ints[5] == 0
-            for k in range(m):
-                for i in range(m):
-                    if not np.isfinite(w[k, i]):
-                        fine = False
-        if not fine:
+        _one(geev, getrf, getri, a0[p], a1[p], a2[p], speed[p], a[p], dv[p], lam[p], x[p],
+             y[p], vv[p], ww[p], kind[p], work)
+
+
+def _decompose_one(geev, getrf, getri, a0, a1, a2, v, a, dv, lam, x, y, vv, ww, kind,
+                   scratch):
+    """:func:`decompose` for one matrix ((m, m) arrays; speed ``v``), into a, dv, lam, x,
+    y, vv, ww and kind; ``scratch`` from :func:`_decompose_work`."""
+    m = lam.shape[0]
+    mats, vecs, work, ipiv, ints, chars = scratch
+    buf, vr, w = mats[0], mats[1], mats[2]
+    wr, wi = vecs[0], vecs[1]
+    fine = True
+    for i in range(m):
+        for j in range(m):
+            aij = a0[i, j] + v * (a1[i, j] + v * a2[i, j])
+            a[i, j] = aij
+            dv[i, j] = a1[i, j] + 2.0 * v * a2[i, j]
+            buf[j, i] = aij           # column-major for LAPACK
+            if not np.isfinite(aij):
+                fine = False
+    if fine:
+        ints[0] = m
+        ints[1] = 1
+        ints[2] = work.size
+        ints[3] = 0
+        geev(chars[0:].ctypes, chars[1:].ctypes, ints[0:].ctypes, buf.ctypes,
+              ints[0:].ctypes, wr.ctypes, wi.ctypes, vr.ctypes, ints[1:].ctypes,
+              vr.ctypes, ints[0:].ctypes, work.ctypes, ints[2:].ctypes, ints[3:].ctypes)
+        fine = ints[3] == 0
+        for k in range(m):
+            if not (np.isfinite(wr[k]) and np.isfinite(wi[k])):
+                fine = False
+    if fine:
+        # vr[k, :] is column k of V (column-major); W = V⁻¹ in place of a copy
+        for k in range(m):
             for i in range(m):
-                lam[p, i] = a[p, i, i]
-                kind[p, i] = 0
-                for j in range(m):
-                    x[p, i, j] = 1.0 if i == j else 0.0
-                    y[p, i, j] = 1.0 if i == j else 0.0
-                    vv[p, i, j] = 1.0 if i == j else 0.0
-                    ww[p, i, j] = 1.0 if i == j else 0.0
-            continue
-        # V and W column-major: V[i, k] = vr[k, i], W[i, j] = w[j, i]
+                w[k, i] = vr[k, i]
+        ints[4] = 0
+        ints[5] = 0
+        getrf(ints[0:].ctypes, ints[0:].ctypes, w.ctypes, ints[0:].ctypes, ipiv.ctypes,
+               ints[4:].ctypes)
+        if ints[4] == 0:
+            getri(ints[0:].ctypes, w.ctypes, ints[0:].ctypes, ipiv.ctypes, work.ctypes,
+                   ints[2:].ctypes, ints[5:].ctypes)
+        fine = ints[4] == 0 and ints[5] == 0
+        for k in range(m):
+            for i in range(m):
+                if not np.isfinite(w[k, i]):
+                    fine = False
+    if not fine:
         for i in range(m):
+            lam[i] = a[i, i]
+            kind[i] = 0
             for j in range(m):
-                vv[p, i, j] = vr[j, i]
-                ww[p, i, j] = w[j, i]
-        k = 0
-        while k < m:
-            if wi[k] == 0.0 or k + 1 == m:
-                lam[p, k] = wr[k]
-                kind[p, k] = 0
-                for i in range(m):
-                    x[p, i, k] = vr[k, i]
-                    y[p, k, i] = w[i, k]
-                k += 1
-            else:
-                # the pair exactly conjugate: X Λ = V Λ_r T holds exactly
-                lam[p, k] = complex(wr[k], wi[k])
-                lam[p, k + 1] = complex(wr[k], -wi[k])
-                kind[p, k] = 1
-                kind[p, k + 1] = 2
-                for i in range(m):
-                    x[p, i, k] = complex(vr[k, i], vr[k + 1, i])
-                    x[p, i, k + 1] = complex(vr[k, i], -vr[k + 1, i])
-                    y[p, k, i] = complex(0.5 * w[i, k], -0.5 * w[i, k + 1])
-                    y[p, k + 1, i] = complex(0.5 * w[i, k], 0.5 * w[i, k + 1])
-                k += 2
+                x[i, j] = 1.0 if i == j else 0.0
+                y[i, j] = 1.0 if i == j else 0.0
+                vv[i, j] = 1.0 if i == j else 0.0
+                ww[i, j] = 1.0 if i == j else 0.0
+        return
+    # V and W column-major: V[i, k] = vr[k, i], W[i, j] = w[j, i]
+    for i in range(m):
+        for j in range(m):
+            vv[i, j] = vr[j, i]
+            ww[i, j] = w[j, i]
+    k = 0
+    while k < m:
+        if wi[k] == 0.0 or k + 1 == m:
+            lam[k] = wr[k]
+            kind[k] = 0
+            for i in range(m):
+                x[i, k] = vr[k, i]
+                y[k, i] = w[i, k]
+            k += 1
+        else:
+            # the pair exactly conjugate: X Λ = V Λ_r T holds exactly
+            lam[k] = complex(wr[k], wi[k])
+            lam[k + 1] = complex(wr[k], -wi[k])
+            kind[k] = 1
+            kind[k + 1] = 2
+            for i in range(m):
+                x[i, k] = complex(vr[k, i], vr[k + 1, i])
+                x[i, k + 1] = complex(vr[k, i], -vr[k + 1, i])
+                y[k, i] = complex(0.5 * w[i, k], -0.5 * w[i, k + 1])
+                y[k + 1, i] = complex(0.5 * w[i, k], 0.5 * w[i, k + 1])
+            k += 2
+
+
+
+
+# the names :func:`_decompose` calls, compiled by :func:`compiled`
+_work = _decompose_work
+_one = _decompose_one
 
 
 def compiled():
     """The jitted decomposition and the LAPACK routines it calls, or None without numba
-    (cached on disk: the routines are passed as arguments, so no address is compiled in)."""
+    (cached on disk: the routines are passed as arguments, so no address is compiled in;
+    the GIL released)."""
+    global _work, _one
     if not enabled():
         return None
     if "decompose" not in _COMPILED:
@@ -131,7 +151,9 @@ def compiled():
             return ctypes.CFUNCTYPE(None, *([ctypes.c_void_p] * n_args))(addr)
 
         _COMPILED["lapack"] = (bind("dgeev", 14), bind("dgetrf", 6), bind("dgetri", 7))
-        _COMPILED["decompose"] = njit(cache=True)(_decompose)
+        _work = njit(cache=True, nogil=True)(_decompose_work)
+        _one = njit(cache=True, nogil=True)(_decompose_one)
+        _COMPILED["decompose"] = njit(cache=True, nogil=True)(_decompose)
     return _COMPILED["decompose"]
 
 
