@@ -31,7 +31,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from . import certified_kernel, eigen_kernel, stability
+from . import certified_kernel, certified_march, eigen_kernel, stability
 from .batches import batch_matrices
 
 EPS = np.finfo(float).eps
@@ -305,7 +305,8 @@ def critical_speed(system: stability.SystemMatrices, speed_max: float,
     full = stability.SystemMatrices(
         system.mass, *(np.broadcast_to(np.where(np.isfinite(a), a, 0.0), (n_pos, n, n))
                        for a in (c0, cv, k0, kv)))
-    onset, left, _ = march(full, speed_max, ok)
+    result = compiled_march(full, speed_max, ok)
+    onset, left, _ = march(full, speed_max, ok) if result is None else result
     speed = np.full(n_pos, np.nan)
     kind = np.where(ok, stability.STABLE, stability.NO_DATA).astype(np.int8)
     freq = np.full(n_pos, np.nan)
@@ -328,10 +329,25 @@ def critical_speed(system: stability.SystemMatrices, speed_max: float,
                                vector=vector)
 
 
+def compiled_march(system: stability.SystemMatrices, speed_max: float, active: np.ndarray):
+    """:func:`march` compiled whole, each position without returning to Python between its
+    steps (core/certified_march.py; this module's constants read at each call); None
+    without numba or with ``WAKEFLUTTER_KERNEL=0``."""
+    if certified_march.compiled() is None:
+        return None
+    minv = np.linalg.inv(system.mass)
+    state = state_polynomial(minv, system.damping0, system.damping_per_speed,
+                             system.stiffness0, system.stiffness_per_speed2)
+    params = [globals()[name] if name != "STEP_RTOL" else certified_kernel.STEP_RTOL
+              for name in certified_march.PARAMS]
+    return certified_march.march(state.a0, state.a1, state.a2, speed_max, active, params)
+
+
 def march(system: stability.SystemMatrices, speed_max: float, active: np.ndarray):
-    """The certified march for a batch: onset speeds (NaN: stable to speed_max), for
-    positions that hit :data:`MAX_STEPS` the speed they reached (NaN otherwise), and the
-    number of eigen-decompositions (steps) of each position."""
+    """The certified march for a batch, a numpy loop over the steps of all positions at
+    once (the reference of :func:`compiled_march`): onset speeds (NaN: stable to
+    speed_max), for positions that hit :data:`MAX_STEPS` the speed they reached (NaN
+    otherwise), and the number of eigen-decompositions (steps) of each position."""
     n_pos = active.size
     minv = np.linalg.inv(system.mass)
     state = state_polynomial(minv, system.damping0, system.damping_per_speed,
