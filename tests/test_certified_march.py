@@ -137,3 +137,24 @@ def test_without_the_compiled_march_the_numpy_loop_runs(monkeypatch):
     monkeypatch.setenv("WAKEFLUTTER_KERNEL", "0")
     assert certified.compiled_march(_random_systems(1, 2, 2), 30.0,
                                     np.ones(2, dtype=bool)) is None
+
+
+def test_the_early_probe_saves_the_stall_decomposition_and_keeps_the_onsets(subspan,
+                                                                             monkeypatch):
+    # the probe before the stall's decomposition (docs/theory.md §14): the same onsets
+    # (the same bracket of 1e-9 speed_max), fewer decompositions; both marches agree
+    rng = np.random.default_rng(11)
+    x, y = rng.uniform(3.0, 25.0, 30), rng.uniform(-3.0, 3.0, 30)
+    system = span_system(subspan, x, y).system
+    active = np.ones(30, dtype=bool)
+    with_probe = certified.compiled_march(system, subspan.speed_max, active)
+    monkeypatch.setattr(certified, "EARLY_PROBE", False)
+    without = certified.compiled_march(system, subspan.speed_max, active)
+    reference = certified.march(system, subspan.speed_max, active)
+    np.testing.assert_array_equal(without[2], reference[2])
+    unstable = np.isfinite(without[0])
+    assert unstable.sum() >= 5
+    _same_onsets(with_probe[0], without[0], 1e-12)
+    assert (with_probe[2] <= without[2]).all()
+    assert with_probe[2][unstable].sum() < without[2][unstable].sum()
+    _same_onsets(with_probe[0], _brute_force(system, subspan.speed_max), 1e-10)

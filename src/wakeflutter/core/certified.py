@@ -280,6 +280,7 @@ MAX_STEPS = 400          # march steps per position before the conservative fall
 PROBE = 1e-9             # past a stall, instability is probed at V0 + PROBE V_max
 NOISE = 64 * EPS         # max Re λ above NOISE max |λ| at a probe is growth
 REFINE_STEPS = 12        # Illinois steps (at most) on max Re λ in the probe's bracket
+EARLY_PROBE = True       # probe before the stall's decomposition where a crossing is that near
 
 
 def critical_speed(system: stability.SystemMatrices, speed_max: float,
@@ -338,7 +339,7 @@ def compiled_march(system: stability.SystemMatrices, speed_max: float, active: n
     minv = np.linalg.inv(system.mass)
     state = state_polynomial(minv, system.damping0, system.damping_per_speed,
                              system.stiffness0, system.stiffness_per_speed2)
-    params = [globals()[name] if name != "STEP_RTOL" else certified_kernel.STEP_RTOL
+    params = [getattr(certified_kernel, name) if name.startswith("STEP_") else globals()[name]
               for name in certified_march.PARAMS]
     return certified_march.march(state.a0, state.a1, state.a2, speed_max, active, params)
 
@@ -382,8 +383,13 @@ def march(system: stability.SystemMatrices, speed_max: float, active: np.ndarray
         guess[rows] = np.where(h > 0, 1.25 * h, guess[rows])
         done = v[rows] >= speed_max
         stall = ~done & ~behind & (h < STALL * speed_max)
-        if stall.any():
-            at = rows[stall]
+        # after a collapsed step that ends within PROBE V_max of the predicted crossing,
+        # the probe first: where it grows, the stall's decomposition is not needed
+        early = EARLY_PROBE & ~done & ~behind & ~stall & collapse \
+            & (room < PROBE * speed_max)
+        probed = stall | early
+        if probed.any():
+            at = rows[probed]
             probe = np.minimum(v[at] + PROBE * speed_max, speed_max)
             c, k = system.subset(at).at_speed(probe)
             lam = np.linalg.eigvals(stability._state(minv, c, k))
@@ -397,11 +403,13 @@ def march(system: stability.SystemMatrices, speed_max: float, active: np.ndarray
                 # per step; it stays inside the bracket (the scan's secant polish, with its
                 # 1e-7 V difference step, would reach outside a window this narrow)
                 sub = system.subset(at[grow])
-                onset[at[grow]] = _illinois(sub, minv, v[at[grow]] - h[stall][grow],
-                                            probe[grow], g_now[stall][grow], g_hi[grow])
-            # a touch: resume past the probe (the one interval not certified)
-            v[at[~grow]] = probe[~grow]
-            done[stall] = grow | (probe >= speed_max)
+                onset[at[grow]] = _illinois(sub, minv, v[at[grow]] - h[probed][grow],
+                                            probe[grow], g_now[probed][grow], g_hi[grow])
+            # a touch at a stall: resume past the probe (the one interval not certified);
+            # an early probe that does not grow changes nothing
+            touch = ~grow & stall[probed]
+            v[at[touch]] = probe[touch]
+            done[probed] = grow | (touch & (probe >= speed_max))
         over = ~done & (steps[rows] >= MAX_STEPS)
         left[rows[over]] = v[rows[over]]
         rows = rows[~done & ~over]

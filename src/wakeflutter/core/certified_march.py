@@ -35,7 +35,7 @@ _COMPILED = {}
 
 #: the order of the march's constants in the ``params`` array of :func:`march`
 PARAMS = ("AHEAD", "PREDICT", "COLLAPSE", "PROBE", "NOISE", "STALL", "STEP_RTOL", "GAMMA",
-          "MAX_STEPS", "REFINE_STEPS")
+          "MAX_STEPS", "REFINE_STEPS", "EARLY_PROBE")
 
 
 def _growth(geev, a0, a1, a2, speed, scratch):
@@ -129,6 +129,7 @@ def _make_rows(salt):
         rtol = params[6]
         gamma = params[7] * m * np.finfo(np.float64).eps
         max_steps, refine = int(params[8]), int(params[9])
+        early_on = params[10] != 0.0
         floor = stall_f * speed_max
         fwork = certified_kernel._work(m)
         dwork = eigen_kernel._work(m)
@@ -182,7 +183,12 @@ def _make_rows(salt):
                 if h > 0:
                     guess = 1.25 * h
                 done = v >= speed_max
-                if not done and not behind and h < floor:
+                stall = not done and not behind and h < floor
+                # after a collapsed step that ends within PROBE V_max of the predicted
+                # crossing, the probe first (where it grows, no stall decomposition)
+                early = (early_on and not done and not behind and not stall and collapse
+                         and room < probe_f * speed_max)
+                if stall or early:
                     probe = min(v + probe_f * speed_max, speed_max)
                     g_hi, size = _grow(geev, a0[p], a1[p], a2[p], probe, dwork)
                     if g_hi != g_hi:        # no eigenvalues: the conservative fallback
@@ -198,8 +204,9 @@ def _make_rows(salt):
                         else:
                             onset[p] = root
                         break
-                    v = probe                # a touch: resume past the probe
-                    done = probe >= speed_max
+                    if stall:                # a touch: resume past the probe
+                        v = probe
+                        done = probe >= speed_max
                 if done:
                     break
                 if count >= max_steps:
