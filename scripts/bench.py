@@ -40,7 +40,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
 from wakeflutter import build_model, maps, parallel  # noqa: E402
-from wakeflutter.core import aero, delay, stability  # noqa: E402
+from wakeflutter.core import aero, compiled, delay, stability  # noqa: E402
 from wakeflutter.core.fields import CircularForceField, GaussianWake  # noqa: E402
 from wakeflutter.engine import evaluate, linear_system  # noqa: E402
 from wakeflutter.engine.section import section_lag  # noqa: E402
@@ -104,14 +104,18 @@ def naive_lag(model, x, y, steps=256):
 
 
 def one_thread_fields(model, x, y, static, vc_e, t_e) -> dict:
-    """The row's chunks one after another (only the kernels' prange threads): the gain of
-    running whole chunks on the process's threads (parallel.threaded), and whether the
-    bits are the same."""
+    """The row's chunks one after another (only the kernels' prange threads), and on one
+    core (the kernels serial too): the gain of running whole chunks on the process's
+    threads (parallel.threaded) over each, and whether the bits are the same."""
     vc_1, t_1 = engine(model, x, y, static, threads=1)
+    with compiled.serial_kernels():
+        vc_c, t_c = engine(model, x, y, static, threads=1)
     return {"chunk_threads": parallel.local_threads(),
             "one_thread_chunks_seconds": round(t_1, 3),
             "chunk_threads_gain": round(t_1 / t_e, 2),
-            "chunk_threads_same_bits": bool(np.array_equal(vc_e, vc_1, equal_nan=True))}
+            "chunk_threads_same_bits": bool(np.array_equal(vc_e, vc_1, equal_nan=True)),
+            "one_core_seconds": round(t_c, 3), "threads_gain_over_one_core": round(t_c / t_e, 2),
+            "one_core_same_bits": bool(np.array_equal(vc_e, vc_c, equal_nan=True))}
 
 
 def run_lag_case(name, case, n_engine, n_naive, rng):
