@@ -12,6 +12,8 @@ which moves an onset by ~1e-14 relative: 1e-12 is asserted. Against the dense sc
 
 from __future__ import annotations
 
+import threading
+import time
 from pathlib import Path
 
 import numpy as np
@@ -158,3 +160,39 @@ def test_the_early_probe_saves_the_stall_decomposition_and_keeps_the_onsets(subs
     assert (with_probe[2] <= without[2]).all()
     assert with_probe[2][unstable].sum() < without[2][unstable].sum()
     _same_onsets(with_probe[0], _brute_force(system, subspan.speed_max), 1e-10)
+
+
+def test_the_compiled_march_releases_the_gil(subspan):
+    # while one thread marches, this thread's Python loop keeps running (it would stop for
+    # the whole call if the march held the GIL): the property that lets chunks on two
+    # threads run at once. Rates, not counts, so the machine's load cancels out.
+    # (A march holding the GIL leaves this loop only the switch intervals around the call,
+    # ~20 ms against the call's 0.3-1 s for 600 positions: < 0.1 of its rate alone; one
+    # releasing it shares the cores with it: ~0.5.)
+    rng = np.random.default_rng(8)
+    x, y = rng.uniform(3.0, 25.0, 600), rng.uniform(-3.0, 3.0, 600)
+    system = span_system(subspan, x, y).system
+    active = np.ones(600, dtype=bool)
+    with compiled.serial_kernels():       # compiled or loaded before the timing
+        certified.compiled_march(system.subset(np.arange(2)), subspan.speed_max, active[:2])
+
+    def spin(until):
+        count, t0 = 0, time.perf_counter()
+        while not until():
+            count += 1
+        return count / (time.perf_counter() - t0)
+
+    t_end = time.perf_counter() + 0.2
+    alone = spin(lambda: time.perf_counter() > t_end)
+    done = threading.Event()
+
+    def march():
+        with compiled.serial_kernels():
+            certified.compiled_march(system, subspan.speed_max, active)
+        done.set()
+
+    worker = threading.Thread(target=march)
+    worker.start()
+    during = spin(done.is_set)
+    worker.join()
+    assert during > 0.25 * alone, (during, alone)
