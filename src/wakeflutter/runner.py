@@ -46,7 +46,7 @@ from .io.atomic import (
     named_write_errors,
     output_lock,
 )
-from .io.cf import file_digest
+from .io.cf import file_digest, member_digests
 from .maps import (
     DEFAULT_CHUNK,
     map_dataset,
@@ -111,6 +111,9 @@ def fingerprint_parts(case, xs, ys, chunk_size) -> dict[str, str]:
              "package version": __version__}
     for label, path in case_files(case).items():
         parts[f"{label} {path.name} (contents)"] = file_digest(path)
+        # the files it names (a .pvd's datasets, ...): each its own item, to be named
+        for name, digest in member_digests(path).items():
+            parts[f"{label} {path.name}: {name}, the file it names (contents)"] = digest
     return parts
 
 

@@ -15,6 +15,7 @@ import xarray as xr
 from ..case import case_files, load_case
 from ..errors import UsageError, WakeflutterError
 from ..io.atomic import is_discard, run_outputs
+from ..io.members import member_files
 from ..plot.files import figure_format
 
 RAW = argparse.RawDescriptionHelpFormatter
@@ -146,10 +147,12 @@ def warn_if_sweep(case, command: str) -> None:
 
 
 def case_inputs(case) -> list:
-    """The case file and every file it names: what no output of the run may replace."""
+    """The case file, every file it names and the files those name (a ``.pvd``'s
+    datasets): what no output of the run may replace."""
     if case is None:
         return []
-    return [case, *case_files(load_case(case)).values()]
+    named = list(case_files(load_case(case)).values())
+    return [case, *named, *(q for p in named for q in member_files(p))]
 
 
 def map_inputs(path) -> list:

@@ -16,6 +16,7 @@ import xarray as xr
 
 from .._version import __version__
 from .atomic import atomic_path
+from .members import member_files
 
 INSTITUTION_ENV = "WAKEFLUTTER_INSTITUTION"
 REFERENCES = ("Simpson (1971) Proc. IEE 118(8), wake-induced flutter of circular conductors; "
@@ -38,7 +39,10 @@ def history_line(command: str | None = None) -> str:
 
 
 def file_digest(path) -> str:
-    """SHA-256 of a file's contents (of every file below it, for a folder)."""
+    """SHA-256 of a file's contents (of every file below it, for a folder) and of the
+    files it names that its reader opens (:func:`~wakeflutter.io.members.member_files`:
+    a ``.pvd``'s datasets, an EnSight case's geometry and variables, ...). A file that
+    names none has the plain SHA-256 of its bytes."""
     p = Path(path)
     h = hashlib.sha256()
     try:
@@ -46,19 +50,54 @@ def file_digest(path) -> str:
         for q in files:
             if p.is_dir():
                 h.update(str(q.relative_to(p)).encode("utf-8", "surrogateescape") + b"\0")
-            with open(q, "rb") as fh:
-                while block := fh.read(1 << 20):
-                    h.update(block)
+            _hash_into(h, q)
+        for name, q in member_names(p).items():
+            h.update(b"\0member\0" + name.encode("utf-8", "surrogateescape") + b"\0")
+            if q.is_file():
+                _hash_into(h, q)
+            else:
+                h.update(b"\0missing\0")
     except OSError as exc:
         return f"unreadable: {exc.strerror}"
     return h.hexdigest()
 
 
+def _hash_into(h, path: Path) -> None:
+    with open(path, "rb") as fh:
+        while block := fh.read(1 << 20):
+            h.update(block)
+
+
+def member_names(path) -> dict[str, Path]:
+    """The member files of ``path`` (:func:`~wakeflutter.io.members.member_files`) by
+    their names relative to its folder."""
+    p = Path(path)
+    if p.is_dir():
+        return {}
+    return {os.path.relpath(q, p.parent): q for q in member_files(p)}
+
+
+def member_digests(path) -> dict[str, str]:
+    """The SHA-256 of each member file of ``path`` by its name relative to ``path``'s
+    folder (``"missing"`` for one that is not there): which of them changed."""
+    return {name: file_digest(q) if q.is_file() else "missing"
+            for name, q in member_names(path).items()}
+
+
 def _signature(p: Path) -> tuple:
-    """What changes when a file (every file below a folder) changes: names, sizes, times."""
+    """What changes when a file (every file below a folder, the files it names) changes:
+    names, sizes, times."""
     files = sorted(q for q in p.rglob("*") if q.is_file()) if p.is_dir() else [p]
-    return tuple((str(q), st.st_size, st.st_mtime_ns, st.st_ino)
-                 for q in files for st in [q.stat()])
+    files += [] if p.is_dir() else member_files(p)
+    return tuple(_stat_key(q) for q in files)
+
+
+def _stat_key(q: Path) -> tuple:
+    try:
+        st = q.stat()
+    except FileNotFoundError:
+        return (str(q), "missing")
+    return (str(q), st.st_size, st.st_mtime_ns, st.st_ino)
 
 
 @functools.lru_cache(maxsize=64)
@@ -70,7 +109,9 @@ def input_files_attr(case_source: str, named: dict) -> str:
     """The ``input_files`` attribute of an output: JSON, one entry per input file (the
     case file first), each with the key naming it, its ``name`` as written in the case,
     its absolute ``path`` and the ``sha256`` of its contents, so that a reader can find
-    the file wherever it is run from and tell whether it still is the one used.
+    the file wherever it is run from and tell whether it still is the one used. The
+    files such a file names (a ``.pvd``'s datasets, :func:`member_names`) follow it, each
+    with its own entry (key ``"<label> member"``); the file's own digest covers them.
 
     ``named``: ``{label: (name as written, path)}``
     (:func:`wakeflutter.case.named_case_files`). A digest is computed once per unchanged
@@ -87,6 +128,14 @@ def input_files_attr(case_source: str, named: dict) -> str:
         except OSError as exc:
             digest = f"unreadable: {exc.strerror}"
         out.append({"key": label, "name": str(name), "path": str(p), "sha256": digest})
+        for rel, q in member_names(p).items():
+            q = q.absolute()
+            try:
+                member = _cached_digest(str(q), _signature(q)) if q.is_file() else "missing"
+            except OSError as exc:
+                member = f"unreadable: {exc.strerror}"
+            out.append({"key": f"{label} member", "name": os.path.normpath(
+                os.path.join(os.path.dirname(str(name)), rel)), "path": str(q), "sha256": member})
     return json.dumps(out)
 
 
