@@ -3,10 +3,12 @@
 CSV (or whitespace) text with an angle column and ``cd``, ``cl`` and optionally ``cm``
 columns; headers are case-insensitive and may carry units in brackets
 (``alpha [deg]``, ``angle (rad)``). The angle is in degrees unless the header or the
-``angle_unit`` option says radians. ``frame = "body"`` tables hold body-axis force
-coefficients (``cx``, ``cy`` columns are accepted as well) and are converted to wind axes
-through α. Rows may come in any order; duplicated angles are averaged with a warning; a
-table spanning the full circle is treated as periodic.
+``angle_unit`` option says radians (both, disagreeing: refused); a coefficient column
+may state no unit, ``[1]`` or ``[-]`` (``cd [N]``, ``cd [%]`` are refused).
+``frame = "body"`` tables hold body-axis force coefficients (``cx``, ``cy`` columns are
+accepted as well) and are converted to wind axes through α. Rows may come in any order;
+duplicated angles are averaged with a warning; a table spanning the full circle is
+treated as periodic.
 """
 
 from __future__ import annotations
@@ -73,13 +75,13 @@ def read_coefficients(path, *, frame=None, angle_unit=None, extrapolate=False,
         raise CoefficientError(f"{where}: no angle column (expected one of "
                                f"{', '.join(ANGLE_NAMES)}); columns found: "
                                f"{', '.join(map(str, table.columns))}")
-    unit = (angle_unit or columns[an][1] or "deg").lower()
-    if unit in ("deg", "degree", "degrees", "°"):
-        factor = math.pi / 180
-    elif unit in ("rad", "radian", "radians"):
-        factor = 1.0
-    else:
-        raise CoefficientError(f"{where}: unknown angle unit '{unit}' (deg or rad)")
+    stated = columns[an][1]
+    if angle_unit and stated and _angle_factor(angle_unit, where, "angle_unit") != \
+            _angle_factor(stated, where, str(columns[an][0])):
+        raise CoefficientError(f"{where}: the angle column '{columns[an][0]}' states "
+                               f"'{stated}' but angle_unit = '{angle_unit}' was given; remove "
+                               "angle_unit (the header's unit is used) or correct the header")
+    factor = _angle_factor(angle_unit or stated or "deg", where, str(columns[an][0]))
     alpha = table.numeric(columns[an][0]) * factor
     suspect = None
     if angle_unit is None and not columns[an][1]:
@@ -94,6 +96,9 @@ def read_coefficients(path, *, frame=None, angle_unit=None, extrapolate=False,
     if first is None or second is None:
         raise CoefficientError(f"{where}: need drag and lift columns (cd, cl; or cx, cy for "
                                f"body axes); columns found: {', '.join(map(str, table.columns))}")
+    for name in (first, second, find(CM_NAMES)):
+        if name is not None:
+            _dimensionless(where, *columns[name])
     c1 = table.numeric(columns[first][0])
     c2 = table.numeric(columns[second][0])
     mn = find(CM_NAMES)
@@ -145,6 +150,31 @@ def read_coefficients(path, *, frame=None, angle_unit=None, extrapolate=False,
         warnings.warn(suspect, stacklevel=2)
     return Tabulated(alpha=alpha, cd=cd, cl=cl, cm=cm, periodic=periodic,
                      extrapolate=extrapolate, source=where, smoothing=smoothing)
+
+
+#: the units a coefficient column may state: it is a number (CD = F / (q D))
+DIMENSIONLESS = ("1", "-", "")
+
+
+def _angle_factor(unit: str, where: str, column: str) -> float:
+    """Radians per unit of an angle: deg (degree(s), °) or rad (radian(s))."""
+    text = str(unit).strip().lower()
+    if text in ("deg", "degree", "degrees", "°"):
+        return math.pi / 180
+    if text in ("rad", "radian", "radians"):
+        return 1.0
+    raise CoefficientError(f"{where}: unknown angle unit '{unit}' ({column}); expected deg "
+                           "or rad")
+
+
+def _dimensionless(where: str, column: str, unit) -> None:
+    """A force or moment coefficient column whose header states a unit other than 1:
+    refused (``cd [N]`` is a force, ``cd [%]`` a hundredth; neither is read as CD)."""
+    if unit is not None and str(unit).strip() not in DIMENSIONLESS:
+        raise CoefficientError(f"{where}: column '{column}' states the unit '{unit}', but a "
+                               "force or moment coefficient is dimensionless (a force "
+                               "divided by q D, a moment by q D²): expected no unit, [1] or "
+                               "[-]; give the coefficients, not forces or percentages")
 
 
 #: a unit-less angle column whose |α| never exceeds this is refused as ambiguous: π/2 rad

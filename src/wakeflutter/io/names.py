@@ -46,11 +46,18 @@ COLUMN_ROLES: dict[str, tuple[str, ...]] = {
 
 
 def split_unit(header: str) -> tuple[str, str | None]:
-    """``'x [mm]'`` / ``'x (mm)'`` -> ``('x', 'mm')``; no unit -> ``(name, None)``."""
-    m = re.match(r"^\s*(.*?)\s*[\[\(]\s*([^\]\)]*)\s*[\]\)]\s*$", header)
-    if m:
-        return m.group(1), m.group(2).strip()
-    return header.strip(), None
+    """``'x [mm]'`` / ``'x (mm)'`` -> ``('x', 'mm')``; no unit -> ``(name, None)``. The
+    unit is the last bracketed group, which may hold brackets of its own
+    (``'psd_u [m2 s-2 (rad/s)-1]'``)."""
+    s = header.strip()
+    close = s[-1:]
+    if close in ("]", ")"):
+        opener, depth = "[" if close == "]" else "(", 0
+        for i in range(len(s) - 1, -1, -1):
+            depth += (s[i] == close) - (s[i] == opener)
+            if depth == 0:
+                return s[:i].strip(), s[i + 1:-1].strip()
+    return s, None
 
 
 def normalise(header: str) -> str:

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import math
+import re
+
 from ..errors import FieldError
 
 #: metres per unit of the coordinates (None: already in D), by the symbols as written
@@ -119,3 +122,103 @@ def common_unit(stated, where, what):
             raise FieldError(f"{where}: different {what} units in one file ({found}); one "
                              "would be read in the other's unit: give both in the same unit")
     return first
+
+
+# --- the units of a spectrum table (frequency, PSD) --------------------------------------
+
+#: the symbols a spectrum's units are built of: (scale to SI, exponents of m, s, rad);
+#: a cycle (Hz = cycle/s, a revolution of rpm) is 1, a radian 1/(2π) of it
+_ATOMS = {"m": (1.0, (1, 0, 0)), "cm": (1e-2, (1, 0, 0)), "mm": (1e-3, (1, 0, 0)),
+          "km": (1e3, (1, 0, 0)), "s": (1.0, (0, 1, 0)), "min": (60.0, (0, 1, 0)),
+          "Hz": (1.0, (0, -1, 0)), "hz": (1.0, (0, -1, 0)), "HZ": (1.0, (0, -1, 0)),
+          "kHz": (1e3, (0, -1, 0)), "mHz": (1e-3, (0, -1, 0)), "rpm": (1 / 60, (0, -1, 0)),
+          "rad": (1.0, (0, 0, 1)), "1": (1.0, (0, 0, 0))}
+_SUPERSCRIPTS = str.maketrans("⁻⁰¹²³⁴⁵⁶⁷⁸⁹", "-0123456789")
+_TOKEN = re.compile(r"\s*(\*\*|[()/^*·.]|[A-Za-z]+|[-+]?\d+)")
+SPECTRUM_FREQUENCY_ACCEPTED = "Hz, kHz, mHz, 1/s, rad/s, rpm"
+SPECTRUM_PSD_ACCEPTED = ("m2 s-2 Hz-1 (m^2/s^2/Hz, (m/s)^2/Hz, m2/s), cm2 s-2 Hz-1, "
+                         "mm2 s-2 Hz-1, or per rad/s: m2 s-2 (rad/s)-1")
+
+
+def parse_unit(text: str) -> tuple[float, tuple[int, int, int]]:
+    """A unit of a spectrum table as (scale to SI, exponents of m, s, rad): products by
+    space, ``.``, ``*`` or ``·``; quotients by ``/`` (left to right, a product binding
+    tighter: ``m2/s2 Hz`` is m2/(s2 Hz)); exponents as ``m2``, ``m^2``, ``m**2``, ``m²``,
+    ``s-2``; brackets. ValueError for anything else."""
+    tokens, pos, text = [], 0, text.translate(_SUPERSCRIPTS).strip()
+    while pos < len(text):
+        m = _TOKEN.match(text, pos)
+        if m is None:
+            raise ValueError(f"cannot read '{text[pos:]}'")
+        tokens.append(m.group(1))
+        pos = m.end()
+    scale, dims, k = _quotient(tokens, 0)
+    if k != len(tokens):
+        raise ValueError(f"cannot read '{' '.join(tokens[k:])}'")
+    return scale, dims
+
+
+def _quotient(tokens, k):
+    scale, dims, k = _product(tokens, k)
+    while k < len(tokens) and tokens[k] == "/":
+        s2, d2, k = _product(tokens, k + 1)
+        scale, dims = scale / s2, tuple(a - b for a, b in zip(dims, d2, strict=True))
+    return scale, dims, k
+
+
+def _product(tokens, k):
+    scale, dims = 1.0, (0, 0, 0)
+    first = True
+    while k < len(tokens) and tokens[k] not in ("/", ")"):
+        if tokens[k] in ("*", "·", ".") and not first:
+            k += 1
+        s2, d2, k = _power(tokens, k)
+        scale, dims = scale * s2, tuple(a + b for a, b in zip(dims, d2, strict=True))
+        first = False
+    if first:
+        raise ValueError("a unit is missing")
+    return scale, dims, k
+
+
+def _power(tokens, k):
+    if k >= len(tokens):
+        raise ValueError("a unit is missing")
+    t = tokens[k]
+    if t == "(":
+        scale, dims, k = _quotient(tokens, k + 1)
+        if k >= len(tokens) or tokens[k] != ")":
+            raise ValueError("a bracket is not closed")
+        k += 1
+    elif t in _ATOMS:
+        scale, dims = _ATOMS[t]
+        k += 1
+    else:
+        raise ValueError(f"unknown symbol '{t}'")
+    if k < len(tokens) and tokens[k] in ("^", "**"):
+        k += 1
+    if k < len(tokens) and re.fullmatch(r"[-+]?\d+", tokens[k]) and tokens[k - 1] != "1":
+        n = int(tokens[k])
+        scale, dims, k = scale ** n, tuple(n * d for d in dims), k + 1
+    return scale, dims, k
+
+
+def spectrum_factor(unit, where: str, column: str, kind: str, error) -> float:
+    """The factor turning a spectrum table's column into Hz (``kind = "frequency"``) or
+    m2 s-2 Hz-1 (``kind = "psd"``), from the unit its header states (None: already
+    those). A radian is 1/(2π) of a cycle: f = ω/(2π), S(f) = 2π S(ω). A unit of another
+    dimension (``[1]``, ``[m/s]``) or one not read here is refused with ``error``, naming
+    ``where``, ``column``, the unit and those accepted."""
+    if unit is None or not str(unit).strip():
+        return 1.0
+    want, accepted = (((0, -1), SPECTRUM_FREQUENCY_ACCEPTED) if kind == "frequency" else
+                      ((2, -1), SPECTRUM_PSD_ACCEPTED))
+    try:
+        scale, (length, time, angle) = parse_unit(str(unit))
+    except ValueError as exc:
+        raise error(f"{where}: column '{column}': unit '{unit}' not read ({exc}); expected "
+                    f"one of {accepted}") from None
+    if (length, time) != want or angle not in ((0, 1) if kind == "frequency" else (0, -1)):
+        what = "frequency" if kind == "frequency" else "velocity spectral density"
+        raise error(f"{where}: column '{column}' is in '{unit}', not a {what} unit (expected "
+                    f"one of {accepted})")
+    return scale * (2 * math.pi) ** (-angle)
