@@ -96,9 +96,12 @@ def test_round_trip_converges(tmp_path, writer, field):
     The not-a-knot bicubic spline is O(h⁴) / O(h³), so these floors hold with margin;
     they would fail for a linear interpolant (h², h) or a wrong unit or origin (O(1))."""
     errs = []
+    # the sink's flow is no wake: its outer rows run at 0.36 of the free stream, which the
+    # wake-edge check refuses (a wrong reference speed, for a wake): check=False
+    check = field is not SINK
     for h in (0.4, 0.2, 0.1):
         path, opts = writer(tmp_path, field, h)
-        errs.append(errors(field, wf.open_field(path, **opts)))
+        errs.append(errors(field, wf.open_field(path, **opts, check=check)))
     (v1, g1), (v2, g2), (v3, g3) = errs
     assert v1 / v2 >= 8 and v2 / v3 >= 8, errs
     assert g1 / g2 >= 4 and g2 / g3 >= 4, errs

@@ -101,6 +101,8 @@ SCHEMA: dict[str, dict[str, Key] | Key] = {
         "flow_direction": Key(number(), doc="deg, free stream in the file's frame"),
         "fill": Key(boolean, doc="fill holes of <= 4 nodes (default true)"),
         "fill_value": Key(number(), doc="velocity value meaning no data"),
+        "check": Key(boolean, doc="refuse a field whose outer rows are not near the free "
+                                  "stream (default true; false for a window inside a wake)"),
         "wakes": Key(lambda w, v: _wakes(w, v), doc="[[field.wakes]]: several wakes, summed"),
     },
     "windward": {
@@ -282,7 +284,7 @@ FIELD_MODEL_KEYS = {
 FIELD_FILE_KEYS = ("diameter", "origin", "length_unit", "reference_speed", "x_variable",
                    "y_variable", "u_variable", "v_variable", "smoothing", "valid_variable",
                    "time_mean", "grid", "spacing", "region", "z_plane", "time", "field_name",
-                   "flow_direction", "fill", "fill_value")
+                   "flow_direction", "fill", "fill_value", "check")
 
 
 WAKE_ENTRY_KEYS = ("offset",)

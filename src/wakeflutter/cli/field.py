@@ -127,6 +127,9 @@ def _field_options(p) -> None:
     p.add_argument("--fill-value", type=finite_float, help="velocity value meaning 'no data'")
     p.add_argument("--no-fill", action="store_true",
                    help="keep small gaps missing (default: fill holes of <= 4 nodes)")
+    p.add_argument("--no-check", action="store_true",
+                   help="accept a field whose outer rows are not near the free stream "
+                        "(a window lying entirely inside a wake; default: refused)")
     add_debug(p)
 
 
@@ -160,6 +163,8 @@ def _options(args) -> dict:
     opts["grid"] = args.grid
     opts["time_mean"] = args.time_mean
     opts["fill"] = not args.no_fill
+    if args.no_check:
+        opts["check"] = False
     return opts
 
 

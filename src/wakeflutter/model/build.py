@@ -254,7 +254,8 @@ def _half_field(case: Case, f: dict, k: int) -> Field:
     path = case.resolve(f["file"])
     u, v = HALF_VARIABLES[2 * (k - 1)], HALF_VARIABLES[2 * (k - 1) + 1]
     options = {key: val for key, val in f.items()
-               if key not in ("file", "offset", "u_variable", "v_variable", "time_mean")}
+               if key not in ("file", "offset", "u_variable", "v_variable", "time_mean",
+                              "check")}
     try:
         return open_field(path, **options, u_variable=u, v_variable=v, check=False)
     except FieldError as exc:
