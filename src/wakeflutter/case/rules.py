@@ -221,12 +221,13 @@ def check_unused_across(where, data, out):
         raise CaseError(f"{where}: {label} has no effect {when}; {fix} or remove the key")
 
     span = out["span"]
-    if not span:
+    if not span:       # a swept key counts as given even where its table is absent
         for key in ("coherence_decay_u", "coherence_decay_v"):
-            if out["turbulence"] and given("turbulence", key):
+            if (out["turbulence"] or f"turbulence.{key}" in sweep) and \
+                    given("turbulence", key):
                 refuse("turbulence", key, "without [span] (the coherence is along the "
                        "span's strips; a section is one point)", "add [span]")
-        if out.get("response") and given("response", "z"):
+        if (out.get("response") or "response.z" in sweep) and given("response", "z"):
             refuse("response", "z", "without [span] (the point along the span)",
                    "add [span]")
 
