@@ -126,11 +126,23 @@ def _velocity_scale(unit, names, reference_speed, attrs_speed, where, u, v, x, y
     """Factor turning source velocities into φ, and the reference speed used."""
     if unit is not None:
         unit = speed_key(unit, where)
-    dimensionless = unit in ("1", "-") or (unit is None and names[0].startswith("phi"))
+    dimensionless = unit in ("1", "-") or (unit is None and names[0].startswith("phi")) \
+        or (unit is None and names[0] == "drag_coefficient")     # a force field's data
     to_ms = SPEED_UNITS.get(unit, 1.0) if unit else 1.0
     if dimensionless:
-        rs = reference_speed if isinstance(reference_speed, int | float) else attrs_speed
-        return 1.0, rs
+        if reference_speed is not None and not (
+                isinstance(reference_speed, int | float) and attrs_speed is not None
+                and math.isclose(reference_speed, attrs_speed, rel_tol=1e-9)):
+            # velocities already φ: V0 divides nothing (a case giving 6 m/s for a file of
+            # 12 m/s would silently map the 12 m/s field)
+            own = (f"the file's own reference speed is {attrs_speed:g} m s-1" if
+                   attrs_speed is not None else "the file records no reference speed")
+            raise FieldError(f"{where}: the velocities are already phi (dimensionless: "
+                             f"{names[0]}{f' in {unit!r}' if unit else ''}), so "
+                             f"reference_speed = {reference_speed!r} has no effect ({own}); "
+                             "remove reference_speed (or, if the velocities are in m/s, "
+                             "correct their unit in the file)")
+        return 1.0, attrs_speed
     if reference_speed is None:
         reference_speed = attrs_speed
     if reference_speed is None or (isinstance(reference_speed, float)

@@ -281,7 +281,7 @@ def build_forces(case: Case):
     """The force-coefficient field of the force-field route (``[map] force_field``)."""
     path = case.resolve(case["map"]["force_field"])
     interp = open_field(path, u_variable="drag_coefficient", v_variable="lift_coefficient",
-                        length_unit="D", reference_speed=1.0, check=False)
+                        length_unit="D", check=False)
     return ForceCoefficientField(interp)
 
 
