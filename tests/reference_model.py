@@ -185,7 +185,7 @@ def open_force_data(path):
 
     interp = wakeflutter.open_field(path, u_variable="drag_coefficient",
                                     v_variable="lift_coefficient", length_unit="D",
-                                    reference_speed=1.0, check=False)
+                                    check=False)
 
     def evaluate(x, y, gradient=False):
         f = interp.evaluate(np.asarray(x, dtype=float), np.asarray(y, dtype=float))

@@ -101,13 +101,13 @@ def test_the_digest_of_an_index_file_changes_with_a_file_it_names(tmp_path):
     plain = hashlib.sha256(out["vtr"].read_bytes()).hexdigest()
     assert file_digest(out["vtr"]) == plain            # a lone file: its plain SHA-256
     before = file_digest(out["pvd"])
-    _replace_member(tmp_path / "series_0.vtr", 2.0)
+    _replace_member(tmp_path / "series_0.vtr", 1.5)
     assert file_digest(out["pvd"]) != before
     # and the reader does read the replaced file: the change is one the map would see
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         ds = wf.read_field(out["pvd"], **opts)
-    np.testing.assert_allclose(ds.phi_x, 2.0 * REF.phi_x, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(ds.phi_x, 1.5 * REF.phi_x, rtol=0, atol=1e-12)
     (tmp_path / "series_0.vtr").unlink()
     assert file_digest(out["pvd"]) not in (before, plain)   # a missing member: a change
 
