@@ -20,10 +20,12 @@ from .cf import history_line as cf_history_line
 from .gaps import FILL_METHOD, fill_small_gaps
 from .regrid import checked_region, checked_spacing, regrid
 from .units import LENGTH_UNITS, SPEED_UNITS, length_key, speed_key  # noqa: F401
-
-# wake sanity: outside these φx is not a wake of a body in a free stream
-PHI_X_RANGE = (-1.0, 1.5)
-
+from .wake_check import (  # noqa: F401  (public names kept here)
+    EDGE_PHI_RANGE,
+    PHI_X_RANGE,
+    check_wake,
+    edge_speed_ratio,
+)
 
 # --- canonical form --------------------------------------------------------------------
 
@@ -126,11 +128,23 @@ def _velocity_scale(unit, names, reference_speed, attrs_speed, where, u, v, x, y
     """Factor turning source velocities into φ, and the reference speed used."""
     if unit is not None:
         unit = speed_key(unit, where)
-    dimensionless = unit in ("1", "-") or (unit is None and names[0].startswith("phi"))
+    dimensionless = unit in ("1", "-") or (unit is None and names[0].startswith("phi")) \
+        or (unit is None and names[0] == "drag_coefficient")     # a force field's data
     to_ms = SPEED_UNITS.get(unit, 1.0) if unit else 1.0
     if dimensionless:
-        rs = reference_speed if isinstance(reference_speed, int | float) else attrs_speed
-        return 1.0, rs
+        if reference_speed is not None and not (
+                isinstance(reference_speed, int | float) and attrs_speed is not None
+                and math.isclose(reference_speed, attrs_speed, rel_tol=1e-9)):
+            # velocities already φ: V0 divides nothing (a case giving 6 m/s for a file of
+            # 12 m/s would silently map the 12 m/s field)
+            own = (f"the file's own reference speed is {attrs_speed:g} m s-1" if
+                   attrs_speed is not None else "the file records no reference speed")
+            raise FieldError(f"{where}: the velocities are already phi (dimensionless: "
+                             f"{names[0]}{f' in {unit!r}' if unit else ''}), so "
+                             f"reference_speed = {reference_speed!r} has no effect ({own}); "
+                             "remove reference_speed (or, if the velocities are in m/s, "
+                             "correct their unit in the file)")
+        return 1.0, attrs_speed
     if reference_speed is None:
         reference_speed = attrs_speed
     if reference_speed is None or (isinstance(reference_speed, float)
@@ -158,18 +172,6 @@ def _estimate_free_stream(u, v, x, y) -> float:
     lo, hi = np.quantile(ys, [0.02, 0.98])
     edge = finite & ((y <= lo) | (y >= hi))
     return float(np.median(speed[edge]))
-
-
-def check_wake(ds: xr.Dataset, where: str) -> None:
-    """Warn about φ values that make no sense for a wake (count and first location)."""
-    px = ds["phi_x"].values
-    bad = np.isfinite(px) & ((px > PHI_X_RANGE[1]) | (px < PHI_X_RANGE[0]))
-    if bad.any():
-        j, i = np.argwhere(bad)[0]
-        warnings.warn(
-            f"{where}: {int(bad.sum())} value(s) of phi_x outside [{PHI_X_RANGE[0]}, "
-            f"{PHI_X_RANGE[1]}], first at x = {ds.x.values[i]:g} D, y = {ds.y.values[j]:g} D "
-            f"(phi_x = {px[j, i]:g}): is reference_speed right?", stacklevel=3)
 
 
 #: a φ this large is no velocity ratio but a fill value or an overflow: refused, named

@@ -255,7 +255,8 @@ def _half_field(case: Case, f: dict, k: int) -> Field:
     path = case.resolve(f["file"])
     u, v = HALF_VARIABLES[2 * (k - 1)], HALF_VARIABLES[2 * (k - 1) + 1]
     options = {key: val for key, val in f.items()
-               if key not in ("file", "offset", "u_variable", "v_variable", "time_mean")}
+               if key not in ("file", "offset", "u_variable", "v_variable", "time_mean",
+                              "check")}
     try:
         return open_field(path, **options, u_variable=u, v_variable=v, check=False)
     except FieldError as exc:
@@ -281,7 +282,7 @@ def build_forces(case: Case):
     """The force-coefficient field of the force-field route (``[map] force_field``)."""
     path = case.resolve(case["map"]["force_field"])
     interp = open_field(path, u_variable="drag_coefficient", v_variable="lift_coefficient",
-                        length_unit="D", reference_speed=1.0, check=False)
+                        length_unit="D", check=False)
     return ForceCoefficientField(interp)
 
 
