@@ -29,6 +29,7 @@ from .engine import (
     QuasiSteady,
     map_arrays,
     quasi_steady_flags,
+    reduced_velocity,
     shares_linearisation,
 )
 from .errors import CaseError
@@ -369,10 +370,12 @@ def position_coords(xs, ys) -> dict:
 
 def map_dataset(model: Model, xs, ys, arrays: dict) -> xr.Dataset:
     """Package map arrays (each (y, x)) as a CF-annotated :class:`xarray.Dataset`, with
-    the model's case as provenance."""
+    the model's case as provenance. ``quasi_steady_flags`` is computed here unless
+    ``arrays`` has it (a Dask map's workers computed it, :mod:`wakeflutter.parallel`)."""
     case = model.case
     f1 = model.structure.reference_frequency
     vc = arrays["critical_speed"]
+    rv = reduced_velocity(model, vc)
     dims = ("y", "x")
     ds = xr.Dataset(
         {
@@ -380,16 +383,16 @@ def map_dataset(model: Model, xs, ys, arrays: dict) -> xr.Dataset:
                 "units": "m s-1", "long_name": "critical free-stream speed",
                 "comment": "lowest speed in (0, speed_max] with a growing eigenvalue; NaN "
                            "where stable up to speed_max or no data"}),
-            "instability": (dims, arrays["instability"].astype(np.int8), {
+            "instability": (dims, arrays["instability"].astype(np.int8, copy=False), {
                 "long_name": "kind of instability at the critical speed",
                 "flag_values": np.array(list(stability.INSTABILITY_NAMES), dtype=np.int8),
                 "flag_meanings": " ".join(stability.INSTABILITY_NAMES.values())}),
             "onset_frequency": (dims, arrays["onset_frequency"], {
                 "units": "Hz", "long_name": "frequency of the growing mode at onset",
                 "comment": "0 for divergence"}),
-            "reduced_velocity": (dims, vc / (f1 * model.conductor_diameter), {
+            "reduced_velocity": (dims, rv, {
                 "units": "1", "long_name": "critical speed over f1 D"}),
-            "no_data_reason": (dims, arrays["no_data_reason"].astype(np.int8), {
+            "no_data_reason": (dims, arrays["no_data_reason"].astype(np.int8, copy=False), {
                 "long_name": "why a position has no result",
                 "flag_values": np.arange(len(NO_DATA_MEANINGS.split()), dtype=np.int8),
                 "flag_meanings": NO_DATA_MEANINGS}),
@@ -411,10 +414,12 @@ def map_dataset(model: Model, xs, ys, arrays: dict) -> xr.Dataset:
             "conductor_diameter": model.conductor_diameter,
         },
     )
-    # the axes broadcast, not a meshgrid: 3x faster on 10⁷ positions, the same flags
-    ds["quasi_steady_flags"] = (dims, quasi_steady_flags(
-        model, np.asarray(xs, float)[None, :], np.asarray(ys, float)[:, None],
-        vc / (f1 * model.conductor_diameter)), {
+    flags = arrays.get("quasi_steady_flags")
+    if flags is None:
+        # the axes broadcast, not a meshgrid: 3x faster on 10⁷ positions, the same flags
+        flags = quasi_steady_flags(model, np.asarray(xs, float)[None, :],
+                                   np.asarray(ys, float)[:, None], rv)
+    ds["quasi_steady_flags"] = (dims, flags, {
         "long_name": "where the onset lies outside the quasi-steady theory's range",
         "flag_masks": np.array(list(QuasiSteady), dtype=np.int8),
         "flag_meanings": QUASI_STEADY_MEANINGS,

@@ -28,7 +28,14 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 
 from .core import compiled
-from .engine import VARIABLE_DTYPES, map_arrays, map_arrays_structures, map_variables
+from .engine import (
+    VARIABLE_DTYPES,
+    map_arrays,
+    map_arrays_structures,
+    map_variables,
+    quasi_steady_flags,
+    reduced_velocity,
+)
 from .errors import DataError, UsageError
 
 #: Evaluations (positions x structures) per Dask task: ~0.5 s at ~1 us each, so the
@@ -189,6 +196,15 @@ def compute_chunk(model, xs, ys, j0, j1) -> dict:
     return {k: v.reshape(gx.shape) for k, v in res.items()}
 
 
+def compute_flagged_chunk(model, xs, ys, j0, j1) -> dict:
+    """:func:`compute_chunk` and the chunk's ``quasi_steady_flags`` (int8), computed where
+    the chunk is (on a Dask worker: in parallel, not in the client after the last task)."""
+    res = compute_chunk(model, xs, ys, j0, j1)
+    res["quasi_steady_flags"] = quasi_steady_flags(
+        model, xs[None, :], ys[j0:j1, None], reduced_velocity(model, res["critical_speed"]))
+    return res
+
+
 def compute_block(model, structures, xs, ys, j0, j1) -> dict:
     """Results of rows j0..j1 of the map for each structure of ``structures``, the flow
     linearised once: arrays of shape (len(structures), j1 - j0, xs.size)."""
@@ -202,16 +218,29 @@ def run_units(fn, model, units) -> list:
     return [fn(model, *u) for u in units]
 
 
-def group_tasks(sizes, target: int | None = None) -> list[list[int]]:
+def group_tasks(sizes, target: int | None = None,
+                workers: int | None = None) -> list[list[int]]:
     """Consecutive indices of ``sizes`` (evaluations of each chunk) grouped into tasks of
     at least ``target`` (default :data:`TASK_EVALUATIONS`) evaluations each (the last may
-    be smaller)."""
+    be smaller).
+
+    With ``workers``, the tail is guided: a task takes at most a quarter of the remaining
+    evaluations per worker (``remaining / (2 * workers)``, at least one chunk), so tasks
+    shrink toward the end and the workers finish together instead of one of them
+    computing a whole last task alone.
+    """
     target = TASK_EVALUATIONS if target is None else int(target)
+    sizes = [int(s) for s in sizes]
+    remaining = sum(sizes)
     tasks, current, total = [], [], 0
+    goal = target
     for i, size in enumerate(sizes):
+        if not current and workers:
+            goal = min(target, remaining // (2 * int(workers)))
         current.append(i)
-        total += int(size)
-        if total >= target:
+        total += size
+        remaining -= size
+        if total >= goal:
             tasks.append(current)
             current, total = [], 0
     if current:
@@ -277,25 +306,32 @@ def row_chunks(ny: int, nx: int, chunk_size: int) -> list[tuple[int, int]]:
 def dask_map_arrays(models: dict, xs, ys, chunk_size: int) -> dict:
     """The map arrays (each (y, x)) of every model of ``models`` (a dict by any key),
     computed on the active Dask client in tasks of several chunks of whole rows; a dict
-    by the same keys."""
+    by the same keys. The workers compute the ``quasi_steady_flags`` too
+    (:func:`compute_flagged_chunk`): the client only places the blocks."""
     from dask.distributed import get_client
 
     client = get_client()
     chunks = row_chunks(ys.size, xs.size, chunk_size)
-    groups = group_tasks([(j1 - j0) * xs.size for j0, j1 in chunks])
+    # the tail guided over the workers there are now (see group_tasks); every
+    # combination's tasks in one stream, so only the last combination's tail shrinks
+    workers = max(1, sum(client.nthreads().values()))
+    sizes = [(j1 - j0) * xs.size for j0, j1 in chunks]
+    plain, guided = group_tasks(sizes), group_tasks(sizes, workers=workers)
     out = {}
     for key, model in models.items():
         # each combination by its own model: a sweep may switch static equilibrium
         names = map_variables(model.static_equilibrium, model.span is not None,
                               bool(model.sub_average_fields))
-        out[key] = {k: np.empty((ys.size, xs.size), dtype=VARIABLE_DTYPES[k]) for k in names}
+        out[key] = {k: np.empty((ys.size, xs.size), dtype=VARIABLE_DTYPES[k])
+                    for k in (*names, "quasi_steady_flags")}
 
     def tasks():
         # one stream over every model's tasks: the workers stay busy across combinations
+        last = list(models)[-1]
         for key, model in models.items():
             remote = scatter_model(client, model)
-            for g in groups:
-                yield [(key, i) for i in g], compute_chunk, remote, [
+            for g in guided if key == last else plain:
+                yield [(key, i) for i in g], compute_flagged_chunk, remote, [
                     (xs, ys, *chunks[i]) for i in g]
 
     for (key, i), res in stream_on_client(client, tasks()):

@@ -38,7 +38,8 @@ __all__ = [
     "QUASI_STEADY_MEANINGS", "QuasiSteady", "RESULT_VARS", "VARIABLE_DTYPES", "WINDWARD_DOFS",
     "evaluate", "evaluate_structures", "linear_system", "linearise_model", "map_arrays",
     "map_arrays_structures", "map_variables", "no_data_name", "position_system",
-    "quasi_steady_flags", "screen_flow", "shares_linearisation", "windward_position",
+    "quasi_steady_flags", "reduced_velocity", "screen_flow", "shares_linearisation",
+    "windward_position",
 ]
 
 
@@ -129,6 +130,14 @@ def linear_system(model: Model, x, y) -> Linearised:
 def position_system(model: Model, x, y) -> stability.SystemMatrices:
     """The system matrices of :func:`linear_system`."""
     return linear_system(model, x, y).system
+
+
+def reduced_velocity(model: Model, critical_speed) -> np.ndarray:
+    """The reduced velocity V/(f1 D) [1] of critical speeds [m s-1]: the one expression a
+    map's ``reduced_velocity`` and its quasi-steady flags are computed from, in the client
+    or on a Dask worker (so both give the same bits)."""
+    f1 = model.structure.reference_frequency
+    return np.asarray(critical_speed) / (f1 * model.conductor_diameter)
 
 
 def quasi_steady_flags(model: Model, x, y, reduced_velocity) -> np.ndarray:

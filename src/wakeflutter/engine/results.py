@@ -23,7 +23,8 @@ CONFIDENCE_VARS = ("field_confidence", "critical_speed_spread")
 VARIABLE_DTYPES = {"critical_speed": np.float64, "instability": np.int8,
                    "onset_frequency": np.float64, "no_data_reason": np.int8,
                    "deflected_x": np.float64, "deflected_y": np.float64, "mode": np.int8,
-                   "field_confidence": np.int8, "critical_speed_spread": np.float64}
+                   "field_confidence": np.int8, "critical_speed_spread": np.float64,
+                   "quasi_steady_flags": np.int8}
 #: the value of a variable not computed yet (a part file's fill); NaN for the others
 NOT_DONE = {"instability": stability.NO_DATA, "no_data_reason": 0, "mode": 0,
             "field_confidence": 0}
