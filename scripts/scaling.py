@@ -4,11 +4,14 @@ worker processes, wall time and speed-up; prints one JSON line each.
 
     python scripts/scaling.py [--positions 1000000] [--workers 1,2] [--overhead]
 
-The serial map is timed with the compiled kernel's threads as configured (``threads``: all
-cores by default) and, with ``--serial-one-thread``, on one thread too (what a single
+The serial map is timed as configured (its chunks on the threads of
+``parallel.threaded``, all cores by default) and, with ``--serial-one-thread``, on one
+thread too (the chunks one after the other and the kernel on one thread: what a single
 worker process runs). The Dask maps run on the same local cluster as ``wakeflutter map
 --workers N`` (one single-threaded worker process per core); every worker is warmed (the
-kernel loaded) before the timing. ``--overhead`` measures the scheduler's cost per task
+kernel loaded) before the timing. Each line also gives the CPU seconds spent (the
+client's and, for Dask, every worker process's): the work, which a loaded machine
+inflates less than the wall time. ``--overhead`` measures the scheduler's cost per task
 on one worker: tasks of one 16384-position chunk, the wall time against the compute time
 inside the tasks, and the pieces (an empty task's round trip, scattering the model, the
 result's size).
@@ -17,8 +20,10 @@ result's size).
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import math
+import os
 import pickle
 import sys
 import time
@@ -29,9 +34,15 @@ sys.path.insert(0, str(ROOT / "src"))
 
 import numpy as np  # noqa: E402
 
+from wakeflutter import maps  # noqa: E402
 from wakeflutter.maps import DEFAULT_CHUNK, stability_map  # noqa: E402
 from wakeflutter.model import build_model  # noqa: E402
-from wakeflutter.parallel import compute_chunk, dask_client, scatter_model  # noqa: E402
+from wakeflutter.parallel import (  # noqa: E402
+    compute_chunk,
+    dask_client,
+    scatter_model,
+    threaded,
+)
 
 
 def _warm(case):
@@ -43,6 +54,10 @@ def _timed_chunk(model, xs, ys, j0, j1):
     t0 = time.perf_counter()
     res = compute_chunk(model, xs, ys, j0, j1)
     return time.perf_counter() - t0, res
+
+
+def _cpu():
+    return time.process_time()
 
 
 def _noop():
@@ -110,25 +125,35 @@ def main():
     serial = {}
     for threads in serial_runs:
         numba.set_num_threads(threads)
-        t0 = time.perf_counter()
+        # one thread: the chunks one after the other too (parallel.threaded would still
+        # run two chunks at a time, each with its kernel on one thread)
+        maps.threaded = functools.partial(threaded, threads=1) if threads == 1 else threaded
+        c0, t0 = time.process_time(), time.perf_counter()
         ds = stability_map(case)
-        dt = time.perf_counter() - t0
+        dt, cpu = time.perf_counter() - t0, time.process_time() - c0
+        maps.threaded = threaded
         if ref is None:
             ref = ds
         serial[threads] = dt
         print(json.dumps({"mode": "serial", "kernel_threads": threads, "positions": n * n,
-                          "seconds": round(dt, 3)}), flush=True)
+                          "seconds": round(dt, 3), "cpu_seconds": round(cpu, 3),
+                          "load1": round(os.getloadavg()[0], 2)}), flush=True)
         del ds
     numba.set_num_threads(serial_runs[0])
     for workers in (int(w) for w in args.workers.split(",")):
         with dask_client(workers=workers) as client:
             client.run(_warm, case)                     # every worker loads the kernel
             address = client.scheduler.address
-            t0 = time.perf_counter()
+            w0 = client.run(_cpu)
+            c0, t0 = time.process_time(), time.perf_counter()
             ds = stability_map(case, scheduler=address)
-            dt = time.perf_counter() - t0
+            dt, cpu = time.perf_counter() - t0, time.process_time() - c0
+            w1 = client.run(_cpu)
         print(json.dumps({"mode": "dask", "workers": workers, "positions": n * n,
                           "seconds": round(dt, 3),
+                          "cpu_seconds_client": round(cpu, 3),
+                          "cpu_seconds_workers": round(sum(w1[a] - w0[a] for a in w0), 3),
+                          "load1": round(os.getloadavg()[0], 2),
                           "speedup_vs_serial": round(serial[serial_runs[0]] / dt, 2),
                           **({"speedup_vs_serial_one_thread": round(serial[1] / dt, 2)}
                              if 1 in serial else {}),
