@@ -28,6 +28,11 @@ def add_command(sub) -> None:
     pt.set_defaults(func=cmd_point)
 
 
+#: printed names of the degrees of freedom (the windward cylinder's as in ``simulate``)
+_DOF_NAMES = {"x": "u", "y": "v", "t": "theta", "x_windward": "u_windward",
+              "y_windward": "v_windward"}
+
+
 def _fmt(v, unit="", fmt="{:.6g}"):
     return "-" if v is None else fmt.format(v) + (f" {unit}" if unit else "")
 
@@ -85,9 +90,10 @@ def cmd_point(args) -> int:
             print(f"    {z.real:+.6e} {z.imag:+.6e}j   ({z.imag / (2 * math.pi):.5g} Hz)")
     if res.mode_shape:
         print("mode shape (amplitude, phase):")
+        names = {d: _DOF_NAMES.get(d, d) for d in res.mode_shape}
+        width = max(5, *map(len, names.values()))
         for d, (amp, ph) in res.mode_shape.items():
-            name = {"x": "u", "y": "v", "t": "theta"}[d]
-            print(f"    {name:5s} {amp:.4f}  {ph:+8.2f} deg")
+            print(f"    {names[d]:{width}s} {amp:.4f}  {ph:+8.2f} deg")
     if args.plot:
         print(f"root locus      {args.plot}")
     return 0
