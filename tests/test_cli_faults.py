@@ -8,9 +8,11 @@ import math
 import re
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from wakeflutter.cli.main import main
+from wakeflutter.simulate import simulate
 
 WINDWARD_CASE = """\
 title = "Drake conductor in a Gaussian far wake, with a moving windward conductor"
@@ -66,3 +68,80 @@ def test_point_text_output_with_a_windward_conductor(tmp_path, capsys):
     for (re_txt, im_txt), (re_ref, im_ref) in zip(roots, ref["eigenvalues"], strict=True):
         assert complex(float(re_txt), float(im_txt)) == pytest.approx(
             complex(re_ref, im_ref), abs=1e-6 * math.hypot(re_ref, im_ref))
+
+
+# --- simulate: a bounded integration ---------------------------------------------------
+
+SECTION_CASE = """\
+title = "Drake conductor in a Gaussian far wake"
+[conductor]
+diameter = 0.0281
+mass = 1.628
+frequencies = [1.0, 1.1]
+damping_ratios = [0.005, 0.005]
+axis_angle = 10.0
+drag_coefficient = 1.0
+[field]
+{field}
+[map]
+speed_max = 60.0
+x = {{ start = 4, stop = 8, num = 3 }}
+y = {{ start = -1, stop = 1, num = 3 }}
+"""
+
+
+def _gaussian_csv(path: Path, x_min: float) -> Path:
+    """The Gaussian far wake (CD = 1, k1 = 0.25, deficit √(1/x) exp(-ln2 y²/b²)) in
+    closed form on a grid from ``x_min`` to 12 D, |y| ≤ 6 D, step 0.1 D, normalised."""
+    x, y = np.meshgrid(np.arange(x_min, 12.0 + 1e-9, 0.1), np.arange(-6.0, 6.0 + 1e-9, 0.1))
+    b2 = 0.25 ** 2 * x
+    g = np.sqrt(1.0 / x) * np.exp(-math.log(2.0) * y * y / b2)
+    np.savetxt(path, np.column_stack([x.ravel(), y.ravel(), (1 - g).ravel(),
+                                      (-0.5 * y * g / x).ravel()]),
+               delimiter=",", header="x [D],y [D],u,v", comments="")
+    return path
+
+
+@pytest.mark.timeout(120)
+def test_simulate_starting_outside_the_field_is_refused(tmp_path, capsys):
+    """--amplitude 40 D along the mode at (6, 0) D starts the conductor at x < 0, upstream
+    of the wake's origin where the Gaussian wake is not defined: the forces were NaN, and
+    the integration never ended (its first step was NaN). Now a usage error."""
+    case = _write(tmp_path / "g.toml", SECTION_CASE.format(
+        field='model = "gaussian-wake"\ndrag_coefficient = 1.0'))
+    argv = ["simulate", str(case), "--x", "6", "--y", "0", "--speed", "5", "--duration", "10"]
+    assert main([*argv, "--amplitude", "40"]) == 2
+    err = capsys.readouterr().err
+    assert "outside the field" in err and "--amplitude 40 D" in err
+    assert main([*argv, "--amplitude", "100"]) == 2
+    assert "--amplitude must be < 100" in capsys.readouterr().err
+
+
+@pytest.mark.timeout(120)
+def test_simulate_stops_where_the_orbit_leaves_the_field(tmp_path, capsys):
+    """A flutter orbit (V0 = 10 m/s at (4, -0.625) D, the onset 5.5 m/s) grows from 0.1 D
+    towards a limit cycle (down to x = 1.5 D in 12 s). In the analytic wake (defined for x > 0) it
+    runs to the end; in the same wake sampled from x = 2 D it leaves the field, where the
+    old code's steps were rejected until it failed or never ended. It must stop with one
+    line naming the time: when the analytic run's orbit first reaches x = 2 D (linear
+    interpolation between its samples, 1/44 s apart; 0.01 s: half a sample)."""
+    analytic = _write(tmp_path / "a.toml", SECTION_CASE.format(
+        field='model = "gaussian-wake"\ndrag_coefficient = 1.0'))
+    ds = simulate(analytic, 4.0, -0.625, 10.0, 12.0, amplitude=0.1)
+    x = ds.attrs["equilibrium_x"] + ds["u"].values / 0.0281   # u about the equilibrium
+    assert x.min() < 2.0 < x[0]
+    i = int(np.argmax(x < 2.0))
+    t = ds["time"].values
+    t_cross = t[i - 1] + (2.0 - x[i - 1]) / (x[i] - x[i - 1]) * (t[i] - t[i - 1])
+    _gaussian_csv(tmp_path / "g.csv", 2.0)
+    sampled = _write(tmp_path / "s.toml", SECTION_CASE.format(
+        field='file = "g.csv"\ndiameter = 0.0281\nreference_speed = 1.0'))
+    code = main(["simulate", str(sampled), "--x", "4", "--y", "-0.625", "--speed", "10",
+                 "--duration", "12", "--amplitude", "0.1", "-o", str(tmp_path / "s.nc")])
+    err = capsys.readouterr().err.strip()
+    assert code == 1 and "\n" not in err
+    assert "left the field" in err
+    m = re.search(r"at t = (\S+) s, at x = (\S+), y = (\S+) D", err)
+    assert float(m.group(1)) == pytest.approx(t_cross, abs=0.01)
+    assert float(m.group(2)) == pytest.approx(2.0, abs=1e-6)   # the event's root
+    assert not (tmp_path / "s.nc").exists()

@@ -23,7 +23,7 @@ from .core import delay, stability
 from .core.delay_ode import hermite, integrate_delayed
 from .core.turbulence import davenport_coherence, synthesize, synthesize_correlated
 from .engine import NoData, no_data_name, position_system, screen_flow, windward_position
-from .engine.forces import free_stream_forces
+from .engine.forces import MAX_DISPLACEMENT, bound_events, displaced_position, free_stream_forces
 from .engine.forces import section_forces as _forces
 from .engine.section import section_lag, section_system
 from .engine.span import span_system
@@ -37,6 +37,9 @@ from .response import field_spectra, turbulence_spectra
 
 # elapsed time, not a calendar time: no standard_name "time" (that needs "s since <date>")
 TIME_ATTRS = {"units": "s", "long_name": "time since the start of the simulation"}
+#: evaluations of the forces a period of the reference frequency before the integration is
+#: called stalled (DOP853 at rtol 1e-10 takes 250-800: 20-65 steps of 12 evaluations)
+MAX_EVALUATIONS_PER_PERIOD = 5000
 
 
 def static_equilibrium_point(model, x0, y0, speed, q0=None, tol=1e-12, max_iter=50):
@@ -93,6 +96,9 @@ def simulate(case, x: float, y: float, speed: float, duration: float, *,
     if not amplitude > 0:
         raise UsageError(f"simulate: --amplitude must be > 0 [D], found {amplitude:g} (at "
                          "zero the growth rate would be fitted to rounding noise)")
+    if not amplitude < MAX_DISPLACEMENT:
+        raise UsageError(f"simulate: --amplitude must be < {MAX_DISPLACEMENT:g} [D] (where "
+                         f"the simulation stops), found {amplitude:g}")
     model = build_model(case)
     ds = _simulate(model, x, y, speed, duration, amplitude, samples_per_period, rtol)
     ds.attrs.update(provenance(model))
@@ -125,22 +131,35 @@ def _simulate(model, x, y, speed, duration, amplitude, samples_per_period, rtol)
     system = linearised.system
     lam, mode = _least_stable_mode(system, speed)
     z0 = np.concatenate([q_eq, np.zeros(n)]) + amplitude * model.conductor_diameter * mode
+    _check_start(model, x, y, speed, z0, amplitude)
     minv = np.linalg.inv(s.mass_matrix)
     if model.time_lag > 0:
         return _simulate_lagged(model, x, y, speed, duration, samples_per_period, q_eq,
                                 z0, system, section_lag(model, linearised.flow)[0], lam,
                                 (xe, ye))
 
-    def rhs(_t, z):
+    f_ref = max(s.reference_frequency, abs(lam.imag) / (2 * math.pi), 1e-3)
+    budget = [MAX_EVALUATIONS_PER_PERIOD * (duration * f_ref + 2)]
+
+    def rhs(t, z):
+        budget[0] -= 1
+        if budget[0] < 0:
+            raise ComputationError(f"simulate: the time integration stalled at t = {t:.6g} s "
+                                   f"(over {MAX_EVALUATIONS_PER_PERIOD} force evaluations a "
+                                   "period); a smaller --amplitude or a shorter --duration")
         q, dq = z[:n], z[n:]
         f = _forces(model, x, y, q, dq, speed)
+        if not np.all(np.isfinite(f)):   # outside the field: a stand-in that lets the step
+            f = np.zeros(n)                # reach the event (NaN was rejected for ever)
         return np.concatenate([dq, minv @ (f - s.damping_matrix @ dq - s.stiffness_matrix @ q)])
 
-    f_ref = max(s.reference_frequency, abs(lam.imag) / (2 * math.pi), 1e-3)
     _check_samples(duration * samples_per_period * f_ref, duration)
     t_eval = np.arange(0.0, duration, 1.0 / (samples_per_period * f_ref))
+    events = bound_events(model, x, y, speed, q_eq)
     sol = solve_ivp(rhs, (0.0, duration), z0, method="DOP853", t_eval=t_eval, rtol=rtol,
-                    atol=1e-14 * model.conductor_diameter)
+                    atol=1e-14 * model.conductor_diameter, events=events)
+    if sol.status == 1:
+        _stopped(model, x, y, sol)
     if not sol.success:
         raise ComputationError(f"time integration failed: {sol.message}")
     names = {"x": ("u", "m", "displacement along x about the static equilibrium"),
@@ -290,6 +309,29 @@ def _simulate_windward(model, x, y, speed, duration, amplitude, samples_per_peri
         "time_step": float(h), **_growth_attrs(ds, lam, f_ref, model.conductor_diameter),
     })
     return ds
+
+
+def _check_start(model, x, y, speed, z0, amplitude) -> None:
+    """Refuse an initial perturbation that puts the conductor outside the field."""
+    n = model.structure.n
+    if not np.all(np.isfinite(_forces(model, x, y, z0[:n], z0[n:], speed))):
+        xs, ys = displaced_position(model, x, y, z0)
+        raise UsageError(f"simulate: --amplitude {amplitude:g} D starts the conductor at "
+                         f"x = {xs:.4g}, y = {ys:.4g} D, outside the field (no flow data "
+                         "there); a smaller --amplitude")
+
+
+def _stopped(model, x, y, sol) -> None:
+    """Raise the data error of an integration stopped by one of :func:`bound_events`."""
+    k = 0 if sol.t_events[0].size else 1
+    t, z = float(sol.t_events[k][0]), sol.y_events[k][0]
+    xs, ys = displaced_position(model, x, y, z)
+    what = ("left the field (no flow data there)" if k == 0 else
+            f"moved more than {MAX_DISPLACEMENT:g} D from its static equilibrium (far "
+            "beyond a bundle's sub-conductor spacing: the model no longer applies)")
+    raise ComputationError(f"simulate: the motion grew until the conductor {what} at "
+                           f"t = {t:.6g} s, at x = {xs:.4g}, y = {ys:.4g} D; a smaller "
+                           "--amplitude or a shorter --duration shows the growth up to there")
 
 
 def _repeated(system, count: int) -> stability.SystemMatrices:

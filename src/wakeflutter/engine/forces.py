@@ -8,6 +8,11 @@ from ..core import aero
 from ..core.fields import Uniform
 from ..model import Model
 
+#: the largest displacement [D] from the static equilibrium a section simulation follows:
+#: a bundle's sub-conductor spacing is 10-20 D, so beyond it the conductor has long struck
+#: its neighbours (and a field without bounds, uniform or shear, would grow to overflow)
+MAX_DISPLACEMENT = 100.0
+
 
 def section_forces(model: Model, x0, y0, q, dq, speed) -> np.ndarray:
     """Nonlinear quasi-static forces [N m-1, N m-1, N m m-1] on the section at rest
@@ -51,3 +56,29 @@ def free_stream_forces(model: Model, rates, speed) -> np.ndarray:
                                  (rates[0], rates[1], 0.0), speed, density=model.density,
                                  diameter=d, wake_diameter=d, orientation=model.orientation)
     return np.array([float(np.asarray(f[0])), float(np.asarray(f[1]))])
+
+
+def displaced_position(model: Model, x0, y0, q) -> tuple[float, float]:
+    """The conductor's position [D] at the displacement ``q`` [m, rad] from (x0, y0) [D]."""
+    d = {c: q[i] for i, c in enumerate(model.structure.dofs)}
+    return (x0 + d.get("x", 0.0) / model.wake_diameter,
+            y0 + d.get("y", 0.0) / model.wake_diameter)
+
+
+def bound_events(model: Model, x0, y0, speed, q_eq) -> list:
+    """Terminal events (``scipy.integrate.solve_ivp``) of a section simulation about the
+    static equilibrium ``q_eq``: the conductor leaves the field (its forces are not finite:
+    -1 outside, +1 inside), or moves more than MAX_DISPLACEMENT D from ``q_eq``."""
+    n = model.structure.n
+    trans = [model.structure.dofs.index(c) for c in ("x", "y") if c in model.structure.dofs]
+    bound = MAX_DISPLACEMENT * model.conductor_diameter
+
+    def left_field(_t, z):
+        inside = np.all(np.isfinite(section_forces(model, x0, y0, z[:n], z[n:], speed)))
+        return 1.0 if inside else -1.0
+
+    def too_far(_t, z):
+        return bound - float(np.linalg.norm(z[trans] - q_eq[trans]))
+
+    left_field.terminal = too_far.terminal = True
+    return [left_field, too_far]
