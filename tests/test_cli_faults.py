@@ -145,3 +145,22 @@ def test_simulate_stops_where_the_orbit_leaves_the_field(tmp_path, capsys):
     assert float(m.group(1)) == pytest.approx(t_cross, abs=0.01)
     assert float(m.group(2)) == pytest.approx(2.0, abs=1e-6)   # the event's root
     assert not (tmp_path / "s.nc").exists()
+
+
+# --- map --scheduler: the address's form ---------------------------------------------
+
+@pytest.mark.parametrize("address", ["localhost", "bogus", "tcp://localhost", "inproc://x",
+                                     "ucx://127.0.0.1:8786", "tls://127.0.0.1:8786",
+                                     "tcp://127.0.0.1:0", "tcp://127.0.0.1:70000"])
+def test_a_scheduler_address_dask_cannot_use_is_a_usage_error(tmp_path, capsys, address):
+    """Dask raised ValueError or TypeError for these (an internal error, exit 1); they are
+    usage errors saying the form expected. Refused before any connection is tried."""
+    pytest.importorskip("distributed")
+    case = _write(tmp_path / "g.toml", SECTION_CASE.format(
+        field='model = "gaussian-wake"\ndrag_coefficient = 1.0'))
+    code = main(["map", str(case), "-o", str(tmp_path / "m.nc"), "--scheduler", address,
+                 "--scheduler-timeout", "1"])
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert "expected tcp://HOST:PORT" in err and "internal error" not in err
+    assert not (tmp_path / "m.nc").exists()

@@ -7,6 +7,7 @@ import argparse
 import contextlib
 import json
 import math
+import re
 import warnings
 from pathlib import Path
 
@@ -62,6 +63,33 @@ def finite_float(text: str) -> float:
     if abs(v) > 1e15:       # the bound the case file puts on every number
         raise argparse.ArgumentTypeError(f"expected |value| <= 1e15, got {text!r}")
     return v
+
+
+#: Dask protocols ``--scheduler`` cannot use from the command line, and why
+_SCHEDULER_PROTOCOLS_REFUSED = {
+    "inproc": "is a scheduler inside the same Python process, never a running cluster",
+    "tls": "needs certificates, which the command line cannot pass",
+    "wss": "needs certificates, which the command line cannot pass",
+    "ucx": "needs the UCX transport (ucx-py), not installed with wakeflutter",
+}
+
+
+def check_scheduler(address: str) -> None:
+    """``--scheduler``: ``tcp://HOST:PORT`` (or ``HOST:PORT``, ``ws://HOST:PORT``), else a
+    :class:`UsageError` saying the expected form (Dask raised a ValueError or TypeError)."""
+    text = address.strip()
+    proto, sep, _ = text.partition("://")
+    if sep and proto.lower() in _SCHEDULER_PROTOCOLS_REFUSED:
+        raise UsageError(f"--scheduler {address!r}: the {proto}:// protocol "
+                         f"{_SCHEDULER_PROTOCOLS_REFUSED[proto.lower()]}; expected "
+                         "tcp://HOST:PORT, e.g. tcp://127.0.0.1:8786")
+    host = r"(\[[0-9a-fA-F:]+\]|[A-Za-z0-9][\w.-]*)"
+    m = re.fullmatch(rf"(?:(?:tcp|ws)://)?{host}:(\d{{1,5}})", text)
+    if not m or not 0 < int(m.group(2)) < 65536:
+        no_port = re.fullmatch(rf"(?:(?:tcp|ws)://)?{host}", text) is not None
+        raise UsageError(f"--scheduler {address!r}: not a scheduler address"
+                         f"{' (no port)' if no_port else ''}; expected tcp://HOST:PORT (the "
+                         "port the scheduler listens on, 1-65535), e.g. tcp://127.0.0.1:8786")
 
 
 def positive_float(text: str) -> float:

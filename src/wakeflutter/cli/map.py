@@ -11,7 +11,14 @@ from ..maps import DEFAULT_CHUNK, format_summary, map_positions, summarize
 from ..parallel import check_scheduler_address
 from ..plot.maps import check_plottable, plot_map
 from ..runner import run_map
-from .common import RAW, add_debug, case_inputs, checked_outputs, finite_float
+from .common import (
+    RAW,
+    add_debug,
+    case_inputs,
+    check_scheduler,
+    checked_outputs,
+    finite_float,
+)
 
 EXAMPLE = "example:\n  wakeflutter map examples/gaussian.toml -o out/map.nc --plot out/map.png"
 
@@ -62,6 +69,7 @@ def cmd_map(args) -> int:
     if args.scheduler_timeout <= 0:
         raise UsageError(f"--scheduler-timeout must be > 0, got {args.scheduler_timeout:g}")
     if args.scheduler is not None:
+        check_scheduler(args.scheduler)
         check_scheduler_address(args.scheduler)
     if args.case is not None and not args.case.strip():
         # an empty CASE is a script's unset variable, not a request for the built-in case
