@@ -10,8 +10,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import xarray as xr
 
+from wakeflutter.case import load_case
 from wakeflutter.cli.main import main
+from wakeflutter.errors import CaseError
+from wakeflutter.response_map import response_map_speeds
 from wakeflutter.simulate import simulate
 
 WINDWARD_CASE = """\
@@ -164,3 +168,52 @@ def test_a_scheduler_address_dask_cannot_use_is_a_usage_error(tmp_path, capsys, 
     assert code == 2, err
     assert "expected tcp://HOST:PORT" in err and "internal error" not in err
     assert not (tmp_path / "m.nc").exists()
+
+
+# --- response: tiny speeds, and the verdict printed from the file ------------------------
+
+TURBULENT_CASE = SECTION_CASE.format(
+    field='model = "gaussian-wake"\ndrag_coefficient = 1.0') + """\
+[turbulence]
+spectrum = "von-karman"
+intensity_u = 0.10
+intensity_v = 0.05
+length_scale = 40.0
+"""
+
+
+def test_response_refuses_a_speed_whose_spectra_underflow(tmp_path, capsys):
+    """At 1e-300 m/s the RMS underflowed to NaN and the printout said "unstable" while the
+    file said stable = 1 (minimum damping 0.005): now refused below 1e-6 m/s (exit 2)."""
+    case = _write(tmp_path / "t.toml", TURBULENT_CASE)
+    argv = ["response", str(case), "--x", "6", "--y", "0", "-o", str(tmp_path / "r.nc")]
+    assert main([*argv, "--speeds", "1e-300"]) == 2
+    assert "at least 1e-06 m s-1, found 1e-300" in capsys.readouterr().err
+    assert not (tmp_path / "r.nc").exists()
+    assert main([*argv, "--speeds", "1e-6"]) == 0
+    ds = xr.load_dataset(tmp_path / "r.nc")
+    assert ds["stable"].values.tolist() == [1]
+    assert np.all(ds["displacement_rms"].values > 0)
+
+
+def test_response_prints_unstable_where_the_file_says_so(tmp_path, capsys):
+    """The printed verdict is the file's `stable` (the divergence at 51.2 m/s: 55 m/s is
+    unstable, 3 m/s is not), and the printed RMS / D the file's."""
+    case = _write(tmp_path / "t.toml", TURBULENT_CASE)
+    assert main(["response", str(case), "--x", "6", "--y", "0", "--speeds", "3", "55",
+                 "-o", str(tmp_path / "r.nc")]) == 0
+    out = capsys.readouterr().out
+    ds = xr.load_dataset(tmp_path / "r.nc")
+    assert ds["stable"].values.tolist() == [1, 0]
+    rows = re.findall(r"^\s+(3|55)\s+(.+)$", out, re.M)
+    assert [r[0] for r in rows] == ["3", "55"]
+    assert rows[1][1].split() == ["unstable", "unstable"]
+    printed = [float(v) for v in rows[0][1].split()]
+    np.testing.assert_allclose(printed, ds["displacement_rms"].values[0] / 0.0281, rtol=1e-3)
+
+
+def test_a_response_map_refuses_the_same_speeds(tmp_path):
+    case = load_case(_write(tmp_path / "t.toml", TURBULENT_CASE))
+    with pytest.raises(CaseError, match="at least 1e-06 m s-1, found 1e-200"):
+        response_map_speeds(case, [1.0, 1e-200])
+    assert response_map_speeds(case, [1e-6, 2.0]).tolist() == [1e-6, 2.0]

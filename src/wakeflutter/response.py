@@ -30,6 +30,11 @@ from .maps import grid_axis
 from .model import build_model, provenance
 
 COMPONENT_NAMES = {"x": "u", "y": "v", "t": "theta"}
+#: the lowest response speed [m s-1]: the turbulence variance (I V0)² and the spectra's
+#: f L / V0 leave the floating-point range below about 1e-150 m/s (the RMS came out 0,
+#: then NaN, printed "unstable"); 1 µm/s keeps 100 decades of margin and is far below
+#: any wind (air's own thermal convection is about 0.1 m/s)
+MIN_RESPONSE_SPEED = 1e-6
 SPAN_PROFILE_POINTS = 41
 
 
@@ -89,6 +94,15 @@ def _gains(model, x, y):
     return system.select(0), gains, span.z, out_map, span.dofs
 
 
+def check_speed_floor(case, speeds) -> None:
+    """Refuse speeds below :data:`MIN_RESPONSE_SPEED` (``--speeds`` or ``[response]``)."""
+    low = np.asarray(speeds)[np.asarray(speeds) < MIN_RESPONSE_SPEED]
+    if low.size:
+        raise CaseError(f"{case.source}: speeds (--speeds or [response] speeds) must be at "
+                        f"least {MIN_RESPONSE_SPEED:g} m s-1, found {low[0]:g} (below it the "
+                        "turbulence variance and spectra underflow)")
+
+
 def default_speeds(model, critical: float | None) -> np.ndarray:
     """V0 [m s-1] for the RMS curve: 28 even steps from 5 % to 95 % of the critical speed
     (or speed_max when stable), then 11 closing in geometrically to 0.999 of it."""
@@ -142,6 +156,7 @@ def buffeting_response(case, x: float, y: float, speeds=None, *,
     speeds = np.asarray(speeds, dtype=float).ravel()
     if speeds.size == 0 or np.any(speeds <= 0) or not np.all(np.isfinite(speeds)):
         raise CaseError(f"{case.source}: [response] speeds must be positive, got {speeds}")
+    check_speed_floor(case, speeds)
     # the speed coordinate is sorted; a repeated speed would be a repeated coordinate value
     speeds, counts = np.unique(speeds, return_counts=True)
     if np.any(counts > 1):

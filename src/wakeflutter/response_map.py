@@ -31,6 +31,7 @@ from .model import build_model, provenance
 from .response import (
     COMPONENT_NAMES,
     check_response_case,
+    check_speed_floor,
     position_response,
     strong_fluctuations,
     turbulence_spectra,
@@ -56,6 +57,7 @@ def response_map_speeds(case, speeds=None) -> np.ndarray:
     if speeds.size == 0 or np.any(speeds <= 0) or not np.all(np.isfinite(speeds)):
         raise CaseError(f"{case.source}: response map speeds must be positive and finite "
                         f"[m s-1], got {speeds}")
+    check_speed_floor(case, speeds)
     if np.unique(speeds).size != speeds.size:
         raise CaseError(f"{case.source}: response map speeds repeat a value: {speeds}")
     return speeds

@@ -73,8 +73,10 @@ def cmd_response(args) -> int:
     print("speed [m/s]  " + "  ".join(f"RMS {c} / D" for c in comps))
     for i, v in enumerate(ds["speed"].values):
         vals = ds["displacement_rms"].values[i] / d
+        # the verdict is the file's `stable`, never read from a missing value
+        missing = "  unstable" if not ds["stable"].values[i] else "        -"
         print(f"{v:10.4g}  " + "  ".join(
-            ("  unstable" if not np.isfinite(x) else f"{x:10.4g}") for x in vals))
+            (missing if not np.isfinite(x) else f"{x:10.4g}") for x in vals))
     print(f"response         {Path(args.output).resolve()}")
     if args.plot:
         print(f"plot             {Path(args.plot).resolve()}")
