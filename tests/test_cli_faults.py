@@ -217,3 +217,36 @@ def test_a_response_map_refuses_the_same_speeds(tmp_path):
     with pytest.raises(CaseError, match="at least 1e-06 m s-1, found 1e-200"):
         response_map_speeds(case, [1.0, 1e-200])
     assert response_map_speeds(case, [1e-6, 2.0]).tolist() == [1e-6, 2.0]
+
+
+# --- compare: where the lowest speed is --------------------------------------------------
+
+def test_compare_says_where_the_lowest_speed_is_by_its_coordinates_only(tmp_path, capsys):
+    """The location of the lowest critical speed named `quasi_steady_flags = 0` among the
+    coordinates (text and attributes): only x, y and the swept values belong there. The
+    expected place is found by brute force over map A's own arrays."""
+    text = SECTION_CASE.format(field='model = "gaussian-wake"\ndrag_coefficient = 1.0')
+    text = text.replace("num = 3 }", "num = 5 }") + \
+        '[sweep]\n"conductor.damping_ratio" = [0.005, 0.02]\n'
+    a = _write(tmp_path / "a.toml", text)
+    b = _write(tmp_path / "b.toml", text.replace("axis_angle = 10.0", "axis_angle = 20.0"))
+    for case, out in ((a, "a.nc"), (b, "b.nc")):
+        assert main(["map", str(case), "-o", str(tmp_path / out), "--no-plot",
+                     "--no-progress"]) == 0
+    capsys.readouterr()
+    assert main(["compare", str(tmp_path / "a.nc"), str(tmp_path / "b.nc"),
+                 "-o", str(tmp_path / "c.nc")]) == 0
+    out = capsys.readouterr().out
+    ma = xr.load_dataset(tmp_path / "a.nc")
+    assert "quasi_steady_flags" in ma
+    vc = ma["critical_speed"]
+    i = np.unravel_index(int(np.nanargmin(vc.values)), vc.shape)
+    where = {d: float(vc[d].values[k]) for d, k in zip(vc.dims, i, strict=True)}
+    expect = (f"x = {where['x']:g}, y = {where['y']:g}, "
+              f"damping_ratio = {where['damping_ratio']:g}")
+    cmp = xr.load_dataset(tmp_path / "c.nc")
+    assert cmp.attrs["lowest_a_at"] == expect
+    assert f"lowest A         {float(vc.values[i]):.4g} m/s at {expect}" in out
+    assert "quasi_steady_flags" not in out
+    assert not [k for k in cmp.attrs if "flags" in k and k.startswith("lowest")]
+    assert cmp.attrs["lowest_a_damping_ratio"] == where["damping_ratio"]

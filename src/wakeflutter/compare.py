@@ -129,8 +129,8 @@ def compare_maps(a: xr.Dataset, b: xr.Dataset, names=("A", "B")) -> xr.Dataset:
         attrs[f"lowest_{tag}"] = low["speed"] if low else np.nan
         attrs[f"lowest_{tag}_units"] = "m s-1"
         if low:
-            keys = ["x", "y"] + [k for k in low if k not in (
-                "x", "y", "speed", "instability", "frequency", "reduced_velocity", "mode")]
+            # only where: the coordinates and the sweep's values (not the flags, the mode)
+            keys = ["x", "y"] + [k for k in low if k in ka.dims and k not in ("x", "y")]
             attrs[f"lowest_{tag}_at"] = ", ".join(f"{k} = {value_text(low[k])}" for k in keys)
             # the values themselves (a bool as 0/1): what a reader selects the panel by
             attrs.update({f"lowest_{tag}_{k}": float(low[k])
