@@ -250,3 +250,39 @@ def test_compare_says_where_the_lowest_speed_is_by_its_coordinates_only(tmp_path
     assert "quasi_steady_flags" not in out
     assert not [k for k in cmp.attrs if "flags" in k and k.startswith("lowest")]
     assert cmp.attrs["lowest_a_damping_ratio"] == where["damping_ratio"]
+
+
+# --- field options that do not apply or have no effect: usage errors ---------------------
+
+def _mean_field_nc(path: Path, time: int | None = None) -> Path:
+    x, y = np.linspace(2.0, 10.0, 17), np.linspace(-3.0, 3.0, 13)
+    g = np.sqrt(1 / x)[None, :] * np.exp(-math.log(2) * y[:, None] ** 2 / (0.0625 * x))
+    u = 1 - g
+    dims = ("y", "x")
+    if time:
+        u = np.stack([u * (1 + 0.01 * k) for k in range(time)])
+        dims = ("time", "y", "x")
+    ds = xr.Dataset({"u": (dims, u, {"units": "1"}), "v": (dims, 0 * u, {"units": "1"})},
+                    coords={"x": ("x", x, {"units": "D"}), "y": ("y", y, {"units": "D"})},
+                    attrs={"diameter": 0.0281})
+    ds.to_netcdf(path)
+    return path
+
+
+def test_field_options_without_effect_are_usage_errors(tmp_path, capsys):
+    """`--time-mean` on one field (no time dimension) was accepted with no effect; the
+    "does not apply" and "has no effect" refusals exited 1 (a data error). All exit 2; a
+    --time-mean over a real time dimension still averages it."""
+    one = _mean_field_nc(tmp_path / "one.nc")
+    out = str(tmp_path / "o.nc")
+    assert main(["field", "import", str(one), "--time-mean", "-o", out]) == 2
+    assert "time_mean (--time-mean) has no effect" in capsys.readouterr().err
+    assert main(["field", "info", str(one), "--time", "3"]) == 2
+    assert "option time does not apply" in capsys.readouterr().err
+    series = _mean_field_nc(tmp_path / "series.nc", time=5)
+    assert main(["field", "import", str(series), "--time-mean", "-o", out]) == 0
+    mean = xr.load_dataset(out)
+    raw = xr.load_dataset(series)
+    # phi_x = u / U (units "1"): the mean of the 5 snapshots, 1 + 0.01 k (k = 0..4) x u0
+    np.testing.assert_allclose(mean["phi_x"].values, raw["u"].values.mean(axis=0),
+                               rtol=1e-12)

@@ -50,8 +50,8 @@ def _one_line(capsys) -> str:
     (["--region", "3", "9", "1", "-1"], 2, ["y0 = 1 must be below y1 = -1"]),
     (["--grid", "regular", "--spacing", "0.5"], 2, ["--spacing has no effect",
                                                     "--grid regular"]),
-    (["--spacing", "0.5"], 1, ["spacing has no effect", "regular grid", "9 (y) x 11 (x)"]),
-    (["--z-plane", "0"], 1, ["z_plane = 0 has no effect", "no z column"]),
+    (["--spacing", "0.5"], 2, ["spacing has no effect", "regular grid", "9 (y) x 11 (x)"]),
+    (["--z-plane", "0"], 2, ["z_plane = 0 has no effect", "no z column"]),
 ])
 def test_field_options_refused_with_one_line(tmp_path, capsys, command, extra, code, words):
     src = _grid_csv(tmp_path / "f.csv")
@@ -65,7 +65,7 @@ def test_field_options_refused_with_one_line(tmp_path, capsys, command, extra, c
 
 def test_z_plane_on_one_z_level_is_refused(tmp_path, capsys):
     src = _grid_csv(tmp_path / "f.csv", z=0.0)
-    assert main(["field", "info", str(src), *FIELD, "--z-plane", "0.5"]) == 1
+    assert main(["field", "info", str(src), *FIELD, "--z-plane", "0.5"]) == 2
     assert "one z level" in _one_line(capsys)
     assert main(["field", "info", str(src), *FIELD]) == 0       # without it: read
 

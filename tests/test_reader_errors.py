@@ -101,7 +101,7 @@ ROWS = [
      ["field", "info", "{d}/b.bin"], 1, ["not a field format", "formats"]),
     # options
     ("field name for a CSV", lambda d: _csv(d / "g.csv"),
-     ["field", "info", "{d}/g.csv", *FIELD, "--field-name", "UMean"], 1,
+     ["field", "info", "{d}/g.csv", *FIELD, "--field-name", "UMean"], 2,
      ["field_name does not apply", "text table"]),
     ("OpenFOAM field that is not there",
      lambda d: _openfoam(d), ["field", "info", "{d}/of", "--diameter", "1",
@@ -168,7 +168,7 @@ ROWS = [
      ["field", "info", "{d}/two.set", *FIELD], 1,
      ["DaVis .set", "a set of 2 buffers", "two/B00001.vc7", "--time-mean"]),
     ("z plane for a DaVis field", lambda d: _davis(d, "pixel"),
-     ["field", "info", "{d}/px.vc7", *FIELD, "--z-plane", "0"], 1,
+     ["field", "info", "{d}/px.vc7", *FIELD, "--z-plane", "0"], 2,
      ["z_plane does not apply", "DaVis"]),
     # 3-D points that are not in layers: the nearest z level was taken, a strip of 4 of the
     # 41 x columns, as if it were the plane (regression)

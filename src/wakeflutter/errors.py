@@ -32,6 +32,11 @@ class FieldError(DataError):
     """A flow field cannot be read or does not make sense as a wake."""
 
 
+class FieldOptionError(UsageError, FieldError):
+    """A reader option given for a field format it does not apply to: a usage error (exit
+    2), still a :class:`FieldError` for the callers that catch those."""
+
+
 class CoefficientError(DataError):
     """A coefficient table is unreadable, or a query falls outside its range."""
 

@@ -15,7 +15,7 @@ import numpy as np
 import xarray as xr
 
 from .._version import __version__
-from ..errors import FieldError
+from ..errors import FieldError, FieldOptionError
 from .cf import history_line as cf_history_line
 from .gaps import FILL_METHOD, fill_small_gaps
 from .regrid import checked_region, checked_spacing, regrid
@@ -353,10 +353,10 @@ def points_to_field(x, y, u, v, *, where, diameter=None, origin=None, length_uni
         raise FieldError(f"{where}: grid must be auto, regular or scattered, got {grid!r}")
     region = checked_region(region, where)
     if checked_spacing(spacing, where) is not None and grid == "regular":
-        raise FieldError(f"{where}: spacing has no effect with grid = \"regular\" (--grid "
-                         "regular): a grid is kept as it is, spacing is the step of "
-                         "regridding scattered points; drop spacing or use grid = "
-                         "\"scattered\"")
+        raise FieldOptionError(f"{where}: spacing has no effect with grid = \"regular\" (--grid "
+                               "regular): a grid is kept as it is, spacing is the step of "
+                               "regridding scattered points; drop spacing or use grid = "
+                               "\"scattered\"")
     masked = 0
     if valid is not None:
         invalid = ~(np.asarray(valid, dtype=float).ravel() != 0)
@@ -387,10 +387,10 @@ def points_to_field(x, y, u, v, *, where, diameter=None, origin=None, length_uni
     if detected is None and grid == "regular":
         raise FieldError(f"{where}: the points do not form a regular grid")
     if detected is not None and spacing is not None:
-        raise FieldError(f"{where}: spacing has no effect: the points form a regular grid "
-                         f"({detected[1].size} (y) x {detected[0].size} (x)), kept as it is "
-                         "(spacing is the step of regridding scattered points); drop "
-                         "spacing, or regrid with grid = \"scattered\" (--grid scattered)")
+        raise FieldOptionError(f"{where}: spacing has no effect: the points form a regular grid "
+                               f"({detected[1].size} (y) x {detected[0].size} (x)), kept as it is "
+                               "(spacing is the step of regridding scattered points); drop "
+                               "spacing, or regrid with grid = \"scattered\" (--grid scattered)")
     extra = {}
     if detected is not None:
         xs, ys, ix, iy = detected
@@ -429,8 +429,8 @@ def select_plane(z, z_plane, where, x=None, y=None) -> np.ndarray:
     z = np.asarray(z, dtype=float)
     levels, tol = _levels(z)
     if levels is None and z_plane is not None:
-        raise FieldError(f"{where}: z_plane = {float(z_plane):g} has no effect: the points "
-                         "lie on one z level (2-D data); drop z_plane (--z-plane)")
+        raise FieldOptionError(f"{where}: z_plane = {float(z_plane):g} has no effect: the points "
+                               "lie on one z level (2-D data); drop z_plane (--z-plane)")
     if levels is None:
         return np.ones(z.size, dtype=bool)
     if z_plane is None:

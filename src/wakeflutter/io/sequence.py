@@ -46,7 +46,7 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from ..errors import FieldError
+from ..errors import FieldError, FieldOptionError
 from . import readers
 from .cdfheader import check_classic_header
 from .frames import frame_order
@@ -401,8 +401,8 @@ _NETCDF_OPTIONS = ("diameter", "origin", "length_unit", "reference_speed", "x_va
 def _netcdf_plan(path: Path, opts) -> _Plan:
     wrong = [k for k in opts if k not in _NETCDF_OPTIONS]
     if wrong:
-        raise FieldError(f"{path}: option {wrong[0]} does not apply to a netCDF time series "
-                         f"(its options: {', '.join(_NETCDF_OPTIONS)})")
+        raise FieldOptionError(f"{path}: option {wrong[0]} does not apply to a netCDF time series "
+                               f"(its options: {', '.join(_NETCDF_OPTIONS)})")
     where = str(path)
     head = path.read_bytes()[: 1 << 20] if path.stat().st_size <= 1 << 20 else b""
     if head[:3] == b"CDF":

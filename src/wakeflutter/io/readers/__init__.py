@@ -12,7 +12,7 @@ import inspect
 from dataclasses import dataclass
 from pathlib import Path
 
-from ...errors import FieldError
+from ...errors import FieldError, FieldOptionError
 from ..source import input_kind
 from . import davis, ensight, netcdf, openfoam, text, vtk
 
@@ -102,8 +102,8 @@ def read(path, **options):
     given = {k: v for k, v in options.items() if v is not None and v != OPTION_DEFAULTS[k]}
     wrong = [k for k in given if k not in accepted]
     if wrong:
-        raise FieldError(f"{path}: option {wrong[0]} does not apply to a {reader.format} "
-                         f"(its options: {', '.join(k for k in accepted if k != 'path')})")
+        raise FieldOptionError(f"{path}: option {wrong[0]} does not apply to a {reader.format} "
+                               f"(its options: {', '.join(k for k in accepted if k != 'path')})")
     ds = reader.read(path, **{k: v for k, v in options.items() if k in accepted})
     ds.attrs.setdefault("source_format", reader.format)
     ds.attrs.setdefault("source_reader", reader.library)

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from ...errors import FieldError
+from ...errors import FieldError, FieldOptionError
 from ..cdfheader import check_classic_header
 from ..gridding import normalise_grid
 from ..names import U_NAMES, U_STANDARD, V_NAMES, V_STANDARD, X_NAMES, Y_NAMES
@@ -79,6 +79,10 @@ def read_netcdf_field(path, *, diameter=None, origin=None, length_unit=None,
                 raise FieldError(f"{path}: variable {a.name} has dimensions {a.dims}; "
                                  f"expected ({ydim}, {xdim}) (in either order, plus length-1 "
                                  "or time dimensions)")
+        if time_mean and not any(ua.sizes[d] > 1 for d in ua.dims if d not in (xdim, ydim)):
+            raise FieldOptionError(f"{where}: time_mean (--time-mean) has no effect: {us} has "
+                                   f"no dimension besides {ydim}, {xdim} to average (one "
+                                   "field, not a time series); drop it")
         try:
             fluct = _fluctuations(ua, va, xdim, ydim) if time_mean else None
             ua, va = (_reduce_dims(a, xdim, ydim, time_mean, where) for a in (ua, va))

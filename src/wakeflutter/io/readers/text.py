@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from ...errors import FieldError
+from ...errors import FieldError, FieldOptionError
 from ..gridding import points_to_field, select_plane
 from ..names import find_role, normalise, split_unit
 from ..tables import read_table
@@ -91,8 +91,8 @@ def read_text_field(path, *, diameter=None, origin=None, length_unit=None,
     if zc is not None:
         keep = select_plane(table.numeric(zc), z_plane, where, values["x"], values["y"])
     elif z_plane is not None:
-        raise FieldError(f"{where}: z_plane = {float(z_plane):g} has no effect: the table "
-                         "has no z column (2-D data); drop z_plane (--z-plane)")
+        raise FieldOptionError(f"{where}: z_plane = {float(z_plane):g} has no effect: the table "
+                               "has no z column (2-D data); drop z_plane (--z-plane)")
     named = {k: split_unit(str(c)) for k, c in cols.items()}
     lunit = common_unit({named[k][0]: named[k][1] for k in "xy"}, where, "length")
     vunit = common_unit({named[k][0]: named[k][1] for k in "uv"}, where, "velocity")
