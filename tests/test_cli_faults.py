@@ -286,3 +286,30 @@ def test_field_options_without_effect_are_usage_errors(tmp_path, capsys):
     # phi_x = u / U (units "1"): the mean of the 5 snapshots, 1 + 0.01 k (k = 0..4) x u0
     np.testing.assert_allclose(mean["phi_x"].values, raw["u"].values.mean(axis=0),
                                rtol=1e-12)
+
+
+# --- --no-plot, --resume, report: consistent options ------------------------------------
+
+def test_plot_and_resume_options_agree_across_commands(tmp_path, capsys):
+    """`response` and `response-map` refused --no-plot that `map` takes; `map --plot X
+    --no-plot` wrote no plot silently; `map -o /dev/null --resume` was accepted though a
+    discarded output keeps nothing to resume; `report` called a response file a response
+    map."""
+    case = _write(tmp_path / "t.toml", TURBULENT_CASE)
+    r = tmp_path / "r.nc"
+    assert main(["response", str(case), "--x", "6", "--y", "0", "--speeds", "3", "-o", str(r),
+                 "--no-plot"]) == 0
+    assert r.exists() and not list(tmp_path.glob("*.png"))
+    capsys.readouterr()
+    for argv in (["response", str(case), "--x", "6", "--y", "0", "-o", str(r)],
+                 ["response-map", str(case), "-o", str(tmp_path / "rm.nc")],
+                 ["map", str(case), "-o", str(tmp_path / "m.nc")]):
+        assert main([*argv, "--plot", str(tmp_path / "p.png"), "--no-plot"]) == 2
+        assert "contradict" in capsys.readouterr().err
+    for argv in (["map", str(case)], ["response-map", str(case)]):
+        assert main([*argv, "-o", "/dev/null", "--resume"]) == 2
+        assert "--resume has no effect with -o /dev/null" in capsys.readouterr().err
+    assert main(["report", str(r), "-o", str(tmp_path / "r.pdf")]) == 1
+    err = capsys.readouterr().err
+    assert "a buffeting response at one position" in err and "response map" not in err
+    assert not list(tmp_path.glob("*.png")) and not (tmp_path / "m.nc").exists()

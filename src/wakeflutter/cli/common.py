@@ -92,6 +92,25 @@ def check_scheduler(address: str) -> None:
                          "port the scheduler listens on, 1-65535), e.g. tcp://127.0.0.1:8786")
 
 
+def add_no_plot(parser: argparse.ArgumentParser) -> None:
+    """``--no-plot`` beside a ``--plot``: no figure (refused together with ``--plot``)."""
+    parser.add_argument("--no-plot", action="store_true",
+                        help="do not draw a plot (refused with --plot)")
+
+
+def check_plot_options(args) -> None:
+    """``--plot`` with ``--no-plot`` contradict each other: a usage error, not a silence."""
+    if getattr(args, "no_plot", False) and args.plot is not None:
+        raise UsageError(f"--plot {args.plot} and --no-plot contradict each other; give one")
+
+
+def check_resume_output(args) -> None:
+    """``--resume`` into ``-o /dev/null``: nothing is kept to resume from, so no effect."""
+    if args.resume and args.output is not None and is_discard(args.output):
+        raise UsageError(f"--resume has no effect with -o {args.output} (a discarded output "
+                         "keeps no part files to resume from); drop --resume or give a file")
+
+
 def positive_float(text: str) -> float:
     """An argparse type: a finite number > 0."""
     v = finite_float(text)

@@ -14,7 +14,10 @@ from ..runner import run_map
 from .common import (
     RAW,
     add_debug,
+    add_no_plot,
     case_inputs,
+    check_plot_options,
+    check_resume_output,
     check_scheduler,
     checked_outputs,
     finite_float,
@@ -36,7 +39,7 @@ def add_command(sub) -> None:
     mp.add_argument("-o", "--output", default="map.nc", help="netCDF output (default map.nc)")
     mp.add_argument("--plot", metavar="PNG", nargs="?", const="map.png",
                     help="also draw the map (default map.png when given without a name)")
-    mp.add_argument("--no-plot", action="store_true", help="do not draw a plot")
+    add_no_plot(mp)
     mp.add_argument("--json", action="store_true", help="print the summary as JSON")
     mp.add_argument("--no-progress", action="store_true", help="no progress bar")
     where = mp.add_mutually_exclusive_group()
@@ -56,6 +59,8 @@ def add_command(sub) -> None:
 
 
 def cmd_map(args) -> int:
+    check_plot_options(args)
+    check_resume_output(args)
     if args.workers is not None and args.workers < 1:
         raise UsageError(f"--workers must be >= 1, got {args.workers}")
     if args.chunk_size is not None and args.chunk_size < 1:

@@ -13,7 +13,9 @@ from ..response import buffeting_response, write_response
 from .common import (
     RAW,
     add_debug,
+    add_no_plot,
     case_inputs,
+    check_plot_options,
     checked_outputs,
     finite_float,
     wind_speed,
@@ -38,6 +40,7 @@ def add_command(sub) -> None:
                     help="netCDF output (default response.nc)")
     rp.add_argument("--plot", metavar="PNG", nargs="?", const="response.png",
                     help="also plot (default response.png when given without a name)")
+    add_no_plot(rp)
     rp.add_argument("--json", action="store_true", help="print the RMS curve as JSON")
     rp.add_argument("--no-progress", action="store_true",
                     help="no progress bar (shown on a terminal otherwise)")
@@ -46,6 +49,7 @@ def add_command(sub) -> None:
 
 
 def cmd_response(args) -> int:
+    check_plot_options(args)
     with checked_outputs({"-o": args.output, "--plot": args.plot}, case_inputs(args.case),
                          netcdf=("-o",), figures=("--plot",)):
         ds = buffeting_response(args.case, args.x, args.y, speeds=args.speeds,

@@ -15,7 +15,16 @@ from ..plot.maps import check_plottable
 from ..plot.response import plot_response_map
 from ..response_map import RESPONSE_MAP_CHUNK
 from ..runner import run_response_map
-from .common import RAW, add_debug, case_inputs, checked_outputs, wind_speed
+from .common import (
+    RAW,
+    add_debug,
+    add_no_plot,
+    case_inputs,
+    check_plot_options,
+    check_resume_output,
+    checked_outputs,
+    wind_speed,
+)
 
 EXAMPLE = ("example:\n  wakeflutter response-map examples/subspan.toml --speeds 5 10 "
            "-o out/rms.nc --plot out/rms.png")
@@ -35,6 +44,7 @@ def add_command(sub) -> None:
                     help="netCDF output (default response_map.nc)")
     rp.add_argument("--plot", metavar="PNG", nargs="?", const="response_map.png",
                     help="also draw the map (default response_map.png without a name)")
+    add_no_plot(rp)
     rp.add_argument("--json", action="store_true", help="print the summary as JSON")
     rp.add_argument("--no-progress", action="store_true",
                     help="no progress bar (shown on a terminal otherwise)")
@@ -47,6 +57,8 @@ def add_command(sub) -> None:
 
 
 def cmd_response_map(args) -> int:
+    check_plot_options(args)
+    check_resume_output(args)
     if args.chunk_size is not None and args.chunk_size < 1:
         raise UsageError(f"--chunk-size must be >= 1, got {args.chunk_size}")
     if args.speeds is not None:

@@ -30,8 +30,10 @@ def read_map(path) -> xr.Dataset:
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise DataError(f"{p}: not a readable netCDF map ({first[:160]})") from None
     if "displacement_rms" in ds:
-        raise DataError(f"{p}: a response map (from `wakeflutter response-map`); expected a "
-                        "stability map (from `wakeflutter map`)")
+        # a response map has the map's (y, x); a response is one position against V0
+        what = ("a response map (from `wakeflutter response-map`)" if "x" in ds.dims
+                else "a buffeting response at one position (from `wakeflutter response`)")
+        raise DataError(f"{p}: {what}; expected a stability map (from `wakeflutter map`)")
     for v in ("critical_speed", "instability"):
         if v not in ds:
             raise DataError(f"{p}: no variable {v!r}: expected a wakeflutter map "
