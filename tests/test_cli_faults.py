@@ -313,3 +313,41 @@ def test_plot_and_resume_options_agree_across_commands(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "a buffeting response at one position" in err and "response map" not in err
     assert not list(tmp_path.glob("*.png")) and not (tmp_path / "m.nc").exists()
+
+
+# --- units: cm as --length-unit, d refused as ambiguous ----------------------------------
+
+def _unitless_csv(path: Path, scale: float, header: str = "x,y,u,v") -> Path:
+    """The Gaussian wake's φ on x = 2..8 D, |y| ≤ 3 D (D = 0.0281 m), lengths x D / scale."""
+    x, y = np.meshgrid(np.linspace(2.0, 8.0, 13), np.linspace(-3.0, 3.0, 13))
+    g = np.sqrt(1 / x) * np.exp(-math.log(2) * y * y / (0.0625 * x))
+    np.savetxt(path, np.column_stack([(x * 0.0281 / scale).ravel(), (y * 0.0281 / scale).ravel(),
+                                      (1 - g).ravel(), (0 * g).ravel()]),
+               delimiter=",", header=header, comments="")
+    return path
+
+
+def test_length_unit_cm_is_accepted_as_the_unit_error_says(tmp_path, capsys):
+    """The unit error listed cm as accepted, but --length-unit cm was refused. The field
+    read in cm must be the one read in m (same positions in D, to rounding)."""
+    opts = ["--diameter", "0.0281", "--reference-speed", "1"]
+    for name, scale, unit in (("m.csv", 1.0, "m"), ("cm.csv", 1e-2, "cm")):
+        src = _unitless_csv(tmp_path / name, scale)
+        assert main(["field", "import", str(src), *opts, "--length-unit", unit,
+                     "-o", str(tmp_path / f"{unit}.nc")]) == 0
+    m, cm = (xr.load_dataset(tmp_path / f"{u}.nc") for u in ("m", "cm"))
+    np.testing.assert_allclose(cm["x"].values, np.linspace(2.0, 8.0, 13), rtol=1e-12)
+    np.testing.assert_allclose(cm["x"].values, m["x"].values, rtol=1e-12)
+    np.testing.assert_allclose(cm["phi_x"].values, m["phi_x"].values, rtol=1e-12)
+
+
+def test_a_lower_case_d_length_unit_is_refused_as_ambiguous(tmp_path, capsys):
+    """A header x [d] was read as D; d is the day (or a typo): refused as ambiguous like
+    the other wrong-case symbols (MM, M), exit 1; x [D] is read."""
+    opts = ["--diameter", "0.0281", "--reference-speed", "1"]
+    bad = _unitless_csv(tmp_path / "d.csv", 0.0281, "x [d],y [d],u,v")
+    assert main(["field", "info", str(bad), *opts]) == 1
+    err = capsys.readouterr().err
+    assert "length unit 'd' is ambiguous" in err and "D the diameter" in err
+    good = _unitless_csv(tmp_path / "D.csv", 0.0281, "x [D],y [D],u,v")
+    assert main(["field", "info", str(good), *opts]) == 0

@@ -78,7 +78,7 @@ SCHEMA: dict[str, dict[str, Key] | Key] = {
         "angle": Key(number()),
         "diameter": Key(positive(), doc="m, of the wake-making body"),
         "origin": Key(origin),
-        "length_unit": Key(string(("m", "mm", "D"))),
+        "length_unit": Key(string(("m", "mm", "cm", "D"))),
         "reference_speed": Key(lambda w, v: v if v == "auto" else positive()(w, v)),
         "x_variable": Key(string()),
         "y_variable": Key(string()),

@@ -33,7 +33,7 @@ FORMATS = """input formats:
                                scattered points; CF standard names or --u-variable ...
   CSV / whitespace text        one point per row: x, y, u, v columns (header names)
   OpenFOAM case folder         sampled sets or a time folder's vector field (--field-name)
-lengths in m, mm or D (--length-unit), velocities in m/s (--reference-speed) or over V0"""
+lengths in m, mm, cm or D (--length-unit), velocities in m/s (--reference-speed) or over V0"""
 
 
 EXAMPLES = {
@@ -99,7 +99,7 @@ def _field_options(p) -> None:
     p.add_argument("--diameter", type=finite_float, help="D [m] of the wake-making body")
     p.add_argument("--origin", type=finite_float, nargs=2, metavar=("X", "Y"),
                    help="body centre in source coordinates")
-    p.add_argument("--length-unit", choices=("m", "mm", "D"), help="unit of the coordinates")
+    p.add_argument("--length-unit", choices=("m", "mm", "cm", "D"), help="unit of the coordinates")
     p.add_argument("--reference-speed", help="V0 [m/s], or 'auto'")
     p.add_argument("--x-variable", metavar="NAME",
                    help="name of the streamwise coordinate (default: found by name/axis)")

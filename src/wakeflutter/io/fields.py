@@ -54,7 +54,7 @@ def read_field(path, **options) -> xr.Dataset:
         file does not say it).
     origin : (float, float), optional
         Centre of the body in source coordinates (source length units); default (0, 0).
-    length_unit : {"m", "mm", "D"}, optional
+    length_unit : {"m", "mm", "cm", "D"}, optional
         Unit of the source coordinates when the file does not say it.
     reference_speed : float or "auto", optional
         V0 [m s-1] to turn velocities into φ; "auto" estimates it from the outer edge of

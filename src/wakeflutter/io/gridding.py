@@ -112,7 +112,7 @@ def _length_scale(unit, *, diameter, where):
         unit = "m" if diameter is not None else None
     if unit is None:
         raise FieldError(f"{where}: the coordinates carry no unit; give length_unit "
-                         "(m, mm or D) and, for m or mm, diameter [m]")
+                         "(m, mm, cm or D) and, for m, mm or cm, diameter [m]")
     metres = LENGTH_UNITS[length_key(unit, where)]
     if metres is None:
         return 1.0, diameter

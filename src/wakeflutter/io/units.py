@@ -7,7 +7,7 @@ from ..errors import FieldError
 #: metres per unit of the coordinates (None: already in D), by the symbols as written
 LENGTH_UNITS = {"m": 1.0, "metre": 1.0, "meter": 1.0, "meters": 1.0, "metres": 1.0,
                 "mm": 1e-3, "millimetre": 1e-3, "millimeter": 1e-3, "cm": 1e-2, "D": None,
-                "d": None, "diameter": None, "diameters": None, "1": None}
+                "diameter": None, "diameters": None, "1": None}
 #: m s-1 per unit of the velocities (None: already φ)
 SPEED_UNITS = {"m s-1": 1.0, "m/s": 1.0, "m s^-1": 1.0, "ms-1": 1.0, "m.s-1": 1.0,
                "mm/s": 1e-3, "mm s-1": 1e-3, "cm/s": 1e-2, "1": None, "": None, "-": None,
@@ -26,12 +26,13 @@ _SPEED_ACCEPTED = "m/s, m s-1, mm/s, cm/s, 1 for φ (or metres per second, ...)"
 
 def length_key(unit, where) -> str:
     """The key of :data:`LENGTH_UNITS` of a length unit as a file or option writes it:
-    the symbols as SI writes them (m, mm, cm; D or d), or the unit's name in any case and
-    number (Millimetres, METERS). A symbol in another case (M, MM, CM, Mm) is refused:
+    the symbols as SI writes them (m, mm, cm; D), or the unit's name in any case and
+    number (Millimetres, METERS). A symbol in another case (M, MM, CM, Mm, d) is refused:
     SI symbols are case-sensitive (M is mega, m metre), so MM could be millimetres or
     megametres; an unknown unit is refused too, listing what is accepted."""
     return _unit_key(unit, where, "length", LENGTH_UNITS, _LENGTH_WORDS, _LENGTH_ACCEPTED,
-                     "M is mega, m metre; MM could be millimetres or megametres")
+                     "M is mega, m metre; MM could be millimetres or megametres; d is the "
+                     "day, D the diameter")
 
 
 def speed_key(unit, where) -> str:
@@ -52,7 +53,7 @@ def _unit_key(unit, where, kind, symbols, words, accepted, why) -> str:
     spelled = " ".join(text.lower().split())
     if spelled in words:
         return words[spelled]
-    if text.lower() in symbols:
+    if text.lower() in {k.lower() for k in symbols}:
         raise FieldError(f"{where}: {kind} unit '{unit}' is ambiguous (unit symbols are "
                          f"case-sensitive: {why}); write it as one of {accepted}")
     raise FieldError(f"{where}: unknown {kind} unit '{unit}' (expected one of {accepted})")
