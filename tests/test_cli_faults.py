@@ -12,9 +12,12 @@ import numpy as np
 import pytest
 import xarray as xr
 
+from wakeflutter import analyze_point
 from wakeflutter.case import load_case
 from wakeflutter.cli.main import main
+from wakeflutter.core.fields import CircularForceField, GaussianWake
 from wakeflutter.errors import CaseError
+from wakeflutter.io.fields import sample_force_field
 from wakeflutter.response_map import response_map_speeds
 from wakeflutter.simulate import simulate
 
@@ -351,3 +354,29 @@ def test_a_lower_case_d_length_unit_is_refused_as_ambiguous(tmp_path, capsys):
     assert "length unit 'd' is ambiguous" in err and "D the diameter" in err
     good = _unitless_csv(tmp_path / "D.csv", 0.0281, "x [D],y [D],u,v")
     assert main(["field", "info", str(good), *opts]) == 0
+
+
+# --- a force field in mm -----------------------------------------------------------------
+
+def test_a_force_field_in_mm_is_read_with_the_study_diameter(tmp_path):
+    """A force-field file whose x, y state mm was refused with "length_unit = 'D' was
+    given" though the case gives none (the route forced D). Its coordinates are now divided
+    by the study's D ([field] diameter, else the conductor's), as the field readers do: the
+    same data in D and in mm give the same onset (to the rounding of the coordinates)."""
+    forces = CircularForceField(GaussianWake(1.0), 1.0)
+    x, y = np.linspace(2.0, 14.0, 61), np.linspace(-4.0, 4.0, 41)
+    in_d = sample_force_field(forces, x, y, diameter=0.0281)
+    in_d.to_netcdf(tmp_path / "ff_D.nc")
+    in_mm = in_d.assign_coords(x=("x", x * 28.1, {"units": "mm"}),
+                               y=("y", y * 28.1, {"units": "mm"}))
+    in_mm.to_netcdf(tmp_path / "ff_mm.nc")
+    base = SECTION_CASE.format(field='model = "gaussian-wake"\ndrag_coefficient = 1.0') \
+        .replace("[map]\n", '[map]\nroute = "force-field"\nforce_field = "{ff}"\n')
+    results = {}
+    for name in ("ff_D.nc", "ff_mm.nc"):
+        case = _write(tmp_path / f"{name}.toml", base.replace("{ff}", name))
+        results[name] = analyze_point(case, 8.0, -1.0)
+    assert results["ff_D.nc"].critical_speed is not None
+    assert results["ff_mm.nc"].critical_speed == pytest.approx(
+        results["ff_D.nc"].critical_speed, rel=1e-9)
+    assert results["ff_mm.nc"].instability == results["ff_D.nc"].instability

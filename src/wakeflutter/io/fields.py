@@ -119,6 +119,27 @@ def open_field(path_or_dataset, **options) -> InterpolatedField:
     return InterpolatedField(ds, smoothing=smoothing, source=source, variables=variables)
 
 
+def open_force_field(path, diameter: float) -> InterpolatedField:
+    """The force coefficients of the force-field route (``drag_coefficient``,
+    ``lift_coefficient`` on x, y): coordinates in D, or, where a netCDF file's x states a
+    length (m, mm, cm), divided by ``diameter`` [m] of the wake-making body (the study's D:
+    ``[field] diameter``, else the conductor's), as the field readers do."""
+    opts = {"u_variable": "drag_coefficient", "v_variable": "lift_coefficient",
+            "reference_speed": 1.0, "check": False}
+    if LENGTH_UNITS.get(_stated_x_unit(path)) is not None:
+        return open_field(path, diameter=diameter, **opts)
+    return open_field(path, length_unit="D", **opts)
+
+
+def _stated_x_unit(path) -> str | None:
+    """The units attribute of a netCDF file's x (None for other files or none stated)."""
+    try:
+        with xr.open_dataset(path) as raw:
+            return str(raw["x"].attrs["units"]).strip() if "x" in raw.variables else None
+    except (OSError, ValueError, KeyError):
+        return None
+
+
 def write_field(ds: xr.Dataset, path) -> Path:
     """Write a canonical field to netCDF-4 with compression, atomically."""
     path = Path(path)

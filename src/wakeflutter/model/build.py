@@ -25,7 +25,7 @@ from ..core.sections import SECTION_MODELS, Circular, Section
 from ..core.structure import Structure, from_matrices, spring_supported
 from ..errors import CaseError, FieldError, ParameterError
 from ..io.coefficients import read_coefficients
-from ..io.fields import HALF_VARIABLES, open_field
+from ..io.fields import HALF_VARIABLES, open_field, open_force_field
 from .span import SpanModel, build_span, plane_modes_of
 
 
@@ -276,12 +276,14 @@ def wake_bodies(case: Case) -> list[tuple[float, float]]:
             if "file" in e or e.get("model") == "gaussian-wake"]
 
 
-def build_forces(case: Case):
-    """The force-coefficient field of the force-field route (``[map] force_field``)."""
+def build_forces(case: Case, wake_diameter: float | None = None):
+    """The force-coefficient field of the force-field route (``[map] force_field``): in D,
+    or in m, mm, cm (netCDF) divided by the study's D, ``wake_diameter`` [m] (default that
+    of :func:`build_field`: ``[field] diameter``, else the conductor's)."""
     path = case.resolve(case["map"]["force_field"])
-    interp = open_field(path, u_variable="drag_coefficient", v_variable="lift_coefficient",
-                        length_unit="D", reference_speed=1.0, check=False)
-    return ForceCoefficientField(interp)
+    if wake_diameter is None:
+        wake_diameter = build_field(case)[1]
+    return ForceCoefficientField(open_force_field(path, wake_diameter))
 
 
 def build_model(case) -> Model:
@@ -290,7 +292,7 @@ def build_model(case) -> Model:
     fld, wake_d = build_field(case)
     c = case.conductor
     route = case["map"]["route"]
-    forces = build_forces(case) if route == "force-field" else None
+    forces = build_forces(case, wake_d) if route == "force-field" else None
     structure = build_structure(case)
     if route == "force-field" and "t" in structure.dofs:
         raise CaseError(f"{case.source}: the force-field route gives no moment; use "
