@@ -11,7 +11,9 @@ from ..response import buffeting_response, write_response
 from .common import (
     RAW,
     add_debug,
+    add_no_plot,
     case_inputs,
+    check_plot_options,
     checked_outputs,
     finite_float,
     json_text,
@@ -37,6 +39,7 @@ def add_command(sub) -> None:
                     help="netCDF output (default response.nc)")
     rp.add_argument("--plot", metavar="PNG", nargs="?", const="response.png",
                     help="also plot (default response.png when given without a name)")
+    add_no_plot(rp)
     rp.add_argument("--json", action="store_true", help="print the RMS curve as JSON")
     rp.add_argument("--no-progress", action="store_true",
                     help="no progress bar (shown on a terminal otherwise)")
@@ -45,6 +48,7 @@ def add_command(sub) -> None:
 
 
 def cmd_response(args) -> int:
+    check_plot_options(args)
     with checked_outputs({"-o": args.output, "--plot": args.plot}, case_inputs(args.case),
                          netcdf=("-o",), figures=("--plot",)):
         ds = buffeting_response(args.case, args.x, args.y, speeds=args.speeds,
@@ -70,8 +74,10 @@ def cmd_response(args) -> int:
     print("speed [m/s]  " + "  ".join(f"RMS {c} / D" for c in comps))
     for i, v in enumerate(ds["speed"].values):
         vals = ds["displacement_rms"].values[i] / d
+        # the verdict is the file's `stable`, never read from a missing value
+        missing = "  unstable" if not ds["stable"].values[i] else "        -"
         print(f"{v:10.4g}  " + "  ".join(
-            ("  unstable" if not np.isfinite(x) else f"{x:10.4g}") for x in vals))
+            (missing if not np.isfinite(x) else f"{x:10.4g}") for x in vals))
     print(f"response         {Path(args.output).resolve()}")
     if args.plot:
         print(f"plot             {Path(args.plot).resolve()}")

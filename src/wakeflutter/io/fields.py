@@ -54,7 +54,7 @@ def read_field(path, **options) -> xr.Dataset:
         file does not say it).
     origin : (float, float), optional
         Centre of the body in source coordinates (source length units); default (0, 0).
-    length_unit : {"m", "mm", "D"}, optional
+    length_unit : {"m", "mm", "cm", "D"}, optional
         Unit of the source coordinates when the file does not say it.
     reference_speed : float or "auto", optional
         V0 [m s-1] to turn velocities into φ; "auto" estimates it from the outer edge of
@@ -117,6 +117,27 @@ def open_field(path_or_dataset, **options) -> InterpolatedField:
         ds = read_field(path_or_dataset, **options)
         source = str(path_or_dataset)
     return InterpolatedField(ds, smoothing=smoothing, source=source, variables=variables)
+
+
+def open_force_field(path, diameter: float) -> InterpolatedField:
+    """The force coefficients of the force-field route (``drag_coefficient``,
+    ``lift_coefficient`` on x, y): coordinates in D, or, where a netCDF file's x states a
+    length (m, mm, cm), divided by ``diameter`` [m] of the wake-making body (the study's D:
+    ``[field] diameter``, else the conductor's), as the field readers do."""
+    opts = {"u_variable": "drag_coefficient", "v_variable": "lift_coefficient",
+            "check": False}
+    if LENGTH_UNITS.get(_stated_x_unit(path)) is not None:
+        return open_field(path, diameter=diameter, **opts)
+    return open_field(path, length_unit="D", **opts)
+
+
+def _stated_x_unit(path) -> str | None:
+    """The units attribute of a netCDF file's x (None for other files or none stated)."""
+    try:
+        with xr.open_dataset(path) as raw:
+            return str(raw["x"].attrs["units"]).strip() if "x" in raw.variables else None
+    except (OSError, ValueError, KeyError):
+        return None
 
 
 def write_field(ds: xr.Dataset, path) -> Path:
