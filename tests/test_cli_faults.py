@@ -370,8 +370,10 @@ def test_a_force_field_in_mm_is_read_with_the_study_diameter(tmp_path):
     in_mm = in_d.assign_coords(x=("x", x * 28.1, {"units": "mm"}),
                                y=("y", y * 28.1, {"units": "mm"}))
     in_mm.to_netcdf(tmp_path / "ff_mm.nc")
+    # the force-field route refuses the section's own drag_coefficient (it has no effect)
     base = SECTION_CASE.format(field='model = "gaussian-wake"\ndrag_coefficient = 1.0') \
-        .replace("[map]\n", '[map]\nroute = "force-field"\nforce_field = "{ff}"\n')
+        .replace("[map]\n", '[map]\nroute = "force-field"\nforce_field = "{ff}"\n') \
+        .replace("axis_angle = 10.0\ndrag_coefficient = 1.0\n", "axis_angle = 10.0\n")
     results = {}
     for name in ("ff_D.nc", "ff_mm.nc"):
         case = _write(tmp_path / f"{name}.toml", base.replace("{ff}", name))
