@@ -118,11 +118,12 @@ def test_all_formats_give_the_same_field(tmp_path):
 
 
 def test_scattered_points_are_regridded_within_linear_error(tmp_path):
-    """Scattered samples (4000 random points, mean spacing 0.09 D) are linearly regridded.
-    Linear interpolation on a triangle of edge h errs by at most h²/8 · max|φ''|; the
+    """Scattered samples (4000 random points, mean spacing 0.09 D) are regridded.
+    Even linear interpolation on a triangle of edge h errs by at most h²/8 · max|φ''|; the
     Delaunay triangles of a random scatter have edges up to ≈ 0.2 D and the wake has
-    |∂²φx/∂y²| ≤ 1.4 per D² at x = 5 D, so the bound is ≈ 7e-3: we assert 1e-2 on values
-    (and nothing about gradients, which linear regridding degrades to O(h))."""
+    |∂²φx/∂y²| ≤ 1.4 per D² at x = 5 D, so that bound is ≈ 7e-3: we assert 1e-2 on values,
+    which the local cubic regridding meets a fortiori (its orders, and its gradients, are
+    tested in tests/test_regrid_accuracy.py)."""
     n = 4000
     x = RNG.uniform(4.0, 12.0, n)
     y = RNG.uniform(-2.0, 2.0, n)

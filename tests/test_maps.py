@@ -193,11 +193,15 @@ def test_packaged_wake_is_the_data_file():
 
 def test_openfoam_csv_and_case_folder_agree():
     """The OpenFOAM example from its own CSV sample (OpenFOAM's cellPoint interpolation)
-    and from the case folder (cell centres, linearly regridded here) differ by the two
-    interpolations only. Measured: RMS 4.6e-4 in φx over the whole sample; max 1.5e-3 from
-    x = 3 D on; 1.8e-2 on the sample's upstream edge x = 2 D, where the regridded cloud
-    ends and the near wake is steepest. Asserted: RMS < 1e-3 and, from 3 D on, max < 3e-3
-    (under 1 % of the deficit) — numbers from this data, not tolerances to make it pass."""
+    and from the case folder (cell centres, regridded here by local cubic least squares)
+    differ by the two interpolations only. Measured: RMS 5.5e-4 in φx over the whole
+    sample; max 2.0e-3 from x = 3 D on (8.3e-4 in φy); 2.0e-2 on the sample's upstream
+    edge x = 2 D, where the regridded cloud ends and the near wake is steepest (with the
+    earlier linear regridding: 4.6e-4, 1.5e-3, 5.6e-4 and 1.8e-2 — the reference is
+    itself OpenFOAM's cell-to-point interpolation, not the exact field, so these say the
+    two routes agree, not which is nearer the truth). Asserted: RMS < 1e-3 and, from 3 D
+    on, max < 3e-3 (under 1 % of the deficit) — numbers from this data, not tolerances to
+    make it pass."""
     from pathlib import Path
 
     root = Path(__file__).parents[1] / "data" / "openfoam_cylinder_re100"

@@ -26,13 +26,13 @@ from .gridding import (  # noqa: F401  (public names kept here)
     canonical_field,
     check_wake,
     points_to_field,
-    regrid,
     sample_force_field,
 )
 from .interpolate import InterpolatedField
 from .readers import read as _read
 from .readers.netcdf import read_netcdf_field  # noqa: F401
 from .readers.text import read_text_field  # noqa: F401
+from .regrid import regrid  # noqa: F401  (public name kept here)
 
 #: the two half-window mean fields a ``--time-mean`` import writes (io/statistics.py)
 HALF_VARIABLES = ("phi_x_half1", "phi_y_half1", "phi_x_half2", "phi_y_half2")

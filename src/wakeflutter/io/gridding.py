@@ -18,7 +18,7 @@ from .._version import __version__
 from ..errors import FieldError
 from .cf import history_line as cf_history_line
 from .gaps import FILL_METHOD, fill_small_gaps
-from .regrid import checked_region, checked_spacing, regrid
+from .regrid import checked_region, checked_spacing, regrid_attrs, regrid_with_error
 from .units import LENGTH_UNITS, SPEED_UNITS, length_key, speed_key  # noqa: F401
 
 # wake sanity: outside these φx is not a wake of a body in a free stream
@@ -403,8 +403,10 @@ def points_to_field(x, y, u, v, *, where, diameter=None, origin=None, length_uni
             ky = (ys >= y0 - 1e-9 * abs(y1 - y0)) & (ys <= y1 + 1e-9 * abs(y1 - y0))
             xs, ys, gpx, gpy = xs[kx], ys[ky], gpx[np.ix_(ky, kx)], gpy[np.ix_(ky, kx)]
     else:
-        xs, ys, gpx, gpy = regrid(xd, yd, px, py, spacing=spacing, region=region, where=where)
+        xs, ys, gpx, gpy, err = regrid_with_error(xd, yd, px, py, spacing=spacing,
+                                                  region=region, where=where)
         extra["regridded_from_points"] = int(x.size)
+        extra.update(regrid_attrs(err))
     ds = canonical_field(xs, ys, gpx, gpy, diameter=diameter, reference_speed=rs, origin=org,
                          source=where)
     if flow_direction:

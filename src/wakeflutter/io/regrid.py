@@ -58,23 +58,113 @@ def _nodes(a0, a1, h):
     return np.minimum(nodes, a1)
 
 
-def regrid(x, y, px, py, *, spacing=None, region=None, where=""):
-    """Linear interpolation of scattered samples onto a regular grid [D].
+#: nearest samples in each local fit (a cubic has 10 coefficients); a fit that is ill-posed
+#: with them is made again with twice as many (cells stretched 3:1 put 20 samples on 3 rows)
+FIT_SAMPLES = 20
+#: a fit whose weighted design matrix has a smaller singular-value ratio is ill-posed (its
+#: samples on three lines or fewer): that node is interpolated by Clough–Tocher instead
+POISED = 1e-6
+#: samples held out for the regridding error estimate at most
+HELD_OUT = 2000
+#: nodes fitted at a time (the design matrices of a chunk are 20000 x 20 x 10 numbers)
+_CHUNK = 20000
 
-    The data's own spacing is the median distance from a sample to its 4th nearest
-    neighbour (h on a regular grid, ≈ 1.1/√density for random scatter); it is the default
-    grid spacing, and grid nodes farther than 1.5 times it from every sample are left
-    missing, never invented. The grid's size is checked before it is made.
+
+def _cubic_design(d, dx, dy):
+    """Weighted design matrices (m, k, 10) of a cubic in the local coordinates scaled by
+    the fit's radius, and the (square roots of the) weights (m, k, 1)."""
+    r = d[:, -1:] * (1.0 + 1e-4)
+    sx, sy = dx / r, dy / r
+    design = np.stack([np.ones_like(sx), sx, sy, sx * sx, sx * sy, sy * sy, sx**3,
+                       sx * sx * sy, sx * sy * sy, sy**3], axis=-1)
+    # the weight grows without bound as a sample nears the node (1/d): the fit then
+    # passes through a sample on the node (interpolating moving least squares)
+    w = ((1.0 - (d / r) ** 2) ** 2 / np.maximum(d / r, 1e-6))[..., None]
+    return design * w, w
+
+
+def local_cubic(pts, vals, nodes, tree, *, skip_self=False, samples=FIT_SAMPLES):
+    """Values [same units as ``vals``] at ``nodes`` of the weighted least-squares cubic
+    through each node's ``samples`` nearest samples, and whether each fit was well posed
+    (a bool per node).
+
+    The residuals are weighted by ((1 − (d/r)²)² r/d)²: zero at the fit's radius r (the
+    farthest sample), without bound at a sample (to 1e-6 r), which the fit then passes
+    through.
+    For a smooth field the value errs by O(h⁴) and the gradient by O(h³) (h the samples'
+    spacing), as for any local polynomial fit of degree 3 on a well-poised neighbourhood.
+    ``skip_self``: the nearest sample is the node itself and is left out (leave-one-out).
     """
-    from scipy.interpolate import LinearNDInterpolator
-    from scipy.spatial import cKDTree
+    k = samples + int(skip_self)
+    out = np.full((nodes.shape[0], vals.shape[1]), np.nan)
+    poised = np.zeros(nodes.shape[0], dtype=bool)
+    for s in range(0, nodes.shape[0], _CHUNK):
+        q = nodes[s:s + _CHUNK]
+        d, i = tree.query(q, k=k)
+        if skip_self:
+            d, i = d[:, 1:], i[:, 1:]
+        aw, w = _cubic_design(d, pts[i, 0] - q[:, None, 0], pts[i, 1] - q[:, None, 1])
+        u, sv, vt = np.linalg.svd(aw, full_matrices=False)
+        good = sv[:, -1] > POISED * sv[:, 0]
+        rhs = np.einsum("mkj,mkv->mjv", u, w * vals[i])            # U^T (w v)
+        # the constant coefficient: row 0 of V S^-1 U^T (w v)
+        out[s:s + _CHUNK] = np.einsum("mj,mjv->mv", vt[:, :, 0] / sv, rhs)
+        poised[s:s + _CHUNK] = good
+    return out, poised
+
+
+def _fit(pts, vals, nodes, tree, skip_self=False):
+    """:func:`local_cubic`, made again with twice the samples where it is ill-posed."""
+    out, poised = local_cubic(pts, vals, nodes, tree, skip_self=skip_self)
+    if not poised.all() and pts.shape[0] > 2 * FIT_SAMPLES + 1:
+        out[~poised], poised[~poised] = local_cubic(pts, vals, nodes[~poised], tree,
+                                                    skip_self=skip_self,
+                                                    samples=2 * FIT_SAMPLES)
+    return out, poised
+
+
+def regrid(x, y, px, py, *, spacing=None, region=None, where=""):
+    """Scattered samples onto a regular grid [D]: (xs, ys, px, py) of
+    :func:`regrid_with_error`, without its error estimate."""
+    return regrid_with_error(x, y, px, py, spacing=spacing, region=region, where=where)[:4]
+
+
+def regrid_with_error(x, y, px, py, *, spacing=None, region=None, where=""):
+    """Local cubic least-squares interpolation of scattered samples onto a regular grid [D],
+    with a leave-one-out estimate of its error.
+
+    Each node's value is that of the weighted cubic fitted to its :data:`FIT_SAMPLES`
+    nearest samples (:func:`local_cubic`): the map's stiffness is made of gradients of φ,
+    which a linear (Delaunay) interpolant makes piecewise constant with O(h) errors,
+    whereas the cubic's node values err by O(h⁴), so the grid spline's gradients by
+    O(h³). A fit that is ill-posed (its samples on three lines or fewer: a stretched
+    mesh) is made again through twice as many samples, and a node where that is still
+    ill-posed is interpolated by Clough–Tocher (C1, gradients first order). Nodes
+    outside the samples' convex hull, or farther than 1.5 times the data's own spacing
+    from every sample, are left missing, never invented. The data's own spacing is the
+    median distance from a sample to its 4th nearest neighbour (h on a regular grid,
+    ≈ 1.1/√density for random scatter); it is the default grid spacing. The grid's size
+    is checked before it is made.
+
+    Returns
+    -------
+    xs, ys, px, py, error
+        The nodes [D], the values on (ys, xs), and a dict: ``samples`` held out,
+        ``rms`` and ``max`` of |Δφ| between each held-out sample and the fit through its
+        neighbours without it (the value error of the regridding at a sample's distance
+        from the others, data noise included), ``ill_posed_nodes``.
+    """
+    from scipy.interpolate import CloughTocher2DInterpolator
+    from scipy.spatial import Delaunay, cKDTree
 
     steps = checked_spacing(spacing, where)
     window = checked_region(region, where)
     ok = np.isfinite(px) & np.isfinite(py)
     pts = np.column_stack([x[ok], y[ok]])
-    if pts.shape[0] < 16:
-        raise FieldError(f"{where}: only {pts.shape[0]} finite samples to regrid")
+    if pts.shape[0] <= FIT_SAMPLES:
+        raise FieldError(f"{where}: only {pts.shape[0]} finite samples to regrid (the local "
+                         f"fits need at least {FIT_SAMPLES + 1})")
+    vals = np.column_stack([px[ok], py[ok]])
     tree = cKDTree(pts)
     nn, _ = tree.query(pts, k=5)
     own = float(np.median(nn[:, 4]))
@@ -87,9 +177,43 @@ def regrid(x, y, px, py, *, spacing=None, region=None, where=""):
                          "a coarser spacing")
     xs, ys = _nodes(x0, x1, dx), _nodes(y0, y1, dy)
     gx, gy = np.meshgrid(xs, ys)
-    interp = LinearNDInterpolator(pts, np.column_stack([px[ok], py[ok]]))
-    vals = interp(gx, gy)
-    dist, _ = tree.query(np.column_stack([gx.ravel(), gy.ravel()]))
-    far = (dist > 1.5 * own).reshape(gx.shape)
-    vals[far] = np.nan
-    return xs, ys, vals[..., 0], vals[..., 1]
+    nodes = np.column_stack([gx.ravel(), gy.ravel()])
+    hull = Delaunay(pts)
+    dist, _ = tree.query(nodes)
+    keep = np.flatnonzero((hull.find_simplex(nodes) >= 0) & (dist <= 1.5 * own))
+    out = np.full((nodes.shape[0], 2), np.nan)
+    out[keep], poised = _fit(pts, vals, nodes[keep], tree)
+    if not poised.all():
+        ct = CloughTocher2DInterpolator(hull, vals)
+        out[keep[~poised]] = ct(nodes[keep[~poised]])
+    out = out.reshape(gx.shape + (2,))
+    return xs, ys, out[..., 0], out[..., 1], _held_out_error(pts, vals, tree, window) | {
+        "ill_posed_nodes": int((~poised).sum())}
+
+
+def _held_out_error(pts, vals, tree, window) -> dict:
+    """Leave-one-out error of the local cubic at up to :data:`HELD_OUT` samples inside
+    the window, chosen evenly through the samples' order (reproducible)."""
+    inside = np.ones(pts.shape[0], dtype=bool) if window is None else (
+        (pts[:, 0] >= window[0]) & (pts[:, 0] <= window[1]) & (pts[:, 1] >= window[2])
+        & (pts[:, 1] <= window[3]))
+    idx = np.flatnonzero(inside)
+    idx = idx[np.linspace(0, idx.size - 1, min(HELD_OUT, idx.size)).astype(int)] \
+        if idx.size else idx
+    fit, poised = _fit(pts, vals, pts[idx], tree, skip_self=True)
+    err = np.hypot(*(fit - vals[idx]).T)[poised]
+    return {"samples": int(err.size),
+            "rms": float(np.sqrt(np.mean(err**2))) if err.size else np.nan,
+            "max": float(err.max()) if err.size else np.nan}
+
+
+def regrid_attrs(error: dict) -> dict:
+    """The attributes a regridded field carries: the method and the held-out error."""
+    return {"regrid_method": f"local cubic least squares through the {FIT_SAMPLES} nearest "
+                             f"samples ({2 * FIT_SAMPLES} where ill-posed, then "
+                             "Clough-Tocher)",
+            "regrid_error_rms": error["rms"], "regrid_error_max": error["max"],
+            "regrid_error_samples": error["samples"],
+            "regrid_error_comment": "|delta phi| between held-out samples and the fit "
+                                    "through their neighbours (leave-one-out)",
+            "regrid_ill_posed_nodes": error["ill_posed_nodes"]}

@@ -54,11 +54,20 @@ def field_report(ds: xr.Dataset, source: str = "") -> dict:
         "fill_method": str(ds.attrs.get("fill_method", "")),
         "diameter": float(ds.attrs.get("diameter", np.nan)),
         "reference_speed": float(ds.attrs.get("reference_speed", np.nan)),
+        "regridded_from_points": int(ds.attrs.get("regridded_from_points", 0)),
+        "regrid_error_rms": float(ds.attrs.get("regrid_error_rms", np.nan)),
+        "regrid_error_max": float(ds.attrs.get("regrid_error_max", np.nan)),
+        "regrid_error_samples": int(ds.attrs.get("regrid_error_samples", 0)),
     }
 
 
 def format_report(r: dict) -> str:
     """Readable lines of :func:`field_report`."""
+    regridded = [] if not r.get("regridded_from_points") else [
+        f"regridded        from {r['regridded_from_points']} points (local cubic); "
+        + (f"|d phi| at {r['regrid_error_samples']} held-out samples: rms "
+           f"{r['regrid_error_rms']:.2g}, max {r['regrid_error_max']:.2g}"
+           if r.get("regrid_error_samples") else "error not estimated")]
     return "\n".join([
         f"field            {r['source']}",
         f"format           {r['format'] or 'canonical dataset'}"
@@ -83,6 +92,7 @@ def format_report(r: dict) -> str:
         f"{r['gradient_rms']:.3g} per D)",
         f"diameter         {_known(r['diameter'], 'm')}, reference speed "
         f"{_known(r['reference_speed'], 'm/s')}",
+        *regridded,
     ])
 
 
