@@ -62,9 +62,9 @@ def test_compare_same_grid(tmp_path, capsys):
     assert (tmp_path / "cmp.png").stat().st_size > 20000
 
 
-def test_compare_interpolates_a_finer_map(tmp_path):
-    """B on a grid twice as fine holds every position of A: interpolated there, B's values
-    are B's own (selected with numpy by index)."""
+def test_compare_takes_a_finer_map_at_a_s_nodes(tmp_path):
+    """B on a grid twice as fine holds every position of A: B's own values there (selected
+    with numpy by index), nothing interpolated."""
     from wakeflutter.compare import compare_maps
 
     a = small_case(tmp_path, "a", 0.005, nx=11, ny=15)
@@ -73,10 +73,55 @@ def test_compare_interpolates_a_finer_map(tmp_path):
         c = compare_maps(da.load(), db.load())
         vb = db["critical_speed"].values[::2, ::2]
         kb = db["instability"].values[::2, ::2]
-        np.testing.assert_allclose(c["speed_difference"].values,
-                                   vb - da["critical_speed"].values, rtol=1e-12)
+        np.testing.assert_array_equal(c["speed_difference"].values,
+                                      vb - da["critical_speed"].values)
         np.testing.assert_array_equal(c["instability_b"].values, kb)
-        assert "interpolated" in c.attrs["comparison_note"]
+        assert "nothing interpolated" in c.attrs["comparison_note"]
+
+
+def test_compare_refuses_a_grid_offset_by_half_a_spacing(tmp_path, capsys):
+    """The same case on a grid offset by half a spacing (x 3, 5, .. 25 against 4, 6, .. 24)
+    does not hold A's positions: refused (exit 2, one line saying what to do), never
+    interpolated (which reported a 6 % change of the lowest critical speed and 33 kind
+    changes for the attack's analytic case)."""
+    a = small_case(tmp_path, "a", 0.005)
+    text = (tmp_path / "a.toml").read_text().replace("start = 4, stop = 24, num = 11",
+                                                     "start = 3, stop = 25, num = 12")
+    (tmp_path / "s.toml").write_text(text)
+    assert main(["map", str(tmp_path / "s.toml"), "-o", str(tmp_path / "s.nc"),
+                 "--no-plot"]) == 0
+    capsys.readouterr()
+    assert main(["compare", str(a), str(tmp_path / "s.nc"), "-o",
+                 str(tmp_path / "c.nc")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1
+    assert "does not hold A's positions: 11 of 11 x values" in err
+    assert "first x = 4 D, 1 D from B's nearest" in err and "Map B on A's grid" in err
+    assert not (tmp_path / "c.nc").exists()
+
+
+def test_compare_matches_grids_equal_to_rounding(tmp_path):
+    """Grids that differ by 1e-14 (arange against linspace) are the same grid, and a finer
+    grid off by 1e-14 still holds A's nodes: every position is compared (xarray's exact
+    alignment would have matched almost none)."""
+    from wakeflutter.compare import compare_maps
+
+    a = small_case(tmp_path, "a", 0.005, nx=11, ny=15)
+    b = small_case(tmp_path, "b", 0.02, nx=21, ny=29)
+    with xr.open_dataset(a) as da, xr.open_dataset(b) as db:
+        da, db = da.load(), db.load()
+    exact = compare_maps(da, db)
+    off = db.assign_coords(x=db.x.values * (1 + 1e-14) + 1e-14, y=db.y.values + 1e-14)
+    assert not np.array_equal(off.x.values[::2], da.x.values)
+    got = compare_maps(da, off)
+    np.testing.assert_array_equal(got["speed_difference"].values,
+                                  exact["speed_difference"].values)
+    assert got.attrs["positions"] == da["critical_speed"].size
+    same = compare_maps(da, da.assign_coords(x=da.x.values + 1e-14))
+    assert same.attrs["comparison_note"] == "same grid"
+    assert same.attrs["positions_kind_changed"] == 0
+    np.testing.assert_array_equal(np.isfinite(same["speed_ratio"].values),
+                                  np.isfinite(da["critical_speed"].values))
 
 
 def test_compare_refuses_different_studies(tmp_path, capsys):

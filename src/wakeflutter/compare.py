@@ -2,7 +2,8 @@
 positions whose kind of instability changes, and the change of the lowest critical speed.
 
 For "a CFD field against the Gaussian model", "before and after a damper", "3 spanwise
-modes against 5": the second map (B) is compared with the first (A) on A's grid.
+modes against 5": the second map (B) is compared with the first (A) at A's positions,
+which B's grid must hold (the same grid or a refinement): B is never interpolated.
 """
 
 from __future__ import annotations
@@ -11,7 +12,7 @@ import numpy as np
 import xarray as xr
 
 from ._version import __version__
-from .errors import DataError
+from .errors import DataError, UsageError
 from .io.cf import cf_globals, write_cf
 from .io.mapfile import PER_COMBINATION, flag_codes, value_text
 from .maps import summarize
@@ -28,14 +29,25 @@ def _same_axis(a: np.ndarray, b: np.ndarray) -> bool:
     return a.shape == b.shape and bool(np.all(np.abs(a - b) <= GRID_RTOL * scale))
 
 
+def _held_nodes(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """For each of ``a``'s coordinates the index of ``b``'s equal to it to rounding
+    (:data:`GRID_RTOL` of the axis's scale), −1 where ``b`` has none."""
+    scale = max(np.abs(a).max(initial=0.0), np.abs(b).max(initial=0.0), 1.0)
+    dist = np.abs(b[None, :] - a[:, None])
+    near = dist.argmin(axis=1)
+    return np.where(dist[np.arange(a.size), near] <= GRID_RTOL * scale, near, -1)
+
+
 def align(a: xr.Dataset, b: xr.Dataset, names=("A", "B")) -> tuple[xr.Dataset, str]:
-    """B on A's grid, and a note saying how it got there.
+    """B at A's positions, and a note saying how.
 
     The swept dimensions (all but y, x) must be the same, with the same values: a
-    comparison of different studies is refused. On the same (y, x) grid B is used as it
-    is; otherwise B must cover A's positions and is interpolated onto them (critical speed
-    linearly where all four neighbours are unstable, else the nearest position's; kinds,
-    no-data reasons and modes from the nearest position).
+    comparison of different studies is refused. B's grid must hold every node of A's, to
+    rounding (the same grid, or a refinement of it): B is then taken at A's nodes, its
+    own results there. A B that only covers A's positions is refused (UsageError):
+    interpolating a map across changes of kind and steep gradients reports the
+    interpolation error as a change (the same case on a grid offset by half a spacing
+    showed a 6 % change of the lowest critical speed and 33 kind changes).
     """
     na, nb = names
     da, db = a["critical_speed"].dims, b["critical_speed"].dims
@@ -56,20 +68,27 @@ def align(a: xr.Dataset, b: xr.Dataset, names=("A", "B")) -> tuple[xr.Dataset, s
         tol = GRID_RTOL * max(abs(lo), abs(hi), 1.0)
         if blo > lo + tol or bhi < hi - tol:
             raise DataError(f"{nb}'s {ax} range {blo:g}..{bhi:g} D does not cover {na}'s "
-                            f"{lo:g}..{hi:g} D: expected {nb} to span {na}'s grid "
-                            "(for interpolation) or the same grid")
-    target = {"x": a.x.values, "y": a.y.values}
-    out = b.interp(target, method="nearest")
-    # a linear interpolation of the speed is NaN wherever a neighbour is stable (NaN):
-    # there the nearest position's speed, consistent with its kind
-    vc = b["critical_speed"].interp(target, method="linear")
-    out["critical_speed"] = vc.where(np.isfinite(vc), out["critical_speed"])
-    for v in ("instability", "no_data_reason", "mode"):
-        if v in out:
-            out[v] = out[v].astype(np.int8)
+                            f"{lo:g}..{hi:g} D: expected {nb}'s grid to hold {na}'s "
+                            "(the same grid or a refinement of it)")
+    index = {}
+    for ax in ("x", "y"):
+        av, bv = np.asarray(a[ax].values, float), np.asarray(b[ax].values, float)
+        index[ax] = _held_nodes(av, bv)
+        lost = np.flatnonzero(index[ax] < 0)
+        if lost.size:
+            v = av[lost[0]]
+            gap = float(np.abs(bv - v).min())
+            raise UsageError(
+                f"{nb}'s grid does not hold {na}'s positions: {lost.size} of {av.size} "
+                f"{ax} values of {na} are not {nb}'s (first {ax} = {v:g} D, {gap:.3g} D "
+                f"from {nb}'s nearest); interpolating {nb} across changes of kind and steep "
+                f"gradients would report the interpolation error as a change. Map {nb} on "
+                f"{na}'s grid ([map] x and y as in {na}'s case) or on a refinement of it "
+                "(the same start and stop, num - 1 a whole multiple of A's)")
+    out = b.isel(x=xr.DataArray(index["x"], dims="x"), y=xr.DataArray(index["y"], dims="y"))
     out = out.assign_coords(x=a.x, y=a.y)
-    note = (f"{nb} interpolated onto {na}'s grid: critical speed linearly (nearest at the "
-            "edges of unstable regions), kinds from the nearest position")
+    note = (f"{nb} at {na}'s nodes (its grid, {b.sizes['y']} (y) x {b.sizes['x']} (x), holds "
+            f"{na}'s): {nb}'s own results there, nothing interpolated")
     return out, note
 
 

@@ -22,9 +22,10 @@ def add_command(sub) -> None:
     p = sub.add_parser("compare", help="compare two stability maps (B against A)",
                        description="Ratio and difference of the critical speed of map B "
                        "over map A, the positions whose kind of instability changes and "
-                       "the change of the lowest critical speed. B is used on A's grid "
-                       "(interpolated when its grid differs and covers A's); maps of "
-                       "different sweeps are refused.", epilog=EXAMPLE,
+                       "the change of the lowest critical speed, at A's positions: B's "
+                       "grid must hold them (the same grid or a refinement; B is never "
+                       "interpolated, exit 2 otherwise); maps of different sweeps are "
+                       "refused.", epilog=EXAMPLE,
                        formatter_class=RAW)
     p.add_argument("map_a", metavar="A.nc", help="the reference map")
     p.add_argument("map_b", metavar="B.nc", help="the map compared with A")
