@@ -118,17 +118,15 @@ MAP_UNREAD_TABLES = ("turbulence", "response")
 
 
 def sweep_of(case: Case) -> Sweep:
-    """The :class:`Sweep` of a case with ``[sweep]``; a swept key the map never reads
-    (:data:`MAP_UNREAD_TABLES`) is refused."""
+    """The :class:`Sweep` of a case with ``[sweep]`` (keys of MAP_UNREAD_TABLES refused)."""
     sweep = case.data["sweep"]
     names = list(sweep)
     unread = [k for k in names if k.partition(".")[0] in MAP_UNREAD_TABLES]
     if unread:
         raise CaseError(f"{case.source}: [sweep] {unread[0]} has no effect on a stability "
-                        f"map: the map never reads [{unread[0].partition('.')[0]}] (the "
-                        "buffeting response does: 'wakeflutter response' and 'response-map', "
-                        "which take no [sweep]); remove it from [sweep], or run one case per "
-                        "value")
+                        f"map, which never reads [{unread[0].partition('.')[0]}] ('response' "
+                        "and 'response-map' do, and take no [sweep]); remove it from [sweep], "
+                        "or run one case per value")
     combos = list(itertools.product(*(sweep[k] for k in names)))
     base = structures = None
     if set(names) <= STRUCTURE_KEYS and not case["span"]:
