@@ -2,7 +2,10 @@
 """Compute a turbulent circular-cylinder wake at Re = 3e4 with OpenFOAM (not run by CI).
 
 A 2-D URANS case — a cylinder of D = 1 m in a free stream U = 1 m s-1, ν = U D / 3e4,
-k-ω SST with wall functions, inlet turbulence intensity 1 % (νt/ν = 5 at the inlet),
+k-ω SST with wall functions (``--model sst``) or k-ω SST with the Langtry-Menter γ-Reθt
+transition model on a wall-resolved grid (``--model sstlm``: the boundary layer stays
+laminar to separation, as on a subcritical cylinder), inlet turbulence intensity 1 %
+(νt/ν = 5 at the inlet),
 pimpleFoam (PISO mode, adjustable time step at Courant ≤ ``--max-co``) on the O-grid of
 ``scripts/openfoam_wake.py`` (its mesh code, imported) — runs it, and writes:
 
@@ -51,6 +54,13 @@ OMEGA_IN = K_IN / (VISCOSITY_RATIO * NU)
 #: mesh so that the run fits an hour on one core): along a side of the inner square,
 #: radially, upstream, downstream, above and below
 MESH = {"nt": 32, "nr": 30, "nx0": 20, "nx2": 190, "ny0": 20}
+#: ``--model sstlm`` (Langtry-Menter transition, a resolved wall): 50 cells radially, the
+#: last 600 times the first (first cell 3.1e-4 D: y+ < 1 at Re = 3e4)
+MESH_LM = dict(MESH, nr=50)
+RADIAL_LM = 600.0
+#: the Langtry-Menter inlet transition-onset momentum-thickness Reynolds number for the
+#: inlet intensity Tu [%] <= 1.3: 1173.51 - 589.428 Tu + 0.2196 / Tu^2
+RETHETAT_IN = 1173.51 - 589.428 * (100 * INTENSITY) + 0.2196 / (100 * INTENSITY) ** 2
 
 
 def control_dict(end_time: float, average_from: float, sample_interval: float,
@@ -120,6 +130,8 @@ divSchemes
     div(phi,U) Gauss linearUpwind grad(U);
     div(phi,k) Gauss limitedLinear 1;
     div(phi,omega) Gauss limitedLinear 1;
+    div(phi,gammaInt) Gauss limitedLinear 1;
+    div(phi,ReThetat) Gauss limitedLinear 1;
     div((nuEff*dev2(T(grad(U))))) Gauss linear;
 }
 laplacianSchemes { default Gauss linear limited 0.5; }
@@ -133,8 +145,9 @@ solvers
 {
     p { solver GAMG; smoother GaussSeidel; tolerance 1e-6; relTol 0.01; }
     pFinal { $p; relTol 0; }
-    "(U|k|omega)" { solver smoothSolver; smoother symGaussSeidel; tolerance 1e-8; relTol 0.1; }
-    "(U|k|omega)Final" { $U; relTol 0; }
+    "(U|k|omega|gammaInt|ReThetat)"
+    { solver smoothSolver; smoother symGaussSeidel; tolerance 1e-8; relTol 0.1; }
+    "(U|k|omega|gammaInt|ReThetat)Final" { $U; relTol 0; }
 }
 PIMPLE { nOuterCorrectors 1; nCorrectors 2; nNonOrthogonalCorrectors 1; }
 """
@@ -159,7 +172,7 @@ boundaryField
 
 
 def write_case(case: Path, mesh: str, end_time: float, average_from: float,
-               sample_interval: float, max_co: float) -> None:
+               sample_interval: float, max_co: float, model: str = "sst") -> None:
     for d in ("system", "constant", "0"):
         (case / d).mkdir(parents=True, exist_ok=True)
     (case / "system" / "blockMeshDict").write_text(mesh)
@@ -173,7 +186,8 @@ def write_case(case: Path, mesh: str, end_time: float, average_from: float,
         f"transportModel Newtonian;\nnu {NU:.10g};\n")
     (case / "constant" / "turbulenceProperties").write_text(
         HEADER.format(cls="dictionary", obj="turbulenceProperties") +
-        "simulationType RAS;\nRAS\n{\n    RASModel kOmegaSST;\n    turbulence on;\n"
+        "simulationType RAS;\nRAS\n{\n    RASModel "
+        + ("kOmegaSSTLM" if model == "sstlm" else "kOmegaSST") + ";\n    turbulence on;\n"
         "    printCoeffs on;\n}\n")
     (case / "0" / "U").write_text(
         HEADER.format(cls="volVectorField", obj="U") + """
@@ -191,6 +205,7 @@ boundaryField
     (case / "0" / "k").write_text(scalar_field(
         "k", "[0 2 -2 0 0 0 0]", K_IN, f"type fixedValue; value uniform {K_IN:.8g};",
         f"type inletOutlet; inletValue uniform {K_IN:.8g}; value uniform {K_IN:.8g};",
+        "type fixedValue; value uniform 0;" if model == "sstlm" else
         f"type kqRWallFunction; value uniform {K_IN:.8g};"))
     (case / "0" / "omega").write_text(scalar_field(
         "omega", "[0 0 -1 0 0 0 0]", OMEGA_IN,
@@ -200,7 +215,14 @@ boundaryField
         f"type omegaWallFunction; value uniform {OMEGA_IN:.8g};"))
     (case / "0" / "nut").write_text(scalar_field(
         "nut", "[0 2 -1 0 0 0 0]", 0.0, "type calculated; value uniform 0;",
-        "type calculated; value uniform 0;", "type nutkWallFunction; value uniform 0;"))
+        "type calculated; value uniform 0;",
+        "type nutLowReWallFunction; value uniform 0;" if model == "sstlm" else
+        "type nutkWallFunction; value uniform 0;"))
+    if model == "sstlm":
+        for name, value in (("gammaInt", 1.0), ("ReThetat", RETHETAT_IN)):
+            (case / "0" / name).write_text(scalar_field(
+                name, "[0 0 0 0 0 0 0]", value, f"type fixedValue; value uniform {value:.8g};",
+                "type zeroGradient;", "type zeroGradient;"))
 
 
 def main() -> None:
@@ -212,6 +234,9 @@ def main() -> None:
     ap.add_argument("--average-from", type=float, default=40.0)
     ap.add_argument("--sample-interval", type=float, default=0.2)
     ap.add_argument("--max-co", type=float, default=1.0)
+    ap.add_argument("--model", choices=("sst", "sstlm"), default="sst",
+                    help="kOmegaSST with wall functions, or kOmegaSSTLM (Langtry-Menter "
+                         "transition) on a wall-resolved grid")
     ap.add_argument("--smoke", action="store_true",
                     help="a few time units only, no samples: the cost per time unit")
     ap.add_argument("--collect-only", action="store_true",
@@ -225,11 +250,13 @@ def main() -> None:
         if case.exists():
             shutil.rmtree(case)
         c = args.coarsen
-        mesh = block_mesh_dict(**{k: -(-n // c) for k, n in MESH.items()})
+        cells = MESH_LM if args.model == "sstlm" else MESH
+        mesh = block_mesh_dict(**{k: -(-n // c) for k, n in cells.items()},
+                               **({"radial": RADIAL_LM} if args.model == "sstlm" else {}))
         end, start = (args.end_time, args.average_from)
         if args.smoke:
             end, start = 4.0, 2.0
-        write_case(case, mesh, end, start, args.sample_interval, args.max_co)
+        write_case(case, mesh, end, start, args.sample_interval, args.max_co, args.model)
         run(case, "blockMesh")
         run(case, "checkMesh")
         t0 = time.time()
@@ -237,8 +264,9 @@ def main() -> None:
         print(f"pimpleFoam: {time.time() - t0:.0f} s wall for t = 0 .. {end:g}", flush=True)
     n = collect_series(case, args.workdir / f"{args.name}_series.nc", args.sample_interval,
                        "Instantaneous U of a 2-D URANS cylinder wake at Re = 3e4",
-                       "OpenFOAM v1912 pimpleFoam, k-omega SST, "
-                       "scripts/openfoam_turbulent_wake.py")
+                       "OpenFOAM v1912 pimpleFoam, "
+                       + ("k-omega SST-LM (Langtry-Menter transition)" if args.model == "sstlm"
+                          else "k-omega SST") + ", scripts/openfoam_turbulent_wake.py")
     print(f"wrote {args.workdir / f'{args.name}_series.nc'} ({n} snapshots)")
 
 

@@ -60,10 +60,31 @@ def decimated_series(series: Path, out: Path, *, time_range=None, step: int = 2)
     return out
 
 
+#: how each RAS model of scripts/openfoam_turbulent_wake.py is described in the file
+MODEL_DESCRIPTIONS = {
+    "kOmegaSST": ("k-omega SST", "k-omega SST with wall functions"),
+    "kOmegaSSTLM": ("k-omega SST-LM", "k-omega SST with the Langtry-Menter gamma-ReThetat "
+                                      "transition model on a wall-resolved grid (y+ < 2)"),
+}
+
+
+def turbulence_model(case: Path) -> str:
+    """The RAS model a run's ``constant/turbulenceProperties`` names."""
+    for line in (case / "constant" / "turbulenceProperties").read_text().splitlines():
+        words = line.replace(";", " ").split()
+        if words[:1] == ["RASModel"]:
+            return words[1]
+    raise SystemExit(f"{case}: no RASModel in constant/turbulenceProperties")
+
+
 def forces(case: Path, t0: float, t1: float) -> dict:
     """Mean Cd, rms Cl and the lift's Strouhal number over t0…t1 (resampled uniformly)."""
-    f = next((case / "postProcessing" / "forceCoeffs1").rglob("coefficient.dat"))
-    a = np.loadtxt(f, comments="#")
+    # a restarted run writes a folder per start time: join them, a later start superseding
+    files = sorted((case / "postProcessing" / "forceCoeffs1").glob("*/coefficient.dat"),
+                   key=lambda f: float(f.parent.name))
+    parts = [np.loadtxt(f, comments="#", ndmin=2) for f in files]
+    a = np.concatenate([q[q[:, 0] < (parts[k + 1][0, 0] if k + 1 < len(parts) else np.inf)]
+                        for k, q in enumerate(parts)])
     t, cd, cl = a[:, 0], a[:, 1], a[:, 3]
     keep = (t >= t0) & (t <= t1)
     t, cd, cl = t[keep], cd[keep], cl[keep]
@@ -187,9 +208,17 @@ def main() -> None:
     ap.add_argument("--study", action="store_true",
                     help="also the field-confidence study of windows and smoothings")
     ap.add_argument("--data-dir", type=Path, default=ROOT / "data")
+    ap.add_argument("--forces-only", action="store_true",
+                    help="only print each run's model, mean CD, rms CL and lift St over the "
+                         "window (e.g. to compare turbulence models); writes nothing")
     args = ap.parse_args()
     numbers: dict = {}
     t0, t1 = args.average_from, args.end_time
+    if args.forces_only:
+        for case in filter(None, (args.fine, args.coarse)):
+            numbers[str(case)] = {"model": turbulence_model(case), **forces(case, t0, t1)}
+        print(json.dumps(numbers, indent=1))
+        return
     tm = 0.5 * (t0 + t1)
     seg = args.segment_length
     opts = dict(diameter=1.0, reference_speed=1.0, segment_length=seg,
@@ -200,11 +229,14 @@ def main() -> None:
         out = args.data_dir / NAME
         ds = import_sequence(fine, None, **opts)
         fo = forces(args.fine, t0, t1)
+        model = turbulence_model(args.fine)
+        short, long = MODEL_DESCRIPTIONS[model]
+        numbers["model"] = model
         ds.attrs.update({
             "title": "Mean wake and fluctuation statistics of a circular cylinder, Re = 3e4, "
-                     "OpenFOAM 2-D URANS k-omega SST",
-            "source": f"OpenFOAM v1912 pimpleFoam, 2-D URANS k-omega SST with wall "
-                      f"functions, Re = 3e4, inlet turbulence 1 %; U sampled every 0.2 D/U "
+                     f"OpenFOAM 2-D URANS {short}",
+            "source": f"OpenFOAM v1912 pimpleFoam, 2-D URANS {long}, "
+                      f"Re = 3e4, inlet turbulence 1 %; U sampled every 0.2 D/U "
                       f"over t = {t0:g} .. {t1:g} D/U on a 0.1 D cloud, every second node "
                       "kept; scripts/openfoam_turbulent_wake.py, "
                       "scripts/turbulent_wake_data.py (data/README.md)",
