@@ -39,6 +39,7 @@ from .engine import (
     reduced_velocity,
 )
 from .errors import DataError, UsageError
+from .io.shared import SharedBlock, read_block, shared_directory, write_block
 
 #: Evaluations (positions x structures) per Dask task: ~0.5 s at ~1 us each, so the
 #: scheduler's few ms per task are ~1 % (measured, docs/scaling.md).
@@ -64,6 +65,18 @@ def check_scheduler_address(address: str) -> str:
         return f"tcp://{address.strip()}"
     return address.strip()
 
+
+#: Send the results of workers on the client's host through shared memory
+#: (:mod:`wakeflutter.io.shared`) instead of the connection; False: always the connection.
+SHARED_RESULTS = True
+
+#: Dask settings of the local cluster ``--workers`` starts: its workers' statistical
+#: profiler (a stack sample of every thread each 10 ms), work stealing (the guided tasks
+#: need none) and the 20 ms event-loop tick cost ~0.05 CPU-s per second of a run on an
+#: idle 2-worker cluster, against ~0.02 without (docs/scaling.md).
+LOCAL_CLUSTER_CONFIG = {"distributed.worker.profile.enabled": False,
+                        "distributed.scheduler.work-stealing": False,
+                        "distributed.admin.tick.interval": "1s"}
 
 #: Most local worker processes per core that ``--workers`` may start.
 WORKERS_PER_CORE = 4
@@ -146,7 +159,8 @@ def dask_client(workers=None, scheduler=None, timeout: float = 5.0):
     environ.setdefault("NUMBA_NUM_THREADS", "1")
     saved = {k: os.environ.get(k) for k in environ}
     try:
-        with dask.config.set({"distributed.nanny.pre-spawn-environ": environ}):
+        with dask.config.set({"distributed.nanny.pre-spawn-environ": environ,
+                              **LOCAL_CLUSTER_CONFIG}):
             cluster = LocalCluster(n_workers=int(workers), threads_per_worker=1,
                                    processes=True, host="127.0.0.1", dashboard_address=None)
     finally:
@@ -244,9 +258,14 @@ def compute_block(model, structures, xs, ys, j0, j1) -> dict:
     return {k: v.reshape((len(structures),) + gx.shape) for k, v in res.items()}
 
 
-def run_units(fn, model, units) -> list:
-    """``[fn(model, *u) for u in units]``: one Dask task of several chunks."""
-    return [fn(model, *u) for u in units]
+def run_units(fn, model, units, target=None):
+    """``[fn(model, *u) for u in units]``: one Dask task of several chunks. With a
+    ``target`` (:class:`wakeflutter.io.shared.SharedTarget`) this worker can reach (same
+    host), the results go into shared memory and only their
+    :class:`~wakeflutter.io.shared.SharedBlock` is returned."""
+    results = [fn(model, *u) for u in units]
+    block = write_block(target, results)
+    return results if block is None else block
 
 
 def group_tasks(sizes, target: int | None = None,
@@ -280,7 +299,7 @@ def group_tasks(sizes, target: int | None = None,
 
 
 def stream_on_client(client, tasks, window: int | None = None,
-                     worker_timeout: float | None = None):
+                     worker_timeout: float | None = None, shared: bool = True):
     """Run ``tasks`` on the client and yield ``(id, result)`` of each chunk as its task
     completes.
 
@@ -294,8 +313,19 @@ def stream_on_client(client, tasks, window: int | None = None,
     seconds (default :data:`WORKER_TIMEOUT`) while tasks wait, if the client loses its
     scheduler, or if a task's workers keep dying, a DataError naming the scheduler is
     raised (:func:`wait_for_tasks`); the tasks not yet finished are cancelled.
+
+    With ``shared`` (and :data:`SHARED_RESULTS`), the workers on the client's host put
+    their results into shared memory (:mod:`wakeflutter.io.shared`): the chunks' arrays
+    are then read-only views of it, the same bytes; other workers send them as before.
+    The shared directory is removed when the stream ends, fails or is closed.
     """
     worker_timeout = check_worker_timeout(worker_timeout)
+    with shared_directory(shared and SHARED_RESULTS) as target:
+        yield from _stream(client, tasks, window, worker_timeout, target)
+
+
+def _stream(client, tasks, window, worker_timeout, target):
+    """:func:`stream_on_client`'s loop, the tasks given ``target`` to write into."""
     last_limit = [2 * 1 + 2]
 
     def limit() -> int:
@@ -316,7 +346,7 @@ def stream_on_client(client, tasks, window: int | None = None,
             ids, fn, model, units = next(tasks)
         except StopIteration:
             return False
-        fut = client.submit(run_units, fn, model, list(units), pure=False)
+        fut = client.submit(run_units, fn, model, list(units), target, pure=False)
         ids_of[fut] = list(ids)
         fut.add_done_callback(lambda _: finished.set())
         return True
@@ -331,6 +361,8 @@ def stream_on_client(client, tasks, window: int | None = None,
         while ids_of:
             for fut in wait_for_tasks(client, list(ids_of), finished, worker_timeout):
                 results = task_result(client, fut)
+                if isinstance(results, SharedBlock):
+                    results = read_block(target, results)
                 yield from zip(ids_of.pop(fut), results, strict=True)
             refill()
     finally:

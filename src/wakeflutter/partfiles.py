@@ -203,7 +203,7 @@ def _resume_state(output, part: Path, state_path: Path, parts: dict, fingerprint
 
 
 def _check_part_shape(nc, part: Path, case, ny: int, nx: int) -> None:
-    for k in result_vars(case):
+    for k in (*result_vars(case), "quasi_steady_flags"):      # the flags: written per chunk
         if k not in nc.variables or nc.variables[k].shape != (ny, nx):
             raise DataError(f"{part}: damaged part file (variable {k} missing or of the wrong "
                             "shape); rerun without --resume to start over")

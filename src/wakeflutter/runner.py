@@ -62,6 +62,7 @@ from .parallel import (
     check_worker_timeout,
     compute_block,
     compute_chunk,
+    compute_flagged_chunk,
     dask_client,
     group_tasks,
     row_chunks,
@@ -215,25 +216,31 @@ def run_map(case, output, *, x=None, y=None, chunk_size: int = DEFAULT_CHUNK,
                     for k, v in res.items():
                         nc.variables[k][where(i)] = v
 
+                # every chunk with its quasi-steady flags, computed where the chunk is
+                # (threads or workers), as maps.stability_map's Dask path does
                 if client is None:
-                    results = zip(todo, threaded(compute_chunk, (
+                    results = zip(todo, threaded(compute_flagged_chunk, (
                         (model, xs, ys, *plan[i]) for i in todo)), strict=True)
                 else:
-                    # tasks of several consecutive chunks; each chunk is still written
-                    # (and recorded done) on its own
+                    # tasks of several consecutive chunks, shrinking toward the end
+                    # (group_tasks' guided tail); each chunk still written (and recorded
+                    # done) on its own
                     remote = scatter_model(client, model, worker_timeout)
                     sizes = [(plan[i][1] - plan[i][0]) * xs.size for i in todo]
+                    workers_now = max(1, sum(client.nthreads().values()))
                     results = stream_on_client(client, (
-                        ([todo[k] for k in g], compute_chunk, remote,
+                        ([todo[k] for k in g], compute_flagged_chunk, remote,
                          [(xs, ys, *plan[todo[k]]) for k in g])
-                        for g in group_tasks(sizes)), worker_timeout=worker_timeout)
+                        for g in group_tasks(sizes, workers=workers_now)),
+                        worker_timeout=worker_timeout)
                 _stream(nc, part, state_path, fingerprint, parts, done, results, write,
                         where, bar, lambda i: (plan[i][1] - plan[i][0]) * xs.size)
         if bar is not None:
             bar.close()
         if len(done) < len(plan):
             return None
-        ds = map_dataset(model, xs, ys, read_part(part, result_vars(case)))
+        ds = map_dataset(model, xs, ys, read_part(
+            part, (*result_vars(case), "quasi_steady_flags")))
         _publish(ds, output, part, state_path)
     return ds
 
@@ -437,8 +444,12 @@ def _run_sweep(case, output, part, state_path, xs, ys, chunk_size, workers, sche
 
                 runs = [list(g) for _, g in itertools.groupby(
                     todo, key=lambda i: 0 if sw.base is not None else plan[i][0])]
-                for run in runs:
-                    for g in group_tasks([evaluations(i) for i in run]):
+                workers_now = max(1, sum(client.nthreads().values()))
+                for r, run in enumerate(runs):
+                    # the last run's tail guided, as a single map's (group_tasks)
+                    last = r == len(runs) - 1
+                    for g in group_tasks([evaluations(i) for i in run],
+                                         workers=workers_now if last else None):
                         ids = [run[k] for k in g]
                         yield ids, unit(ids[0])[0], model_of(plan[ids[0]][0]), [
                             unit(i)[1] for i in ids]

@@ -1,0 +1,185 @@
+"""Task results through host-local shared memory instead of the Dask connection.
+
+A Dask worker on the client's own host (a ``LocalCluster``, or a worker started on the
+login node) would otherwise pickle its results, send them over a socket to the client,
+which receives and unpickles them: ~19 bytes per position, two copies and a socket on
+each side. Here the client makes a private directory in a RAM file system
+(:data:`SHARED_ROOTS`, ``/dev/shm`` on Linux); a worker that finds it, on the same host
+(:func:`host_id`), writes the arrays of its task into a file of its own there and returns
+only the file's name and layout (:class:`SharedBlock`); the client maps the file, unlinks
+it at once (the mapping keeps the pages until the arrays are gone) and reads the arrays
+in place. A worker on another host, or one that cannot reserve the space (a full
+``/dev/shm``), returns its arrays as before: the results are the same bytes either way.
+"""
+
+from __future__ import annotations
+
+import atexit
+import contextlib
+import functools
+import os
+import shutil
+import socket
+import tempfile
+import time
+import uuid
+from dataclasses import dataclass
+
+import numpy as np
+
+#: RAM file systems a shared directory may be made in, the first usable one taken.
+SHARED_ROOTS = ("/dev/shm",)
+
+#: Byte alignment of every array in a shared file (a cache line).
+ALIGN = 64
+
+
+def host_id() -> str:
+    """This host's identity: its name and, on Linux, the kernel's boot id (two
+    containers of one host share the boot id but, unless it is shared, not ``/dev/shm``,
+    which the file test then catches)."""
+    boot = ""
+    with contextlib.suppress(OSError):
+        with open("/proc/sys/kernel/random/boot_id") as fh:
+            boot = fh.read().strip()
+    return f"{socket.gethostname()}:{boot}"
+
+
+@dataclass(frozen=True)
+class SharedTarget:
+    """Where a task may put its results: the client's shared directory on ``host``."""
+
+    directory: str
+    host: str
+
+
+@dataclass(frozen=True)
+class SharedBlock:
+    """A task's results in the shared file ``name`` of the target's directory: for each
+    result (a dict of arrays), ``(key, dtype, shape, offset [bytes])`` of each array."""
+
+    name: str
+    layout: tuple
+
+
+def shared_root() -> str | None:
+    """The first of :data:`SHARED_ROOTS` that is a writable directory (None: none, and
+    results travel over the connection). ``posix_fallocate`` is needed too: without it
+    the space of a file cannot be reserved before it is mapped, and a full RAM file
+    system would kill the writing worker (SIGBUS) instead of refusing."""
+    if not hasattr(os, "posix_fallocate"):
+        return None
+    for root in SHARED_ROOTS:
+        if os.path.isdir(root) and os.access(root, os.W_OK | os.X_OK):
+            return root
+    return None
+
+
+@contextlib.contextmanager
+def shared_directory(enabled: bool = True):
+    """A :class:`SharedTarget` of a new private directory (mode 0700) in the shared root,
+    removed with whatever is in it when the block ends (success, error or
+    KeyboardInterrupt); None if disabled or there is no shared root."""
+    root = shared_root() if enabled else None
+    if root is None:
+        yield None
+        return
+    try:
+        directory = tempfile.mkdtemp(prefix="wakeflutter-results-", dir=root)
+    except OSError:
+        yield None
+        return
+    # a last resort should the run's generator never be closed (an interpreter exit)
+    cleanup = functools.partial(remove_directory, directory)     # this directory only
+    atexit.register(cleanup)
+    try:
+        yield SharedTarget(directory, host_id())
+    finally:
+        atexit.unregister(cleanup)
+        remove_directory(directory)
+
+
+def remove_directory(directory: str) -> None:
+    """Remove ``directory`` and its files; once more after a moment if a worker's task
+    (cancelled but still running: Dask cannot stop a running thread) added a file
+    between the listing and the removal."""
+    for attempt in range(3):
+        shutil.rmtree(directory, ignore_errors=True)
+        if not os.path.exists(directory):
+            return
+        time.sleep(0.05 * (attempt + 1))
+
+
+def write_block(target: SharedTarget | None, results: list[dict]) -> SharedBlock | None:
+    """On a worker: ``results`` (a list of dicts of arrays) into a new file of ``target``,
+    and its :class:`SharedBlock`; None (send the results instead) if there is no target,
+    the results are not dicts of arrays, the worker is on another host, the directory is
+    not there (removed: the run ended), or the space cannot be reserved."""
+    if target is None or target.host != host_id() or not all(
+            isinstance(res, dict) and all(isinstance(v, np.ndarray) for v in res.values())
+            for res in results):
+        return None
+    layout, size = [], 0
+    for res in results:
+        entries = []
+        for key, value in res.items():
+            arr = value
+            entries.append((key, arr.dtype.str, arr.shape, size))
+            size += -(-arr.nbytes // ALIGN) * ALIGN
+        layout.append(tuple(entries))
+    name = f"{uuid.uuid4().hex}.bin"
+    path = os.path.join(target.directory, name)
+    try:
+        fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_EXCL, 0o600)
+    except OSError:
+        return None
+    try:
+        try:
+            if size:
+                os.posix_fallocate(fd, 0, size)
+        except OSError:
+            os.close(fd)
+            fd = -1
+            with contextlib.suppress(OSError):
+                os.unlink(path)
+            return None
+        if size:
+            buf = np.memmap(path, dtype=np.uint8, mode="r+", shape=(size,))
+            for res, entries in zip(results, layout, strict=True):
+                for key, dtype, shape, offset in entries:
+                    arr = res[key]
+                    view = buf[offset:offset + arr.nbytes].view(dtype).reshape(shape)
+                    view[...] = arr
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(path)
+        raise
+    finally:
+        if fd >= 0:
+            os.close(fd)
+    return SharedBlock(name, tuple(layout))
+
+
+def read_block(target: SharedTarget, block: SharedBlock) -> list[dict]:
+    """On the client: the results of ``block`` as read-only arrays mapped from its file,
+    which is unlinked at once (its pages stay until the arrays are freed)."""
+    path = os.path.join(target.directory, block.name)
+    try:
+        size = os.path.getsize(path)
+        buf = np.memmap(path, dtype=np.uint8, mode="r", shape=(size,)) if size else None
+    finally:
+        with contextlib.suppress(OSError):
+            os.unlink(path)
+    out = []
+    for entries in block.layout:
+        res = {}
+        for key, dtype, shape, offset in entries:
+            dt = np.dtype(dtype)
+            count = int(np.prod(shape, dtype=np.int64))
+            if count == 0 or buf is None:
+                res[key] = np.empty(shape, dtype=dt)
+            else:
+                res[key] = np.asarray(buf[offset:offset + count * dt.itemsize]).view(
+                    dt).reshape(shape)
+        out.append(res)
+    return out
