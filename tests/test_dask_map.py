@@ -1,13 +1,28 @@
 """The Dask map path: its workers compute the quasi-steady flags, its tasks shrink toward
-the end (guided tail); the map equals the serial one bit for bit on a real LocalCluster."""
+the end (guided tail), the workers on the client's host return their results through
+shared memory (others over the connection); the map, in memory and streamed to disk by
+the CLI path, equals the serial one bit for bit on a real LocalCluster, and the shared
+directory goes on success, error and KeyboardInterrupt.
+
+Each cluster test has its own wall-clock bound (pytest-timeout, the setup of the module's
+cluster included in the first): a hung cluster fails the test instead of the run."""
+
+import os
 
 import numpy as np
 import pytest
 
+from wakeflutter import parallel
+from wakeflutter.io import shared
 from wakeflutter.maps import stability_map
-from wakeflutter.parallel import group_tasks
+from wakeflutter.parallel import group_tasks, stream_on_client
+from wakeflutter.runner import run_map
 
 from .helpers import drake_case
+
+#: Wall-clock bound of one LocalCluster test [s]: its cluster starts in ~3-10 s and each
+#: map takes ~1-5 s on this loaded 2-core machine; the suite-wide backstop is 1800 s.
+CLUSTER_TIMEOUT = 120
 
 
 def test_group_tasks_guided_tail_by_hand():
@@ -50,12 +65,11 @@ def cluster():
     cl.close()
 
 
+@pytest.mark.timeout(CLUSTER_TIMEOUT)
 def test_flags_from_the_workers_equal_the_serial_map(cluster, monkeypatch):
     """Positions in the near wake (x from 1.5 D, near_wake_distance 3 D) and a high
     quasi-steady minimum, so both flag bits occur; tasks of a few chunks and the guided
     tail: every variable (flags included) equals the serial map bit for bit."""
-    from wakeflutter import parallel
-
     case = drake_case("dask flags", f1=1.0, f2=1.1, nx=53, ny=41, x=(1.5, 24))
     case["map"] = {**case["map"], "quasi_steady_min_reduced_velocity": 400.0}
     monkeypatch.setattr(parallel, "TASK_EVALUATIONS", 1500)
@@ -68,3 +82,106 @@ def test_flags_from_the_workers_equal_the_serial_map(cluster, monkeypatch):
         assert dask[v].dtype == serial[v].dtype, v
         np.testing.assert_array_equal(dask[v].values, serial[v].values, err_msg=v)
         assert dask[v].attrs.keys() == serial[v].attrs.keys(), v
+
+
+def _flagged_case():
+    case = drake_case("dask shared", f1=1.0, f2=1.1, nx=53, ny=41, x=(1.5, 24))
+    case["map"] = {**case["map"], "quasi_steady_min_reduced_velocity": 400.0}
+    return case
+
+
+def _assert_identical(got, want):
+    assert set(got.data_vars) == set(want.data_vars)
+    for v in want.data_vars:
+        assert got[v].dtype == want[v].dtype, v
+        # bit for bit, NaN payloads included
+        assert np.ascontiguousarray(got[v].values).tobytes() == \
+            np.ascontiguousarray(want[v].values).tobytes(), v
+
+
+@pytest.fixture
+def root(tmp_path, monkeypatch):
+    """The shared directory made under tmp_path (same host as the workers), and a count
+    of the blocks the client read from it."""
+    monkeypatch.setattr(shared, "SHARED_ROOTS", (str(tmp_path),))
+    reads = []
+
+    def counting(target, block):
+        reads.append(block.name)
+        return shared.read_block(target, block)
+
+    monkeypatch.setattr(parallel, "read_block", counting)
+    monkeypatch.setattr(parallel, "TASK_EVALUATIONS", 1500)
+    return tmp_path, reads
+
+
+@pytest.mark.timeout(CLUSTER_TIMEOUT)
+def test_shared_results_and_the_fallback_equal_the_serial_map(cluster, root, monkeypatch):
+    """Workers on this host: every task's results come through shared memory (blocks
+    read), the map bit-identical to the serial one, nothing left in the directory's root.
+    A client whose host id differs from its workers' (a remote cluster): no block read,
+    the results over the connection, the same map."""
+    tmp, reads = root
+    case = _flagged_case()
+    serial = stability_map(case)
+    same_host = stability_map(case, chunk_size=2 * 53, scheduler=cluster.scheduler_address)
+    assert len(reads) >= 5                  # tasks of a few chunks each: all through memory
+    _assert_identical(same_host, serial)
+    assert list(tmp.iterdir()) == []
+    reads.clear()
+    monkeypatch.setattr(shared, "host_id", lambda: "a-remote-client:0")
+    remote = stability_map(case, chunk_size=2 * 53, scheduler=cluster.scheduler_address)
+    assert reads == []
+    _assert_identical(remote, serial)
+    assert list(tmp.iterdir()) == []
+
+
+@pytest.mark.timeout(CLUSTER_TIMEOUT)
+def test_cli_path_on_workers_equals_the_serial_map(cluster, root, tmp_path_factory):
+    """``run_map`` (the CLI's path) streamed to disk on the cluster, its workers' flags
+    and guided tasks, equals the in-memory serial map bit for bit, flags included; so
+    does its serial run."""
+    tmp, reads = root
+    case = _flagged_case()
+    serial = stability_map(case)
+    flags = serial["quasi_steady_flags"].values
+    assert (flags & 1).any() and (flags & 2).any()
+    out = tmp_path_factory.mktemp("cli")
+    on_workers = run_map(case, out / "workers.nc", chunk_size=2 * 53,
+                         scheduler=cluster.scheduler_address)
+    assert reads
+    _assert_identical(on_workers, serial)
+    _assert_identical(run_map(case, out / "serial.nc", chunk_size=2 * 53), serial)
+    assert list(tmp.iterdir()) == []
+
+
+def _chunk_or_fail(_model, k):
+    if k == 3:
+        raise ValueError("chunk 3 fails")
+    return {"value": np.full(1000, float(k))}
+
+
+@pytest.mark.timeout(CLUSTER_TIMEOUT)
+def test_shared_directory_removed_on_error_and_interrupt(cluster, root):
+    """A task's error and a KeyboardInterrupt in the consumer end the stream with the
+    shared directory (and the blocks not yet read) removed."""
+    from dask.distributed import Client
+
+    tmp, reads = root
+    with Client(cluster.scheduler_address, set_as_default=False, timeout="60s") as client:
+        def tasks(n):
+            for k in range(n):
+                yield [k], _chunk_or_fail, None, [(k,)]
+
+        with pytest.raises(ValueError, match="chunk 3 fails"):
+            for _ in stream_on_client(client, tasks(6), window=2):
+                pass
+        assert list(tmp.iterdir()) == []
+        seen = []
+        with pytest.raises(KeyboardInterrupt):
+            for k, res in stream_on_client(client, tasks(3), window=3):
+                seen.append((k, float(res["value"][0])))
+                assert os.listdir(tmp)               # the directory is there meanwhile
+                raise KeyboardInterrupt
+        assert seen == [(0, 0.0)] and reads
+        assert list(tmp.iterdir()) == []

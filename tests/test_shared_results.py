@@ -1,0 +1,100 @@
+"""Task results through host-local shared memory (wakeflutter.io.shared), in-process: a
+block written and read back is the same bytes as the arrays written (NaN payloads,
+every dtype the maps use, empty and non-contiguous arrays); every reason to send the
+arrays instead (another host, the run's directory gone, no space, not arrays) gives
+None and leaves no file; the directory goes with whatever is in it."""
+
+from __future__ import annotations
+
+import errno
+import os
+
+import numpy as np
+import pytest
+
+from wakeflutter.io import shared
+from wakeflutter.io.shared import SharedTarget, read_block, shared_directory, write_block
+
+
+def _results():
+    rng = np.random.default_rng(7)
+    crit = rng.normal(size=(5, 7))
+    # NaNs with distinct payloads: a copy through floats would keep them as NaN but
+    # could change the bits
+    crit.view(np.uint64)[0, :3] = [0x7FF8000000000001, 0x7FF8DEADBEEF0000, 0xFFF8000000000000]
+    return [{"critical_speed": crit, "instability": rng.integers(0, 4, (5, 7)).astype(np.int8),
+             "onset_frequency": np.asfortranarray(rng.normal(size=(5, 7))),   # not C order
+             "no_data_reason": np.zeros((0, 7), np.int8)},                    # empty
+            {"critical_speed": rng.normal(size=(3, 4, 2))[:, ::2],             # a strided view
+             "flags": np.arange(9, dtype=np.int16).reshape(3, 3)}]
+
+
+def _same_bytes(a, b):
+    assert a.dtype == b.dtype and a.shape == b.shape
+    assert np.ascontiguousarray(a).tobytes() == np.ascontiguousarray(b).tobytes()
+
+
+@pytest.fixture
+def root(tmp_path, monkeypatch):
+    monkeypatch.setattr(shared, "SHARED_ROOTS", (str(tmp_path),))
+    return tmp_path
+
+
+def test_block_round_trip_is_the_same_bytes(root):
+    results = _results()
+    with shared_directory() as target:
+        assert target is not None and os.path.dirname(target.directory) == str(root)
+        block = write_block(target, results)
+        assert block is not None
+        assert len(os.listdir(target.directory)) == 1
+        back = read_block(target, block)
+        assert os.listdir(target.directory) == []      # unlinked once mapped
+        assert len(back) == len(results)
+        for got, want in zip(back, results, strict=True):
+            assert list(got) == list(want)
+            for k in want:
+                _same_bytes(got[k], want[k])
+                assert not got[k].flags.writeable or got[k].size == 0
+    assert list(root.iterdir()) == []
+    # the arrays stay readable after the file and its directory are gone
+    _same_bytes(back[0]["critical_speed"], results[0]["critical_speed"])
+
+
+def test_every_fallback_gives_none_and_leaves_no_file(root, monkeypatch):
+    results = _results()
+    with shared_directory() as target:
+        elsewhere = SharedTarget(target.directory, "another-host:boot")
+        assert write_block(elsewhere, results) is None
+        assert write_block(None, results) is None
+        assert write_block(target, [None]) is None                 # not dicts of arrays
+        assert write_block(target, [{"a": 1.0}]) is None
+        gone = SharedTarget(os.path.join(target.directory, "removed"), target.host)
+        assert write_block(gone, results) is None
+
+        def full(fd, offset, length):
+            raise OSError(errno.ENOSPC, "No space left on device")
+
+        monkeypatch.setattr(os, "posix_fallocate", full)
+        assert write_block(target, results) is None
+        assert os.listdir(target.directory) == []
+    assert list(root.iterdir()) == []
+
+
+def test_no_shared_root_or_disabled_means_none(tmp_path, monkeypatch):
+    monkeypatch.setattr(shared, "SHARED_ROOTS", (str(tmp_path / "missing"),))
+    with shared_directory() as target:
+        assert target is None
+    monkeypatch.setattr(shared, "SHARED_ROOTS", (str(tmp_path),))
+    with shared_directory(enabled=False) as target:
+        assert target is None
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_directory_removed_with_its_files_on_error_and_interrupt(root):
+    for exc in (ValueError, KeyboardInterrupt):
+        with pytest.raises(exc), shared_directory() as target:
+            write_block(target, _results())
+            with open(os.path.join(target.directory, "left.bin"), "wb") as fh:
+                fh.write(b"x")
+            raise exc
+        assert list(root.iterdir()) == []
