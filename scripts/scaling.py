@@ -29,7 +29,9 @@ against each (``speedup_vs_*``, ``cpu_vs_serial_one_thread``).
 ``--profile`` (with ``--workers N``, the first count) runs the map's tasks
 (``parallel.stream_on_client`` of ``compute_flagged_chunk``, as ``stability_map``) on a
 local cluster with wakeflutter's settings and on one with Dask's defaults
-(``parallel.LOCAL_CLUSTER_CONFIG`` off), each four ways: results through shared memory,
+(``parallel.LOCAL_CLUSTER_CONFIG`` off), each six ways: the map as ``stability_map``
+computes it (``parallel.dask_map_arrays``: the workers write their rows into the map's
+shared arrays), the same over the connection, the tasks' results through shared memory,
 over the connection (``parallel.SHARED_RESULTS`` off), the chunks computed and nothing
 returned, and results of the same size returned without computing. Each line splits the
 CPU seconds: inside the tasks (thread CPU of the chunks), the workers' rest (sending, the
@@ -156,6 +158,47 @@ def _worker_cpu():
     return time.process_time(), _task_cpu()
 
 
+def _count_in_worker():
+    """In a worker: ``parallel.compute_flagged_chunk`` counted (``_counted``), so that the
+    map's own tasks (``compute_placed_chunk``) report their chunks' CPU."""
+    from wakeflutter import parallel as p
+
+    original = getattr(p, "_uncounted", p.compute_flagged_chunk)
+    p._uncounted = original
+    p.compute_flagged_chunk = lambda *a: _counted(original, *a)
+    return True
+
+
+def _uncount_in_worker():
+    from wakeflutter import parallel as p
+
+    p.compute_flagged_chunk = getattr(p, "_uncounted", p.compute_flagged_chunk)
+    return True
+
+
+def _profiled_map(client, case, xs, ys, label):
+    """``parallel.dask_map_arrays`` of the map (what ``stability_map`` runs), the CPU
+    seconds split as :func:`_profiled_run`'s (no client placing of its own here)."""
+    client.run(_count_in_worker)
+    model = build_model(case)
+    w0 = client.run(_worker_cpu)
+    c0, m0, t0 = time.process_time(), time.thread_time(), time.perf_counter()
+    parallel.dask_map_arrays({0: model}, xs, ys, DEFAULT_CHUNK)
+    wall, cpu, main_cpu = (time.perf_counter() - t0, time.process_time() - c0,
+                           time.thread_time() - m0)
+    w1 = client.run(_worker_cpu)
+    client.run(_uncount_in_worker)
+    w_cpu = sum(w1[a][0] - w0[a][0] for a in w0)
+    w_task = sum(w1[a][1] - w0[a][1] for a in w0)
+    print(json.dumps({
+        "mode": "profile", "run": label, "positions": xs.size * ys.size,
+        "seconds": round(wall, 3), "cpu_seconds_total": round(cpu + w_cpu, 3),
+        "cpu_in_tasks": round(w_task, 3), "cpu_workers_outside_tasks": round(w_cpu - w_task, 3),
+        "cpu_client_main_thread": round(main_cpu, 3),
+        "cpu_client_other_threads": round(cpu - main_cpu, 3),
+        "load1": round(os.getloadavg()[0], 2)}), flush=True)
+
+
 def _profiled_run(client, case, xs, ys, workers, fn, label):
     """One map's tasks on ``client``, the CPU seconds split (module docstring)."""
     model = build_model(case)
@@ -211,6 +254,12 @@ def profile(case, xs, ys, workers):
         try:
             with dask_client(workers=workers) as client:
                 client.run(_warm, case)
+                for shared in (True, False):
+                    parallel.SHARED_RESULTS = shared
+                    _profiled_map(client, case, xs, ys, (
+                        f"cluster with {settings} settings: the map (dask_map_arrays), rows "
+                        + ("written by the workers into shared arrays" if shared else
+                           "over the connection")))
                 for fn, how, shared in ((_flagged, "results through shared memory", True),
                                         (_flagged, "results over the connection", False),
                                         (_discarded, "chunks computed, nothing returned", True),

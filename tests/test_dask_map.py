@@ -101,37 +101,46 @@ def _assert_identical(got, want):
 
 @pytest.fixture
 def root(tmp_path, monkeypatch):
-    """The shared directory made under tmp_path (same host as the workers), and a count
-    of the blocks the client read from it."""
+    """The shared directory made under tmp_path (same host as the workers), and a record
+    of how each result reached the client: "block" (a task's results read from shared
+    memory), "placed" (a chunk the worker wrote into the map's shared arrays: None
+    returned) or "sent" (over the connection)."""
     monkeypatch.setattr(shared, "SHARED_ROOTS", (str(tmp_path),))
     reads = []
+    original = parallel.stream_on_client
 
     def counting(target, block):
-        reads.append(block.name)
+        reads.append("block")
         return shared.read_block(target, block)
 
+    def recording(*args, **kwargs):
+        for i, res in original(*args, **kwargs):
+            reads.append("placed" if res is None else "sent")
+            yield i, res
+
     monkeypatch.setattr(parallel, "read_block", counting)
+    monkeypatch.setattr(parallel, "stream_on_client", recording)
     monkeypatch.setattr(parallel, "TASK_EVALUATIONS", 1500)
     return tmp_path, reads
 
 
 @pytest.mark.timeout(CLUSTER_TIMEOUT)
 def test_shared_results_and_the_fallback_equal_the_serial_map(cluster, root, monkeypatch):
-    """Workers on this host: every task's results come through shared memory (blocks
-    read), the map bit-identical to the serial one, nothing left in the directory's root.
-    A client whose host id differs from its workers' (a remote cluster): no block read,
-    the results over the connection, the same map."""
+    """Workers on this host write every chunk's rows straight into the map's shared arrays
+    (21 chunks of 2 rows, none sent), the map bit-identical to the serial one, nothing left
+    in the directory's root. A client whose host id differs from its workers' (a remote
+    cluster): every chunk sent over the connection, the same map."""
     tmp, reads = root
     case = _flagged_case()
     serial = stability_map(case)
     same_host = stability_map(case, chunk_size=2 * 53, scheduler=cluster.scheduler_address)
-    assert len(reads) >= 5                  # tasks of a few chunks each: all through memory
+    assert reads == ["placed"] * 21
     _assert_identical(same_host, serial)
     assert list(tmp.iterdir()) == []
     reads.clear()
     monkeypatch.setattr(shared, "host_id", lambda: "a-remote-client:0")
     remote = stability_map(case, chunk_size=2 * 53, scheduler=cluster.scheduler_address)
-    assert reads == []
+    assert reads == ["sent"] * 21
     _assert_identical(remote, serial)
     assert list(tmp.iterdir()) == []
 
@@ -149,7 +158,8 @@ def test_cli_path_on_workers_equals_the_serial_map(cluster, root, tmp_path_facto
     out = tmp_path_factory.mktemp("cli")
     on_workers = run_map(case, out / "workers.nc", chunk_size=2 * 53,
                          scheduler=cluster.scheduler_address)
-    assert reads
+    # each task's results through shared memory (blocks of several chunks)
+    assert reads and set(reads) == {"block"}
     _assert_identical(on_workers, serial)
     _assert_identical(run_map(case, out / "serial.nc", chunk_size=2 * 53), serial)
     assert list(tmp.iterdir()) == []

@@ -98,3 +98,49 @@ def test_directory_removed_with_its_files_on_error_and_interrupt(root):
                 fh.write(b"x")
             raise exc
         assert list(root.iterdir()) == []
+
+
+def test_rows_placed_into_shared_arrays_and_their_fallbacks(root):
+    """Rows written by place_rows land where a plain slice assignment puts them (the
+    reference: an ordinary array filled the same way); another host, a missing variable,
+    another dtype or row shape, rows past the end give False and write nothing."""
+    rng = np.random.default_rng(3)
+    shape, types = (10, 6), {"critical_speed": np.float64, "instability": np.int8}
+    want = {"critical_speed": np.full(shape, np.nan), "instability": np.zeros(shape, np.int8)}
+    with shared_directory() as target:
+        placement, arrays = shared.shared_arrays(target, "map0", shape, types)
+        assert {k: a.dtype for k, a in arrays.items()} == {k: np.dtype(t)
+                                                          for k, t in types.items()}
+        arrays["critical_speed"][...] = np.nan
+        for j0, j1 in ((0, 3), (7, 10), (3, 7)):          # out of order
+            rows = {"critical_speed": rng.normal(size=(j1 - j0, 6)),
+                    "instability": rng.integers(0, 4, (j1 - j0, 6)).astype(np.int8)}
+            assert shared.place_rows(placement, j0, rows)
+            for k in want:
+                want[k][j0:j1] = rows[k]
+        before = {k: a.copy() for k, a in arrays.items()}
+        bad = {"critical_speed": np.ones((2, 6)), "instability": np.ones((2, 6), np.int8)}
+        elsewhere = shared.SharedArrays(SharedTarget(target.directory, "other:0"),
+                                        placement.files)
+        assert not shared.place_rows(elsewhere, 0, bad)
+        assert not shared.place_rows(None, 0, bad)
+        assert not shared.place_rows(placement, 0, {"critical_speed": bad["critical_speed"]})
+        assert not shared.place_rows(placement, 0, {**bad, "instability": np.ones((2, 6))})
+        assert not shared.place_rows(placement, 0, {**bad, "critical_speed": np.ones((2, 5))})
+        assert not shared.place_rows(placement, 9, bad)
+        for k in want:
+            _same_bytes(arrays[k], before[k])
+            _same_bytes(arrays[k], want[k])
+    assert list(root.iterdir()) == []
+    _same_bytes(arrays["critical_speed"], want["critical_speed"])     # still mapped
+
+
+def test_no_room_for_the_shared_arrays_gives_none(root, monkeypatch):
+    def full(fd, offset, length):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    with shared_directory() as target:
+        monkeypatch.setattr(os, "posix_fallocate", full)
+        assert shared.shared_arrays(target, "map0", (4, 4), {"a": np.float64}) is None
+        assert os.listdir(target.directory) == []
+    assert shared.shared_arrays(None, "map0", (4, 4), {"a": np.float64}) is None

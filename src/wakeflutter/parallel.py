@@ -39,7 +39,14 @@ from .engine import (
     reduced_velocity,
 )
 from .errors import DataError, UsageError
-from .io.shared import SharedBlock, read_block, shared_directory, write_block
+from .io.shared import (
+    SharedBlock,
+    place_rows,
+    read_block,
+    shared_arrays,
+    shared_directory,
+    write_block,
+)
 
 #: Evaluations (positions x structures) per Dask task: ~0.5 s at ~1 us each, so the
 #: scheduler's few ms per task are ~1 % (measured, docs/scaling.md).
@@ -461,12 +468,22 @@ def row_chunks(ny: int, nx: int, chunk_size: int) -> list[tuple[int, int]]:
     return [(j, min(j + rows, ny)) for j in range(0, ny, rows)]
 
 
+def compute_placed_chunk(model, xs, ys, j0, j1, placement=None):
+    """:func:`compute_flagged_chunk`, its rows written straight into the client's shared
+    arrays (``placement``, :class:`wakeflutter.io.shared.SharedArrays`) when this worker
+    is on the client's host: then None; else the results, to be sent."""
+    res = compute_flagged_chunk(model, xs, ys, j0, j1)
+    return None if place_rows(placement, j0, res) else res
+
+
 def dask_map_arrays(models: dict, xs, ys, chunk_size: int,
                     worker_timeout: float | None = None) -> dict:
     """The map arrays (each (y, x)) of every model of ``models`` (a dict by any key),
     computed on the active Dask client in tasks of several chunks of whole rows; a dict
     by the same keys. The workers compute the ``quasi_steady_flags`` too
-    (:func:`compute_flagged_chunk`): the client only places the blocks."""
+    (:func:`compute_flagged_chunk`): the client only places the blocks; workers on the
+    client's host write their rows straight into the map's arrays, shared memory
+    (:func:`wakeflutter.io.shared.shared_arrays`), and send nothing."""
     from dask.distributed import get_client
 
     client = get_client()
@@ -476,25 +493,35 @@ def dask_map_arrays(models: dict, xs, ys, chunk_size: int,
     workers = max(1, sum(client.nthreads().values()))
     sizes = [(j1 - j0) * xs.size for j0, j1 in chunks]
     plain, guided = group_tasks(sizes), group_tasks(sizes, workers=workers)
-    out = {}
+    dtypes = {}
     for key, model in models.items():
         # each combination by its own model: a sweep may switch static equilibrium
         names = map_variables(model.static_equilibrium, model.span is not None,
                               bool(model.sub_average_fields))
-        out[key] = {k: np.empty((ys.size, xs.size), dtype=VARIABLE_DTYPES[k])
-                    for k in (*names, "quasi_steady_flags")}
+        dtypes[key] = {k: VARIABLE_DTYPES[k] for k in (*names, "quasi_steady_flags")}
+    with shared_directory(SHARED_RESULTS) as target:
+        out, placement = {}, {}
+        for n, (key, types) in enumerate(dtypes.items()):
+            made = shared_arrays(target, f"map{n}", (ys.size, xs.size), types)
+            placement[key], out[key] = made if made is not None else (None, {
+                k: np.empty((ys.size, xs.size), dtype=t) for k, t in types.items()})
 
-    def tasks():
-        # one stream over every model's tasks: the workers stay busy across combinations
-        last = list(models)[-1]
-        for key, model in models.items():
-            remote = scatter_model(client, model, worker_timeout)
-            for g in guided if key == last else plain:
-                yield [(key, i) for i in g], compute_flagged_chunk, remote, [
-                    (xs, ys, *chunks[i]) for i in g]
+        def tasks():
+            # one stream over every model's tasks: the workers stay busy across
+            # combinations
+            last = list(models)[-1]
+            for key, model in models.items():
+                remote = scatter_model(client, model, worker_timeout)
+                for g in guided if key == last else plain:
+                    yield [(key, i) for i in g], compute_placed_chunk, remote, [
+                        (xs, ys, *chunks[i], placement[key]) for i in g]
 
-    for (key, i), res in stream_on_client(client, tasks(), worker_timeout=worker_timeout):
-        j0, j1 = chunks[i]
-        for k, arr in out[key].items():
-            arr[j0:j1] = res[k]
+        for (key, i), res in stream_on_client(client, tasks(), worker_timeout=worker_timeout,
+                                              shared=False):
+            if res is None:
+                continue                    # written by the worker into out[key]
+            j0, j1 = chunks[i]
+            for k, arr in out[key].items():
+                arr[j0:j1] = res[k]
+    # the arrays stay mapped after their files are removed
     return out

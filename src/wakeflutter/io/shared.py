@@ -183,3 +183,72 @@ def read_block(target: SharedTarget, block: SharedBlock) -> list[dict]:
                     dt).reshape(shape)
         out.append(res)
     return out
+
+
+@dataclass(frozen=True)
+class SharedArrays:
+    """Whole output arrays in files of ``target``'s directory that tasks on its host write
+    rows of directly: ``files`` maps each variable to ``(file name, dtype, shape)``."""
+
+    target: SharedTarget
+    files: tuple
+
+
+def shared_arrays(target: SharedTarget | None, prefix: str, shape: tuple,
+                  dtypes: dict) -> tuple[SharedArrays, dict] | None:
+    """On the client: an array of ``shape`` for each variable of ``dtypes``, each in a
+    file of ``target``'s directory (its space reserved) mapped here; the
+    :class:`SharedArrays` to give the tasks and the arrays; None if there is no target or
+    no room (then the caller keeps its arrays in its own memory)."""
+    if target is None:
+        return None
+    files, arrays = [], {}
+    for key, dtype in dtypes.items():
+        dt = np.dtype(dtype)
+        name = f"{prefix}-{uuid.uuid4().hex}.bin"
+        path = os.path.join(target.directory, name)
+        size = int(np.prod(shape, dtype=np.int64)) * dt.itemsize
+        try:
+            fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_EXCL, 0o600)
+            try:
+                if size:
+                    os.posix_fallocate(fd, 0, size)
+            finally:
+                os.close(fd)
+        except OSError:
+            with contextlib.suppress(OSError):
+                os.unlink(path)
+            return None
+        arrays[key] = (np.asarray(np.memmap(path, dtype=dt, mode="r+", shape=shape))
+                       if size else np.empty(shape, dtype=dt))
+        files.append((key, name, dt.str, tuple(shape)))
+    return SharedArrays(target, tuple(files)), arrays
+
+
+def place_rows(placement: SharedArrays | None, j0: int, result: dict) -> bool:
+    """On a worker: the rows of ``result`` (arrays of shape (rows, ...) for every variable
+    of ``placement``) written from row ``j0`` on into its files; False (send them instead)
+    if there is no placement, the worker is on another host, a file is not there, or a
+    variable is missing or of another dtype or row shape."""
+    if placement is None or placement.target.host != host_id():
+        return False
+    for key, _, dtype, shape in placement.files:
+        value = result.get(key)
+        if (not isinstance(value, np.ndarray) or value.dtype.str != dtype
+                or value.shape[1:] != shape[1:] or j0 + value.shape[0] > shape[0]):
+            return False
+    for key, name, dtype, shape in placement.files:
+        data = np.ascontiguousarray(result[key])
+        row = int(np.prod(shape[1:], dtype=np.int64)) * np.dtype(dtype).itemsize
+        try:
+            fd = os.open(os.path.join(placement.target.directory, name), os.O_WRONLY)
+        except OSError:
+            return False           # the run ended (its directory removed): nobody reads
+        try:
+            view, offset = memoryview(data).cast("B"), j0 * row
+            while view:
+                n = os.pwrite(fd, view, offset)
+                view, offset = view[n:], offset + n
+        finally:
+            os.close(fd)
+    return True
