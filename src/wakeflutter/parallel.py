@@ -9,7 +9,9 @@ A Dask task is not one chunk but a run of consecutive chunks of about
 task (messages, (de)serialisation, the worker's bookkeeping), which a 16384-position chunk
 (~16 ms) did not amortise. The model is scattered to the workers once, never pickled into
 each task, and at most a few tasks per worker thread are in flight, so that the results
-waiting to be written stay bounded (docs/scaling.md).
+waiting to be written stay bounded (docs/scaling.md). Workers on the client's host send
+no results: they write them into shared memory (:mod:`wakeflutter.io.shared`; a map's
+rows straight into its arrays), the others over the connection, chosen per task.
 
 Without Dask, :func:`threaded` runs the chunks of one process on its cores: each chunk
 whole on one thread (its compiled kernels serial), so that the field, the
@@ -79,8 +81,8 @@ SHARED_RESULTS = True
 
 #: Dask settings of the local cluster ``--workers`` starts: its workers' statistical
 #: profiler (a stack sample of every thread each 10 ms), work stealing (the guided tasks
-#: need none) and the 20 ms event-loop tick cost ~0.05 CPU-s per second of a run on an
-#: idle 2-worker cluster, against ~0.02 without (docs/scaling.md).
+#: need none) and the 20 ms event-loop tick cost an idle 2-worker cluster ~0.066 CPU-s per
+#: second, against ~0.020 without, and a 10^7-position map 0.2-0.5 CPU-s (docs/scaling.md).
 LOCAL_CLUSTER_CONFIG = {"distributed.worker.profile.enabled": False,
                         "distributed.scheduler.work-stealing": False,
                         "distributed.admin.tick.interval": "1s"}
