@@ -193,5 +193,6 @@ def test_shared_directory_removed_on_error_and_interrupt(cluster, root):
                 seen.append((k, float(res["value"][0])))
                 assert os.listdir(tmp)               # the directory is there meanwhile
                 raise KeyboardInterrupt
-        assert seen == [(0, 0.0)] and reads
+        # the first task to finish (any of the three): its own value, read from memory
+        assert len(seen) == 1 and seen[0][1] == float(seen[0][0]) and reads
         assert list(tmp.iterdir()) == []
