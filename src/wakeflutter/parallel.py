@@ -9,7 +9,9 @@ A Dask task is not one chunk but a run of consecutive chunks of about
 task (messages, (de)serialisation, the worker's bookkeeping), which a 16384-position chunk
 (~16 ms) did not amortise. The model is scattered to the workers once, never pickled into
 each task, and at most a few tasks per worker thread are in flight, so that the results
-waiting to be written stay bounded (docs/scaling.md).
+waiting to be written stay bounded (docs/scaling.md). Workers on the client's host send
+no results: they write them into shared memory (:mod:`wakeflutter.io.shared`; a map's
+rows straight into its arrays), the others over the connection, chosen per task.
 
 Without Dask, :func:`threaded` runs the chunks of one process on its cores: each chunk
 whole on one thread (its compiled kernels serial), so that the field, the
@@ -39,6 +41,14 @@ from .engine import (
     reduced_velocity,
 )
 from .errors import DataError, UsageError
+from .io.shared import (
+    SharedBlock,
+    place_rows,
+    read_block,
+    shared_arrays,
+    shared_directory,
+    write_block,
+)
 
 #: Evaluations (positions x structures) per Dask task: ~0.5 s at ~1 us each, so the
 #: scheduler's few ms per task are ~1 % (measured, docs/scaling.md).
@@ -64,6 +74,18 @@ def check_scheduler_address(address: str) -> str:
         return f"tcp://{address.strip()}"
     return address.strip()
 
+
+#: Send the results of workers on the client's host through shared memory
+#: (:mod:`wakeflutter.io.shared`) instead of the connection; False: always the connection.
+SHARED_RESULTS = True
+
+#: Dask settings of the local cluster ``--workers`` starts: its workers' statistical
+#: profiler (a stack sample of every thread each 10 ms), work stealing (the guided tasks
+#: need none) and the 20 ms event-loop tick cost an idle 2-worker cluster ~0.066 CPU-s per
+#: second, against ~0.020 without, and a 10^7-position map 0.2-0.5 CPU-s (docs/scaling.md).
+LOCAL_CLUSTER_CONFIG = {"distributed.worker.profile.enabled": False,
+                        "distributed.scheduler.work-stealing": False,
+                        "distributed.admin.tick.interval": "1s"}
 
 #: Most local worker processes per core that ``--workers`` may start.
 WORKERS_PER_CORE = 4
@@ -146,7 +168,8 @@ def dask_client(workers=None, scheduler=None, timeout: float = 5.0):
     environ.setdefault("NUMBA_NUM_THREADS", "1")
     saved = {k: os.environ.get(k) for k in environ}
     try:
-        with dask.config.set({"distributed.nanny.pre-spawn-environ": environ}):
+        with dask.config.set({"distributed.nanny.pre-spawn-environ": environ,
+                              **LOCAL_CLUSTER_CONFIG}):
             cluster = LocalCluster(n_workers=int(workers), threads_per_worker=1,
                                    processes=True, host="127.0.0.1", dashboard_address=None)
     finally:
@@ -244,9 +267,14 @@ def compute_block(model, structures, xs, ys, j0, j1) -> dict:
     return {k: v.reshape((len(structures),) + gx.shape) for k, v in res.items()}
 
 
-def run_units(fn, model, units) -> list:
-    """``[fn(model, *u) for u in units]``: one Dask task of several chunks."""
-    return [fn(model, *u) for u in units]
+def run_units(fn, model, units, target=None):
+    """``[fn(model, *u) for u in units]``: one Dask task of several chunks. With a
+    ``target`` (:class:`wakeflutter.io.shared.SharedTarget`) this worker can reach (same
+    host), the results go into shared memory and only their
+    :class:`~wakeflutter.io.shared.SharedBlock` is returned."""
+    results = [fn(model, *u) for u in units]
+    block = write_block(target, results)
+    return results if block is None else block
 
 
 def group_tasks(sizes, target: int | None = None,
@@ -280,7 +308,7 @@ def group_tasks(sizes, target: int | None = None,
 
 
 def stream_on_client(client, tasks, window: int | None = None,
-                     worker_timeout: float | None = None):
+                     worker_timeout: float | None = None, shared: bool = True):
     """Run ``tasks`` on the client and yield ``(id, result)`` of each chunk as its task
     completes.
 
@@ -294,8 +322,19 @@ def stream_on_client(client, tasks, window: int | None = None,
     seconds (default :data:`WORKER_TIMEOUT`) while tasks wait, if the client loses its
     scheduler, or if a task's workers keep dying, a DataError naming the scheduler is
     raised (:func:`wait_for_tasks`); the tasks not yet finished are cancelled.
+
+    With ``shared`` (and :data:`SHARED_RESULTS`), the workers on the client's host put
+    their results into shared memory (:mod:`wakeflutter.io.shared`): the chunks' arrays
+    are then read-only views of it, the same bytes; other workers send them as before.
+    The shared directory is removed when the stream ends, fails or is closed.
     """
     worker_timeout = check_worker_timeout(worker_timeout)
+    with shared_directory(shared and SHARED_RESULTS) as target:
+        yield from _stream(client, tasks, window, worker_timeout, target)
+
+
+def _stream(client, tasks, window, worker_timeout, target):
+    """:func:`stream_on_client`'s loop, the tasks given ``target`` to write into."""
     last_limit = [2 * 1 + 2]
 
     def limit() -> int:
@@ -316,7 +355,7 @@ def stream_on_client(client, tasks, window: int | None = None,
             ids, fn, model, units = next(tasks)
         except StopIteration:
             return False
-        fut = client.submit(run_units, fn, model, list(units), pure=False)
+        fut = client.submit(run_units, fn, model, list(units), target, pure=False)
         ids_of[fut] = list(ids)
         fut.add_done_callback(lambda _: finished.set())
         return True
@@ -331,6 +370,8 @@ def stream_on_client(client, tasks, window: int | None = None,
         while ids_of:
             for fut in wait_for_tasks(client, list(ids_of), finished, worker_timeout):
                 results = task_result(client, fut)
+                if isinstance(results, SharedBlock):
+                    results = read_block(target, results)
                 yield from zip(ids_of.pop(fut), results, strict=True)
             refill()
     finally:
@@ -429,12 +470,22 @@ def row_chunks(ny: int, nx: int, chunk_size: int) -> list[tuple[int, int]]:
     return [(j, min(j + rows, ny)) for j in range(0, ny, rows)]
 
 
+def compute_placed_chunk(model, xs, ys, j0, j1, placement=None):
+    """:func:`compute_flagged_chunk`, its rows written straight into the client's shared
+    arrays (``placement``, :class:`wakeflutter.io.shared.SharedArrays`) when this worker
+    is on the client's host: then None; else the results, to be sent."""
+    res = compute_flagged_chunk(model, xs, ys, j0, j1)
+    return None if place_rows(placement, j0, res) else res
+
+
 def dask_map_arrays(models: dict, xs, ys, chunk_size: int,
                     worker_timeout: float | None = None) -> dict:
     """The map arrays (each (y, x)) of every model of ``models`` (a dict by any key),
     computed on the active Dask client in tasks of several chunks of whole rows; a dict
     by the same keys. The workers compute the ``quasi_steady_flags`` too
-    (:func:`compute_flagged_chunk`): the client only places the blocks."""
+    (:func:`compute_flagged_chunk`): the client only places the blocks; workers on the
+    client's host write their rows straight into the map's arrays, shared memory
+    (:func:`wakeflutter.io.shared.shared_arrays`), and send nothing."""
     from dask.distributed import get_client
 
     client = get_client()
@@ -444,25 +495,35 @@ def dask_map_arrays(models: dict, xs, ys, chunk_size: int,
     workers = max(1, sum(client.nthreads().values()))
     sizes = [(j1 - j0) * xs.size for j0, j1 in chunks]
     plain, guided = group_tasks(sizes), group_tasks(sizes, workers=workers)
-    out = {}
+    dtypes = {}
     for key, model in models.items():
         # each combination by its own model: a sweep may switch static equilibrium
         names = map_variables(model.static_equilibrium, model.span is not None,
                               bool(model.sub_average_fields))
-        out[key] = {k: np.empty((ys.size, xs.size), dtype=VARIABLE_DTYPES[k])
-                    for k in (*names, "quasi_steady_flags")}
+        dtypes[key] = {k: VARIABLE_DTYPES[k] for k in (*names, "quasi_steady_flags")}
+    with shared_directory(SHARED_RESULTS) as target:
+        out, placement = {}, {}
+        for n, (key, types) in enumerate(dtypes.items()):
+            made = shared_arrays(target, f"map{n}", (ys.size, xs.size), types)
+            placement[key], out[key] = made if made is not None else (None, {
+                k: np.empty((ys.size, xs.size), dtype=t) for k, t in types.items()})
 
-    def tasks():
-        # one stream over every model's tasks: the workers stay busy across combinations
-        last = list(models)[-1]
-        for key, model in models.items():
-            remote = scatter_model(client, model, worker_timeout)
-            for g in guided if key == last else plain:
-                yield [(key, i) for i in g], compute_flagged_chunk, remote, [
-                    (xs, ys, *chunks[i]) for i in g]
+        def tasks():
+            # one stream over every model's tasks: the workers stay busy across
+            # combinations
+            last = list(models)[-1]
+            for key, model in models.items():
+                remote = scatter_model(client, model, worker_timeout)
+                for g in guided if key == last else plain:
+                    yield [(key, i) for i in g], compute_placed_chunk, remote, [
+                        (xs, ys, *chunks[i], placement[key]) for i in g]
 
-    for (key, i), res in stream_on_client(client, tasks(), worker_timeout=worker_timeout):
-        j0, j1 = chunks[i]
-        for k, arr in out[key].items():
-            arr[j0:j1] = res[k]
+        for (key, i), res in stream_on_client(client, tasks(), worker_timeout=worker_timeout,
+                                              shared=False):
+            if res is None:
+                continue                    # written by the worker into out[key]
+            j0, j1 = chunks[i]
+            for k, arr in out[key].items():
+                arr[j0:j1] = res[k]
+    # the arrays stay mapped after their files are removed
     return out
