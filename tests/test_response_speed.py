@@ -16,11 +16,14 @@ from __future__ import annotations
 
 import copy
 import json
+import math
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+
+from wakeflutter import response
 
 from .helpers import assert_matches_reference
 
@@ -118,7 +121,13 @@ def compute(folder) -> dict:
 
 @pytest.fixture(scope="module")
 def computed(tmp_path_factory):
-    return compute(tmp_path_factory.mktemp("regression"))
+    # the nodes of the reference's time: no start of the log nodes below 1e-4 f_n for
+    # a narrow input bandwidth (added later, response.BANDWIDTH_SHARE; it moves the
+    # field subspan at 0.15 m/s by 1e-11, its coherence being resolved better, and is
+    # tested against its own independent reference in tests/test_response_bandwidth.py)
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(response, "BANDWIDTH_SHARE", math.inf)
+        return compute(tmp_path_factory.mktemp("regression"))
 
 
 @pytest.mark.parametrize("name", ["section", "subspan", "field_section", "field_subspan"])

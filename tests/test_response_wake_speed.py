@@ -18,10 +18,13 @@ from __future__ import annotations
 
 import copy
 import json
+import math
 import sys
 from pathlib import Path
 
 import pytest
+
+from wakeflutter import response
 
 from .helpers import assert_matches_reference
 
@@ -85,7 +88,13 @@ def compute() -> dict:
 
 @pytest.fixture(scope="module")
 def computed():
-    return compute()
+    # the nodes of the reference's time: no start of the log nodes below 1e-4 f_n for
+    # a narrow input bandwidth (added later, response.BANDWIDTH_SHARE; it moves the
+    # subspan at 0.106 m/s by 9e-10, both within 2e-10 of 16001 nodes, and is tested
+    # against its own independent reference in tests/test_response_bandwidth.py)
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(response, "BANDWIDTH_SHARE", math.inf)
+        return compute()
 
 
 @pytest.mark.parametrize("name", ["section", "subspan", "subspan_one_decay",

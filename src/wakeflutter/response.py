@@ -262,9 +262,10 @@ def position_response(model, x, y, speeds, *, defaulted=False, critical=None,
               & np.all(lam_all.real < 0, axis=-1)).astype(np.int8)
     ok = np.flatnonzero(stable == 1)
     bar = _speed_bar(progress, speeds.size)
+    f_low = input_low_frequency(t, z_strips, speeds, f_base[1])
     quads = []
     for i in ok:        # each speed's resonances place its nodes (a few ms per speed)
-        quads.append(_quadrature(spectra, lam_all[i], f_max, f_base[1], n_base, speeds[i]))
+        quads.append(_quadrature(spectra, lam_all[i], f_max, f_low[i], n_base, speeds[i]))
         if bar is not None:
             bar.update(1)
     if bar is not None:
@@ -412,6 +413,34 @@ def vortex_resonance_speeds(natural, spectra, top: float, points: int = 21) -> n
     v_r = np.unique(natural) * spectra.diameter / st
     v = (v_r[:, None] * (1 + 0.02 * np.linspace(-1.0, 1.0, points))).ravel()
     return v[(v > 0) & (v < top)]
+
+
+#: the logarithmic nodes start at most this fraction of V0 / ℓ, the input's bandwidth
+#: (ℓ its longest length: a model spectrum's L, a span's coherence c Δz): there the
+#: integrand is still flat, so its knee lies among the log-spaced nodes (at 1e-5 m/s the
+#: von Kármán bandwidth V0/L is 1e-7 Hz, and nodes from 1e-4 f_n on counted 3× the
+#: variance; the RMS then changed with the quadrature's f_max, i.e. the other speeds)
+BANDWIDTH_SHARE = 0.01
+
+
+def input_low_frequency(turbulence, z_strips, speeds, f_low: float) -> np.ndarray:
+    """Where each speed's logarithmic quadrature nodes start [Hz]: ``f_low`` (10⁻⁴ of
+    the lowest natural frequency), or lower where the input's own bandwidth V0/ℓ is
+    narrower (:data:`BANDWIDTH_SHARE`). ℓ [m] is the longest of the model spectrum's
+    length scales and, for a span, the coherence decays times the strips' extent (the
+    Davenport root-coherence exp(−c f Δz / V0) varies on f ~ V0 / (c Δz)). A table's or
+    a field's spectra are resolved by their own breakpoints; their ℓ is the span's."""
+    lengths = [0.0]
+    if turbulence["spectrum"] in PSD_MODELS:
+        lengths += [turbulence[f"length_scale_{c}"] for c in ("u", "v")]
+    if z_strips is not None:
+        extent = float(np.ptp(z_strips))
+        lengths += [turbulence[f"coherence_decay_{c}"] * extent for c in ("u", "v")]
+    ell = max(lengths)
+    speeds = np.asarray(speeds, dtype=float)
+    if ell <= 0:
+        return np.full(speeds.shape, float(f_low))
+    return np.minimum(float(f_low), BANDWIDTH_SHARE * speeds / ell)
 
 
 def _quadrature(spectra, lam, f_max, f_low, n_base, speed):
