@@ -23,11 +23,26 @@ from .core import delay, stability
 from .core.delay_ode import hermite, integrate_delayed
 from .core.turbulence import davenport_coherence, synthesize, synthesize_correlated
 from .engine import NoData, no_data_name, position_system, screen_flow, windward_position
-from .engine.forces import MAX_DISPLACEMENT, bound_events, displaced_position, free_stream_forces
+from .engine.forces import (  # noqa: F401 (static_equilibrium_point: its old place)
+    MAX_DISPLACEMENT,
+    FixedStepBounds,
+    bound_events,
+    displaced_position,
+    free_stream_forces,
+    static_equilibrium_point,
+    stopped_error,
+)
 from .engine.forces import section_forces as _forces
+from .engine.linear import least_stable_mode, repeated_system
 from .engine.section import section_lag, section_system
 from .engine.span import span_system
-from .engine.strips import integrate_strips, strip_model, time_step
+from .engine.strips import (
+    integrate_strips,
+    outside_strip,
+    strip_displacement,
+    strip_model,
+    time_step,
+)
 from .engine.strips import strip_forces as _strip_forces  # noqa: F401 (the old name)
 from .errors import CaseError, ComputationError, DataError, UsageError
 from .io.cf import cf_globals, write_cf
@@ -40,29 +55,6 @@ TIME_ATTRS = {"units": "s", "long_name": "time since the start of the simulation
 #: evaluations of the forces a period of the reference frequency before the integration is
 #: called stalled (DOP853 at rtol 1e-10 takes 250-800: 20-65 steps of 12 evaluations)
 MAX_EVALUATIONS_PER_PERIOD = 5000
-
-
-def static_equilibrium_point(model, x0, y0, speed, q0=None, tol=1e-12, max_iter=50):
-    """Displacement q_s [m, m, rad] where K q_s = F(q_s, 0) at ``speed`` (Newton)."""
-    k = model.structure.stiffness_matrix
-    n = model.structure.n
-    q = np.zeros(n) if q0 is None else np.array(q0, dtype=float)
-    dq0 = np.zeros(n)
-    for _ in range(max_iter):
-        r = k @ q - _forces(model, x0, y0, q, dq0, speed)
-        jac = np.zeros((n, n))
-        h = 1e-7 * model.wake_diameter
-        for j in range(n):
-            e = np.zeros(n)
-            e[j] = h
-            jac[:, j] = (_forces(model, x0, y0, q + e, dq0, speed)
-                         - _forces(model, x0, y0, q - e, dq0, speed)) / (2 * h)
-        step = np.linalg.solve(k - jac, -r)
-        q = q + step
-        if np.abs(step).max() <= tol * max(1.0, np.abs(q).max()):
-            return q
-    raise ComputationError(f"no static equilibrium found at V0 = {speed:g} m/s from "
-                           f"x = {x0:g}, y = {y0:g} D (Newton did not converge)")
 
 
 def simulate(case, x: float, y: float, speed: float, duration: float, *,
@@ -129,9 +121,9 @@ def _simulate(model, x, y, speed, duration, amplitude, samples_per_period, rtol)
     # the least stable mode of the linearisation about the equilibrium, twist included
     linearised = section_system(model, np.array([xe]), np.array([ye]), np.array([twist]))
     system = linearised.system
-    lam, mode = _least_stable_mode(system, speed)
+    lam, mode = least_stable_mode(system, speed)
     z0 = np.concatenate([q_eq, np.zeros(n)]) + amplitude * model.conductor_diameter * mode
-    _check_start(model, x, y, speed, z0, amplitude)
+    _check_start(model, x, y, speed, z0[:n], z0[n:], amplitude)
     minv = np.linalg.inv(s.mass_matrix)
     if model.time_lag > 0:
         return _simulate_lagged(model, x, y, speed, duration, samples_per_period, q_eq,
@@ -198,7 +190,7 @@ def _simulate_lagged(model, x, y, speed, duration, samples_per_period, q_eq, z0,
     tau = lag / speed
     lam_all = stability.eigenvalues(system.select(0), np.array([float(speed)]))[0]
     roots, conv = delay.roots_near(
-        _repeated(system, lam_all.size), np.full(lam_all.size, lag),
+        repeated_system(system, lam_all.size), np.full(lam_all.size, lag),
         np.full(lam_all.size, float(speed)), lam_all)
     roots = roots[conv] if conv.any() else np.array([lam_qs])
     pick = np.argmax(roots.real + 1e-9 * (roots.imag > 0))
@@ -212,12 +204,16 @@ def _simulate_lagged(model, x, y, speed, duration, samples_per_period, q_eq, z0,
     steps = int(math.ceil(duration / h))
     _check_samples(steps, duration)
     q_hist, damp, stiff = z0[:n].copy(), s.damping_matrix, s.stiffness_matrix
+    bounds = FixedStepBounds(model, x, y, q_eq)
 
     def acc(qq, vv, past):
         f = _forces(model, x, y, past[0], vv, speed)
+        if not np.all(np.isfinite(f)):
+            raise bounds.left(past[0])
         return minv @ (f - damp @ vv - stiff @ qq)
 
-    q, dq = integrate_delayed(acc, z0[:n], z0[n:], h, steps, [tau], lambda _t: q_hist)
+    q, dq = integrate_delayed(acc, z0[:n], z0[n:], h, steps, [tau], lambda _t: q_hist,
+                              stop=bounds.check)
     t_eval = np.arange(0.0, duration, 1.0 / (samples_per_period * f_ref))
     t_steps = h * np.arange(steps + 1)
     names = {"x": ("u", "m", "displacement along x about the static equilibrium"),
@@ -261,14 +257,24 @@ def _simulate_windward(model, x, y, speed, duration, amplitude, samples_per_peri
     lags = [float(np.asarray(a)[0]) / speed for a in delays.lags]
     taus = lags if model.time_lag > 0 else [0.0, lags[0]]
 
-    def forces(q_lee, q_wind, v):
+    def relative(q_lee, q_wind):        # the leeward displacement the field sees
         rel = np.array(q_lee, dtype=float)
         rel[uv] -= q_wind
-        return np.concatenate([_forces(model, x, y, rel, v[:n_l], speed),
-                               free_stream_forces(model, v[n_l:], speed)])
+        return rel
+
+    def forces(q_lee, q_wind, v):
+        rel = relative(q_lee, q_wind)
+        f = _forces(model, x, y, rel, v[:n_l], speed)
+        if not np.all(np.isfinite(f)):
+            raise bounds.left(rel)
+        return np.concatenate([f, free_stream_forces(model, v[n_l:], speed)])
+
+    bounds = FixedStepBounds(model, x, y, np.zeros(n),
+                             relative=lambda q: relative(q[:n_l], q[n_l:]))
 
     q_eq = fsolve(lambda q: stiff @ q - forces(q[:n_l], q[n_l:], np.zeros(n)), np.zeros(n),
                   xtol=1e-13)
+    bounds.q_eq = relative(q_eq[:n_l], q_eq[n_l:])
     rel = q_eq[uv] - q_eq[n_l:]
     xe, ye = x + rel[0] / d, y + rel[1] / d
     system, delays, *_ = windward_position(model, xe, ye)
@@ -288,8 +294,16 @@ def _simulate_windward(model, x, y, speed, duration, amplitude, samples_per_peri
     def acc(qq, vv, past):
         return minv @ (forces(past[0][:n_l], past[1][n_l:], vv) - damp @ vv - stiff @ qq)
 
+    def history(t):
+        return q_eq + (vec * np.exp(lam * t)).real
+
+    # the start and the history the first step's delayed stages see
+    for t0 in (0.0, -max(taus)):
+        q0 = history(t0)
+        _check_start(model, x, y, speed, relative(q0[:n_l], q0[n_l:]),
+                     (lam * vec).real[:n_l], amplitude)
     q, dq = integrate_delayed(acc, q_eq + vec.real, (lam * vec).real, h, steps, taus,
-                              lambda t: q_eq + (vec * np.exp(lam * t)).real)
+                              history, stop=bounds.check)
     t_eval = np.arange(0.0, duration, 1.0 / (samples_per_period * f_ref))
     t_steps = h * np.arange(steps + 1)
     names = [{"x": "u", "y": "v", "t": "theta"}[c] for c in s.dofs] + ["u_windward",
@@ -311,50 +325,24 @@ def _simulate_windward(model, x, y, speed, duration, amplitude, samples_per_peri
     return ds
 
 
-def _check_start(model, x, y, speed, z0, amplitude) -> None:
-    """Refuse an initial perturbation that puts the conductor outside the field."""
-    n = model.structure.n
-    if not np.all(np.isfinite(_forces(model, x, y, z0[:n], z0[n:], speed))):
-        xs, ys = displaced_position(model, x, y, z0)
-        raise UsageError(f"simulate: --amplitude {amplitude:g} D starts the conductor at "
-                         f"x = {xs:.4g}, y = {ys:.4g} D, outside the field (no flow data "
-                         "there); a smaller --amplitude")
+def _check_start(model, x, y, speed, q, dq, amplitude) -> None:
+    """Refuse an initial perturbation (displacement q, rate q̇ of the section's DOFs)
+    that puts the conductor outside the field."""
+    if not np.all(np.isfinite(_forces(model, x, y, q, dq, speed))):
+        _outside_start(amplitude, *displaced_position(model, x, y, q))
+
+
+def _outside_start(amplitude, xs, ys):
+    raise UsageError(f"simulate: --amplitude {amplitude:g} D starts the conductor at "
+                     f"x = {xs:.4g}, y = {ys:.4g} D, outside the field (no flow data "
+                     "there); a smaller --amplitude")
 
 
 def _stopped(model, x, y, sol) -> None:
-    """Raise the data error of an integration stopped by one of :func:`bound_events`."""
+    """Raise the error of an integration stopped by one of :func:`bound_events`."""
     k = 0 if sol.t_events[0].size else 1
     t, z = float(sol.t_events[k][0]), sol.y_events[k][0]
-    xs, ys = displaced_position(model, x, y, z)
-    what = ("left the field (no flow data there)" if k == 0 else
-            f"moved more than {MAX_DISPLACEMENT:g} D from its static equilibrium (far "
-            "beyond a bundle's sub-conductor spacing: the model no longer applies)")
-    raise ComputationError(f"simulate: the motion grew until the conductor {what} at "
-                           f"t = {t:.6g} s, at x = {xs:.4g}, y = {ys:.4g} D; a smaller "
-                           "--amplitude or a shorter --duration shows the growth up to there")
-
-
-def _repeated(system, count: int) -> stability.SystemMatrices:
-    """One position's system repeated ``count`` times (one Newton start per row)."""
-    def rep(a):
-        a = np.asarray(a)
-        return np.repeat(a[:1], count, axis=0) if a.ndim == 3 else a
-
-    return stability.SystemMatrices(system.mass, rep(system.damping0),
-                                    rep(system.damping_per_speed), rep(system.stiffness0),
-                                    rep(system.stiffness_per_speed2))
-
-
-def _least_stable_mode(system, speed):
-    """The least stable root of one position's system at ``speed`` (of a pair, +ω) and its
-    real state vector [q, q̇], scaled so that its largest displacement entry is 1."""
-    n = system.mass.shape[0]
-    c, k = system.at_speed(np.array([float(speed)]))
-    lam, vec = np.linalg.eig(stability.state_matrix(system.mass, c.reshape(n, n),
-                                                    k.reshape(n, n)))
-    i = int(np.argmax(lam.real + 1e-9 * (lam.imag > 0)))
-    mode = vec[:, i]
-    return lam[i], np.real(mode / mode[np.argmax(np.abs(mode[:n]))])
+    raise stopped_error("field" if k == 0 else "far", t, *displaced_position(model, x, y, z))
 
 
 def _growth_attrs(ds, lam, f_ref: float, diameter: float) -> dict:
@@ -591,11 +579,17 @@ def _simulate_span(model, x, y, speed, duration, amplitude, steps_per_period=40)
     if reason[0]:
         raise ComputationError(f"no flow data along the span at x = {x:g}, y = {y:g} D")
     n = system.mass.shape[0]
-    lam, mode = _least_stable_mode(system, speed)
+    lam, mode = least_stable_mode(system, speed)
     # amplitude as a fraction of D at the largest modal coordinate (shapes peak at ~1)
     a0 = (amplitude * model.conductor_diameter * mode[:n])[None]
     da0 = (amplitude * model.conductor_diameter * mode[n:])[None]
     _check_samples(duration / h, duration)
+    disp = strip_displacement(strips, a0)
+    start = outside_strip(model, strips, disp, _strip_forces(
+        model, strips["xs"], strips["ys"], tuple(disp),
+        tuple(strip_displacement(strips, da0)), speed))
+    if start is not None:
+        _outside_start(amplitude, *start)
     steps = int(math.ceil(duration / h))
     record = integrate_strips(model, strips, speed, h, steps, a0, da0, None, None, 0)
     names = {"x": ("u", "displacement along x at the response point"),

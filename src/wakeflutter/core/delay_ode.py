@@ -19,13 +19,15 @@ def hermite(t, q, dq, t_new):
             + (-2 * f**3 + 3 * f**2) * q[i + 1] + (f**3 - f**2) * h * dq[i + 1])
 
 
-def integrate_delayed(acceleration, q0, dq0, h: float, steps: int, delays, history):
+def integrate_delayed(acceleration, q0, dq0, h: float, steps: int, delays, history,
+                      stop=None):
     """RK4 steps of q̈ = ``acceleration(q, q̇, past)`` with ``past`` the list of q(t − τ_k).
 
     ``delays`` τ_k [s] are 0 (the stage's own q) or at least ``h``, so every delayed stage
     time lies before the step being taken: q there is the cubic Hermite interpolation of
     the stored q, q̇ (fourth order, like the steps), and ``history(t)`` for t ≤ 0.
-    Returns the stored q, q̇, shape (steps + 1, n).
+    ``stop(t, q, q̇)``, if given, is called before every step and after the last (it
+    may raise to end the integration). Returns the stored q, q̇, shape (steps + 1, n).
     """
     for tau in delays:
         if 0 < tau < h * (1 - 1e-12):
@@ -60,6 +62,8 @@ def integrate_delayed(acceleration, q0, dq0, h: float, steps: int, delays, histo
 
     for i in range(steps):
         t, qa, va = i * h, q[i], dq[i]
+        if stop is not None:
+            stop(t, qa, va)
         k1q, k1v = va, acceleration(qa, va, past_at(t, qa))
         q2, v2 = qa + 0.5 * h * k1q, va + 0.5 * h * k1v
         k2q, k2v = v2, acceleration(q2, v2, past_at(t + 0.5 * h, q2))
@@ -71,4 +75,6 @@ def integrate_delayed(acceleration, q0, dq0, h: float, steps: int, delays, histo
         dq[i + 1] = va + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
         if not np.all(np.isfinite(q[i + 1])):
             raise ComputationError(f"time integration diverged at t = {t:g} s")
+    if stop is not None:
+        stop(steps * h, q[steps], dq[steps])
     return q, dq

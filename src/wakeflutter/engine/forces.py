@@ -6,12 +6,15 @@ import numpy as np
 
 from ..core import aero
 from ..core.fields import Uniform
+from ..errors import ComputationError
 from ..model import Model
 
 #: the largest displacement [D] from the static equilibrium a section simulation follows:
 #: a bundle's sub-conductor spacing is 10-20 D, so beyond it the conductor has long struck
 #: its neighbours (and a field without bounds, uniform or shear, would grow to overflow)
 MAX_DISPLACEMENT = 100.0
+#: what a stopped flutter simulation suggests
+SHORTER = "a smaller --amplitude or a shorter --duration shows the growth up to there"
 
 
 def section_forces(model: Model, x0, y0, q, dq, speed) -> np.ndarray:
@@ -82,3 +85,69 @@ def bound_events(model: Model, x0, y0, speed, q_eq) -> list:
 
     left_field.terminal = too_far.terminal = True
     return [left_field, too_far]
+
+
+def stopped_error(kind: str, t: float, xs: float, ys: float,
+                  advice: str = SHORTER) -> ComputationError:
+    """The one-line error of a simulation that stopped at time t [s] and position
+    (xs, ys) [D]: ``kind`` "field" (it left the field: no flow data there) or "far" (it
+    moved more than MAX_DISPLACEMENT D from its static equilibrium)."""
+    what = ("left the field (no flow data there)" if kind == "field" else
+            f"moved more than {MAX_DISPLACEMENT:g} D from its static equilibrium (far "
+            "beyond a bundle's sub-conductor spacing: the model no longer applies)")
+    return ComputationError(f"simulate: the motion grew until the conductor {what} at "
+                            f"t = {t:.6g} s, at x = {xs:.4g}, y = {ys:.4g} D; {advice}")
+
+
+class FixedStepBounds:
+    """The stops of a fixed-step integration, reported as :func:`bound_events` reports
+    the adaptive one's: leaving the field (forces not finite at a stage of the step
+    from :attr:`t`) and moving more than MAX_DISPLACEMENT D from the static equilibrium
+    (checked at every step). ``relative`` maps the integrated state's displacement to
+    the section's own (its DOFs, what the field sees); default the identity."""
+
+    def __init__(self, model: Model, x0, y0, q_eq, relative=None):
+        self.model, self.x0, self.y0 = model, x0, y0
+        self.relative = relative or (lambda q: q)
+        self.trans = [model.structure.dofs.index(c) for c in ("x", "y")
+                      if c in model.structure.dofs]
+        self.q_eq = np.asarray(self.relative(np.asarray(q_eq, dtype=float)))
+        self.t = 0.0
+
+    def check(self, t, q, _dq=None) -> None:
+        """The step callback at time t [s] with the displacement q: remember t, stop
+        beyond MAX_DISPLACEMENT D."""
+        self.t = float(t)
+        rel = np.asarray(self.relative(q))
+        far = float(np.linalg.norm(rel[self.trans] - self.q_eq[self.trans]))
+        if far > MAX_DISPLACEMENT * self.model.conductor_diameter:
+            raise stopped_error("far", t, *displaced_position(self.model, self.x0,
+                                                              self.y0, rel))
+
+    def left(self, q) -> ComputationError:
+        """The error of forces that are not finite at the section displacement q."""
+        return stopped_error("field", self.t, *displaced_position(self.model, self.x0,
+                                                                  self.y0, q))
+
+
+def static_equilibrium_point(model, x0, y0, speed, q0=None, tol=1e-12, max_iter=50):
+    """Displacement q_s [m, m, rad] where K q_s = F(q_s, 0) at ``speed`` (Newton)."""
+    k = model.structure.stiffness_matrix
+    n = model.structure.n
+    q = np.zeros(n) if q0 is None else np.array(q0, dtype=float)
+    dq0 = np.zeros(n)
+    for _ in range(max_iter):
+        r = k @ q - section_forces(model, x0, y0, q, dq0, speed)
+        jac = np.zeros((n, n))
+        h = 1e-7 * model.wake_diameter
+        for j in range(n):
+            e = np.zeros(n)
+            e[j] = h
+            jac[:, j] = (section_forces(model, x0, y0, q + e, dq0, speed)
+                         - section_forces(model, x0, y0, q - e, dq0, speed)) / (2 * h)
+        step = np.linalg.solve(k - jac, -r)
+        q = q + step
+        if np.abs(step).max() <= tol * max(1.0, np.abs(q).max()):
+            return q
+    raise ComputationError(f"no static equilibrium found at V0 = {speed:g} m/s from "
+                           f"x = {x0:g}, y = {y0:g} D (Newton did not converge)")

@@ -85,3 +85,26 @@ def extrapolating(section: Section) -> Section:
     if isinstance(section, Tabulated) and not section.periodic and not section.extrapolate:
         return replace(section, extrapolate=True)
     return section
+
+
+def repeated_system(system, count: int) -> stability.SystemMatrices:
+    """One position's system repeated ``count`` times (one Newton start per row)."""
+    def rep(a):
+        a = np.asarray(a)
+        return np.repeat(a[:1], count, axis=0) if a.ndim == 3 else a
+
+    return stability.SystemMatrices(system.mass, rep(system.damping0),
+                                    rep(system.damping_per_speed), rep(system.stiffness0),
+                                    rep(system.stiffness_per_speed2))
+
+
+def least_stable_mode(system, speed):
+    """The least stable root of one position's system at ``speed`` (of a pair, +ω) and its
+    real state vector [q, q̇], scaled so that its largest displacement entry is 1."""
+    n = system.mass.shape[0]
+    c, k = system.at_speed(np.array([float(speed)]))
+    lam, vec = np.linalg.eig(stability.state_matrix(system.mass, c.reshape(n, n),
+                                                    k.reshape(n, n)))
+    i = int(np.argmax(lam.real + 1e-9 * (lam.imag > 0)))
+    mode = vec[:, i]
+    return lam[i], np.real(mode / mode[np.argmax(np.abs(mode[:n]))])

@@ -11,7 +11,7 @@ import numpy as np
 from ..core import aero
 from ..core.structure import DOF_INDEX
 from ..errors import ComputationError
-from .forces import plus_wake_lift
+from .forces import MAX_DISPLACEMENT, SHORTER, plus_wake_lift, stopped_error
 from .span import strip_positions
 
 
@@ -59,12 +59,36 @@ def time_step(strips, steps_per_period):
     return 1.0 / (steps_per_period * f_top), f_top
 
 
-def integrate_strips(model, strips, speed, h, steps, a, da, turb_u, turb_v, first):
+def strip_displacement(strips, q):
+    """Displacements (u, v, θ) [m, m, rad] at the strips, each (R, P), of the modal
+    coordinates q (R, n) of R members."""
+    disp = np.einsum("pik,rk->rpi", strips["basis"], q)
+    full = [np.zeros(disp.shape[:2])] * 3
+    for j, d in enumerate(strips["dofs"]):
+        full[DOF_INDEX[d]] = disp[..., j]
+    return full
+
+
+def outside_strip(model, strips, disp, forces):
+    """The position (x, y) [D] of the first strip whose forces are not finite, or None."""
+    bad = ~np.all([np.isfinite(np.broadcast_to(f, disp[0].shape)) for f in forces], axis=0)
+    if not bad.any():
+        return None
+    r, p = np.argwhere(bad)[0]
+    return (float(strips["xs"][p] + disp[0][r, p] / model.wake_diameter),
+            float(strips["ys"][p] + disp[1][r, p] / model.wake_diameter))
+
+
+def integrate_strips(model, strips, speed, h, steps, a, da, turb_u, turb_v, first,
+                     advice: str = SHORTER):
     """RK4 of M ä + C ȧ + K a = Q(a, ȧ, w′) − Q(0, 0, 0) for a batch of members.
 
     Q are the generalised nonlinear strip forces; w′ (members, P, 2 steps + 1) sampled at
     half steps (None: no turbulence). Returns the output displacements (steps − first,
-    members, components) after step ``first``.
+    members, components) after step ``first``. A strip that leaves the field (its forces
+    not finite) or moves more than MAX_DISPLACEMENT D from rest stops it with the
+    one-line error of :func:`~wakeflutter.engine.forces.stopped_error` (``advice`` its
+    suggestion), as the adaptive section simulation's events do.
     """
     basis, weights = strips["basis"], strips["weights"]
     xs, ys = strips["xs"], strips["ys"]
@@ -74,13 +98,7 @@ def integrate_strips(model, strips, speed, h, steps, a, da, turb_u, turb_v, firs
     members = a.shape[0]
     p = xs.size
     comp_index = [DOF_INDEX[d] for d in strips["dofs"]]
-
-    def to_dof(q):          # (R, nd) → three (R, P) arrays u, v, θ
-        disp = np.einsum("pik,rk->rpi", basis, q)
-        full = [np.zeros((members, p))] * 3
-        for j, ci in enumerate(comp_index):
-            full[ci] = disp[..., j]
-        return full
+    bound = MAX_DISPLACEMENT * model.conductor_diameter
 
     def generalised(fx, fy, mz):
         f = (fx, fy, mz)
@@ -90,19 +108,30 @@ def integrate_strips(model, strips, speed, h, steps, a, da, turb_u, turb_v, firs
     zero = [np.zeros((members, p))] * 3
     q0 = generalised(*strip_forces(model, xs, ys, zero, zero, speed))
 
-    def rhs(q, dq, j):
-        disp = to_dof(q)
-        vel = to_dof(dq)
+    def rhs(q, dq, j, first_stage=False):
+        disp = strip_displacement(strips, q)
+        if first_stage:           # the state after the last step: not too far?
+            far = np.hypot(disp[0], disp[1])
+            if far.max() > bound:
+                r, k = np.unravel_index(np.argmax(far), far.shape)
+                raise stopped_error("far", (j // 2) * h,
+                                    float(xs[k] + disp[0][r, k] / model.wake_diameter),
+                                    float(ys[k] + disp[1][r, k] / model.wake_diameter),
+                                    advice)
+        vel = strip_displacement(strips, dq)
         if turb_u is not None:
             vel[0] = vel[0] - turb_u[:, :, j]
             vel[1] = vel[1] - turb_v[:, :, j]
-        force = generalised(*strip_forces(model, xs, ys, tuple(disp), tuple(vel), speed))
-        return dq, (force - q0 - dq @ damp.T - q @ stiff.T) @ minv.T
+        f = strip_forces(model, xs, ys, tuple(disp), tuple(vel), speed)
+        where = outside_strip(model, strips, disp, f)
+        if where is not None:
+            raise stopped_error("field", (j // 2) * h, *where, advice)
+        return dq, (generalised(*f) - q0 - dq @ damp.T - q @ stiff.T) @ minv.T
 
     record = np.empty((steps - first, members, out_map.shape[0]))
     for step in range(steps):
         j = 2 * step
-        k1a, k1v = rhs(a, da, j)
+        k1a, k1v = rhs(a, da, j, first_stage=True)
         k2a, k2v = rhs(a + 0.5 * h * k1a, da + 0.5 * h * k1v, j + 1)
         k3a, k3v = rhs(a + 0.5 * h * k2a, da + 0.5 * h * k2v, j + 1)
         k4a, k4v = rhs(a + h * k3a, da + h * k3v, j + 2)
