@@ -508,7 +508,9 @@ def simulate_buffeting(case, x: float, y: float, speed: float, duration: float, 
         turb_v = synthesize(s_v, df, n_t, dt_s, rng, coherence=coh[1], members=members)
     nd = strips["mass"].shape[0]
     record = integrate_strips(model, strips, speed, h, steps, np.zeros((members, nd)),
-                        np.zeros((members, nd)), turb_u, turb_v, first)
+                              np.zeros((members, nd)), turb_u, turb_v, first,
+                              advice="the buffeting reached it (a position farther "
+                              "inside the field, or a lower --speed)")
     dofs = strips["dofs"]
     names = {"x": "u", "y": "v", "t": "theta"}
     time = h * np.arange(first + 1, steps + 1)
