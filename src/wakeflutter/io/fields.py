@@ -29,10 +29,15 @@ from .gridding import (  # noqa: F401  (public names kept here)
     sample_force_field,
 )
 from .interpolate import InterpolatedField
+from .readers import choose
 from .readers import read as _read
 from .readers.netcdf import read_netcdf_field  # noqa: F401
-from .readers.text import read_text_field  # noqa: F401
+from .readers.text import (
+    read_text_field,  # noqa: F401
+    stated_length_unit,
+)
 from .regrid import regrid  # noqa: F401  (public name kept here)
+from .units import length_key
 
 #: the two half-window mean fields a ``--time-mean`` import writes (io/statistics.py)
 HALF_VARIABLES = ("phi_x_half1", "phi_y_half1", "phi_x_half2", "phi_y_half2")
@@ -121,18 +126,23 @@ def open_field(path_or_dataset, **options) -> InterpolatedField:
 
 def open_force_field(path, diameter: float) -> InterpolatedField:
     """The force coefficients of the force-field route (``drag_coefficient``,
-    ``lift_coefficient`` on x, y): coordinates in D, or, where a netCDF file's x states a
-    length (m, mm, cm), divided by ``diameter`` [m] of the wake-making body (the study's D:
-    ``[field] diameter``, else the conductor's), as the field readers do."""
+    ``lift_coefficient`` on x, y): coordinates in D, or, where the file states a length
+    (a netCDF x's ``units``, a table's ``x [mm]`` header: m, mm, cm), divided by
+    ``diameter`` [m] of the wake-making body (the study's D: ``[field] diameter``, else
+    the conductor's), as the field readers do."""
     opts = {"u_variable": "drag_coefficient", "v_variable": "lift_coefficient",
             "check": False}
-    if LENGTH_UNITS.get(_stated_x_unit(path)) is not None:
+    stated = _stated_x_unit(path)
+    if stated and LENGTH_UNITS[length_key(stated, f"{path} (the force field's x, y)")]:
         return open_field(path, diameter=diameter, **opts)
     return open_field(path, length_unit="D", **opts)
 
 
 def _stated_x_unit(path) -> str | None:
-    """The units attribute of a netCDF file's x (None for other files or none stated)."""
+    """The length unit a netCDF file's x (its ``units``) or a table's x, y headers state;
+    None when none is stated, and for other formats."""
+    if choose(Path(path)).name == "text":
+        return stated_length_unit(path)
     try:
         with xr.open_dataset(path) as raw:
             return str(raw["x"].attrs["units"]).strip() if "x" in raw.variables else None

@@ -99,6 +99,8 @@ def read_netcdf_field(path, *, diameter=None, origin=None, length_unit=None,
     if lunit in ("1",) and diameter is None:
         lunit = "D"
     d_attr = _attr_float(attrs.get("diameter"))
+    if lunit is None and (diameter is not None or d_attr is not None):
+        raise FieldError(ambiguous_length(where, (xs, ys), diameter, d_attr))
     diameter = diameter if diameter is not None else d_attr
     ds = normalise_grid(xv, yv, u, v, where=where, diameter=diameter, origin=origin,
                          length_unit=lunit, velocity_unit=vunit, names=names,
@@ -122,6 +124,19 @@ def read_netcdf_field(path, *, diameter=None, origin=None, length_unit=None,
     if d_attr is not None and diameter != d_attr:
         ds.attrs["source_diameter"] = d_attr
     return ds
+
+
+def ambiguous_length(where, coords, diameter, d_attr) -> str:
+    """The message for coordinates without a units attribute next to a diameter: a
+    number in D and one in metres look alike (x = 10 is 10 D, or 356 D for D = 28.1 mm),
+    so neither is assumed."""
+    d = (f"--diameter {diameter:g} m" if diameter is not None else
+         f"the file's diameter attribute ({d_attr:g} m)")
+    names = " and ".join(coords)
+    return (f"{where}: the coordinates {names} have no units attribute, so with {d} they "
+            "could be metres or diameters; give them a units attribute ('1' or 'D' for "
+            "diameters, 'm', 'mm' or 'cm'), or give --length-unit (m, mm, cm or D; in a "
+            "case [field] length_unit)")
 
 
 def stated_units(raw, coords, velocities, length_unit, where):

@@ -110,3 +110,12 @@ def read_text_field(path, *, diameter=None, origin=None, length_unit=None,
     ds.attrs["source_columns"] = ", ".join(f"{k}={c}" for k, c in cols.items()) + (
         f", valid={valid_col}" if valid_col else "")
     return ds
+
+
+def stated_length_unit(path) -> str | None:
+    """The length unit a table's x and y column headers state (``x [mm]``), or None."""
+    where = str(path)
+    table = read_table(Path(path), "field table (one point per row)", error=FieldError)
+    named = {k: split_unit(str(c)) for k in "xy"
+             if (c := find_role(table.columns, k)) is not None}
+    return common_unit({n: u for n, u in named.values()}, where, "length")
