@@ -217,3 +217,27 @@ def regrid_attrs(error: dict) -> dict:
             "regrid_error_comment": "|delta phi| between held-out samples and the fit "
                                     "through their neighbours (leave-one-out)",
             "regrid_ill_posed_nodes": error["ill_posed_nodes"]}
+
+
+#: the attributes of :func:`regrid_attrs` (a time mean carries them)
+REGRID_KEYS = ("regrid_method", "regrid_error_rms", "regrid_error_max",
+               "regrid_error_samples", "regrid_error_comment", "regrid_ill_posed_nodes",
+               "regrid_error_of")
+
+
+def pooled_regrid_error(snapshots: list) -> dict:
+    """The held-out errors of regridded snapshots (their attribute dicts) pooled: the
+    rms over all their held-out samples, the largest error and the sample count; the
+    ill-posed nodes as the largest count of one snapshot."""
+    n = np.array([int(a.get("regrid_error_samples", 0)) for a in snapshots])
+    rms = np.array([float(a.get("regrid_error_rms", np.nan)) for a in snapshots])
+    top = np.array([float(a.get("regrid_error_max", np.nan)) for a in snapshots])
+    used = n > 0
+    total = int(n[used].sum())
+    return {"regrid_error_samples": total,
+            "regrid_error_rms": float(np.sqrt(np.sum(n[used] * rms[used] ** 2) / total))
+            if total else np.nan,
+            "regrid_error_max": float(top[used].max()) if total else np.nan,
+            "regrid_ill_posed_nodes": max(int(a.get("regrid_ill_posed_nodes", 0))
+                                          for a in snapshots),
+            "regrid_error_of": f"the {len(snapshots)} snapshots pooled"}

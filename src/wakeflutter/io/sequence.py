@@ -54,6 +54,7 @@ from .gridding import normalise_grid
 from .names import U_NAMES, U_STANDARD, V_NAMES, V_STANDARD, X_NAMES, Y_NAMES
 from .readers import netcdf as _nc
 from .readers import openfoam as _foam
+from .regrid import pooled_regrid_error
 
 #: relative deviation of a sampling step from the median step tolerated (name rounding)
 STEP_TOLERANCE = 1e-3
@@ -164,6 +165,7 @@ def read_sequence(source, *, sampling_interval: float | None = None, time_range=
         plan.preload()
     counts = {"masked_samples": int(first.attrs.get("masked_samples", 0)),
               "filled_nodes": int(first.attrs.get("filled_nodes", 0))}
+    regridded = [first.attrs] if "regrid_error_samples" in first.attrs else []
     if use_dask:
         import dask
         import dask.array as da
@@ -191,6 +193,7 @@ def read_sequence(source, *, sampling_interval: float | None = None, time_range=
             px[n], py[n] = ds["phi_x"].values, ds["phi_y"].values
             for k in counts:
                 counts[k] += int(ds.attrs.get(k, 0))
+            regridded += [ds.attrs] if regridded else []
         counts["snapshot_counts_of"] = "all snapshots"
     d = float(first.attrs.get("diameter", np.nan))
     v0 = float(first.attrs.get("reference_speed", np.nan))
@@ -203,6 +206,8 @@ def read_sequence(source, *, sampling_interval: float | None = None, time_range=
     attrs = dict(first.attrs)
     attrs.update(plan.extra_attrs or {})
     attrs.update(counts)
+    if regridded:           # one snapshot when read lazily
+        attrs.update(pooled_regrid_error(regridded))
     attrs.update({
         "snapshots": int(index.size), "sampling_interval": float(dt_s),
         "sampling_interval_units": "s", "sampling_interval_reduced": float(dt_r),

@@ -31,6 +31,7 @@ from ..errors import FieldError, ParameterError
 from ..limits import check_size
 from .fields import write_field
 from .gridding import canonical_field, check_wake
+from .regrid import REGRID_KEYS
 from .sequence import read_sequence
 
 #: largest series (values of one component) held in memory for the statistics
@@ -47,7 +48,7 @@ SPECTRAL_VARIABLES = ("psd_u", "psd_v", "csd_uv_real", "csd_uv_imag")
 #: the canonical attributes carried from the series to the mean field
 _CARRIED = ("source_format", "source_reader", "reader", "source_columns", "title",
             "institution", "references", "comment", "regridded_from_points",
-            "flow_direction", "fill_method", "source_diameter")
+            "flow_direction", "fill_method", "source_diameter", *REGRID_KEYS)
 
 
 def field_statistics(seq: xr.Dataset, *, spectra="auto", segment_length: int | None = None,

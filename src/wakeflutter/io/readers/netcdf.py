@@ -12,6 +12,7 @@ from ...errors import FieldError, FieldOptionError
 from ..cdfheader import check_classic_header
 from ..gridding import normalise_grid
 from ..names import U_NAMES, U_STANDARD, V_NAMES, V_STANDARD, X_NAMES, Y_NAMES
+from ..regrid import REGRID_KEYS
 from ..units import common_unit, length_unit_of
 
 # --- netCDF -------------------------------------------------------------------------------
@@ -121,6 +122,10 @@ def read_netcdf_field(path, *, diameter=None, origin=None, length_unit=None,
         earlier = _attr_float(attrs.get(key))
         if earlier is not None and earlier > 0:
             ds.attrs[key] = int(ds.attrs.get(key, 0)) + int(earlier)
+    # and its regridding of scattered samples, with the held-out error (`field info`)
+    for key in ("regridded_from_points", *REGRID_KEYS):
+        if key in attrs:
+            ds.attrs[key] = attrs[key]
     if d_attr is not None and diameter != d_attr:
         ds.attrs["source_diameter"] = d_attr
     return ds
