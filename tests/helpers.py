@@ -77,6 +77,18 @@ ZETA_0_03 = st.one_of(st.just(0.0), st.floats(1e-6, 0.3))
 ZETA_0_005 = st.one_of(st.just(0.0), st.floats(1e-6, 0.05))
 
 
+# The Drake ACSR conductor of the default case (D = 28.1 mm, 1.628 kg/m, f = 1.0 and
+# 1.1 Hz, 0.5 % damping, axes tilted 10 deg, CD = 1.0) as a TOML [conductor] table, for
+# the case files the CLI tests write (no braces: it can join a str.format template)
+DRAKE_CONDUCTOR_TOML = """[conductor]
+diameter = 0.0281
+mass = 1.628
+frequencies = [1.0, 1.1]
+damping_ratios = [0.005, 0.005]
+axis_angle = 10.0
+drag_coefficient = 1.0
+"""
+
 # A small valid case (Drake conductor in the Gaussian wake), shared by the input tests.
 CASE_TOML = """title = "t"
 [conductor]

@@ -21,16 +21,11 @@ from wakeflutter.io.fields import sample_force_field
 from wakeflutter.response_map import response_map_speeds
 from wakeflutter.simulate import simulate
 
+from .helpers import DRAKE_CONDUCTOR_TOML
+
 WINDWARD_CASE = """\
 title = "Drake conductor in a Gaussian far wake, with a moving windward conductor"
-[conductor]
-diameter = 0.0281
-mass = 1.628
-frequencies = [1.0, 1.1]
-damping_ratios = [0.005, 0.005]
-axis_angle = 10.0
-drag_coefficient = 1.0
-[field]
+""" + DRAKE_CONDUCTOR_TOML + """[field]
 model = "gaussian-wake"
 drag_coefficient = 1.0
 [map]
@@ -81,14 +76,7 @@ def test_point_text_output_with_a_windward_conductor(tmp_path, capsys):
 
 SECTION_CASE = """\
 title = "Drake conductor in a Gaussian far wake"
-[conductor]
-diameter = 0.0281
-mass = 1.628
-frequencies = [1.0, 1.1]
-damping_ratios = [0.005, 0.005]
-axis_angle = 10.0
-drag_coefficient = 1.0
-[field]
+""" + DRAKE_CONDUCTOR_TOML + """[field]
 {field}
 [map]
 speed_max = 60.0

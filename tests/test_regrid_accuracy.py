@@ -14,6 +14,8 @@ from wakeflutter.cli.main import main
 from wakeflutter.core.fields import GaussianWake
 from wakeflutter.io.regrid import regrid_with_error
 
+from .helpers import DRAKE_CONDUCTOR_TOML
+
 WAKE = GaussianWake(drag_coefficient=1.0)
 GRADIENTS = ("dphi_x_dx", "dphi_x_dy", "dphi_y_dx", "dphi_y_dy")
 
@@ -104,14 +106,7 @@ def test_field_info_reports_the_regridding_error(tmp_path, capsys):
 
 
 CASE = """title = "scattered"
-[conductor]
-diameter = 0.0281
-mass = 1.628
-frequencies = [1.0, 1.1]
-damping_ratios = [0.005, 0.005]
-axis_angle = 10.0
-drag_coefficient = 1.0
-[field]
+""" + DRAKE_CONDUCTOR_TOML + """[field]
 {field}
 [map]
 speed_max = 60.0

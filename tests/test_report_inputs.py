@@ -20,19 +20,14 @@ import xarray as xr
 
 from wakeflutter.cli.main import main
 
+from .helpers import DRAKE_CONDUCTOR_TOML
+
 ROOT = Path(__file__).parents[1]
 LAMINAR = ROOT / "data" / "cylinder_wake_re100.nc"
 URANS = ROOT / "data" / "cylinder_wake_urans_re3e4.nc"
 
 CASE = """title = "P1 laminar"
-[conductor]
-diameter = 0.0281
-mass = 1.628
-frequencies = [1.0, 1.1]
-damping_ratios = [0.005, 0.005]
-axis_angle = 10.0
-drag_coefficient = 1.0
-[field]
+""" + DRAKE_CONDUCTOR_TOML + """[field]
 file = "field.nc"
 [map]
 speed_max = 60.0

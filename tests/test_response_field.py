@@ -19,6 +19,8 @@ from wakeflutter import build_model
 from wakeflutter.engine import linear_system
 from wakeflutter.response import buffeting_response
 
+from .helpers import DRAKE_CONDUCTOR_TOML
+
 SECTION = {
     "conductor": {"diameter": 0.0281, "mass": 1.628, "frequencies": [1.0, 1.1],
                   "damping_ratios": [0.005, 0.005], "axis_angle": 10.0,
@@ -292,14 +294,7 @@ def test_field_file_route_and_relative_path(tmp_path):
     # [turbulence] field given relative to the case file
     _write_statistics(tmp_path / "wake.nc")
     text = """
-[conductor]
-diameter = 0.0281
-mass = 1.628
-frequencies = [1.0, 1.1]
-damping_ratios = [0.005, 0.005]
-axis_angle = 10.0
-drag_coefficient = 1.0
-[field]
+""" + DRAKE_CONDUCTOR_TOML + """[field]
 file = "wake.nc"
 [map]
 speed_max = 60.0

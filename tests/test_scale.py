@@ -17,7 +17,7 @@ import xarray as xr
 from wakeflutter.maps import stability_map
 from wakeflutter.runner import run_map
 
-from .helpers import drake_case
+from .helpers import DRAKE_CONDUCTOR_TOML, drake_case
 
 # every test here bounded in wall-clock time (pytest-timeout), the cluster's start in the
 # first test that uses it: a cluster whose workers die must fail the run, not hang CI;
@@ -100,14 +100,7 @@ def test_resume_of_a_different_case_is_refused(tmp_path):
 
 SLOW_CASE = """
 title = "resume test (static equilibrium: slow enough to kill)"
-[conductor]
-diameter = 0.0281
-mass = 1.628
-frequencies = [1.0, 1.1]
-damping_ratios = [0.005, 0.005]
-axis_angle = 10.0
-drag_coefficient = 1.0
-[field]
+""" + DRAKE_CONDUCTOR_TOML + """[field]
 model = "gaussian-wake"
 drag_coefficient = 1.0
 [map]
