@@ -38,6 +38,7 @@ sys.path.insert(0, str(ROOT / "scripts"))
 
 import wakeflutter as wf  # noqa: E402
 from turbulent_wake_data import confidence_study, decimated_series  # noqa: E402
+from wakeflutter.core.periods import signal_period, whole_period_window  # noqa: E402
 from wakeflutter.io.statistics import import_sequence, statistics_info  # noqa: E402
 
 SHIPPED = ROOT / "data" / "cylinder_wake_re100.nc"
@@ -65,26 +66,30 @@ def window_field(series: Path, out: Path | None, time_range=WINDOW,
                                single_precision=True, lazy=False)
 
 
-def shedding_period(series: Path, at=(10.0, 0.0), time_range=WINDOW) -> float:
-    """The shedding period [D/U] of ``series``: the mean spacing of the upward zero
-    crossings of v − mean(v) at the node ``at`` (linear interpolation between samples)."""
+def _probe(series: Path, at, time_range):
+    """Times [D/U], the sampling interval and v at the node ``at`` within ``time_range``."""
     with xr.open_dataset(series) as ds:
         v = ds.v.sel(x=at[0], y=at[1], method="nearest").sel(time=slice(*time_range)).load()
-    t, s = v.time.values, v.values - float(v.mean())
-    k = np.flatnonzero((s[:-1] < 0) & (s[1:] >= 0))
-    up = t[k] - s[k] * (t[k + 1] - t[k]) / (s[k + 1] - s[k])
-    return float((up[-1] - up[0]) / (up.size - 1))
+    t = v.time.values
+    return t, float(np.median(np.diff(t))), v.values
+
+
+def shedding_period(series: Path, at=(10.0, 0.0), time_range=WINDOW) -> float:
+    """The shedding period [D/U] of ``series`` at the node ``at``: the least-squares
+    period of the upward zero crossings of v (``core.periods.signal_period``, the
+    estimate of ``field import --whole-periods``)."""
+    _, dt, v = _probe(series, at, time_range)
+    return signal_period(v, dt).period
 
 
 def whole_periods(series: Path, time_range=WINDOW, at=(10.0, 0.0)) -> tuple[float, float]:
-    """The longest window from t0 within ``time_range`` whose halves are whole shedding
-    periods each (to the sampling step): a strictly periodic flow leaves no footprint in
-    such a mean, nor in its halves."""
-    with xr.open_dataset(series) as ds:
-        t = ds.time.sel(time=slice(*time_range)).values
-    period = shedding_period(series, at=at, time_range=time_range)
-    n = int((t[-1] - t[0]) / (2 * period))
-    return float(t[0]), float(t[np.argmin(np.abs(t - (t[0] + 2 * n * period)))])
+    """The first and last snapshot times [D/U] of the longest window from t0 within
+    ``time_range`` whose halves are whole shedding periods each (to the sampling step;
+    ``core.periods.whole_period_window``, each snapshot standing for one step): a
+    strictly periodic flow leaves no footprint in such a mean, nor in its halves."""
+    t, dt, v = _probe(series, at, time_range)
+    kept, _ = whole_period_window(t.size, dt, signal_period(v, dt).period)
+    return float(t[0]), float(t[kept - 1])
 
 
 def sample_grid(path: Path) -> xr.Dataset:

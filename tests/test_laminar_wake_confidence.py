@@ -110,14 +110,15 @@ def test_shedding_period_and_a_window_of_whole_periods(tmp_path):
     """The synthetic v′ has period 5 D/U: its upward zero crossings are 5 apart (sampled
     25 times a period, every crossing's interpolation error is the same and cancels in
     the spacing); within t = 70…333 the longest window of two equal halves of whole
-    periods is 70…330 (2 × 26 periods), whose halves then carry no harmonic: each is the
-    steady field plus the drift at its mean time (snapshots 1–650, 651–1300: t̄ = 134.9,
-    264.9)."""
+    periods is the 1300 snapshots t = 70…329.8 (each standing for 0.2 D/U: 2 × 26
+    periods), whose halves then carry no harmonic: each is the steady field plus the
+    drift at its mean time (snapshots 1–650, 651–1300: t̄ = 134.9, 264.9). (The script's
+    own estimate before session 9 ended at 330, one snapshot more.)"""
     series = tmp_path / "series.nc"
     _write_series(series)
     assert lwc.shedding_period(series, at=(2.0, 0.0)) == pytest.approx(PERIOD, rel=1e-6)
     t0, t1 = lwc.whole_periods(series, (70.0, 333.0), at=(2.0, 0.0))
-    assert (t0, t1) == pytest.approx((70.0, 330.0), abs=1e-9)
+    assert (t0, t1) == pytest.approx((70.0, 329.8), abs=1e-9)
     ds = lwc.window_field(series, None, (t0, t1), spectra=False)
     gx, gy = np.meshgrid(ds.x.values, ds.y.values)
     u0, _ = _steady(gx, gy)
