@@ -221,3 +221,28 @@ def test_lazy_netcdf_reads_a_chunk_of_snapshots_at_once(tmp_path, monkeypatch):
     np.testing.assert_array_equal(values, mem["phi_y"].values)
     # 4 chunks of 16; the threads may interleave two chunks, each at most twice
     assert len(opened) - before <= 8
+
+
+def _window_by_steps(samples, sampling_interval, period):
+    """whole_period_window as written before session 9: ``kept`` stepped down by 2."""
+    n = 2 * int(np.floor(samples * sampling_interval / (2 * period) + 1e-9))
+    kept = 2 * int(np.rint(n * period / (2 * sampling_interval)))
+    while kept > samples:
+        kept -= 2
+    return kept, n
+
+
+@settings(max_examples=400, deadline=None)
+@given(samples=st.integers(2, 5000), sampling_interval=st.floats(1e-3, 10.0),
+       periods_in_record=st.floats(2.0, 300.0))
+def test_window_is_the_one_of_the_stepping_loop(samples, sampling_interval,
+                                               periods_in_record):
+    # the min with the largest even number <= samples, against the loop it replaced;
+    # periods of 2..300 in the record, its end on a whole period included
+    period = samples * sampling_interval / periods_in_record
+    assert whole_period_window(samples, sampling_interval, period) == \
+        _window_by_steps(samples, sampling_interval, period)
+    for edge in (samples * sampling_interval / 2, samples * sampling_interval / 4):
+        assert whole_period_window(samples, sampling_interval, edge) == \
+            _window_by_steps(samples, sampling_interval, edge)
+

@@ -172,6 +172,4 @@ def whole_period_window(samples: int, sampling_interval: float,
         raise ParameterError(f"{samples} samples of {sampling_interval:.4g} last less than "
                              f"two periods of {period:.4g}")
     kept = 2 * int(np.rint(n * period / (2 * sampling_interval)))
-    while kept > samples:
-        kept -= 2
-    return kept, n
+    return min(kept, samples - samples % 2), n      # even, and no more than there are
