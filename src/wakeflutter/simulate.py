@@ -262,18 +262,18 @@ def _simulate_windward(model, x, y, speed, duration, amplitude, samples_per_peri
         rel[uv] -= q_wind
         return rel
 
-    def forces(q_lee, q_wind, v):
+    def forces(q_lee, q_wind, v, moving=True):
         rel = relative(q_lee, q_wind)
         f = _forces(model, x, y, rel, v[:n_l], speed)
-        if not np.all(np.isfinite(f)):
+        if moving and not np.all(np.isfinite(f)):     # (the equilibrium's search: NaN)
             raise bounds.left(rel)
         return np.concatenate([f, free_stream_forces(model, v[n_l:], speed)])
 
     bounds = FixedStepBounds(model, x, y, np.zeros(n),
                              relative=lambda q: relative(q[:n_l], q[n_l:]))
 
-    q_eq = fsolve(lambda q: stiff @ q - forces(q[:n_l], q[n_l:], np.zeros(n)), np.zeros(n),
-                  xtol=1e-13)
+    q_eq = fsolve(lambda q: stiff @ q - forces(q[:n_l], q[n_l:], np.zeros(n), False),
+                  np.zeros(n), xtol=1e-13)
     bounds.q_eq = relative(q_eq[:n_l], q_eq[n_l:])
     rel = q_eq[uv] - q_eq[n_l:]
     xe, ye = x + rel[0] / d, y + rel[1] / d

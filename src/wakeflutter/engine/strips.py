@@ -114,7 +114,7 @@ def integrate_strips(model, strips, speed, h, steps, a, da, turb_u, turb_v, firs
             far = np.hypot(disp[0], disp[1])
             if far.max() > bound:
                 r, k = np.unravel_index(np.argmax(far), far.shape)
-                raise stopped_error("far", (j // 2) * h,
+                raise stopped_error("far", step_start[0],
                                     float(xs[k] + disp[0][r, k] / model.wake_diameter),
                                     float(ys[k] + disp[1][r, k] / model.wake_diameter),
                                     advice)
@@ -125,12 +125,14 @@ def integrate_strips(model, strips, speed, h, steps, a, da, turb_u, turb_v, firs
         f = strip_forces(model, xs, ys, tuple(disp), tuple(vel), speed)
         where = outside_strip(model, strips, disp, f)
         if where is not None:
-            raise stopped_error("field", (j // 2) * h, *where, advice)
+            raise stopped_error("field", step_start[0], *where, advice)
         return dq, (generalised(*f) - q0 - dq @ damp.T - q @ stiff.T) @ minv.T
 
     record = np.empty((steps - first, members, out_map.shape[0]))
+    step_start = [0.0]                      # t [s] of the step being taken
     for step in range(steps):
         j = 2 * step
+        step_start[0] = step * h
         k1a, k1v = rhs(a, da, j, first_stage=True)
         k2a, k2v = rhs(a + 0.5 * h * k1a, da + 0.5 * h * k1v, j + 1)
         k3a, k3v = rhs(a + 0.5 * h * k2a, da + 0.5 * h * k2v, j + 1)
