@@ -99,6 +99,9 @@ def integrate_strips(model, strips, speed, h, steps, a, da, turb_u, turb_v, firs
     p = xs.size
     comp_index = [DOF_INDEX[d] for d in strips["dofs"]]
     bound = MAX_DISPLACEMENT * model.conductor_diameter
+    # |u, v| at any strip <= √2 max|Φ| Σ_k |a_k| <= reach max|a|: the strips are looked
+    # at only past it (one reduction a step on the hot path)
+    reach = math.sqrt(2.0) * float(np.abs(basis).max()) * a.shape[1]
 
     def generalised(fx, fy, mz):
         f = (fx, fy, mz)
@@ -108,39 +111,49 @@ def integrate_strips(model, strips, speed, h, steps, a, da, turb_u, turb_v, firs
     zero = [np.zeros((members, p))] * 3
     q0 = generalised(*strip_forces(model, xs, ys, zero, zero, speed))
 
-    def rhs(q, dq, j, first_stage=False):
+    def rhs(q, dq, j, t_step=None):
         disp = strip_displacement(strips, q)
-        if first_stage:           # the state after the last step: not too far?
-            far = np.hypot(disp[0], disp[1])
-            if far.max() > bound:
-                r, k = np.unravel_index(np.argmax(far), far.shape)
-                raise stopped_error("far", step_start[0],
-                                    float(xs[k] + disp[0][r, k] / model.wake_diameter),
-                                    float(ys[k] + disp[1][r, k] / model.wake_diameter),
-                                    advice)
         vel = strip_displacement(strips, dq)
         if turb_u is not None:
             vel[0] = vel[0] - turb_u[:, :, j]
             vel[1] = vel[1] - turb_v[:, :, j]
         f = strip_forces(model, xs, ys, tuple(disp), tuple(vel), speed)
-        where = outside_strip(model, strips, disp, f)
-        if where is not None:
-            raise stopped_error("field", step_start[0], *where, advice)
+        if t_step is not None:        # a failed step taken again: which strip left?
+            where = outside_strip(model, strips, disp, f)
+            if where is not None:
+                raise stopped_error("field", t_step, *where, advice)
         return dq, (generalised(*f) - q0 - dq @ damp.T - q @ stiff.T) @ minv.T
 
+    def step_rk4(a, da, j, t_step=None):
+        k1a, k1v = rhs(a, da, j, t_step)
+        k2a, k2v = rhs(a + 0.5 * h * k1a, da + 0.5 * h * k1v, j + 1, t_step)
+        k3a, k3v = rhs(a + 0.5 * h * k2a, da + 0.5 * h * k2v, j + 1, t_step)
+        k4a, k4v = rhs(a + h * k3a, da + h * k3v, j + 2, t_step)
+        return (a + h / 6 * (k1a + 2 * k2a + 2 * k3a + k4a),
+                da + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v))
+
     record = np.empty((steps - first, members, out_map.shape[0]))
-    step_start = [0.0]                      # t [s] of the step being taken
     for step in range(steps):
         j = 2 * step
-        step_start[0] = step * h
-        k1a, k1v = rhs(a, da, j, first_stage=True)
-        k2a, k2v = rhs(a + 0.5 * h * k1a, da + 0.5 * h * k1v, j + 1)
-        k3a, k3v = rhs(a + 0.5 * h * k2a, da + 0.5 * h * k2v, j + 1)
-        k4a, k4v = rhs(a + h * k3a, da + h * k3v, j + 2)
-        a = a + h / 6 * (k1a + 2 * k2a + 2 * k3a + k4a)
-        da = da + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
+        new_a, new_da = step_rk4(a, da, j)
+        if not np.isfinite(new_a).all():
+            step_rk4(a, da, j, t_step=step * h)          # raises when a strip left
+            raise ComputationError(f"time integration diverged at t = {step * h:g} s")
+        a, da = new_a, new_da
         if step + 1 > first:
             record[step - first] = a @ out_map.T
-        if not np.all(np.isfinite(a)):
-            raise ComputationError(f"time integration diverged at t = {step * h:g} s")
+        if reach * float(np.abs(a).max()) > bound:
+            _check_reach(model, strips, a, bound, (step + 1) * h, advice)
     return record
+
+
+def _check_reach(model, strips, a, bound, t, advice) -> None:
+    """Stop when a strip has moved more than ``bound`` [m] from rest at time t [s]."""
+    disp = strip_displacement(strips, a)
+    far = np.hypot(disp[0], disp[1])
+    if far.max() > bound:
+        r, k = np.unravel_index(np.argmax(far), far.shape)
+        raise stopped_error("far", t,
+                            float(strips["xs"][k] + disp[0][r, k] / model.wake_diameter),
+                            float(strips["ys"][k] + disp[1][r, k] / model.wake_diameter),
+                            advice)
