@@ -12,6 +12,7 @@ from ...errors import FieldError, FieldOptionError
 from ..cdfheader import check_classic_header
 from ..gridding import normalise_grid
 from ..names import U_NAMES, U_STANDARD, V_NAMES, V_STANDARD, X_NAMES, Y_NAMES
+from ..regrid import REGRID_KEYS
 from ..units import common_unit, length_unit_of
 
 # --- netCDF -------------------------------------------------------------------------------
@@ -99,6 +100,8 @@ def read_netcdf_field(path, *, diameter=None, origin=None, length_unit=None,
     if lunit in ("1",) and diameter is None:
         lunit = "D"
     d_attr = _attr_float(attrs.get("diameter"))
+    if lunit is None and (diameter is not None or d_attr is not None):
+        raise FieldError(ambiguous_length(where, (xs, ys), diameter, d_attr))
     diameter = diameter if diameter is not None else d_attr
     ds = normalise_grid(xv, yv, u, v, where=where, diameter=diameter, origin=origin,
                          length_unit=lunit, velocity_unit=vunit, names=names,
@@ -119,9 +122,26 @@ def read_netcdf_field(path, *, diameter=None, origin=None, length_unit=None,
         earlier = _attr_float(attrs.get(key))
         if earlier is not None and earlier > 0:
             ds.attrs[key] = int(ds.attrs.get(key, 0)) + int(earlier)
+    # and its regridding of scattered samples, with the held-out error (`field info`)
+    for key in ("regridded_from_points", *REGRID_KEYS):
+        if key in attrs:
+            ds.attrs[key] = attrs[key]
     if d_attr is not None and diameter != d_attr:
         ds.attrs["source_diameter"] = d_attr
     return ds
+
+
+def ambiguous_length(where, coords, diameter, d_attr) -> str:
+    """The message for coordinates without a units attribute next to a diameter: a
+    number in D and one in metres look alike (x = 10 is 10 D, or 356 D for D = 28.1 mm),
+    so neither is assumed."""
+    d = (f"--diameter {diameter:g} m" if diameter is not None else
+         f"the file's diameter attribute ({d_attr:g} m)")
+    names = " and ".join(coords)
+    return (f"{where}: the coordinates {names} have no units attribute, so with {d} they "
+            "could be metres or diameters; give them a units attribute ('1' or 'D' for "
+            "diameters, 'm', 'mm' or 'cm'), or give --length-unit (m, mm, cm or D; in a "
+            "case [field] length_unit)")
 
 
 def stated_units(raw, coords, velocities, length_unit, where):
