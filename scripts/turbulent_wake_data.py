@@ -43,8 +43,10 @@ MEAN_VARIABLES = ("phi_x", "phi_y", "phi_x_half1", "phi_y_half1", "phi_x_half2",
                   "phi_y_half2", "rms_u", "rms_v", "strouhal_number")
 #: the averaging windows' starts [D/U] and the smoothings σ of φ tried for the map's
 #: [map] field_confidence (the shipped choice is documented in data/README.md)
-STUDY_STARTS = (40.0, 70.0)
-STUDY_SMOOTHINGS = (0.0, 0.002, 0.005)
+#: (start, end) [D/U] of the other windows tried (None: the run's end); the first row of
+#: the table is the whole window at each smoothing
+STUDY_WINDOWS = ((70.0, None), (40.0, 150.0))
+STUDY_SMOOTHINGS = (0.0, 0.001, 0.002, 0.005)
 
 
 def decimated_series(series: Path, out: Path, *, time_range=None, step: int = 2) -> Path:
@@ -280,22 +282,27 @@ def main() -> None:
                                  "forces": forces(args.coarse, t0, t1), "fit": fit_gaussian(c)}
         if args.study:
             full, plan = {}, []
-            for start in STUDY_STARTS:
-                p = tmp / f"window{start:g}.nc"
+            for start, end in STUDY_WINDOWS:
+                end = t1 if end is None else end
+                if end > t1:
+                    continue
+                p = tmp / f"window{start:g}-{end:g}.nc"
                 import_sequence(decimated_series(Path(f"{args.fine}_series.nc"), tmp /
-                                                 f"w{start:g}.nc", time_range=(start, t1)),
+                                                 f"w{start:g}-{end:g}.nc",
+                                                 time_range=(start, end)),
                                 p, diameter=1.0, reference_speed=1.0, spectra=False)
-                full[start] = p
+                full[start, end] = p
             plan += [(f"t = {t0:g}..{t1:g}", out, sigma, True) for sigma in STUDY_SMOOTHINGS]
-            plan += [(f"t = {start:g}..{t1:g}", full[start], 0.0, True)
-                     for start in STUDY_STARTS if start != t0]
+            plan += [(f"t = {a:g}..{b:g}", path, sigma, True)
+                     for (a, b), path in full.items() for sigma in (0.0, 0.005)]
             for k in (1, 2):
                 h = xr.open_dataset(out).load()
                 h = h.assign(phi_x=h[f"phi_x_half{k}"], phi_y=h[f"phi_y_half{k}"])
                 wf.write_field(h[["phi_x", "phi_y"]], tmp / f"half{k}.nc")
                 plan.append((f"half window {k}", tmp / f"half{k}.nc", 0.0, False))
             if args.coarse is not None:
-                plan.append(("coarse grid", Path(f"{args.coarse}_stats.nc"), 0.0, True))
+                plan += [("coarse grid", Path(f"{args.coarse}_stats.nc"), sigma, True)
+                         for sigma in (0.0, 0.005)]
             numbers["study"] = confidence_study(plan)
     cd = numbers["fine"]["forces"]["cd"]
     numbers["gaussian_cd"] = gaussian(cd)
