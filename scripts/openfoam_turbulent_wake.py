@@ -19,8 +19,12 @@ pimpleFoam (PISO mode, adjustable time step at Courant ≤ ``--max-co``) on the 
 
 Run (the data in data/ were made with these; see data/README.md for wall times):
 
-    python scripts/openfoam_turbulent_wake.py --name fine
-    python scripts/openfoam_turbulent_wake.py --name coarse --coarsen 2 --max-co 1
+    python scripts/openfoam_turbulent_wake.py --name fine --end-time 480
+    python scripts/openfoam_turbulent_wake.py --name coarse --coarsen 2 --end-time 480
+
+(the shipped run went to t = 150 first and was continued with ``--continue-to 480``,
+which restarts from the latest written time with its old-time fields). ``--model sstlm``
+is the transition-model variant compared in data/README.md.
 
 ``--smoke`` runs a few time units to measure the cost. Needs Debian's ``openfoam``
 package (``scripts/install_openfoam.sh``).
@@ -239,6 +243,9 @@ def main() -> None:
                          "transition) on a wall-resolved grid")
     ap.add_argument("--smoke", action="store_true",
                     help="a few time units only, no samples: the cost per time unit")
+    ap.add_argument("--continue-to", type=float, metavar="T",
+                    help="continue an existing run of --name from its latest time to T "
+                         "(its controlDict's endTime set to T), then write the series")
     ap.add_argument("--collect-only", action="store_true",
                     help="only write the series of an existing run")
     ap.add_argument("--workdir", type=Path, default=Path("/tmp/wakeflutter-openfoam"))
@@ -246,7 +253,18 @@ def main() -> None:
     if not Path(BASHRC).exists():
         sys.exit("OpenFOAM not found; run scripts/install_openfoam.sh first")
     case = args.workdir / args.name
-    if not args.collect_only:
+    if args.continue_to is not None:
+        control = case / "system" / "controlDict"
+        if not control.exists():
+            sys.exit(f"--continue-to: no run at {case}")
+        lines = [f"endTime {args.continue_to:g};" if ln.startswith("endTime ") else ln
+                 for ln in control.read_text().splitlines()]
+        control.write_text("\n".join(lines) + "\n")
+        t0 = time.time()
+        run(case, "pimpleFoam")
+        print(f"pimpleFoam: {time.time() - t0:.0f} s wall to t = {args.continue_to:g}",
+              flush=True)
+    elif not args.collect_only:
         if case.exists():
             shutil.rmtree(case)
         c = args.coarsen
