@@ -10,6 +10,7 @@ from scipy.optimize import brentq
 
 from wakeflutter.core import stability
 from wakeflutter.core.sections import Section
+from wakeflutter.engine import linear_system
 
 
 @dataclass(frozen=True)
@@ -135,3 +136,22 @@ def assert_matches_reference(ref: dict, got: dict, name: str, rtol: float) -> No
         scale = 1e-12 * np.abs(want[ok]).max() if key == "psd" else 0.0
         np.testing.assert_allclose(have[ok], want[ok], rtol=rtol, atol=scale,
                                    err_msg=f"{name}: {key}")
+
+
+def section_matrices(model, x: float, y: float, speed: float):
+    """The linear system of one section position at V0 = ``speed`` [m s-1], as the
+    harmonic and spectral references of the response tests solve it: M, C(V0), K(V0)
+    [SI], q = ½ ρ D V0 [kg m-2 s-1] and the force gain B[:, :2] of the structure's
+    degrees of freedom (the load is −q B w′ for a fluctuation w′ = (u′, v′))."""
+    system, _, lin, _ = linear_system(model, np.array([x]), np.array([y]))
+
+    def first(a):                        # the one position of the batch (or shared)
+        a = np.asarray(a)
+        return a[0] if a.ndim == 3 else a
+
+    m = system.mass
+    c = first(system.damping0) + speed * first(system.damping_per_speed)
+    k = first(system.stiffness0) + speed**2 * first(system.stiffness_per_speed2)
+    q = 0.5 * model.density * model.conductor_diameter * speed
+    b = lin.B[0][np.asarray(model.structure.index)][:, :2]
+    return m, c, k, q, b

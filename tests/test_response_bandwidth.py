@@ -21,20 +21,16 @@ import pytest
 from scipy.integrate import quad
 
 from wakeflutter import build_model
-from wakeflutter.engine import linear_system
 from wakeflutter.response import buffeting_response
 
+from .helpers import section_matrices
+from .test_response_speed import SECTION as SPEED_SECTION
 from .test_response_speed import SUBSPAN, smooth_statistics
 
-SECTION = {
-    "conductor": {"diameter": 0.0281, "mass": 1.628, "frequencies": [1.0, 1.1],
-                  "damping_ratios": [0.005, 0.005], "axis_angle": 10.0,
-                  "drag_coefficient": 1.0},
-    "field": {"model": "gaussian-wake", "drag_coefficient": 1.0},
-    "map": {"speed_max": 60.0},
-    "turbulence": {"spectrum": "von-karman", "intensity_u": 0.1, "intensity_v": 0.05,
-                   "length_scale": 60.0},
-}
+# the Drake section of tests/test_response_speed.py, its spectrum named
+SECTION = {**copy.deepcopy(SPEED_SECTION),
+           "turbulence": {"spectrum": "von-karman", "intensity_u": 0.1, "intensity_v": 0.05,
+                          "length_scale": 60.0}}
 X, Y = 8.0, 0.5
 # the constant written out: ∫₀^∞ 4 dn / (1 + a n²)^(5/6) = 1
 A = (2 * math.sqrt(math.pi) * math.gamma(1 / 3) / math.gamma(5 / 6)) ** 2
@@ -51,18 +47,7 @@ def _von_karman(f, sigma, length, speed, comp):
 def _reference_rms(case, speed, f_max):
     """RMS of u, v [m]: Σ_c ∫₀^fmax S_c(f) |X_c(f)|² df by adaptive quadrature on pieces
     cut at log-spaced frequencies from 1e-4 V0/L and around each resonance."""
-    model = build_model(case)
-    system, _, lin, _ = linear_system(model, np.array([X]), np.array([Y]))
-
-    def first(a):
-        a = np.asarray(a)
-        return a[0] if a.ndim == 3 else a
-
-    m = system.mass
-    c = first(system.damping0) + speed * first(system.damping_per_speed)
-    k = first(system.stiffness0) + speed**2 * first(system.stiffness_per_speed2)
-    q = 0.5 * model.density * model.conductor_diameter * speed
-    b = lin.B[0][np.asarray(model.structure.index)][:, :2]
+    m, c, k, q, b = section_matrices(build_model(case), X, Y, speed)
     t = case["turbulence"]
     sigma = {"u": t["intensity_u"] * speed, "v": t["intensity_v"] * speed}
     n = m.shape[0]

@@ -19,7 +19,7 @@ from wakeflutter import build_model
 from wakeflutter.engine import linear_system
 from wakeflutter.response import buffeting_response
 
-from .helpers import DRAKE_CONDUCTOR_TOML
+from .helpers import DRAKE_CONDUCTOR_TOML, section_matrices
 
 SECTION = {
     "conductor": {"diameter": 0.0281, "mass": 1.628, "frequencies": [1.0, 1.1],
@@ -36,18 +36,8 @@ def _harmonic_rms(case, x, y, speed, f0, w_amplitude):
     """RMS displacement of a section under w′(t) = Re(W e^{iωt}) [m s-1], W = (W_u, W_v):
     the load is −½ρb V0 B[:, :2] w′ (the linearised quasi-static force), the steady
     response X = (−ω²M + iωC + K)⁻¹ F, and the RMS of Re(X e^{iωt}) is |X| / √2."""
-    model = build_model(case)
-    system, _, lin, _ = linear_system(model, np.array([x]), np.array([y]))
-    idx = np.asarray(model.structure.index)
-    def first(a):                        # the one position of the batch (or shared)
-        a = np.asarray(a)
-        return a[0] if a.ndim == 3 else a
-
-    m = system.mass
-    c = first(system.damping0) + speed * first(system.damping_per_speed)
-    k = first(system.stiffness0) + speed**2 * first(system.stiffness_per_speed2)
-    q = 0.5 * model.density * model.conductor_diameter * speed
-    force = -q * lin.B[0][idx][:, :2] @ np.asarray(w_amplitude, dtype=complex)
+    m, c, k, q, b = section_matrices(build_model(case), x, y, speed)
+    force = -q * b @ np.asarray(w_amplitude, dtype=complex)
     w = 2 * math.pi * np.atleast_1d(np.asarray(f0, dtype=float))[:, None, None]
     rhs = np.broadcast_to(force[:, None], (w.shape[0], force.size, 1))
     amp = np.linalg.solve(-w * w * m + 1j * w * c + k, rhs)[..., 0]
