@@ -233,7 +233,8 @@ def response_map_dataset(mapper: ResponseMapper, xs, ys, arrays: dict) -> xr.Dat
             "conductor_diameter_units": "m",
             "response_quadrature": "per position and speed, as wakeflutter response: nodes "
                                    "at the resonances (and at the input spectrum's "
-                                   "breakpoints)",
+                                   "breakpoints), logarithmic from min(1e-4 f_n, "
+                                   "0.01 V0 / l) (l the input's longest length)",
         },
     )
     if "theta" in comps:
