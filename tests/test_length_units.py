@@ -21,6 +21,7 @@ import xarray as xr
 
 from wakeflutter.errors import FieldError
 from wakeflutter.io.fields import open_force_field, read_field
+from wakeflutter.io.statistics import import_sequence
 
 D = 0.0281
 ROOT = Path(__file__).parents[1]
@@ -86,8 +87,30 @@ def test_netcdf_without_coordinate_units_beside_a_diameter_is_refused(tmp_path):
     msg = str(info.value)
     assert str(path) in msg and "x and y" in msg and "units attribute" in msg
     assert "--length-unit" in msg and "0.0281" in msg
-    with pytest.raises(FieldError, match="--diameter 0.05 m"):
+    with pytest.raises(FieldError, match="a diameter of 0.05 m"):
         read_field(path, diameter=0.05)
+
+
+@pytest.mark.parametrize("attribute, option", [(True, None), (False, D), (True, D)])
+def test_netcdf_series_without_coordinate_units_beside_a_diameter_is_refused(
+        tmp_path, attribute, option):
+    # the time-series reader (field import --time-mean) read such x, y as metres, exit 0
+    x, y, t = np.linspace(4.0, 12.0, 9), np.linspace(-3.0, 3.0, 13), np.arange(6.0)
+    u = np.ones((t.size, y.size, x.size)) * 10.0
+    ds = xr.Dataset({"u": (("time", "y", "x"), u, {"units": "m s-1"}),
+                     "v": (("time", "y", "x"), 0 * u, {"units": "m s-1"})},
+                    coords={"time": ("time", t, {"units": "s"}), "x": x, "y": y},
+                    attrs={"diameter": D} if attribute else {})
+    path = tmp_path / "series.nc"
+    ds.to_netcdf(path)
+    with pytest.raises(FieldError) as info:
+        import_sequence(path, None, diameter=option, reference_speed=10.0, spectra=False)
+    msg = str(info.value)
+    assert str(path) in msg and "units attribute" in msg and "--length-unit" in msg
+    # stated in D it reads, x = 4..12 D
+    mean = import_sequence(path, None, diameter=option, reference_speed=10.0, spectra=False,
+                           length_unit="D")
+    assert math.isclose(float(mean["x"].max()), 12.0, rel_tol=1e-12)
 
 
 @pytest.mark.parametrize("units, option, x_max", [

@@ -455,8 +455,11 @@ def _netcdf_plan(path: Path, opts) -> _Plan:
     diameter = opts.get("diameter")
     if lunit == "1" and diameter is None:
         lunit = "D"
+    d_attr = _nc._attr_float(attrs.get("diameter"))
+    if lunit is None and (diameter is not None or d_attr is not None):
+        raise FieldError(_nc.ambiguous_length(where, (xs, ys), diameter, d_attr))
     if diameter is None:
-        diameter = _nc._attr_float(attrs.get("diameter"))
+        diameter = d_attr
     names = (us, vs)
     cache = {}
 

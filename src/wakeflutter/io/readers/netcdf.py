@@ -135,8 +135,8 @@ def ambiguous_length(where, coords, diameter, d_attr) -> str:
     """The message for coordinates without a units attribute next to a diameter: a
     number in D and one in metres look alike (x = 10 is 10 D, or 356 D for D = 28.1 mm),
     so neither is assumed."""
-    d = (f"--diameter {diameter:g} m" if diameter is not None else
-         f"the file's diameter attribute ({d_attr:g} m)")
+    d = (f"a diameter of {diameter:g} m (--diameter; in a case [field] diameter)"
+         if diameter is not None else f"the file's diameter attribute ({d_attr:g} m)")
     names = " and ".join(coords)
     return (f"{where}: the coordinates {names} have no units attribute, so with {d} they "
             "could be metres or diameters; give them a units attribute ('1' or 'D' for "
