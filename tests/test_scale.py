@@ -144,6 +144,32 @@ def test_sigkill_and_resume_equals_uninterrupted(tmp_path):
     assert not list(tmp_path.glob(".map.nc.part*"))
 
 
+def test_sigterm_ends_a_map_in_one_line_keeping_its_part_file(tmp_path):
+    """SIGTERM (``timeout``, a batch system's wall time) ends a map as Ctrl-C does: one
+    line, exit 128 + 15, no output published, the part file kept for ``--resume``, which
+    then finishes it (the old code died at once with exit -15, leaving what it had)."""
+    case = tmp_path / "case.toml"
+    case.write_text(SLOW_CASE)
+    out = tmp_path / "map.nc"
+    args = _cli("map", str(case), "-o", str(out), "--no-progress", "--no-plot",
+                "--chunk-size", "60")
+    proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            text=True)
+    deadline = time.monotonic() + 120
+    while not list(tmp_path.glob(".map.nc.part*")) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    time.sleep(0.5)
+    assert proc.poll() is None, "the map ended before it could be terminated"
+    proc.send_signal(signal.SIGTERM)
+    err = proc.communicate(timeout=60)[1]
+    assert proc.returncode == 128 + signal.SIGTERM
+    assert err.strip().splitlines() == ["wakeflutter: terminated (SIGTERM)"]
+    assert not out.exists() and list(tmp_path.glob(".map.nc.part*"))
+    r = subprocess.run([*args, "--resume"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert out.exists() and not list(tmp_path.glob(".map.nc.part*"))
+
+
 def test_no_progress_bar_when_not_a_terminal(tmp_path):
     r = subprocess.run(_cli("map", "-o", str(tmp_path / "m.nc"), "--no-plot"),
                        capture_output=True, text=True, cwd=tmp_path, check=True)

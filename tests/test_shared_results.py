@@ -144,3 +144,59 @@ def test_no_room_for_the_shared_arrays_gives_none(root, monkeypatch):
         assert shared.shared_arrays(target, "map0", (4, 4), {"a": np.float64}) is None
         assert os.listdir(target.directory) == []
     assert shared.shared_arrays(None, "map0", (4, 4), {"a": np.float64}) is None
+
+
+def test_orphaned_directories_of_dead_clients_are_removed(root):
+    """A client killed by SIGKILL leaves its directory; the next shared directory removes
+    it when its owner's process id is gone, and keeps a live owner's, another namespace's
+    and other names. The dead process id is a real child that has exited and been reaped
+    (the reference for "gone")."""
+    import subprocess
+    import sys
+
+    child = subprocess.Popen([sys.executable, "-c", "pass"])
+    child.wait()
+    namespace = shared._owner().partition(".")[0]
+    dead = root / f"{shared.PREFIX}{namespace}.{child.pid}-abc"
+    live = root / f"{shared.PREFIX}{namespace}.{os.getppid()}-abc"
+    other_namespace = root / f"{shared.PREFIX}1{namespace}.{child.pid}-abc"
+    unrelated = root / "wakeflutter-results-notanowner"
+    for d in (dead, live, other_namespace, unrelated):
+        d.mkdir()
+        (d / "block.bin").write_bytes(b"x" * 64)
+    with shared_directory() as target:
+        assert os.path.isdir(target.directory)
+        assert os.path.basename(target.directory).startswith(
+            f"{shared.PREFIX}{shared._owner()}-")
+    assert not dead.exists()
+    assert live.exists() and other_namespace.exists() and unrelated.exists()
+
+
+def test_sigterm_removes_the_shared_directory(tmp_path):
+    """SIGTERM (``timeout``, a batch system's wall time) in a process with the CLI's
+    handlers unwinds like Ctrl-C: the shared directory is gone. Python's default would end
+    the process on the spot and leave it (found by a careless-user attack)."""
+    import signal
+    import subprocess
+    import sys
+
+    script = f"""
+import os, signal, sys, time
+from wakeflutter.io import shared
+from wakeflutter.cli.main import Terminated, _terminating_signals
+shared.SHARED_ROOTS = ({str(tmp_path)!r},)
+_terminating_signals()
+try:
+    with shared.shared_directory() as target:
+        print(target.directory, flush=True)
+        open(os.path.join(target.directory, "block.bin"), "wb").write(b"x" * 4096)
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(30)
+except Terminated as exc:
+    sys.exit(128 + exc.signum)
+"""
+    r = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                       timeout=60)
+    assert r.returncode == 128 + signal.SIGTERM, r.stderr
+    directory = r.stdout.strip()
+    assert directory.startswith(str(tmp_path)) and not os.path.exists(directory)

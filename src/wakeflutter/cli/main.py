@@ -1,6 +1,7 @@
 """Command-line interface: ``wakeflutter SUBCOMMAND ...``.
 
-Exit codes: 0 done, 1 data or computation error, 2 usage error, 130 interrupted. Errors
+Exit codes: 0 done, 1 data or computation error, 2 usage error, 130 interrupted (Ctrl-C),
+143 and 129 terminated (SIGTERM: ``timeout``, a batch system's wall time; SIGHUP). Errors
 print one line on stderr; ``--debug`` shows the traceback instead. Every command runs as
 one transaction over its outputs (:func:`wakeflutter.io.atomic.run_outputs`): destinations
 are checked before computing and published together at the end.
@@ -9,9 +10,12 @@ are checked before computing and published together at the end.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import errno
 import os
+import signal
 import sys
+import threading
 import warnings
 
 import numpy as np
@@ -63,6 +67,39 @@ def _show_warning(message, category, filename, lineno, file=None, line=None):
         pass
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM or SIGHUP, raised in the main thread like Ctrl-C so that a run cleans up
+    as it does when interrupted (temporary and shared-memory files removed, a map's part
+    file kept for ``--resume``); Python's default would end the process at once."""
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = signum
+
+
+def _raise_terminated(signum, frame):
+    raise Terminated(signum)
+
+
+def _terminating_signals():
+    """Install :func:`_raise_terminated` for SIGTERM and SIGHUP (main thread only) and
+    return a function restoring the previous handlers."""
+    if threading.current_thread() is not threading.main_thread():
+        return lambda: None
+    saved = {}
+    for name in ("SIGTERM", "SIGHUP"):
+        number = getattr(signal, name, None)
+        if number is not None:
+            with contextlib.suppress(ValueError, OSError):
+                saved[number] = signal.signal(number, _raise_terminated)
+
+    def restore():
+        for number, handler in saved.items():
+            with contextlib.suppress(ValueError, OSError, TypeError):
+                signal.signal(number, handler)
+    return restore
+
+
 def _run(args) -> int:
     with warnings.catch_warnings(), np.errstate(all="ignore"):
         warnings.showwarning = _show_warning
@@ -77,6 +114,7 @@ def main(argv=None) -> int:
     debug = "--debug" in argv
     restore_warnings = one_line_warnings()
     restore_stdout = guard_stdout()
+    restore_signals = _terminating_signals()
     stdout_failed = False
     try:
         _check_argv(argv)
@@ -112,6 +150,11 @@ def main(argv=None) -> int:
             raise
         print(f"wakeflutter: error: {_os_error(exc)}", file=sys.stderr)
         return 1
+    except Terminated as exc:
+        if debug:
+            raise
+        print(f"wakeflutter: terminated ({signal.Signals(exc.signum).name})", file=sys.stderr)
+        return 128 + exc.signum
     except KeyboardInterrupt:
         if debug:
             raise
@@ -124,6 +167,7 @@ def main(argv=None) -> int:
               "(rerun with --debug for the traceback)", file=sys.stderr)
         return 1
     finally:
+        restore_signals()
         restore_warnings()
         restore_stdout(stdout_failed)
 

@@ -84,8 +84,9 @@ def shared_directory(enabled: bool = True):
     if root is None:
         yield None
         return
+    remove_orphans(root)
     try:
-        directory = tempfile.mkdtemp(prefix="wakeflutter-results-", dir=root)
+        directory = tempfile.mkdtemp(prefix=f"{PREFIX}{_owner()}-", dir=root)
     except OSError:
         yield None
         return
@@ -97,6 +98,54 @@ def shared_directory(enabled: bool = True):
     finally:
         atexit.unregister(cleanup)
         remove_directory(directory)
+
+
+#: The shared directories' names: PREFIX, the owner (:func:`_owner`), "-", a random part.
+PREFIX = "wakeflutter-results-"
+
+
+def _owner() -> str:
+    """``<pid namespace>.<pid>`` of this process: a process id means something only in its
+    own namespace (two containers may share ``/dev/shm`` but not their process ids)."""
+    try:
+        namespace = os.stat("/proc/self/ns/pid").st_ino
+    except OSError:
+        namespace = 0
+    return f"{namespace}.{os.getpid()}"
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OSError):
+        return True                  # another user's process, or cannot tell: keep
+    return True
+
+
+def remove_orphans(root: str) -> list[str]:
+    """Remove this user's shared directories in ``root`` whose owning process is gone (a
+    client killed with SIGKILL, or by a signal that ends it before it can clean up), and
+    return their paths. Only directories of this process-id namespace are judged; one
+    whose process id now belongs to another process is kept: removing a live run's
+    results would be worse than leaving some RAM in use."""
+    removed = []
+    namespace_here = _owner().partition(".")[0]
+    with contextlib.suppress(OSError):
+        for entry in os.scandir(root):
+            rest = entry.name[len(PREFIX):] if entry.name.startswith(PREFIX) else ""
+            namespace, _, pid = rest.partition("-")[0].partition(".")
+            if namespace != namespace_here or not pid.isdigit() \
+                    or not entry.is_dir(follow_symlinks=False):
+                continue
+            with contextlib.suppress(OSError):
+                if entry.stat(follow_symlinks=False).st_uid != os.getuid():
+                    continue
+                if int(pid) != os.getpid() and not _alive(int(pid)):
+                    remove_directory(entry.path)
+                    removed.append(entry.path)
+    return removed
 
 
 def remove_directory(directory: str) -> None:
