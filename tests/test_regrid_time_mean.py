@@ -53,3 +53,23 @@ def test_time_mean_of_scattered_snapshots_carries_the_regrid_error(tmp_path, cap
                 if ln.startswith("regridded"))
     assert "held-out" in line and f"{a['regrid_error_rms']:.2g}" in line
     assert np.isfinite(a["regrid_error_rms"])
+
+
+@pytest.mark.timeout(300)
+def test_a_lazily_read_series_says_its_regrid_error_is_the_first_snapshots(tmp_path):
+    # read lazily only the first snapshot is regridded up front, and its error was
+    # labelled "the 1 snapshots pooled" for a series of 3
+    pytest.importorskip("dask")
+    from wakeflutter.io.sequence import read_sequence
+
+    x, y, px, py = random_cloud(1500)
+    for k, scale in enumerate((1.0, 1.02, 0.97)):
+        pd.DataFrame({"x": x, "y": y, "u": px * scale, "v": py * scale}).to_csv(
+            tmp_path / f"snap_{k}.csv", index=False)
+    ds = read_sequence(str(tmp_path / "snap_*.csv"), sampling_interval=0.01, lazy=True,
+                       length_unit="D", reference_speed=1.0)
+    first = read_field(tmp_path / "snap_0.csv", length_unit="D", reference_speed=1.0).attrs
+    assert ds.attrs["regrid_error_rms"] == pytest.approx(first["regrid_error_rms"],
+                                                         rel=1e-12)
+    assert "first snapshot only" in ds.attrs["regrid_error_of"]
+    assert "of 3" in ds.attrs["regrid_error_of"]

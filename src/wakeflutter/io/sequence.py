@@ -208,6 +208,9 @@ def read_sequence(source, *, sampling_interval: float | None = None, time_range=
     attrs.update(counts)
     if regridded:           # one snapshot when read lazily
         attrs.update(pooled_regrid_error(regridded))
+        if len(regridded) < int(index.size):
+            attrs["regrid_error_of"] = (f"the first snapshot only (of {int(index.size)}: "
+                                        "read lazily, the others were not held out)")
     attrs.update({
         "snapshots": int(index.size), "sampling_interval": float(dt_s),
         "sampling_interval_units": "s", "sampling_interval_reduced": float(dt_r),
