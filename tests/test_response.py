@@ -223,3 +223,25 @@ def test_monte_carlo_matches_spectral_rms_span_with_coherence():
     ds = buffeting_response(case, X, Y, speeds=[speed])
     sim = simulate_buffeting(case, X, Y, speed, 300.0, members=48, seed=5)
     _assert_monte_carlo_agrees(ds, sim, sharp=0.04)
+
+
+@pytest.mark.parametrize("f_max", [1e-9, 0.5, 1.6])
+def test_a_frequency_max_below_the_resonances_is_refused(f_max):
+    # [response] frequency_max = 1e-9 gave 7.1e-5 D of RMS at 20 m/s against 1.19 D
+    # (reviewer's attack), exit 0: a range that cuts the resonances off is refused, naming
+    # the key and the natural frequencies (1.0 and 1.1 Hz here: at least 1.65 Hz)
+    case = copy.deepcopy(SECTION)
+    case["response"] = {"frequency_max": f_max}
+    with pytest.raises(CaseError, match=r"\[response\] frequency_max .*1\.1 Hz"):
+        buffeting_response(case, X, Y, speeds=[20.0])
+
+
+def test_a_frequency_max_above_the_resonances_still_integrates_them():
+    # at 1.7 f_n (just above the limit) the RMS is within the tail's share of the
+    # default's: the resonances are inside the range, what is left out is the high-frequency
+    # tail, which falls as f^(-5/3 - 4) beyond them (the estimate of the test above)
+    case = copy.deepcopy(SECTION)
+    case["response"] = {"frequency_max": 1.7 * 1.1}
+    short = buffeting_response(case, X, Y, speeds=[2.0])["displacement_rms"].values
+    full = buffeting_response(SECTION, X, Y, speeds=[2.0])["displacement_rms"].values
+    assert np.all(short <= full * (1 + 1e-12)) and np.all(short >= 0.9 * full)

@@ -240,6 +240,13 @@ def position_response(model, x, y, speeds, *, defaulted=False, critical=None,
             spectra = turbulence_spectra(case)
         f_default = 4.0 * natural.max()
     f_max = case["response"].get("frequency_max", f_default)
+    if f_max < FREQUENCY_MAX_SHARE * natural.max():
+        raise CaseError(
+            f"{case.source}: [response] frequency_max = {f_max:g} Hz cuts off the "
+            f"structure's resonances (natural frequencies {_hz(natural)} Hz): the RMS would "
+            f"leave them out; give at least {FREQUENCY_MAX_SHARE:g} x {natural.max():.4g} Hz "
+            f"= {FREQUENCY_MAX_SHARE * natural.max():.4g} Hz, or drop the key (default "
+            f"{f_default:.4g} Hz)")
     n_base = case.option("response", "frequencies")
     f_base = np.concatenate([[0.0], np.geomspace(1e-4 * natural.min(), f_max, n_base - 1)])
     q = 0.5 * model.density * model.conductor_diameter
@@ -421,6 +428,15 @@ def vortex_resonance_speeds(natural, spectra, top: float, points: int = 21) -> n
 #: von Kármán bandwidth V0/L is 1e-7 Hz, and nodes from 1e-4 f_n on counted 3× the
 #: variance; the RMS then changed with the quadrature's f_max, i.e. the other speeds)
 BANDWIDTH_SHARE = 0.01
+
+#: The lowest ``[response] frequency_max`` taken, as a multiple of the highest natural
+#: frequency: below it the highest resonance's upper flank is cut (|H|² is still
+#: 1 / (1 − 1.5²)² ≈ 0.64 of its static value at 1.5 f_n), and the RMS is silently short.
+FREQUENCY_MAX_SHARE = 1.5
+
+
+def _hz(frequencies) -> str:
+    return ", ".join(f"{f:.4g}" for f in np.sort(np.asarray(frequencies)))
 
 
 def input_low_frequency(turbulence, z_strips, speeds, f_low: float) -> np.ndarray:
