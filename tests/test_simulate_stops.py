@@ -88,3 +88,31 @@ def test_fixed_step_bounds_stop_beyond_the_largest_displacement(tmp_path):
     with pytest.raises(ComputationError, match=r"moved more than 100 D .* at t = 2\.5 s, "
                        r"at x = 107, y = 0 D"):
         bounds.check(2.5, np.array([0.001 + 1.01 * MAX_DISPLACEMENT * d, 0.0]))
+
+
+TURBULENCE = ('[turbulence]\nspectrum = "von-karman"\nintensity_u = 0.4\nintensity_v = 0.4\n'
+              'length_scale = 40.0\n')
+
+
+@pytest.mark.timeout(120)
+@pytest.mark.parametrize("kind,buffeting", [("section", False), ("lag", False),
+                                            ("windward", False), ("span", False),
+                                            ("section", True), ("span", True)])
+def test_simulation_at_a_rest_position_outside_the_field_is_one_line(tmp_path, capsys,
+                                                                     kind, buffeting):
+    # the field is sampled from x = 2 D: the rest position x = 1.5 D has no flow data. The
+    # buffeting run crashed (LinAlgError of the NaN linearisation, an "internal error")
+    # and the windward one blamed --amplitude, which cannot help there
+    _gaussian_csv(tmp_path / "g.csv", 2.0)
+    text = (SECTION_CASE.format(field=SAMPLED) if kind == "section" else
+            _case(tmp_path, kind, SAMPLED).read_text()) + (TURBULENCE if buffeting else "")
+    (tmp_path / "c.toml").write_text(text)
+    out = tmp_path / "s.nc"
+    code = main(["simulate", str(tmp_path / "c.toml"), "--x", "1.5", "--y", "0.5",
+                 "--speed", "10", "--duration", "3", "-o", str(out)]
+                + (["--buffeting"] if buffeting else ["--amplitude", "0.01"]))
+    err = capsys.readouterr().err.strip()
+    assert code == 1 and "\n" not in err, err
+    assert err == ("wakeflutter: error: no simulation at x = 1.5, y = 0.5 D: outside field "
+                   "or missing data"), err
+    assert not out.exists()

@@ -100,20 +100,15 @@ def simulate(case, x: float, y: float, speed: float, duration: float, *,
 def _simulate(model, x, y, speed, duration, amplitude, samples_per_period, rtol):
     from scipy.integrate import solve_ivp
 
+    if model.span is not None and model.static_equilibrium:
+        raise CaseError(f"{model.case.source}: simulate of a span starts from the rest "
+                        "profile; set [map] static_equilibrium = false")
+    _check_rest(model, x, y)        # before any start: no --amplitude can help there
     if model.span is not None:
-        if model.static_equilibrium:
-            raise CaseError(f"{model.case.source}: simulate of a span starts from the rest "
-                            "profile; set [map] static_equilibrium = false")
         return _simulate_span(model, x, y, speed, duration, amplitude)
     if model.windward is not None:
         return _simulate_windward(model, x, y, speed, duration, amplitude, samples_per_period)
-    s = model.structure
-    n = s.n
-    reason, _ = screen_flow(model, model.field.evaluate(np.atleast_1d(float(x)),
-                                                        np.atleast_1d(float(y))))
-    if reason[0] != NoData.NONE:
-        raise DataError(f"no simulation at x = {x:g}, y = {y:g} D: "
-                        f"{no_data_name(reason[0]).replace('_', ' ')}")
+    s, n = model.structure, model.structure.n
     q_eq = static_equilibrium_point(model, x, y, speed)
     xe = x + (q_eq[s.dofs.index("x")] / model.wake_diameter if "x" in s.dofs else 0.0)
     ye = y + (q_eq[s.dofs.index("y")] / model.wake_diameter if "y" in s.dofs else 0.0)
@@ -325,6 +320,16 @@ def _simulate_windward(model, x, y, speed, duration, amplitude, samples_per_peri
     return ds
 
 
+def _check_rest(model, x, y) -> None:
+    """Refuse a rest position (x, y) [D] without flow data (a span's: at any strip)."""
+    xs, ys = np.array([float(x)]), np.array([float(y)])
+    reason = (span_system(model, xs, ys).reason if model.span is not None
+              else screen_flow(model, model.field.evaluate(xs, ys))[0])
+    if reason[0] != NoData.NONE:
+        raise DataError(f"no simulation at x = {x:g}, y = {y:g} D: "
+                        f"{no_data_name(reason[0]).replace('_', ' ')}")
+
+
 def _check_start(model, x, y, speed, q, dq, amplitude) -> None:
     """Refuse an initial perturbation (displacement q, rate q̇ of the section's DOFs)
     that puts the conductor outside the field."""
@@ -462,6 +467,7 @@ def simulate_buffeting(case, x: float, y: float, speed: float, duration: float, 
     if model.windward is not None:
         raise CaseError(f"{case.source}: the buffeting simulation with a [windward] table "
                         "is not implemented; expected no [windward] table")
+    _check_rest(model, x, y)        # (the linearisation would be NaN there)
     strips = strip_model(model, x, y, model.case.option("response", "z"))
     h, f_top = time_step(strips, steps_per_period)
     field, f_band = case["turbulence"]["spectrum"] == "field", 5 * f_top
@@ -577,9 +583,7 @@ def _simulate_span(model, x, y, speed, duration, amplitude, steps_per_period=40)
     """Flutter check of a span: the nonlinear strip forces from a small perturbation."""
     strips = strip_model(model, x, y, model.case.option("response", "z"))
     h, _ = time_step(strips, steps_per_period)
-    system, reason, _, _ = span_system(model, np.array([float(x)]), np.array([float(y)]))
-    if reason[0]:
-        raise ComputationError(f"no flow data along the span at x = {x:g}, y = {y:g} D")
+    system = span_system(model, np.array([float(x)]), np.array([float(y)])).system
     n = system.mass.shape[0]
     lam, mode = least_stable_mode(system, speed)
     # amplitude as a fraction of D at the largest modal coordinate (shapes peak at ~1)
