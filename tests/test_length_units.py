@@ -12,6 +12,7 @@ netCDF field (session 9).
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
@@ -19,6 +20,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
+from wakeflutter.cli.main import main
 from wakeflutter.errors import FieldError
 from wakeflutter.io.fields import open_force_field, read_field
 
@@ -103,3 +105,55 @@ def test_shipped_fields_still_read(name):
     # their x, y state units = "1" (D) next to diameter = 1
     ds = read_field(ROOT / "data" / name)
     assert float(ds["x"].max()) < 100 and np.isfinite(ds["phi_x"]).any()
+
+
+def _force_nc(path: Path, metres_per_unit: float | None, diameter: float | None,
+              own: bool = True) -> Path:
+    """The closed-form coefficients on a netCDF grid: in D (``units`` '1'), or in a length
+    unit of ``metres_per_unit`` m with the positions x D of a body of ``diameter`` [m]
+    (with ``own``, stated as the file's ``diameter`` attribute)."""
+    x, y = np.linspace(4, 12, 33), np.linspace(-3, 3, 49)
+    cd, cl = _coefficients(*np.meshgrid(x, y))
+    scale = 1.0 if metres_per_unit is None else diameter / metres_per_unit
+    unit = "1" if metres_per_unit is None else {1e-3: "mm", 1.0: "m"}[metres_per_unit]
+    ds = xr.Dataset({"drag_coefficient": (("y", "x"), cd),
+                     "lift_coefficient": (("y", "x"), cl)},
+                    coords={"x": ("x", x * scale, {"units": unit}),
+                            "y": ("y", y * scale, {"units": unit})})
+    if own and diameter is not None:
+        ds.attrs["diameter"] = diameter
+    ds.to_netcdf(path)
+    return path
+
+
+@pytest.mark.parametrize("metres", [1e-3, 1.0])
+def test_force_field_in_a_length_uses_its_own_diameter_attribute(tmp_path, capsys, metres):
+    # positions in mm (m) of a body of 2 D (the file's diameter attribute) were divided by
+    # the study's D, stretching the field twice: 11.66 m/s at (8, -1) D instead of the
+    # 11.24 m/s of the same coefficients written in D. The reference is that D file: the
+    # same grid and values, so the interpolation is the same and only rounding differs
+    case = ('title = "ff"\n[fluid]\ndensity = 1.225\n[conductor]\ndiameter = 0.0281\n'
+            'mass = 1.628\nfrequencies = [1.0, 1.1]\ndamping_ratios = [0.005, 0.005]\n'
+            'axis_angle = 10.0\n[field]\nmodel = "gaussian-wake"\ndrag_coefficient = 1.0\n'
+            '[map]\nroute = "force-field"\nforce_field = "{f}"\nspeed_max = 60.0\n'
+            'x = {{ start = 5, stop = 10, num = 3 }}\ny = {{ start = -1, stop = 1, num = 3 }}\n')
+    _force_nc(tmp_path / "d.nc", None, None)
+    _force_nc(tmp_path / "l.nc", metres, 2 * D)
+    speeds = []
+    for name in ("d", "l"):
+        (tmp_path / f"{name}.toml").write_text(case.format(f=f"{name}.nc"))
+        assert main(["point", str(tmp_path / f"{name}.toml"), "--x", "8", "--y", "-1",
+                     "--json"]) == 0
+        speeds.append(json.loads(capsys.readouterr().out)["critical_speed"])
+    assert 11.0 < speeds[0] < 11.5
+    assert speeds[1] == pytest.approx(speeds[0], rel=1e-9)
+    # without prefer_file (a case's [field] diameter) the given D overrides the attribute:
+    # the file's (4, -0.5) body diameters are then (8, -1) D
+    field = open_force_field(tmp_path / "l.nc", D)
+    np.testing.assert_allclose(field.evaluate(np.array([8.0]), np.array([-1.0]))["phi_y"],
+                               _coefficients(4.0, -0.5)[1], atol=2e-4)
+    # a dimensional file without the attribute is still divided by the study's D
+    field = open_force_field(_force_nc(tmp_path / "n.nc", 1e-3, D, own=False), D,
+                             prefer_file=True)
+    np.testing.assert_allclose(field.evaluate(np.array([8.0]), np.array([-1.0]))["phi_y"],
+                               _coefficients(8.0, -1.0)[1], atol=2e-4)

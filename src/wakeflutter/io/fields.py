@@ -14,6 +14,7 @@ interpolator in :mod:`wakeflutter.io.interpolate`; this module keeps the public 
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import xarray as xr
@@ -124,30 +125,41 @@ def open_field(path_or_dataset, **options) -> InterpolatedField:
     return InterpolatedField(ds, smoothing=smoothing, source=source, variables=variables)
 
 
-def open_force_field(path, diameter: float) -> InterpolatedField:
+def open_force_field(path, diameter: float, *, prefer_file: bool = False
+                     ) -> InterpolatedField:
     """The force coefficients of the force-field route (``drag_coefficient``,
     ``lift_coefficient`` on x, y): coordinates in D, or, where the file states a length
     (a netCDF x's ``units``, a table's ``x [mm]`` header: m, mm, cm), divided by
     ``diameter`` [m] of the wake-making body (the study's D: ``[field] diameter``, else
-    the conductor's), as the field readers do."""
+    the conductor's), as the field readers do. With ``prefer_file`` a netCDF file's own
+    ``diameter`` attribute [m], where it has one, is that length instead (as a velocity
+    field's is without ``[field] diameter``)."""
     opts = {"u_variable": "drag_coefficient", "v_variable": "lift_coefficient",
             "check": False}
-    stated = _stated_x_unit(path)
+    stated, own = _stated_x_unit(path)
     if stated and LENGTH_UNITS[length_key(stated, f"{path} (the force field's x, y)")]:
-        return open_field(path, diameter=diameter, **opts)
+        own = own if prefer_file and own is not None and math.isfinite(own) else None
+        return open_field(path, diameter=diameter if own is None else own, **opts)
     return open_field(path, length_unit="D", **opts)
 
 
-def _stated_x_unit(path) -> str | None:
-    """The length unit a netCDF file's x (its ``units``) or a table's x, y headers state;
-    None when none is stated, and for other formats."""
+def _stated_x_unit(path) -> tuple[str | None, float | None]:
+    """The length unit a netCDF file's x (its ``units``) or a table's x, y headers state
+    (None when none is stated, and for other formats), and a netCDF file's ``diameter``
+    attribute [m] (None without one)."""
     if choose(Path(path)).name == "text":
-        return stated_length_unit(path)
+        return stated_length_unit(path), None
     try:
         with xr.open_dataset(path) as raw:
-            return str(raw["x"].attrs["units"]).strip() if "x" in raw.variables else None
+            own = raw.attrs.get("diameter")
+            try:
+                own = float(own) if own is not None else None
+            except (TypeError, ValueError):
+                own = None      # (the reader names an unreadable attribute)
+            unit = raw["x"].attrs.get("units") if "x" in raw.variables else None
+            return (str(unit).strip() if unit is not None else None), own
     except (OSError, ValueError, KeyError):
-        return None
+        return None, None
 
 
 def write_field(ds: xr.Dataset, path) -> Path:

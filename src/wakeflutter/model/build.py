@@ -280,12 +280,16 @@ def wake_bodies(case: Case) -> list[tuple[float, float]]:
 
 def build_forces(case: Case, wake_diameter: float | None = None):
     """The force-coefficient field of the force-field route (``[map] force_field``): in D,
-    or in m, mm, cm (netCDF) divided by the study's D, ``wake_diameter`` [m] (default that
-    of :func:`build_field`: ``[field] diameter``, else the conductor's)."""
+    or in m, mm, cm divided by the file's own ``diameter`` attribute (netCDF), else by
+    the study's D, ``wake_diameter`` [m] (default that of :func:`build_field`: ``[field]
+    diameter``, else the conductor's); a ``[field] diameter`` overrides the attribute, as
+    on the velocity-field route."""
+    f = case["field"]
+    given = "diameter" in f or any("diameter" in e for e in f.get("wakes", []))
     path = case.resolve(case["map"]["force_field"])
     if wake_diameter is None:
         wake_diameter = build_field(case)[1]
-    return ForceCoefficientField(open_force_field(path, wake_diameter))
+    return ForceCoefficientField(open_force_field(path, wake_diameter, prefer_file=not given))
 
 
 def build_model(case) -> Model:
