@@ -21,15 +21,8 @@ from wakeflutter.response import buffeting_response
 
 from .helpers import DRAKE_CONDUCTOR_TOML, section_matrices
 
-SECTION = {
-    "conductor": {"diameter": 0.0281, "mass": 1.628, "frequencies": [1.0, 1.1],
-                  "damping_ratios": [0.005, 0.005], "axis_angle": 10.0,
-                  "drag_coefficient": 1.0},
-    "field": {"model": "gaussian-wake"},
-    "map": {"speed_max": 60.0},
-    "turbulence": {"intensity_u": 0.03, "intensity_v": 0.03, "length_scale": 5.0},
-}
-X, Y = 6.0, -0.5
+# the Drake section and position of tests/test_response.py
+from .test_response import SECTION, X, Y
 
 
 def _harmonic_rms(case, x, y, speed, f0, w_amplitude):

@@ -21,15 +21,9 @@ from wakeflutter.io.coefficients import read_coefficients
 from wakeflutter.io.spectra import read_turbulence_table
 from wakeflutter.response import buffeting_response
 
-SECTION = {
-    "conductor": {"diameter": 0.0281, "mass": 1.628, "frequencies": [1.0, 1.1],
-                  "damping_ratios": [0.005, 0.005], "axis_angle": 10.0,
-                  "drag_coefficient": 1.0},
-    "field": {"model": "gaussian-wake"},
-    "map": {"speed_max": 60.0},
-    "turbulence": {"intensity_u": 0.03, "intensity_v": 0.03, "length_scale": 5.0},
-}
-X, Y = 6.0, -0.5
+# the Drake section and position of tests/test_response.py
+from .test_response import SECTION, X, Y
+
 F = np.geomspace(1e-5, 200.0, 4000)                          # [Hz]
 S_U = turbulence.von_karman_psd(F, 0.03 * 10, 5.0, 10.0, "u")  # [m2 s-2 Hz-1]
 S_V = turbulence.von_karman_psd(F, 0.03 * 10, 5.0, 10.0, "v")
