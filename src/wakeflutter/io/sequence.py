@@ -455,14 +455,7 @@ def _netcdf_plan(path: Path, opts) -> _Plan:
         attrs = dict(raw.attrs)
         lunit, vunit = _nc.stated_units(raw, (xs, ys), (ua, va), opts.get("length_unit"),
                                         where)
-    diameter = opts.get("diameter")
-    if lunit == "1" and diameter is None:
-        lunit = "D"
-    d_attr = _nc._attr_float(attrs.get("diameter"))
-    if lunit is None and (diameter is not None or d_attr is not None):
-        raise FieldError(_nc.ambiguous_length(where, (xs, ys), diameter, d_attr))
-    if diameter is None:
-        diameter = d_attr
+    lunit, diameter, _ = _nc.length_scale(where, (xs, ys), lunit, opts.get("diameter"), attrs)
     names = (us, vs)
     cache = {}
 

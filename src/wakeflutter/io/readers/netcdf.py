@@ -97,12 +97,7 @@ def read_netcdf_field(path, *, diameter=None, origin=None, length_unit=None,
         attrs = dict(raw.attrs)
         lunit, vunit = stated_units(raw, (xs, ys), (ua, va), length_unit, where)
         names = (us, vs)
-    if lunit in ("1",) and diameter is None:
-        lunit = "D"
-    d_attr = _attr_float(attrs.get("diameter"))
-    if lunit is None and (diameter is not None or d_attr is not None):
-        raise FieldError(ambiguous_length(where, (xs, ys), diameter, d_attr))
-    diameter = diameter if diameter is not None else d_attr
+    lunit, diameter, d_attr = length_scale(where, (xs, ys), lunit, diameter, attrs)
     ds = normalise_grid(xv, yv, u, v, where=where, diameter=diameter, origin=origin,
                          length_unit=lunit, velocity_unit=vunit, names=names,
                          reference_speed=reference_speed,
@@ -129,6 +124,20 @@ def read_netcdf_field(path, *, diameter=None, origin=None, length_unit=None,
     if d_attr is not None and diameter != d_attr:
         ds.attrs["source_diameter"] = d_attr
     return ds
+
+
+def length_scale(where, coords, lunit, diameter, attrs):
+    """The length unit and diameter [m] a netCDF field or series is read with, and the
+    file's own ``diameter`` attribute: coordinates stating ``1`` are in D unless a
+    diameter is given; coordinates stating no unit next to a diameter (given, or the
+    file's) are refused (:func:`ambiguous_length`); the given diameter wins over the
+    file's."""
+    if lunit == "1" and diameter is None:
+        lunit = "D"
+    d_attr = _attr_float(attrs.get("diameter"))
+    if lunit is None and (diameter is not None or d_attr is not None):
+        raise FieldError(ambiguous_length(where, coords, diameter, d_attr))
+    return lunit, (diameter if diameter is not None else d_attr), d_attr
 
 
 def ambiguous_length(where, coords, diameter, d_attr) -> str:
